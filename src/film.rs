@@ -1,0 +1,274 @@
+//! The film: per-pixel sums of samples, and the image files it is written to.
+
+use crate::scene::Rgb;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Fixed-point scale of film sums: values are stored as integers times 2^-32.
+const FIXED_SCALE: f64 = 4_294_967_296.0;
+/// Sample values are clamped to this magnitude before conversion (far beyond any
+/// radiance a scene produces; it keeps the integers from overflowing).
+const FIXED_LIMIT: f64 = 1e20;
+
+/// Sums of samples per pixel, in 128-bit fixed point.
+///
+/// Integer addition is associative, so the sums do not depend on the order samples
+/// arrive in: any number of threads, any split into passes, parts rendered on several
+/// machines and splats merged in any order all give the same bits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Film {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Row-major sums, top row first, in units of 2^-32.
+    pub sum: Vec<[i128; 3]>,
+}
+
+/// A sample value in the film's fixed point; None for NaN or infinite values.
+#[inline]
+pub fn to_fixed(v: Rgb) -> Option<[i128; 3]> {
+    if !v.is_finite() {
+        return None;
+    }
+    Some(v.to_array().map(|c| ((c as f64).clamp(-FIXED_LIMIT, FIXED_LIMIT) * FIXED_SCALE).round() as i128))
+}
+
+impl Film {
+    /// A black film.
+    pub fn new(width: u32, height: u32) -> Film {
+        Film { width, height, sum: vec![[0; 3]; width as usize * height as usize] }
+    }
+
+    /// Adds a sample value to a pixel; returns false (and adds nothing) for a value
+    /// that is not finite.
+    #[inline]
+    pub fn add(&mut self, index: usize, v: Rgb) -> bool {
+        match to_fixed(v) {
+            Some(f) => {
+                let s = &mut self.sum[index];
+                for c in 0..3 {
+                    s[c] += f[c];
+                }
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Adds another film of the same size.
+    pub fn merge(&mut self, other: &Film) {
+        for (a, b) in self.sum.iter_mut().zip(&other.sum) {
+            for c in 0..3 {
+                a[c] += b[c];
+            }
+        }
+    }
+
+    /// The image: every sum divided by `samples` (samples per pixel).
+    pub fn image(&self, samples: f64) -> Image {
+        let inv = if samples > 0.0 { 1.0 / (samples * FIXED_SCALE) } else { 0.0 };
+        Image {
+            width: self.width,
+            height: self.height,
+            pixels: self.sum.iter().map(|s| s.map(|c| (c as f64 * inv) as f32)).collect(),
+        }
+    }
+}
+
+/// A linear RGB image, rows top to bottom.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Row-major pixels.
+    pub pixels: Vec<[f32; 3]>,
+}
+
+/// Image file formats, chosen by extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// 8-bit sRGB, clamped.
+    Png,
+    /// 32-bit float linear RGB.
+    Exr,
+    /// Portable float map, linear RGB.
+    Pfm,
+}
+
+impl Format {
+    /// The format of a path's extension.
+    pub fn from_path(path: &Path) -> Result<Format, String> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("png") => Ok(Format::Png),
+            Some("exr") => Ok(Format::Exr),
+            Some("pfm") => Ok(Format::Pfm),
+            other => Err(format!(
+                "cannot write `{}`: unknown image format {}; use .png, .exr or .pfm",
+                path.display(),
+                other.map_or("(no extension)".to_string(), |e| format!("`.{e}`"))
+            )),
+        }
+    }
+}
+
+/// Linear to sRGB-encoded, in [0, 1].
+pub fn linear_to_srgb(c: f32) -> f32 {
+    let c = if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) };
+    if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
+}
+
+impl Image {
+    /// Mean of all channels of all pixels.
+    pub fn mean(&self) -> f64 {
+        let s: f64 = self.pixels.iter().map(|p| p[0] as f64 + p[1] as f64 + p[2] as f64).sum();
+        s / (3.0 * self.pixels.len().max(1) as f64)
+    }
+
+    /// Encodes the image in `format`.
+    pub fn encode(&self, format: Format) -> Result<Vec<u8>, String> {
+        match format {
+            Format::Png => {
+                let mut bytes = Vec::new();
+                let mut enc = png::Encoder::new(&mut bytes, self.width, self.height);
+                enc.set_color(png::ColorType::Rgb);
+                enc.set_depth(png::BitDepth::Eight);
+                enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+                let data: Vec<u8> = self
+                    .pixels
+                    .iter()
+                    .flat_map(|p| p.map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8))
+                    .collect();
+                let mut w = enc.write_header().map_err(|e| e.to_string())?;
+                w.write_image_data(&data).map_err(|e| e.to_string())?;
+                w.finish().map_err(|e| e.to_string())?;
+                Ok(bytes)
+            }
+            Format::Pfm => {
+                let mut bytes = format!("PF\n{} {}\n-1.0\n", self.width, self.height).into_bytes();
+                // PFM rows run bottom to top.
+                for row in self.pixels.chunks(self.width as usize).rev() {
+                    for p in row {
+                        for c in p {
+                            bytes.extend_from_slice(&c.to_le_bytes());
+                        }
+                    }
+                }
+                Ok(bytes)
+            }
+            Format::Exr => {
+                use exr::prelude::*;
+                let (w, h) = (self.width as usize, self.height as usize);
+                let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+                    let px = self.pixels[p.y() * w + p.x()];
+                    (px[0], px[1], px[2])
+                });
+                let image = exr::prelude::Image::from_channels((w, h), channels);
+                let mut cursor = std::io::Cursor::new(Vec::new());
+                image.write().to_buffered(&mut cursor).map_err(|e| e.to_string())?;
+                Ok(cursor.into_inner())
+            }
+        }
+    }
+
+    /// Writes the image atomically: to a temporary file beside `path`, then renamed.
+    pub fn write(&self, path: &Path) -> Result<(), String> {
+        let format = Format::from_path(path)?;
+        let bytes = self.encode(format)?;
+        write_atomically(path, &bytes)
+    }
+
+    /// Reads a PFM file (as written by [`Image::write`] or other renderers).
+    pub fn read_pfm(path: &Path) -> Result<Image, String> {
+        let data = std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+        parse_pfm(&data).map_err(|e| format!("`{}` is not a valid PFM file: {e}", path.display()))
+    }
+}
+
+fn parse_pfm(data: &[u8]) -> Result<Image, String> {
+    let mut fields = Vec::new();
+    let mut pos = 0;
+    while fields.len() < 4 {
+        while pos < data.len() && data[pos].is_ascii_whitespace() {
+            pos += 1;
+        }
+        let start = pos;
+        while pos < data.len() && !data[pos].is_ascii_whitespace() {
+            pos += 1;
+        }
+        if start == pos {
+            return Err("truncated header".into());
+        }
+        fields.push(std::str::from_utf8(&data[start..pos]).map_err(|_| "bad header")?.to_string());
+    }
+    pos += 1;
+    let channels = match fields[0].as_str() {
+        "PF" => 3,
+        "Pf" => 1,
+        _ => return Err("missing PF magic".into()),
+    };
+    let w: usize = fields[1].parse().map_err(|_| "bad width")?;
+    let h: usize = fields[2].parse().map_err(|_| "bad height")?;
+    let scale: f32 = fields[3].parse().map_err(|_| "bad scale")?;
+    let little = scale < 0.0;
+    let need = w.checked_mul(h).and_then(|n| n.checked_mul(channels * 4)).ok_or("size overflows")?;
+    let body = data.get(pos..pos + need).ok_or("truncated pixel data")?;
+    let mut pixels = vec![[0.0f32; 3]; w * h];
+    for (k, c) in body.chunks_exact(4).enumerate() {
+        let b = [c[0], c[1], c[2], c[3]];
+        let v = if little { f32::from_le_bytes(b) } else { f32::from_be_bytes(b) };
+        let (i, ch) = (k / channels, k % channels);
+        let (x, y_up) = (i % w, i / w);
+        let idx = (h - 1 - y_up) * w + x;
+        if channels == 1 {
+            pixels[idx] = [v; 3];
+        } else {
+            pixels[idx][ch] = v;
+        }
+    }
+    Ok(Image { width: w as u32, height: h as u32, pixels })
+}
+
+/// Writes `bytes` to a temporary file in `path`'s folder, then renames it over `path`,
+/// so that a reader never sees a half-written file.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| format!("`{}` is not a file name", path.display()))?;
+    let tmp: PathBuf = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("cannot write `{}`: {e}", path.display())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pfm_round_trip_keeps_rows_in_order() {
+        let img = Image {
+            width: 2,
+            height: 2,
+            pixels: vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.5, 0.5, 0.5]],
+        };
+        let bytes = img.encode(Format::Pfm).unwrap();
+        assert_eq!(parse_pfm(&bytes).unwrap(), img);
+    }
+
+    #[test]
+    fn unknown_extension_is_refused() {
+        assert!(Format::from_path(Path::new("x.jpg")).is_err());
+        assert!(Format::from_path(Path::new("x")).is_err());
+        assert_eq!(Format::from_path(Path::new("x.EXR")), Ok(Format::Exr));
+    }
+}

@@ -1,0 +1,420 @@
+//! Triangles, spheres and boxes in world space: intersection, surface points, area
+//! sampling and surface parameterization.
+
+use super::ray::{Aabb, Ray};
+use crate::scene::{Scene, ShapeKind};
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+/// One shape's geometry, after translation.
+#[derive(Clone, Copy, Debug)]
+pub enum Prim {
+    /// A triangle by its corners.
+    Triangle([Vec3; 3]),
+    /// A sphere.
+    Sphere {
+        /// Centre.
+        center: Vec3,
+        /// Radius.
+        radius: f32,
+    },
+    /// An axis-aligned box.
+    Box(Aabb),
+}
+
+/// What a triangle needs for shading: optional vertex normals and texture coordinates.
+#[derive(Clone, Copy, Debug)]
+pub struct TriangleShading {
+    /// Unit vertex normals, when the triangle interpolates them.
+    pub normals: Option<[Vec3; 3]>,
+    /// Vertex texture coordinates.
+    pub uv: [Vec2; 3],
+}
+
+/// The nearest hit of a ray: distance, shape, and barycentrics for triangles.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    /// Distance along the ray.
+    pub t: f32,
+    /// Shape index (as in the scene file).
+    pub prim: u32,
+    /// Barycentric weights of corners 1 and 2 (triangles only).
+    pub b: Vec2,
+}
+
+/// A point on a surface with everything shading needs.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePoint {
+    /// Position.
+    pub p: Vec3,
+    /// Unit geometric normal, pointing to the shape's "outside" (the normal side).
+    pub ng: Vec3,
+    /// Unit shading normal, in the same hemisphere as `ng`.
+    pub ns: Vec3,
+    /// Surface texture coordinates.
+    pub uv: Vec2,
+    /// Shape index.
+    pub prim: u32,
+}
+
+/// Per-ray constants of the watertight triangle test (Woop, Benthin and Wald 2013).
+#[derive(Clone, Copy, Debug)]
+pub struct RayPre {
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    s: Vec3,
+    /// 1 / direction, for slab tests.
+    pub inv_d: Vec3,
+}
+
+impl RayPre {
+    /// Precomputes the permutation and shear of `ray`.
+    pub fn new(ray: &Ray) -> RayPre {
+        let a = ray.d.abs();
+        let kz = if a.x > a.y {
+            if a.x > a.z { 0 } else { 2 }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if ray.d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let dz = ray.d[kz];
+        RayPre { kx, ky, kz, s: Vec3::new(ray.d[kx] / dz, ray.d[ky] / dz, 1.0 / dz), inv_d: ray.d.recip() }
+    }
+}
+
+/// Watertight ray-triangle test; returns distance and barycentrics of corners 1, 2.
+#[inline]
+pub fn intersect_triangle(p: &[Vec3; 3], ray: &Ray, pre: &RayPre) -> Option<(f32, Vec2)> {
+    let (kx, ky, kz, s) = (pre.kx, pre.ky, pre.kz, pre.s);
+    let a = p[0] - ray.o;
+    let b = p[1] - ray.o;
+    let c = p[2] - ray.o;
+    let ax = a[kx] - s.x * a[kz];
+    let ay = a[ky] - s.y * a[kz];
+    let bx = b[kx] - s.x * b[kz];
+    let by = b[ky] - s.y * b[kz];
+    let cx = c[kx] - s.x * c[kz];
+    let cy = c[ky] - s.y * c[kz];
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return None;
+    }
+    let t_scaled = s.z * (u * a[kz] + v * b[kz] + w * c[kz]);
+    let t = t_scaled / det;
+    if !(t > 0.0 && t < ray.t_max) {
+        return None;
+    }
+    Some((t, Vec2::new(v / det, w / det)))
+}
+
+/// Ray-sphere test, robust for far rays (Haines et al., Ray Tracing Gems ch. 7).
+#[inline]
+pub fn intersect_sphere(center: Vec3, radius: f32, ray: &Ray) -> Option<f32> {
+    let f = ray.o - center;
+    let b = f.dot(ray.d);
+    let c = f.length_squared() - radius * radius;
+    let l = f - b * ray.d;
+    let disc = radius * radius - l.length_squared();
+    if disc < 0.0 {
+        return None;
+    }
+    let q = -(b + disc.sqrt().copysign(b));
+    let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (c / q, q) };
+    let (t0, t1) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+    if t0 > 0.0 && t0 < ray.t_max {
+        Some(t0)
+    } else if t1 > 0.0 && t1 < ray.t_max {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+/// Ray-box slab test: the entry distance, or the exit distance from inside.
+#[inline]
+pub fn intersect_box(b: &Aabb, ray: &Ray, inv_d: Vec3) -> Option<f32> {
+    let t0 = (b.min - ray.o) * inv_d;
+    let t1 = (b.max - ray.o) * inv_d;
+    let near = t0.min(t1).max_element();
+    let far = t0.max(t1).min_element();
+    if near > far {
+        return None;
+    }
+    if near > 0.0 && near < ray.t_max {
+        Some(near)
+    } else if far > 0.0 && far < ray.t_max {
+        Some(far)
+    } else {
+        None
+    }
+}
+
+/// The face of a box a point lies on: 0..6 for -x, +x, -y, +y, -z, +z.
+pub fn box_face(b: &Aabb, p: Vec3) -> usize {
+    let c = b.center();
+    let half = (b.max - b.min) * 0.5;
+    let r = (p - c) / half;
+    let a = r.abs();
+    let axis = if a.x >= a.y && a.x >= a.z {
+        0
+    } else if a.y >= a.z {
+        1
+    } else {
+        2
+    };
+    axis * 2 + usize::from(r[axis] > 0.0)
+}
+
+/// Outward normal of box face `f` (see [`box_face`]).
+pub fn box_face_normal(f: usize) -> Vec3 {
+    let mut n = Vec3::ZERO;
+    n[f / 2] = if f % 2 == 1 { 1.0 } else { -1.0 };
+    n
+}
+
+/// (u, v) of a point on box face `f`: the face maps to the unit square as seen from
+/// outside, v up (+y on the side faces, -z on the top, +z on the bottom).
+pub fn box_face_uv(b: &Aabb, f: usize, p: Vec3) -> Vec2 {
+    let r = (p - b.min) / (b.max - b.min);
+    let (u, v) = match f {
+        0 => (r.z, r.y),       // -x: right is +z
+        1 => (1.0 - r.z, r.y), // +x: right is -z
+        2 => (r.x, r.z),       // -y: seen from below, up is +z
+        3 => (r.x, 1.0 - r.z), // +y: seen from above, up is -z
+        4 => (1.0 - r.x, r.y), // -z: right is -x
+        _ => (r.x, r.y),       // +z: right is +x
+    };
+    Vec2::new(u.clamp(0.0, 1.0), v.clamp(0.0, 1.0))
+}
+
+/// The point of box face `f` at (u, v); the inverse of [`box_face_uv`].
+pub fn box_face_point(b: &Aabb, f: usize, uv: Vec2) -> Vec3 {
+    let (u, v) = (uv.x, uv.y);
+    let r = match f {
+        0 => Vec3::new(0.0, v, u),
+        1 => Vec3::new(1.0, v, 1.0 - u),
+        2 => Vec3::new(u, 0.0, v),
+        3 => Vec3::new(u, 1.0, 1.0 - v),
+        4 => Vec3::new(1.0 - u, v, 0.0),
+        _ => Vec3::new(u, v, 1.0),
+    };
+    b.min + r * (b.max - b.min)
+}
+
+/// Area of box face `f`.
+pub fn box_face_area(b: &Aabb, f: usize) -> f32 {
+    let d = b.max - b.min;
+    match f / 2 {
+        0 => d.y * d.z,
+        1 => d.x * d.z,
+        _ => d.x * d.y,
+    }
+}
+
+/// Sphere texture coordinates of the unit direction `d` from the centre.
+pub fn sphere_uv(d: Vec3) -> Vec2 {
+    Vec2::new(0.5 + d.x.atan2(d.z) / (2.0 * PI), 0.5 + d.y.clamp(-1.0, 1.0).asin() / PI)
+}
+
+/// All shapes of a scene in world space, indexed by shape number.
+#[derive(Clone, Debug)]
+pub struct Geometry {
+    /// Shape geometry.
+    pub prims: Vec<Prim>,
+    /// Material of each shape.
+    pub material: Vec<u32>,
+    /// Shading data of each triangle, indexed like `prims` (unused for other shapes).
+    pub shading: Vec<TriangleShading>,
+}
+
+impl Geometry {
+    /// World-space geometry of every shape in `scene`.
+    pub fn new(scene: &Scene) -> Geometry {
+        let n = scene.shapes.len();
+        let mut prims = Vec::with_capacity(n);
+        let mut material = Vec::with_capacity(n);
+        let mut shading = Vec::with_capacity(n);
+        for s in &scene.shapes {
+            let t = s.translation;
+            let mut sh = TriangleShading { normals: None, uv: [Vec2::ZERO; 3] };
+            let prim = match s.kind {
+                ShapeKind::Sphere { center, radius } => Prim::Sphere { center: center + t, radius },
+                ShapeKind::Box { center, size } => {
+                    let c = center + t;
+                    Prim::Box(Aabb { min: c - size * 0.5, max: c + size * 0.5 })
+                }
+                ShapeKind::Triangle { vertices, interpolate_normals } => {
+                    let v = vertices.map(|i| scene.vertices[i as usize]);
+                    sh.uv = v.map(|v| Vec2::from(v.uv));
+                    if interpolate_normals {
+                        sh.normals = Some(v.map(|v| v.normal.normalize_or_zero()));
+                    }
+                    Prim::Triangle(v.map(|v| v.position + t))
+                }
+            };
+            prims.push(prim);
+            material.push(s.material);
+            shading.push(sh);
+        }
+        Geometry { prims, material, shading }
+    }
+
+    /// Bounds of shape `i`.
+    pub fn bounds(&self, i: usize) -> Aabb {
+        match self.prims[i] {
+            Prim::Triangle(p) => Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) },
+            Prim::Sphere { center, radius } => Aabb { min: center - radius, max: center + radius },
+            Prim::Box(b) => b,
+        }
+    }
+
+    /// Intersects shape `i` with the ray.
+    #[inline]
+    pub fn intersect(&self, i: u32, ray: &Ray, pre: &RayPre) -> Option<Hit> {
+        match &self.prims[i as usize] {
+            Prim::Triangle(p) => intersect_triangle(p, ray, pre).map(|(t, b)| Hit { t, prim: i, b }),
+            Prim::Sphere { center, radius } => {
+                intersect_sphere(*center, *radius, ray).map(|t| Hit { t, prim: i, b: Vec2::ZERO })
+            }
+            Prim::Box(b) => intersect_box(b, ray, pre.inv_d).map(|t| Hit { t, prim: i, b: Vec2::ZERO }),
+        }
+    }
+
+    /// The surface point of a hit.
+    pub fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
+        let i = hit.prim as usize;
+        match self.prims[i] {
+            Prim::Triangle(p) => self.triangle_point(i, &p, hit.b),
+            Prim::Sphere { center, radius } => {
+                let d = (ray.at(hit.t) - center).normalize();
+                SurfacePoint { p: center + d * radius, ng: d, ns: d, uv: sphere_uv(d), prim: hit.prim }
+            }
+            Prim::Box(b) => {
+                let p = ray.at(hit.t).clamp(b.min, b.max);
+                let f = box_face(&b, p);
+                let n = box_face_normal(f);
+                SurfacePoint { p, ng: n, ns: n, uv: box_face_uv(&b, f, p), prim: hit.prim }
+            }
+        }
+    }
+
+    /// The point of triangle `i` at barycentrics `b` (weights of corners 1 and 2).
+    pub fn triangle_point(&self, i: usize, p: &[Vec3; 3], b: Vec2) -> SurfacePoint {
+        let b0 = 1.0 - b.x - b.y;
+        let pos = p[0] * b0 + p[1] * b.x + p[2] * b.y;
+        let sh = &self.shading[i];
+        let mut ng = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        let mut ns = ng;
+        if let Some(n) = sh.normals {
+            let ni = (n[0] * b0 + n[1] * b.x + n[2] * b.y).normalize_or_zero();
+            if ni != Vec3::ZERO {
+                ns = ni;
+                // The interpolated normal defines the triangle's outside.
+                if ng.dot(ns) < 0.0 {
+                    ng = -ng;
+                }
+            }
+        }
+        let uv = sh.uv[0] * b0 + sh.uv[1] * b.x + sh.uv[2] * b.y;
+        SurfacePoint { p: pos, ng, ns, uv, prim: i as u32 }
+    }
+
+    /// Surface area of shape `i`.
+    pub fn area(&self, i: usize) -> f32 {
+        match self.prims[i] {
+            Prim::Triangle(p) => 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
+            Prim::Sphere { radius, .. } => 4.0 * PI * radius * radius,
+            Prim::Box(b) => 2.0 * b.half_area(),
+        }
+    }
+
+    /// A point uniformly distributed over the area of shape `i`; `u` in [0,1)^2.
+    pub fn sample_area(&self, i: usize, u: Vec2) -> SurfacePoint {
+        match self.prims[i] {
+            Prim::Triangle(p) => {
+                // Uniform barycentrics by the square-root warp.
+                let su = u.x.sqrt();
+                self.triangle_point(i, &p, Vec2::new(su * (1.0 - u.y), su * u.y))
+            }
+            Prim::Sphere { center, radius } => {
+                let d = crate::sampling::uniform_sphere(u);
+                SurfacePoint { p: center + d * radius, ng: d, ns: d, uv: sphere_uv(d), prim: i as u32 }
+            }
+            Prim::Box(b) => {
+                // Pick a face by area, then a uniform point on it.
+                let areas: [f32; 6] = std::array::from_fn(|f| box_face_area(&b, f));
+                let total: f32 = areas.iter().sum();
+                let mut x = u.x * total;
+                let mut f = 5;
+                for (k, a) in areas.iter().enumerate() {
+                    if x < *a {
+                        f = k;
+                        break;
+                    }
+                    x -= a;
+                }
+                let uu = (x / areas[f]).clamp(0.0, 1.0 - f32::EPSILON);
+                let p = box_face_point(&b, f, Vec2::new(uu, u.y));
+                let n = box_face_normal(f);
+                SurfacePoint { p, ng: n, ns: n, uv: box_face_uv(&b, f, p), prim: i as u32 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_uv_round_trips_on_every_face() {
+        let b = Aabb { min: Vec3::new(-1.0, 0.0, 2.0), max: Vec3::new(1.0, 3.0, 2.5) };
+        for f in 0..6 {
+            let uv = Vec2::new(0.3, 0.8);
+            let p = box_face_point(&b, f, uv);
+            assert_eq!(box_face(&b, p), f);
+            assert!((box_face_uv(&b, f, p) - uv).length() < 1e-5, "face {f}");
+        }
+    }
+
+    #[test]
+    fn watertight_edge_is_hit_by_one_of_two_triangles() {
+        let p = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ];
+        let t1 = [p[0], p[1], p[2]];
+        let t2 = [p[0], p[2], p[3]];
+        for k in 0..1000 {
+            let x = k as f32 / 1000.0;
+            let ray = Ray::new(Vec3::new(x, x, 1.0), Vec3::new(0.0, 0.0, -1.0));
+            let pre = RayPre::new(&ray);
+            let hits = intersect_triangle(&t1, &ray, &pre).is_some() as u32
+                + intersect_triangle(&t2, &ray, &pre).is_some() as u32;
+            assert!(hits >= 1, "ray through the shared edge at {x} missed both");
+        }
+    }
+
+    #[test]
+    fn sphere_hit_from_inside_and_outside() {
+        let r = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z);
+        assert!((intersect_sphere(Vec3::ZERO, 1.0, &r).unwrap() - 4.0).abs() < 1e-5);
+        let r = Ray::new(Vec3::ZERO, Vec3::Z);
+        assert!((intersect_sphere(Vec3::ZERO, 1.0, &r).unwrap() - 1.0).abs() < 1e-5);
+    }
+}

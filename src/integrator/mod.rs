@@ -1,0 +1,53 @@
+//! Light-transport algorithms. Each estimates the radiance arriving through one camera
+//! sample, over the shared scene queries of [`World`].
+
+pub mod path;
+
+use crate::geometry::Ray;
+use crate::sampler::Rng;
+use crate::scene::Rgb;
+use crate::world::World;
+use glam::Vec2;
+
+/// A contribution to a pixel other than the one being sampled (light paths that reach
+/// the camera).
+#[derive(Clone, Copy, Debug)]
+pub struct Splat {
+    /// Image position in pixels.
+    pub film: Vec2,
+    /// Value to add, already divided by nothing: the image adds splats / spp.
+    pub value: Rgb,
+}
+
+/// Per-thread counters, summed for statistics.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Counters {
+    /// Rays traced (closest-hit and shadow).
+    pub rays: u64,
+    /// Samples whose value was not finite and was dropped.
+    pub dropped: u64,
+}
+
+impl std::ops::AddAssign for Counters {
+    fn add_assign(&mut self, o: Counters) {
+        self.rays += o.rays;
+        self.dropped += o.dropped;
+    }
+}
+
+/// What one camera sample needs besides the world: its random stream, a place for
+/// splats and the counters.
+pub struct SampleContext<'a> {
+    /// This sample's random numbers.
+    pub rng: &'a mut Rng,
+    /// Splats produced by this sample.
+    pub splats: &'a mut Vec<Splat>,
+    /// Counters.
+    pub counters: &'a mut Counters,
+}
+
+/// A camera-side estimator.
+pub trait Integrator: Sync {
+    /// Radiance arriving along the primary ray `ray` (its origin is on the lens).
+    fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb;
+}

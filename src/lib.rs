@@ -1,0 +1,23 @@
+//! A physically based renderer for the Rayfile scene format.
+//!
+//! The pipeline: [`scene::load`] reads and validates a file; [`world::World`] builds
+//! the geometry, hierarchy, lights and camera; an [`integrator`] estimates radiance per
+//! camera sample; [`render`] drives it over the image into a [`film::Film`]; and
+//! [`film::Image`] writes PNG, EXR or PFM files.
+
+// `!(a > b)` is how this code says "not greater, or NaN": deliberate, not a slip.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod camera;
+pub mod film;
+pub mod geometry;
+pub mod integrator;
+pub mod light;
+pub mod material;
+pub mod metrics;
+pub mod render;
+pub mod sampler;
+pub mod sampling;
+pub mod scene;
+pub mod session;
+pub mod world;

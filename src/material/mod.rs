@@ -1,0 +1,317 @@
+//! The material model of the format as a BSDF with `eval`, `sample` and `pdf`.
+//!
+//! For a hit on the side the shape's normal points to, the surface coefficients
+//! (D, S, n) apply, otherwise the internal ones. With kt the transmission share:
+//!
+//! ```text
+//! f = (1 - kt) [ D/pi + S Phong_n(mirror) ]
+//!   +      kt  [ rd/pi (other hemisphere) + rs (F Phong_rn(mirror) + (1 - F) Phong_rn(refracted)) ]
+//! ```
+//!
+//! Phong_n = (n + 2) / (2 pi) cos^n(alpha) is the normalized modified Phong lobe; an
+//! exponent of at least [`DELTA_EXPONENT`] makes the lobe a perfect (delta) mirror or
+//! refraction. All directions point away from the surface; `wo` is the direction the
+//! path came from, `wi` the one it goes to.
+
+pub mod fresnel;
+pub mod texture;
+
+use crate::geometry::SurfacePoint;
+use crate::sampling::{self, Frame};
+use crate::scene::{DELTA_EXPONENT, Material, Rgb};
+use glam::{Vec2, Vec3};
+use std::f32::consts::{FRAC_1_PI, PI};
+use texture::Texture;
+
+/// Which quantity a path carries: radiance (camera paths) or importance (light paths).
+/// Refraction scales radiance by 1/eta^2 and importance not at all (Veach, ch. 5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TransportMode {
+    /// Paths from the camera.
+    Radiance,
+    /// Paths from the lights.
+    Importance,
+}
+
+/// A sampled direction.
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfSample {
+    /// The new direction (world space, unit).
+    pub wi: Vec3,
+    /// BSDF value for (wo, wi); for delta lobes, the lobe's weight divided by |cos|.
+    pub f: Rgb,
+    /// Density of `wi` (solid angle); for delta lobes, the discrete probability.
+    pub pdf: f32,
+    /// Whether a delta lobe was sampled (no other strategy can find `wi`).
+    pub delta: bool,
+    /// Whether `wi` crosses the surface.
+    pub transmitted: bool,
+}
+
+/// The BSDF at one surface point, for one side.
+#[derive(Clone, Copy, Debug)]
+pub struct Bsdf {
+    /// Shading frame, its normal on the side the path arrived from.
+    frame: Frame,
+    /// Geometric normal on the side the path arrived from.
+    ng: Vec3,
+    diffuse: Rgb,
+    specular: Rgb,
+    exponent: f32,
+    trans_diffuse: Rgb,
+    trans_specular: Rgb,
+    trans_exponent: f32,
+    /// n_other_side / n_this_side.
+    eta: f32,
+    /// Lobe selection probabilities: diffuse, specular, diffuse transmission, dielectric.
+    prob: [f32; 4],
+}
+
+fn average(c: Rgb) -> f32 {
+    (c.x + c.y + c.z) / 3.0
+}
+
+fn phong(cos_a: f32, n: f32) -> f32 {
+    if cos_a <= 0.0 { 0.0 } else { (n + 2.0) / (2.0 * PI) * cos_a.powf(n) }
+}
+
+impl Bsdf {
+    /// The BSDF of `material` at `sp`, for a path arriving from direction `wo`.
+    pub fn new(material: &Material, textures: &[Texture], sp: &SurfacePoint, wo: Vec3) -> Bsdf {
+        let outside = wo.dot(sp.ng) >= 0.0;
+        let side = if outside { &material.surface } else { &material.internal };
+        let sign = if outside { 1.0 } else { -1.0 };
+        let mut d = side.diffuse;
+        if let Some(t) = material.texture.and_then(|t| textures.get(t as usize)) {
+            d *= t.lookup(sp.uv.x, sp.uv.y);
+        }
+        let kt = material.kt;
+        let diffuse = (1.0 - kt) * d;
+        let specular = (1.0 - kt) * side.specular;
+        let trans_diffuse = kt * material.transmit_diffuse;
+        let trans_specular = kt * material.transmit_specular;
+        let w = [average(diffuse), average(specular), average(trans_diffuse), average(trans_specular)];
+        let total: f32 = w.iter().sum();
+        let prob = if total > 0.0 { w.map(|x| x / total) } else { [0.0; 4] };
+        Bsdf {
+            frame: Frame::new(sp.ns * sign),
+            ng: sp.ng * sign,
+            diffuse,
+            specular,
+            exponent: side.exponent,
+            trans_diffuse,
+            trans_specular,
+            trans_exponent: material.transmit_exponent,
+            eta: if outside { material.ior } else { 1.0 / material.ior },
+            prob,
+        }
+    }
+
+    /// The shading normal on the side the path arrived from.
+    pub fn normal(&self) -> Vec3 {
+        self.frame.n
+    }
+
+    /// Whether every lobe is a delta lobe (next-event estimation is pointless).
+    pub fn is_delta_only(&self) -> bool {
+        self.non_delta_weight() == 0.0
+    }
+
+    fn non_delta_weight(&self) -> f32 {
+        let mut w = self.prob[0] + self.prob[2];
+        if self.exponent < DELTA_EXPONENT {
+            w += self.prob[1];
+        }
+        if self.trans_exponent < DELTA_EXPONENT {
+            w += self.prob[3];
+        }
+        w
+    }
+
+    /// Whether the surface scatters at all.
+    pub fn is_black(&self) -> bool {
+        self.prob == [0.0; 4]
+    }
+
+    /// The diffuse reflection colour (1-kt) D of this side, as depositories use it.
+    pub fn diffuse_reflectance(&self) -> Rgb {
+        self.diffuse
+    }
+
+    fn local(&self, w: Vec3) -> Vec3 {
+        Vec3::new(w.dot(self.frame.s), w.dot(self.frame.t), w.dot(self.frame.n))
+    }
+
+    /// Local wo, kept just above the surface when a shading normal tilts it below.
+    fn local_wo(&self, wo: Vec3) -> Vec3 {
+        let mut l = self.local(wo);
+        if l.z < 1e-6 {
+            l.z = 1e-6;
+            l = l.normalize();
+        }
+        l
+    }
+
+    /// Fresnel reflectance for `wo` and the refracted direction (None: total internal
+    /// reflection).
+    fn dielectric(&self, wo: Vec3) -> (f32, Option<Vec3>) {
+        let t = fresnel::refract(wo, self.eta);
+        let f = if t.is_some() { fresnel::dielectric(wo.z, self.eta) } else { 1.0 };
+        (f, t)
+    }
+
+    fn transmit_scale(&self, mode: TransportMode) -> f32 {
+        match mode {
+            TransportMode::Radiance => 1.0 / (self.eta * self.eta),
+            TransportMode::Importance => 1.0,
+        }
+    }
+
+    /// The non-delta part of f(wo, wi) (world directions), without the cosine.
+    pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb {
+        let reflect = wi.dot(self.ng) > 0.0;
+        let lo = self.local_wo(wo);
+        let li = self.local(wi);
+        if reflect {
+            if li.z <= 0.0 {
+                return Rgb::ZERO;
+            }
+            let mut f = self.diffuse * FRAC_1_PI;
+            let cos_a = li.dot(fresnel::reflect(lo));
+            if self.exponent < DELTA_EXPONENT && self.prob[1] > 0.0 {
+                f += self.specular * phong(cos_a, self.exponent);
+            }
+            if self.trans_exponent < DELTA_EXPONENT && self.prob[3] > 0.0 {
+                let (fr, _) = self.dielectric(lo);
+                f += self.trans_specular * (fr * phong(cos_a, self.trans_exponent));
+            }
+            f
+        } else {
+            if li.z >= 0.0 {
+                return Rgb::ZERO;
+            }
+            let mut f = self.trans_diffuse * FRAC_1_PI;
+            if self.trans_exponent < DELTA_EXPONENT && self.prob[3] > 0.0 {
+                let (fr, t) = self.dielectric(lo);
+                if let Some(t) = t {
+                    f += self.trans_specular
+                        * ((1.0 - fr) * phong(li.dot(t), self.trans_exponent) * self.transmit_scale(mode));
+                }
+            }
+            f
+        }
+    }
+
+    /// Density with which [`Bsdf::sample`] picks `wi` through a non-delta lobe.
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        let reflect = wi.dot(self.ng) > 0.0;
+        let lo = self.local_wo(wo);
+        let li = self.local(wi);
+        let glossy_t = self.trans_exponent < DELTA_EXPONENT && self.prob[3] > 0.0;
+        if reflect {
+            if li.z <= 0.0 {
+                return 0.0;
+            }
+            let cos_a = li.dot(fresnel::reflect(lo));
+            let mut p = self.prob[0] * li.z * FRAC_1_PI;
+            if self.exponent < DELTA_EXPONENT {
+                p += self.prob[1] * sampling::phong_lobe_pdf(cos_a, self.exponent);
+            }
+            if glossy_t {
+                let (fr, _) = self.dielectric(lo);
+                p += self.prob[3] * fr * sampling::phong_lobe_pdf(cos_a, self.trans_exponent);
+            }
+            p
+        } else {
+            if li.z >= 0.0 {
+                return 0.0;
+            }
+            let mut p = self.prob[2] * -li.z * FRAC_1_PI;
+            if glossy_t {
+                let (fr, t) = self.dielectric(lo);
+                if let Some(t) = t {
+                    p += self.prob[3] * (1.0 - fr) * sampling::phong_lobe_pdf(li.dot(t), self.trans_exponent);
+                }
+            }
+            p
+        }
+    }
+
+    /// Samples a direction: `u_lobe` picks the lobe, `u` the direction within it.
+    pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+        let lo = self.local_wo(wo);
+        let mut x = u_lobe;
+        let mut lobe = 3;
+        for (k, p) in self.prob.iter().enumerate() {
+            if x < *p {
+                lobe = k;
+                break;
+            }
+            x -= p;
+        }
+        if self.prob[lobe] == 0.0 {
+            return None;
+        }
+        let (fr, t) = self.dielectric(lo);
+        // The Fresnel term picks reflection or refraction of the dielectric lobe.
+        let choose_reflect = t.is_none() || x / self.prob[3] < fr;
+        // A lobe's sample on the wrong side of the surface fails: `pdf` counts each lobe
+        // only on its own side, so the density of the samples made is exactly `pdf`.
+        let non_delta = |li: Vec3| -> Option<BsdfSample> {
+            let wi = self.frame.to_world(li);
+            let reflect_lobe = lobe <= 1 || (lobe == 3 && choose_reflect);
+            if reflect_lobe != (li.z > 0.0) || reflect_lobe != (wi.dot(self.ng) > 0.0) {
+                return None;
+            }
+            let pdf = self.pdf(wo, wi);
+            if pdf <= 0.0 {
+                return None;
+            }
+            Some(BsdfSample {
+                wi,
+                f: self.eval(wo, wi, mode),
+                pdf,
+                delta: false,
+                transmitted: wi.dot(self.ng) < 0.0,
+            })
+        };
+        let delta = |li: Vec3, weight: Rgb, pdf: f32| -> Option<BsdfSample> {
+            let wi = self.frame.to_world(li);
+            let transmitted = li.z < 0.0;
+            // A shading normal can bend a delta direction to the wrong geometric side.
+            if transmitted != (wi.dot(self.ng) < 0.0) || li.z == 0.0 || pdf <= 0.0 {
+                return None;
+            }
+            Some(BsdfSample { wi, f: weight / li.z.abs(), pdf, delta: true, transmitted })
+        };
+        match lobe {
+            0 => non_delta(sampling::cosine_hemisphere(u)),
+            1 => {
+                let r = fresnel::reflect(lo);
+                if self.exponent >= DELTA_EXPONENT {
+                    delta(r, self.specular * self.prob[1], self.prob[1])
+                } else {
+                    non_delta(Frame::new(r).to_world(sampling::phong_lobe(u, self.exponent)))
+                }
+            }
+            2 => {
+                let l = sampling::cosine_hemisphere(u);
+                non_delta(Vec3::new(l.x, l.y, -l.z))
+            }
+            _ => {
+                let axis = if choose_reflect { fresnel::reflect(lo) } else { t.expect("refraction exists") };
+                if self.trans_exponent >= DELTA_EXPONENT {
+                    let (share, scale) =
+                        if choose_reflect { (fr, 1.0) } else { (1.0 - fr, self.transmit_scale(mode)) };
+                    let p = self.prob[3] * share;
+                    delta(axis, self.trans_specular * (p * scale), p)
+                } else {
+                    non_delta(Frame::new(axis).to_world(sampling::phong_lobe(u, self.trans_exponent)))
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

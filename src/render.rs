@@ -1,0 +1,142 @@
+//! Drives an integrator over the image: tiles in parallel, samples in passes, with
+//! progress and counters. Every sample's random stream derives from (seed, pixel,
+//! sample index), and the film sums exactly, so any thread count gives the same image.
+
+use crate::film::{Film, to_fixed};
+use crate::integrator::{Counters, Integrator, SampleContext, Splat};
+use crate::sampler::Rng;
+use crate::world::World;
+use glam::Vec2;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// A tile's pixel sums (index, fixed-point sum), its splats and its counters.
+type TileResult = (Vec<(usize, [i128; 3])>, Vec<Splat>, Counters);
+
+/// Tile edge in pixels: small enough to balance two cores to the end of a pass.
+pub const TILE: u32 = 16;
+
+/// The accumulated result of camera passes.
+#[derive(Clone, Debug)]
+pub struct Accumulator {
+    /// Per-pixel sums of camera samples.
+    pub film: Film,
+    /// Sums of splats (light paths reaching the camera), divided by spp at the end.
+    pub splats: Film,
+    /// Samples per pixel taken so far.
+    pub samples: u64,
+    /// Counters.
+    pub counters: Counters,
+}
+
+impl Accumulator {
+    /// An empty accumulator for a `width x height` image.
+    pub fn new(width: u32, height: u32) -> Accumulator {
+        Accumulator {
+            film: Film::new(width, height),
+            splats: Film::new(width, height),
+            samples: 0,
+            counters: Counters::default(),
+        }
+    }
+
+    /// The image so far: camera samples' mean plus splats / spp.
+    pub fn image(&self) -> crate::film::Image {
+        let mut f = self.film.clone();
+        f.merge(&self.splats);
+        f.image(self.samples as f64)
+    }
+}
+
+/// Image position of sample `s` of pixel (x, y): the sample's stratum (N samples per
+/// cell, SW x SH cells) jittered by two random numbers.
+#[inline]
+pub fn film_position(world: &World, x: u32, y: u32, s: u64, rng: &mut Rng) -> Vec2 {
+    let st = &world.settings;
+    let cell = s / st.samples_per_cell as u64;
+    let cells = st.strata_x as u64 * st.strata_y as u64;
+    let cell = cell % cells;
+    let (cx, cy) = ((cell % st.strata_x as u64) as f32, (cell / st.strata_x as u64) as f32);
+    let j = rng.uniform2();
+    Vec2::new(x as f32 + (cx + j.x) / st.strata_x as f32, y as f32 + (cy + j.y) / st.strata_y as f32)
+}
+
+/// Renders samples `samples` (indices into each pixel's sequence) of every pixel and
+/// adds them to `acc`. `progress` advances by one per tile.
+pub fn render_pass(
+    world: &World,
+    integrator: &dyn Integrator,
+    seed: u64,
+    samples: Range<u64>,
+    acc: &mut Accumulator,
+    progress: &ProgressBar,
+) {
+    let (w, h) = (world.camera.width, world.camera.height);
+    let tiles_x = w.div_ceil(TILE);
+    let tiles: Vec<(u32, u32)> =
+        (0..h.div_ceil(TILE)).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
+    // Each tile sums its pixels' samples in fixed point; integer sums make the order
+    // in which tiles finish irrelevant.
+    let results: Vec<TileResult> = tiles
+        .par_iter()
+        .map(|&(tx, ty)| {
+            let mut counters = Counters::default();
+            let mut splats = Vec::new();
+            let mut sums = Vec::with_capacity((TILE * TILE) as usize);
+            for y in ty * TILE..((ty + 1) * TILE).min(h) {
+                for x in tx * TILE..((tx + 1) * TILE).min(w) {
+                    let index = (y * w + x) as usize;
+                    let mut sum = [0i128; 3];
+                    for s in samples.clone() {
+                        let mut rng = Rng::new(seed, index as u64, s);
+                        let film = film_position(world, x, y, s, &mut rng);
+                        let ray = world.camera.generate_ray(film, rng.uniform2());
+                        let mut ctx =
+                            SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut counters };
+                        let v = integrator.radiance(world, ray, &mut ctx);
+                        match to_fixed(v) {
+                            Some(f) => (0..3).for_each(|c| sum[c] += f[c]),
+                            None => counters.dropped += 1,
+                        }
+                    }
+                    sums.push((index, sum));
+                }
+            }
+            progress.inc(1);
+            (sums, splats, counters)
+        })
+        .collect();
+    for (sums, splats, counters) in results {
+        for (index, v) in sums {
+            let px = &mut acc.film.sum[index];
+            (0..3).for_each(|c| px[c] += v[c]);
+        }
+        for s in splats {
+            let (x, y) = (s.film.x as u32, s.film.y as u32);
+            if x < w && y < h && !acc.splats.add((y * w + x) as usize, s.value) {
+                acc.counters.dropped += 1;
+            }
+        }
+        acc.counters += counters;
+    }
+    acc.samples += samples.end - samples.start;
+}
+
+/// A progress bar on stderr when it is a terminal and `show` is set; hidden otherwise.
+pub fn progress_bar(len: u64, message: &str, show: bool) -> ProgressBar {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg:>10} [{bar:40}] {percent:>3}% {elapsed_precise} ETA {eta_precise}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(message.to_string());
+    bar
+}

@@ -1,0 +1,174 @@
+//! Warps from the unit square to directions and points, with their densities.
+
+use glam::{Vec2, Vec3};
+use std::f32::consts::{FRAC_PI_4, PI};
+
+/// Uniform direction on the unit sphere; density 1 / (4 pi).
+pub fn uniform_sphere(u: Vec2) -> Vec3 {
+    let z = 1.0 - 2.0 * u.x;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+/// Uniform point on the unit disk, by Shirley and Chiu's concentric map.
+pub fn concentric_disk(u: Vec2) -> Vec2 {
+    let o = 2.0 * u - Vec2::ONE;
+    if o.x == 0.0 && o.y == 0.0 {
+        return Vec2::ZERO;
+    }
+    let (r, theta) = if o.x.abs() > o.y.abs() {
+        (o.x, FRAC_PI_4 * (o.y / o.x))
+    } else {
+        (o.y, std::f32::consts::FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y))
+    };
+    Vec2::new(r * theta.cos(), r * theta.sin())
+}
+
+/// Cosine-weighted direction about +z; density cos(theta) / pi.
+pub fn cosine_hemisphere(u: Vec2) -> Vec3 {
+    let d = concentric_disk(u);
+    Vec3::new(d.x, d.y, (1.0 - d.length_squared()).max(0.0).sqrt())
+}
+
+/// Direction about +z with density (n + 1) / (2 pi) cos^n(theta): the Phong lobe.
+pub fn phong_lobe(u: Vec2, n: f32) -> Vec3 {
+    let cos_t = u.x.powf(1.0 / (n + 1.0));
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
+}
+
+/// Density of [`phong_lobe`] for a direction at cosine `cos_t` to the lobe axis.
+pub fn phong_lobe_pdf(cos_t: f32, n: f32) -> f32 {
+    if cos_t <= 0.0 { 0.0 } else { (n + 1.0) / (2.0 * PI) * cos_t.powf(n) }
+}
+
+/// Uniform direction in the cone of half-angle acos(`cos_max`) about +z.
+pub fn uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
+    let cos_t = 1.0 - u.x * (1.0 - cos_max);
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
+}
+
+/// An orthonormal basis with `n` as its third axis (Duff et al. 2017).
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    /// First tangent.
+    pub s: Vec3,
+    /// Second tangent.
+    pub t: Vec3,
+    /// The axis.
+    pub n: Vec3,
+}
+
+impl Frame {
+    /// A frame about the unit vector `n`.
+    pub fn new(n: Vec3) -> Frame {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        Frame {
+            s: Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+            t: Vec3::new(b, sign + n.y * n.y * a, -n.y),
+            n,
+        }
+    }
+
+    /// World direction of local `v`.
+    pub fn to_world(&self, v: Vec3) -> Vec3 {
+        self.s * v.x + self.t * v.y + self.n * v.z
+    }
+}
+
+/// Power heuristic (beta = 2) weight of a strategy with density `a` against `b`.
+pub fn power_heuristic(a: f32, b: f32) -> f32 {
+    if a.is_infinite() {
+        return 1.0;
+    }
+    let (a2, b2) = (a * a, b * b);
+    if a2 + b2 == 0.0 { 0.0 } else { a2 / (a2 + b2) }
+}
+
+/// A discrete distribution over items with given weights, sampled by its CDF.
+#[derive(Clone, Debug, Default)]
+pub struct Distribution1D {
+    cdf: Vec<f64>,
+    total: f64,
+}
+
+impl Distribution1D {
+    /// A distribution proportional to `weights` (non-negative).
+    pub fn new(weights: impl IntoIterator<Item = f64>) -> Distribution1D {
+        let mut cdf = Vec::new();
+        let mut total = 0.0;
+        for w in weights {
+            total += w.max(0.0);
+            cdf.push(total);
+        }
+        Distribution1D { cdf, total }
+    }
+
+    /// Sum of the weights.
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+
+    /// Probability of item `i`.
+    pub fn pmf(&self, i: usize) -> f32 {
+        if self.total <= 0.0 {
+            return 0.0;
+        }
+        let prev = if i == 0 { 0.0 } else { self.cdf[i - 1] };
+        ((self.cdf[i] - prev) / self.total) as f32
+    }
+
+    /// An item for `u` in [0, 1), and its probability; None when all weights are zero.
+    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
+        if self.total <= 0.0 {
+            return None;
+        }
+        let x = u as f64 * self.total;
+        let i = self.cdf.partition_point(|&c| c <= x).min(self.cdf.len() - 1);
+        Some((i, self.pmf(i)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_is_orthonormal() {
+        for n in [Vec3::X, Vec3::NEG_Z, Vec3::new(0.3, -0.4, 0.866).normalize(), Vec3::new(0.0, 0.0, -1.0)] {
+            let f = Frame::new(n);
+            assert!(f.s.dot(f.t).abs() < 1e-5 && f.s.dot(f.n).abs() < 1e-5 && f.t.dot(f.n).abs() < 1e-5);
+            assert!((f.s.length() - 1.0).abs() < 1e-5 && (f.t.length() - 1.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn phong_pdf_integrates_to_one() {
+        for n in [0.0f32, 1.0, 10.0, 200.0] {
+            // Integrate over the hemisphere in theta: 2 pi sin(theta) pdf d theta.
+            let steps = 200_000;
+            let mut sum = 0.0f64;
+            for k in 0..steps {
+                let th = (k as f64 + 0.5) / steps as f64 * std::f64::consts::FRAC_PI_2;
+                sum += 2.0 * std::f64::consts::PI * th.sin() * phong_lobe_pdf(th.cos() as f32, n) as f64;
+            }
+            sum *= std::f64::consts::FRAC_PI_2 / steps as f64;
+            assert!((sum - 1.0).abs() < 1e-3, "n = {n}: {sum}");
+        }
+    }
+
+    #[test]
+    fn distribution_samples_by_weight() {
+        let d = Distribution1D::new([1.0, 0.0, 3.0]);
+        assert_eq!(d.sample(0.1).unwrap().0, 0);
+        assert_eq!(d.sample(0.3).unwrap().0, 2);
+        assert!((d.pmf(2) - 0.75).abs() < 1e-6);
+        assert_eq!(d.pmf(1), 0.0);
+    }
+}

@@ -1,0 +1,115 @@
+//! The scene as the integrators query it: geometry with its hierarchy, materials,
+//! textures, lights and camera, with the queries every integrator shares.
+
+use crate::camera::Camera;
+use crate::geometry::{Bvh, Geometry, Ray, SurfacePoint, offset_origin};
+use crate::light::Lights;
+use crate::material::Bsdf;
+use crate::material::texture::Texture;
+use crate::scene::{LoadedScene, Material, Rgb, Settings};
+use glam::Vec3;
+
+/// How paths end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathSettings {
+    /// Largest number of scattering events in a path.
+    pub max_depth: u32,
+    /// Probability of ending a path after each scattering event.
+    pub russian_roulette: f32,
+}
+
+/// Without `#russian`, paths stop after this many scattering events.
+pub const DEFAULT_MAX_DEPTH: u32 = 16;
+/// With `#russian`, roulette ends paths; this cap only bounds the work per path.
+pub const ROULETTE_MAX_DEPTH: u32 = 1024;
+
+impl PathSettings {
+    /// The scene's roulette, and the depth limit given on the command line (if any).
+    pub fn new(settings: &Settings, max_depth: Option<u32>) -> PathSettings {
+        let rr = settings.russian_roulette.unwrap_or(0.0);
+        let default = if rr > 0.0 { ROULETTE_MAX_DEPTH } else { DEFAULT_MAX_DEPTH };
+        PathSettings { max_depth: max_depth.unwrap_or(default), russian_roulette: rr }
+    }
+}
+
+/// Everything an integrator needs to trace paths.
+pub struct World {
+    /// Shapes in world space.
+    pub geometry: Geometry,
+    /// Acceleration structure over them.
+    pub bvh: Bvh,
+    /// Materials, by index.
+    pub materials: Vec<Material>,
+    /// Decoded textures, by index.
+    pub textures: Vec<Texture>,
+    /// Emitters.
+    pub lights: Lights,
+    /// The camera at the output resolution.
+    pub camera: Camera,
+    /// Scene settings (sampling, integrator).
+    pub settings: Settings,
+    /// Depth and roulette.
+    pub path: PathSettings,
+}
+
+impl World {
+    /// Builds the world of a loaded scene at `width x height`.
+    pub fn new(loaded: &LoadedScene, width: u32, height: u32, path: PathSettings) -> World {
+        let scene = &loaded.scene;
+        let geometry = Geometry::new(scene);
+        let bvh = Bvh::build(&geometry);
+        let lights = Lights::new(&geometry, &scene.materials);
+        let camera = Camera::new(&scene.camera, scene.settings.depth_of_field, width, height);
+        World {
+            geometry,
+            bvh,
+            materials: scene.materials.clone(),
+            textures: loaded.textures.clone(),
+            lights,
+            camera,
+            settings: scene.settings.clone(),
+            path,
+        }
+    }
+
+    /// The nearest surface along the ray.
+    pub fn intersect(&self, ray: &Ray) -> Option<SurfacePoint> {
+        let hit = self.bvh.intersect(&self.geometry, ray)?;
+        Some(self.geometry.surface_point(ray, &hit))
+    }
+
+    /// Whether the segment between two surface points is blocked. Both ends are moved
+    /// off their surfaces toward each other.
+    pub fn occluded(&self, a: &SurfacePoint, b: &SurfacePoint) -> bool {
+        let d = b.p - a.p;
+        let o = offset_origin(a.p, a.ng, d);
+        let t = offset_origin(b.p, b.ng, -d);
+        let w = t - o;
+        let len = w.length();
+        if !(len > 0.0) {
+            return false;
+        }
+        let ray = Ray { o, d: w / len, t_max: len * (1.0 - 1e-5) };
+        self.bvh.occluded(&self.geometry, &ray)
+    }
+
+    /// A ray leaving surface point `sp` in direction `d`.
+    pub fn spawn(&self, sp: &SurfacePoint, d: Vec3) -> Ray {
+        Ray::new(offset_origin(sp.p, sp.ng, d), d)
+    }
+
+    /// The material of the shape at `sp`.
+    pub fn material(&self, sp: &SurfacePoint) -> &Material {
+        &self.materials[self.geometry.material[sp.prim as usize] as usize]
+    }
+
+    /// The BSDF at `sp` for a path arriving from `wo` (pointing away from the surface).
+    pub fn bsdf(&self, sp: &SurfacePoint, wo: Vec3) -> Bsdf {
+        Bsdf::new(self.material(sp), &self.textures, sp, wo)
+    }
+
+    /// Radiance emitted at `sp` toward `w`.
+    pub fn emitted(&self, sp: &SurfacePoint, w: Vec3) -> Rgb {
+        self.lights.emitted(sp, w)
+    }
+}
