@@ -63,6 +63,9 @@ struct RenderArgs {
     /// Write timings, counts and settings as JSON.
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Write every shape's depository (backward integrators) as PFM images into DIR.
+    #[arg(long, value_name = "DIR")]
+    dump_depositories: Option<PathBuf>,
     /// No progress bar, no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -187,6 +190,7 @@ fn render(args: RenderArgs) -> Result<(), String> {
         seed: args.seed,
         threads: args.threads,
         progress: !args.quiet,
+        dump_depositories: args.dump_depositories.clone(),
     };
     let (image, stats) =
         session::render(&loaded, &opts).map_err(|e| format!("{}: error: {e}", args.scene.display()))?;
@@ -215,20 +219,28 @@ fn render(args: RenderArgs) -> Result<(), String> {
 }
 
 fn stats_json(s: &RenderStats, parse_seconds: f64) -> String {
-    format!(
-        "{{\n  \"parse_seconds\": {parse_seconds:.6},\n  \"bvh_seconds\": {:.6},\n  \"render_seconds\": {:.6},\n  \"samples_per_pixel\": {},\n  \"samples\": {},\n  \"rays\": {},\n  \"dropped_samples\": {},\n  \"settings\": {{\n    \"width\": {},\n    \"height\": {},\n    \"integrator\": \"{}\",\n    \"max_depth\": {},\n    \"russian_roulette\": {},\n    \"seed\": {},\n    \"threads\": {}\n  }}\n}}\n",
-        s.bvh_seconds,
-        s.render_seconds,
-        s.samples_per_pixel,
-        s.samples,
-        s.rays,
-        s.dropped,
-        s.width,
-        s.height,
-        s.integrator,
-        s.max_depth,
-        s.russian_roulette,
-        s.seed,
-        s.threads
-    )
+    let fields = [
+        ("parse_seconds", format!("{parse_seconds:.6}")),
+        ("bvh_seconds", format!("{:.6}", s.bvh_seconds)),
+        ("render_seconds", format!("{:.6}", s.render_seconds)),
+        ("samples_per_pixel", s.samples_per_pixel.to_string()),
+        ("samples", s.samples.to_string()),
+        ("rays", s.rays.to_string()),
+        ("light_paths", s.light_paths.to_string()),
+        ("deposits", s.deposits.to_string()),
+        ("dropped_samples", s.dropped.to_string()),
+    ];
+    let settings = [
+        ("width", s.width.to_string()),
+        ("height", s.height.to_string()),
+        ("integrator", format!("\"{}\"", s.integrator)),
+        ("max_depth", s.max_depth.to_string()),
+        ("russian_roulette", s.russian_roulette.to_string()),
+        ("seed", s.seed.to_string()),
+        ("threads", s.threads.to_string()),
+    ];
+    let join = |f: &[(&str, String)], indent: &str| {
+        f.iter().map(|(k, v)| format!("{indent}\"{k}\": {v}")).collect::<Vec<_>>().join(",\n")
+    };
+    format!("{{\n{},\n  \"settings\": {{\n{}\n  }}\n}}\n", join(&fields, "  "), join(&settings, "    "))
 }

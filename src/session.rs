@@ -3,7 +3,11 @@
 
 use crate::film::Image;
 use crate::integrator::Integrator;
-use crate::integrator::path::PathTracer;
+use crate::integrator::backward::{
+    BackwardCamera, CausticMaps, DepositMode, LightPassStats, light_jobs, light_pass, memory_bound,
+};
+use crate::integrator::depository::Depositories;
+use crate::integrator::path::{CausticLookup, PathTracer};
 use crate::render::{Accumulator, progress_bar, render_pass};
 use crate::scene::{IntegratorKind, LoadedScene, check_image_memory};
 use crate::world::{PathSettings, World};
@@ -28,6 +32,8 @@ pub struct RenderOptions {
     pub threads: Option<usize>,
     /// Show progress bars (when stderr is a terminal).
     pub progress: bool,
+    /// Write every shape's depository as an image into this folder.
+    pub dump_depositories: Option<std::path::PathBuf>,
 }
 
 /// An integrator named on the command line.
@@ -69,6 +75,10 @@ pub struct RenderStats {
     pub samples: u64,
     /// Rays traced.
     pub rays: u64,
+    /// Light paths of the depository integrators' light pass.
+    pub light_paths: u64,
+    /// Deposits made by the light pass.
+    pub deposits: u64,
     /// Samples dropped for being NaN or infinite.
     pub dropped: u64,
     /// Image size.
@@ -173,6 +183,25 @@ fn render_planned(
     let mut world = World::new(loaded, plan.width, plan.height, plan.path);
     world.settings = scene_settings;
     let bvh_seconds = t0.elapsed().as_secs_f64();
+    if let IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) = plan.integrator {
+        let mode = if matches!(plan.integrator, IntegratorKind::Backward(_)) {
+            DepositMode::All
+        } else {
+            DepositMode::Caustic
+        };
+        let need = memory_bound(&world, &d, mode);
+        let have = crate::scene::parser::available_memory() as u128;
+        if need > have {
+            return Err(RenderError::Settings(format!(
+                "depositories of {} x {} texels with {} rays per light may need {} of memory, but only {} is available; use fewer texels or rays",
+                d.width,
+                d.height,
+                d.rays_per_light,
+                crate::scene::human_bytes(need),
+                crate::scene::human_bytes(have)
+            )));
+        }
+    }
     let t1 = Instant::now();
     let mut acc = Accumulator::new(plan.width, plan.height);
     let tiles =
@@ -183,8 +212,33 @@ fn render_planned(
         IntegratorKind::BackAndReg(_) => "backandreg",
         IntegratorKind::Bidirectional => "bidirectional",
     };
-    let integrator: Box<dyn Integrator> = match plan.integrator {
-        IntegratorKind::Regular => Box::new(PathTracer { caustics: None }),
+    // The light pass of the depository integrators comes first.
+    let mut light_stats = LightPassStats::default();
+    let deps = match plan.integrator {
+        IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) => {
+            let mode = if matches!(plan.integrator, IntegratorKind::Backward(_)) {
+                DepositMode::All
+            } else {
+                DepositMode::Caustic
+            };
+            let bar = progress_bar(light_jobs(&world, &d), "light", opts.progress);
+            let (deps, st) = light_pass(&world, &d, mode, opts.seed, &bar);
+            bar.finish_and_clear();
+            light_stats = st;
+            if let Some(dir) = &opts.dump_depositories {
+                dump_depositories(&deps, world.geometry.prims.len(), dir)?;
+            }
+            Some(deps)
+        }
+        _ => None,
+    };
+    let caustics = deps.as_ref().map(|deps| CausticMaps { deps, world: &world });
+    let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &deps) {
+        (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
+        (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
+        (IntegratorKind::BackAndReg(_), Some(_)) => {
+            Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
+        }
         _ => return Err(RenderError::Settings(format!("the {name} integrator is not available yet"))),
     };
     let passes = pass_sizes(plan.spp);
@@ -200,7 +254,9 @@ fn render_planned(
         render_seconds: t1.elapsed().as_secs_f64(),
         samples_per_pixel: acc.samples,
         samples: acc.samples * plan.width as u64 * plan.height as u64,
-        rays: acc.counters.rays,
+        rays: acc.counters.rays + light_stats.rays,
+        light_paths: light_stats.paths,
+        deposits: light_stats.deposits,
         dropped: acc.counters.dropped,
         width: plan.width,
         height: plan.height,
@@ -226,4 +282,19 @@ pub fn pass_sizes(spp: u64) -> Vec<u64> {
         n = (n * 2).min(64);
     }
     out
+}
+
+/// Writes each shape's depository (irradiance per texel, linear PFM) into `dir`:
+/// `shape{i}-outside.pfm` and `shape{i}-inside.pfm`, for the sides that received light.
+fn dump_depositories(deps: &Depositories, shapes: usize, dir: &std::path::Path) -> Result<(), RenderError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| RenderError::Settings(format!("cannot create `{}`: {e}", dir.display())))?;
+    for i in 0..shapes {
+        for (outside, side) in [(true, "outside"), (false, "inside")] {
+            if let Some(img) = deps.image(i, outside) {
+                img.write(&dir.join(format!("shape{i}-{side}.pfm"))).map_err(RenderError::Settings)?;
+            }
+        }
+    }
+    Ok(())
 }

@@ -35,15 +35,18 @@ fn textured_matches_reference() {
 
 #[test]
 fn depth_limited_renders_match_depth_8_references() {
-    let opts = RenderOptions {
-        samples_per_cell: Some(4),
-        max_depth: Some(8),
-        no_russian: true,
-        ..Default::default()
-    };
-    for (scene, reference) in [("cornell.ray", "cornell-d8.pfm")] {
+    for (scene, reference, n) in
+        [("cornell.ray", "cornell-d8.pfm", 4), ("cornell-spheres.ray", "cornell-spheres-d8.pfm", 16)]
+    {
+        let opts = RenderOptions {
+            samples_per_cell: Some(n),
+            max_depth: Some(8),
+            no_russian: true,
+            ..Default::default()
+        };
         let img = render(&load(scene), &opts);
         let r = common::reference(reference);
+        println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
         assert!((mean(&img) / mean(&r) - 1.0).abs() < 0.02, "{scene}");
         assert!(block_rel_error(&img, &r, 8, 1e-3) < 0.04, "{scene}");
     }

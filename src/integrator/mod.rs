@@ -1,6 +1,8 @@
 //! Light-transport algorithms. Each estimates the radiance arriving through one camera
 //! sample, over the shared scene queries of [`World`].
 
+pub mod backward;
+pub mod depository;
 pub mod path;
 
 use crate::geometry::Ray;

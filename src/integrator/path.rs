@@ -11,8 +11,8 @@ use crate::world::World;
 /// Caustic irradiance stored by a light pass, looked up at non-delta camera vertices
 /// (`#backandreg`).
 pub trait CausticLookup: Sync {
-    /// Irradiance of caustic light at the surface point.
-    fn irradiance(&self, sp: &crate::geometry::SurfacePoint) -> Rgb;
+    /// Irradiance of caustic light at the surface point, on the side `wo` points to.
+    fn irradiance(&self, sp: &crate::geometry::SurfacePoint, wo: glam::Vec3) -> Rgb;
 }
 
 /// The regular path tracer, optionally leaving caustic paths to depositories.
@@ -69,7 +69,7 @@ pub fn trace(
         let n = bsdf.normal();
         if !bsdf.is_delta_only() {
             if let Some(c) = caustics {
-                l += beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * c.irradiance(&sp);
+                l += beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * c.irradiance(&sp, wo);
             }
             let (u_light, u_pos) = (ctx.rng.uniform(), ctx.rng.uniform2());
             if let Some(ls) = world.lights.sample(&world.geometry, sp.p, u_light, u_pos) {

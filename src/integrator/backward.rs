@@ -1,0 +1,249 @@
+//! Backward path tracing (Arvo's illumination maps): light paths deposit flux into the
+//! shapes' depositories, then the camera looks the irradiance up.
+//!
+//! `#backward`: every non-delta hit of a light path deposits, and the camera follows
+//! delta bounces to the first non-delta surface, returning its emission plus
+//! (1 - kt) D / pi times the irradiance there.
+//!
+//! `#backandreg`: only caustic light deposits (a light path that leaves the light,
+//! bounces off one or more delta vertices and nothing else, and lands on a non-delta
+//! surface: L S+ D); the regular path tracer renders the rest and skips the camera paths
+//! those deposits account for (see [`super::path`]).
+
+use super::depository::{Depositories, Layout, key};
+use super::path::CausticLookup;
+use super::{Integrator, SampleContext};
+use crate::geometry::{Ray, SurfacePoint};
+use crate::material::TransportMode;
+use crate::sampler::Rng;
+use crate::scene::{DepositorySettings, Rgb};
+use crate::world::World;
+use glam::{Vec2, Vec3};
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+
+/// Which light paths deposit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DepositMode {
+    /// Every non-delta hit (`#backward`).
+    All,
+    /// Only L S+ D paths, at their first non-delta hit (`#backandreg`).
+    Caustic,
+}
+
+/// Light paths traced per job; jobs are merged in index order.
+const JOB: u64 = 4096;
+
+/// Counts of a light pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LightPassStats {
+    /// Light paths traced.
+    pub paths: u64,
+    /// Deposits made.
+    pub deposits: u64,
+    /// Rays traced.
+    pub rays: u64,
+}
+
+/// Bytes a light pass may need at most: one texel entry (key, flux and hash-table
+/// overhead) per deposit, bounded by the number of texels.
+pub fn memory_bound(world: &World, d: &DepositorySettings, mode: DepositMode) -> u128 {
+    let layout = Layout::new(&world.geometry, d.width, d.height);
+    let texels: u128 = (0..world.geometry.prims.len()).map(|i| 2 * layout.texel_count(i) as u128).sum();
+    let rr = world.path.russian_roulette;
+    let per_path = match mode {
+        DepositMode::Caustic => 1.0,
+        DepositMode::All if rr > 0.0 => (1.0 / rr as f64).min(world.path.max_depth as f64),
+        DepositMode::All => world.path.max_depth as f64,
+    };
+    let deposits = (d.rays_per_light as f64 * world.lights.lights.len() as f64 * per_path) as u128;
+    texels.min(deposits) * 64
+}
+
+/// The light pass: `d.rays_per_light` paths from each light, each carrying the light's
+/// power divided by that number.
+pub fn light_pass(
+    world: &World,
+    d: &DepositorySettings,
+    mode: DepositMode,
+    seed: u64,
+    progress: &ProgressBar,
+) -> (Depositories, LightPassStats) {
+    let mut deps = Depositories::new(Layout::new(&world.geometry, d.width, d.height));
+    let mut stats = LightPassStats::default();
+    let r = d.rays_per_light;
+    let jobs: Vec<(usize, u64)> = (0..world.lights.lights.len())
+        .flat_map(|l| (0..r.div_ceil(JOB)).map(move |j| (l, j * JOB)))
+        .collect();
+    // Jobs run in parallel in batches; their deposits are merged in job order, so the
+    // f64 sums are the same for any number of threads.
+    let batch = 4 * rayon::current_num_threads().max(1);
+    for chunk in jobs.chunks(batch) {
+        let results: Vec<(Vec<(u64, Rgb)>, LightPassStats)> = chunk
+            .par_iter()
+            .map(|&(l, start)| {
+                let mut out = Vec::new();
+                let mut st = LightPassStats::default();
+                for j in start..(start + JOB).min(r) {
+                    trace_light_path(world, &deps.layout, mode, seed, l, j, r, &mut out, &mut st);
+                }
+                progress.inc(1);
+                (out, st)
+            })
+            .collect();
+        for (deposits, st) in results {
+            for (k, flux) in deposits {
+                deps.add(k, flux);
+            }
+            stats.paths += st.paths;
+            stats.deposits += st.deposits;
+            stats.rays += st.rays;
+        }
+    }
+    (deps, stats)
+}
+
+/// Number of jobs of a light pass (for progress bars).
+pub fn light_jobs(world: &World, d: &DepositorySettings) -> u64 {
+    world.lights.lights.len() as u64 * d.rays_per_light.div_ceil(JOB)
+}
+
+/// The j-th of `r` light paths of light `l`.
+#[allow(clippy::too_many_arguments)]
+fn trace_light_path(
+    world: &World,
+    layout: &Layout,
+    mode: DepositMode,
+    seed: u64,
+    l: usize,
+    j: u64,
+    r: u64,
+    out: &mut Vec<(u64, Rgb)>,
+    st: &mut LightPassStats,
+) {
+    let mut rng = Rng::new(seed ^ 0x4c49_4748_5420_5041, l as u64, j);
+    // Stratified emission: the point's first coordinate by the path's index among r,
+    // its second by a radical inverse, both shifted by a random offset per light.
+    let shift = {
+        let mut light_rng = Rng::new(seed ^ 0x5348_4946_5400, l as u64, 0);
+        light_rng.uniform2()
+    };
+    let u_pos = Vec2::new(
+        ((j as f64 + rng.uniform() as f64) / r as f64) as f32 + shift.x,
+        radical_inverse_2(j) + shift.y,
+    );
+    let u_pos = Vec2::new(u_pos.x.fract(), u_pos.y.fract()).min(Vec2::splat(1.0 - f32::EPSILON));
+    let e = world.lights.sample_emission_of(&world.geometry, l, 1.0, u_pos, rng.uniform2());
+    st.paths += 1;
+    let cos = e.dir.dot(e.point.ng).abs();
+    if e.pdf_area <= 0.0 || e.pdf_dir <= 0.0 {
+        return;
+    }
+    let mut beta = e.radiance * (cos / (e.pdf_area * e.pdf_dir * r as f32));
+    let mut ray = world.spawn(&e.point, e.dir);
+    let max_depth = world.path.max_depth;
+    let rr = world.path.russian_roulette;
+    let mut delta_chain = 0u32;
+    // Scattering events so far; a deposit after k of them is light of depth k + 1.
+    let mut k = 0u32;
+    loop {
+        st.rays += 1;
+        let Some(sp) = world.intersect(&ray) else { return };
+        let wo = -ray.d;
+        let bsdf = world.bsdf(&sp, wo);
+        let non_delta = !bsdf.is_delta_only();
+        if non_delta && k < max_depth {
+            let deposit = match mode {
+                DepositMode::All => true,
+                DepositMode::Caustic => delta_chain > 0,
+            };
+            if deposit {
+                let (texel, _) = layout.texel(&world.geometry, &sp);
+                out.push((key(sp.prim, wo.dot(sp.ng) >= 0.0, texel), beta));
+                st.deposits += 1;
+            }
+        }
+        if (mode == DepositMode::Caustic && non_delta) || k >= max_depth || bsdf.is_black() {
+            return;
+        }
+        let Some(s) = bsdf.sample(wo, rng.uniform(), rng.uniform2(), TransportMode::Importance) else {
+            return;
+        };
+        beta *= s.f * (s.wi.dot(bsdf.normal()).abs() / s.pdf);
+        delta_chain = if s.delta { delta_chain + 1 } else { 0 };
+        k += 1;
+        if rr > 0.0 {
+            if rng.uniform() < rr {
+                return;
+            }
+            beta /= 1.0 - rr;
+        }
+        if !(beta.max_element() > 0.0) || !beta.is_finite() {
+            return;
+        }
+        ray = world.spawn(&sp, s.wi);
+    }
+}
+
+/// Van der Corput's radical inverse in base 2.
+fn radical_inverse_2(i: u64) -> f32 {
+    (i.reverse_bits() >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// The camera pass of `#backward`.
+pub struct BackwardCamera<'a> {
+    /// The filled depositories.
+    pub deps: &'a Depositories,
+}
+
+impl Integrator for BackwardCamera<'_> {
+    fn radiance(&self, world: &World, mut ray: Ray, ctx: &mut SampleContext) -> Rgb {
+        let mut l = Rgb::ZERO;
+        let mut beta = Rgb::ONE;
+        for bounce in 0..=world.path.max_depth {
+            ctx.counters.rays += 1;
+            let Some(sp) = world.intersect(&ray) else { break };
+            let wo = -ray.d;
+            l += beta * world.emitted(&sp, wo);
+            let bsdf = world.bsdf(&sp, wo);
+            if bsdf.is_black() {
+                break;
+            }
+            if !bsdf.is_delta_only() {
+                l += beta
+                    * bsdf.diffuse_reflectance()
+                    * std::f32::consts::FRAC_1_PI
+                    * self.deps.irradiance(&world.geometry, &sp, wo);
+            }
+            if bounce == world.path.max_depth {
+                break;
+            }
+            // Follow delta lobes only; a non-delta choice ends the path (its light is
+            // what the lookup above returned).
+            let Some(s) = bsdf.sample(wo, ctx.rng.uniform(), ctx.rng.uniform2(), TransportMode::Radiance)
+            else {
+                break;
+            };
+            if !s.delta {
+                break;
+            }
+            beta *= s.f * (s.wi.dot(bsdf.normal()).abs() / s.pdf);
+            ray = world.spawn(&sp, s.wi);
+        }
+        l
+    }
+}
+
+/// Caustic irradiance for the regular tracer of `#backandreg`.
+pub struct CausticMaps<'a> {
+    /// Depositories filled in [`DepositMode::Caustic`].
+    pub deps: &'a Depositories,
+    /// The geometry they were filled over.
+    pub world: &'a World,
+}
+
+impl CausticLookup for CausticMaps<'_> {
+    fn irradiance(&self, sp: &SurfacePoint, wo: Vec3) -> Rgb {
+        self.deps.irradiance(&self.world.geometry, sp, wo)
+    }
+}

@@ -1,0 +1,289 @@
+//! Depositories (illumination maps): a grid of texels over every shape's surface, each
+//! holding the flux that light paths brought to it, on each side of the surface.
+//!
+//! Parameterizations, chosen so that every texel has a known area on the real surface:
+//! - spheres: the cylindrical equal-area map, u = 0.5 + atan2(x, z) / 2pi, v = (y + 1) / 2
+//!   for the unit direction (x, y, z) from the centre; all texels have area 4 pi r^2 / (w h);
+//! - triangles: the square-root warp that samples triangles uniformly,
+//!   (s, t) = ((b1 + b2)^2, b2 / (b1 + b2)), which maps the whole unit square onto the
+//!   triangle with constant Jacobian: all texels have area A / (w h), none is wasted;
+//! - boxes: the w h texels are shared among the six faces in proportion to their areas,
+//!   each face's grid as close to square texels as whole numbers allow; a face's texels
+//!   have area A_face / (w_face h_face).
+//!
+//! Lookups are nearest-texel: each texel belongs to one face of one shape, so no light
+//! leaks across edges, and the flux a texel received is divided by exactly the area it
+//! was gathered over. Storage is sparse (only texels that received light exist), so
+//! memory follows the light paths, not w x h times the number of shapes.
+
+use crate::geometry::shapes::{box_face, box_face_area, box_face_uv};
+use crate::geometry::{Geometry, Prim, SurfacePoint};
+use crate::scene::Rgb;
+use glam::Vec3;
+use std::collections::HashMap;
+use std::f32::consts::PI;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// How one shape's texels are laid out.
+#[derive(Clone, Copy, Debug)]
+enum ShapeLayout {
+    /// One w x h grid with equal texel areas (spheres, triangles).
+    Grid { texel_area: f32 },
+    /// Six grids, one per face: (width, height, first texel) and texel area.
+    Box { faces: [(u32, u32, u32, f32); 6] },
+}
+
+/// Texel layout of every shape.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    width: u32,
+    height: u32,
+    shapes: Vec<ShapeLayout>,
+}
+
+impl Layout {
+    /// A `width x height` budget of texels for each shape of `geo`.
+    pub fn new(geo: &Geometry, width: u32, height: u32) -> Layout {
+        let budget = width as f64 * height as f64;
+        let shapes = (0..geo.prims.len())
+            .map(|i| match geo.prims[i] {
+                Prim::Box(b) => {
+                    let areas: [f32; 6] = std::array::from_fn(|f| box_face_area(&b, f));
+                    let total: f32 = areas.iter().sum();
+                    let d = b.max - b.min;
+                    let mut first = 0u32;
+                    let faces = std::array::from_fn(|f| {
+                        let n = (budget * (areas[f] / total) as f64).round().max(1.0);
+                        // Face extents along its u and v (see `box_face_uv`).
+                        let (eu, ev) = match f / 2 {
+                            0 => (d.z, d.y),
+                            1 => (d.x, d.z),
+                            _ => (d.x, d.y),
+                        };
+                        let fw = (n * (eu / ev) as f64).sqrt().round().clamp(1.0, 65536.0) as u32;
+                        let fh = (n / fw as f64).round().clamp(1.0, 65536.0) as u32;
+                        let entry = (fw, fh, first, areas[f] / (fw * fh) as f32);
+                        first += fw * fh;
+                        entry
+                    });
+                    ShapeLayout::Box { faces }
+                }
+                _ => ShapeLayout::Grid { texel_area: geo.area(i) / (width as f32 * height as f32) },
+            })
+            .collect();
+        Layout { width, height, shapes }
+    }
+
+    /// The texel of shape `sp.prim` that contains `sp.p`, and its area.
+    pub fn texel(&self, geo: &Geometry, sp: &SurfacePoint) -> (u32, f32) {
+        let i = sp.prim as usize;
+        let cell = |s: f32, t: f32, w: u32, h: u32| -> u32 {
+            let x = ((s * w as f32) as u32).min(w - 1);
+            let y = ((t * h as f32) as u32).min(h - 1);
+            y * w + x
+        };
+        match (self.shapes[i], geo.prims[i]) {
+            (ShapeLayout::Grid { texel_area }, Prim::Sphere { center, .. }) => {
+                let d = (sp.p - center).normalize_or(Vec3::Y);
+                let u = (0.5 + d.x.atan2(d.z) / (2.0 * PI)).clamp(0.0, 1.0);
+                let v = ((d.y + 1.0) * 0.5).clamp(0.0, 1.0);
+                (cell(u, v, self.width, self.height), texel_area)
+            }
+            (ShapeLayout::Grid { texel_area }, Prim::Triangle(p)) => {
+                let (b1, b2) = barycentrics(&p, sp.p);
+                let sum = b1 + b2;
+                let s = (sum * sum).clamp(0.0, 1.0);
+                let t = if sum > 0.0 { (b2 / sum).clamp(0.0, 1.0) } else { 0.0 };
+                (cell(s, t, self.width, self.height), texel_area)
+            }
+            (ShapeLayout::Box { faces }, Prim::Box(b)) => {
+                let f = box_face(&b, sp.p);
+                let uv = box_face_uv(&b, f, sp.p);
+                let (fw, fh, first, area) = faces[f];
+                (first + cell(uv.x, uv.y, fw, fh), area)
+            }
+            _ => (0, f32::INFINITY),
+        }
+    }
+
+    /// Size of shape `i`'s depository image (boxes: the six faces side by side) and,
+    /// for each texel index, its position in that image.
+    pub fn image_size(&self, i: usize) -> (u32, u32) {
+        match self.shapes[i] {
+            ShapeLayout::Grid { .. } => (self.width, self.height),
+            ShapeLayout::Box { faces } => {
+                (faces.iter().map(|f| f.0).sum(), faces.iter().map(|f| f.1).max().unwrap_or(1))
+            }
+        }
+    }
+
+    /// Where texel `texel` of shape `i` goes in its depository image (x right, y down,
+    /// v up), and its area.
+    pub fn texel_position(&self, i: usize, texel: u32) -> (u32, u32, f32) {
+        match self.shapes[i] {
+            ShapeLayout::Grid { texel_area } => {
+                let (x, y) = (texel % self.width, texel / self.width);
+                (x, self.height - 1 - y, texel_area)
+            }
+            ShapeLayout::Box { faces } => {
+                let mut x0 = 0;
+                let (_, h) = self.image_size(i);
+                for (fw, fh, first, area) in faces {
+                    if texel < first + fw * fh {
+                        let t = texel - first;
+                        return (x0 + t % fw, h - 1 - t / fw, area);
+                    }
+                    x0 += fw;
+                }
+                (0, 0, 0.0)
+            }
+        }
+    }
+
+    /// Number of texels of shape `i`.
+    pub fn texel_count(&self, i: usize) -> u64 {
+        match self.shapes[i] {
+            ShapeLayout::Grid { .. } => self.width as u64 * self.height as u64,
+            ShapeLayout::Box { faces } => faces.iter().map(|f| f.0 as u64 * f.1 as u64).sum(),
+        }
+    }
+}
+
+/// Barycentric weights of corners 1 and 2 of triangle `p` at point `q` (in its plane).
+fn barycentrics(p: &[Vec3; 3], q: Vec3) -> (f32, f32) {
+    let (e1, e2, d) = (p[1] - p[0], p[2] - p[0], q - p[0]);
+    let (d00, d01, d11) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (d20, d21) = (d.dot(e1), d.dot(e2));
+    let denom = d00 * d11 - d01 * d01;
+    if denom == 0.0 {
+        return (0.0, 0.0);
+    }
+    ((d11 * d20 - d01 * d21) / denom, (d00 * d21 - d01 * d20) / denom)
+}
+
+/// A fast hasher for texel keys (a multiplicative mix; keys are already well spread).
+#[derive(Default)]
+pub struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ b as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u64(&mut self, k: u64) {
+        self.0 = crate::sampler::mix64(k);
+    }
+}
+
+/// The key of a texel: shape, side (outside = the normal's side) and texel index.
+pub fn key(prim: u32, outside: bool, texel: u32) -> u64 {
+    ((prim as u64) << 33) | ((outside as u64) << 32) | texel as u64
+}
+
+/// The flux gathered by every texel that received light.
+#[derive(Clone, Debug)]
+pub struct Depositories {
+    /// Texel layout.
+    pub layout: Layout,
+    /// Flux per texel key (f64 sums, merged in a fixed order).
+    pub flux: HashMap<u64, [f64; 3], BuildHasherDefault<KeyHasher>>,
+}
+
+impl Depositories {
+    /// Empty depositories over `layout`.
+    pub fn new(layout: Layout) -> Depositories {
+        Depositories { layout, flux: HashMap::default() }
+    }
+
+    /// Adds `flux` to a texel.
+    pub fn add(&mut self, key: u64, flux: Rgb) {
+        let e = self.flux.entry(key).or_insert([0.0; 3]);
+        e[0] += flux.x as f64;
+        e[1] += flux.y as f64;
+        e[2] += flux.z as f64;
+    }
+
+    /// Irradiance at `sp` on the side that direction `w` points to: the texel's flux
+    /// divided by its area.
+    pub fn irradiance(&self, geo: &Geometry, sp: &SurfacePoint, w: Vec3) -> Rgb {
+        let (texel, area) = self.layout.texel(geo, sp);
+        match self.flux.get(&key(sp.prim, w.dot(sp.ng) >= 0.0, texel)) {
+            Some(f) => Rgb::new(f[0] as f32, f[1] as f32, f[2] as f32) / area,
+            None => Rgb::ZERO,
+        }
+    }
+
+    /// Shape `i`'s irradiance on one side as an image (None when no light landed there).
+    pub fn image(&self, i: usize, outside: bool) -> Option<crate::film::Image> {
+        let (w, h) = self.layout.image_size(i);
+        let mut pixels = vec![[0.0f32; 3]; w as usize * h as usize];
+        let mut any = false;
+        for t in 0..self.layout.texel_count(i) as u32 {
+            if let Some(f) = self.flux.get(&key(i as u32, outside, t)) {
+                let (x, y, area) = self.layout.texel_position(i, t);
+                pixels[(y * w + x) as usize] = f.map(|c| (c / area as f64) as f32);
+                any = true;
+            }
+        }
+        any.then_some(crate::film::Image { width: w, height: h, pixels })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Aabb;
+    use crate::geometry::shapes::TriangleShading;
+    use glam::Vec2;
+
+    fn geometry(prims: Vec<Prim>) -> Geometry {
+        let n = prims.len();
+        Geometry {
+            prims,
+            material: vec![0; n],
+            shading: vec![TriangleShading { normals: None, uv: [Vec2::ZERO; 3] }; n],
+        }
+    }
+
+    /// Uniform points on each shape fall evenly into its texels, and texel areas add up
+    /// to the shape's area: the parameterizations are equal-area and use the whole grid.
+    #[test]
+    fn texels_are_equal_area_and_cover_the_shape() {
+        let geo = geometry(vec![
+            Prim::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 0.7 },
+            Prim::Triangle([Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.3, 1.0, 0.5)]),
+            Prim::Box(Aabb { min: Vec3::ZERO, max: Vec3::new(1.0, 2.0, 0.5) }),
+        ]);
+        let layout = Layout::new(&geo, 8, 6);
+        let mut rng = crate::sampler::Rng::new(3, 4, 5);
+        for i in 0..3 {
+            let n = layout.texel_count(i) as usize;
+            let mut counts = vec![0u32; n];
+            let mut area_sum = 0.0f64;
+            let mut seen = vec![false; n];
+            let samples = 400 * n;
+            for _ in 0..samples {
+                let sp = geo.sample_area(i, rng.uniform2());
+                let (t, a) = layout.texel(&geo, &sp);
+                counts[t as usize] += 1;
+                if !seen[t as usize] {
+                    seen[t as usize] = true;
+                    area_sum += a as f64;
+                }
+            }
+            assert!(
+                (area_sum / geo.area(i) as f64 - 1.0).abs() < 1e-4,
+                "shape {i}: texel areas sum to {area_sum}"
+            );
+            for (t, &c) in counts.iter().enumerate() {
+                let (_, _, a) = layout.texel_position(i, t as u32);
+                let expect = samples as f64 * a as f64 / geo.area(i) as f64;
+                assert!((c as f64 / expect - 1.0).abs() < 0.3, "shape {i} texel {t}: {c} vs {expect}");
+            }
+        }
+    }
+}
