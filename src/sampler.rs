@@ -82,3 +82,186 @@ mod tests {
         assert!((mean - 0.5).abs() < 0.005);
     }
 }
+
+/// Burley's (2020) hash-based Owen scrambling: reverse the bits, apply a permutation in
+/// which each bit depends only on the bits below it (Laine and Karras), reverse back.
+#[inline]
+fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    let mut v = x.reverse_bits();
+    v = v.wrapping_add(seed);
+    v ^= v.wrapping_mul(0x6c50_b47c);
+    v ^= v.wrapping_mul(0xb82f_1e52);
+    v ^= v.wrapping_mul(0xc7af_e638);
+    v ^= v.wrapping_mul(0x8d22_f6e6);
+    v.reverse_bits()
+}
+
+/// The second dimension of the Sobol sequence (the first is the bit reversal), by
+/// tables of its generator matrix applied to each byte of the index.
+#[inline]
+fn sobol_dim1(index: u32) -> u32 {
+    let t = &SOBOL_DIM1_TABLES;
+    t[0][(index & 0xff) as usize]
+        ^ t[1][((index >> 8) & 0xff) as usize]
+        ^ t[2][((index >> 16) & 0xff) as usize]
+        ^ t[3][(index >> 24) as usize]
+}
+
+/// `SOBOL_DIM1_TABLES[k][b]`: the XOR of the direction numbers of the set bits of byte
+/// `b` at byte position `k` of the index.
+static SOBOL_DIM1_TABLES: [[u32; 256]; 4] = sobol_dim1_tables();
+
+const fn sobol_dim1_tables() -> [[u32; 256]; 4] {
+    // Direction numbers of dimension 1: v_0 = 2^31, v_i = v_{i-1} ^ (v_{i-1} >> 1).
+    let mut v = [0u32; 32];
+    v[0] = 1 << 31;
+    let mut i = 1;
+    while i < 32 {
+        v[i] = v[i - 1] ^ (v[i - 1] >> 1);
+        i += 1;
+    }
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut x = 0;
+            let mut bit = 0;
+            while bit < 8 {
+                if b & (1 << bit) != 0 {
+                    x ^= v[k * 8 + bit];
+                }
+                bit += 1;
+            }
+            t[k][b] = x;
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+}
+
+#[inline]
+fn unit(x: u32) -> f32 {
+    (x >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+}
+
+/// Dimensions served from the scrambled Sobol points; later ones (deep bounces, where
+/// stratification no longer shows) come from a PCG stream.
+const SOBOL_DIMENSIONS: u32 = 24;
+
+/// The random numbers of one pixel sample.
+///
+/// Each request (1D or 2D) is its own dimension: the sample's index within the pixel is
+/// shuffled by a nested uniform scramble seeded by (pixel, dimension), and the point
+/// of the first two Sobol dimensions at that index is Owen-scrambled. So every
+/// dimension is well stratified over a pixel's samples, and dimensions are decorrelated
+/// (Burley, "Practical Hash-based Owen Scrambling", 2020).
+#[derive(Clone, Debug)]
+pub struct Sampler {
+    index: u32,
+    seed: u64,
+    dim: u32,
+    rng: Rng,
+}
+
+impl Sampler {
+    /// The sampler of sample `sample` of pixel `pixel`, for a render seed.
+    pub fn new(seed: u64, pixel: u64, sample: u64) -> Sampler {
+        let pixel_seed = mix64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mix64(pixel ^ 0x5555_5555_0000));
+        Sampler { index: sample as u32, seed: pixel_seed, dim: 0, rng: Rng::new(seed, pixel, sample) }
+    }
+
+    #[inline]
+    fn dimension_seed(&mut self) -> Option<u64> {
+        let d = self.dim;
+        self.dim += 1;
+        (d < SOBOL_DIMENSIONS).then(|| mix64(self.seed ^ (d as u64).wrapping_mul(0xd1b5_4a32_d192_ed03)))
+    }
+
+    /// Uniform in [0, 1).
+    #[inline]
+    pub fn uniform(&mut self) -> f32 {
+        match self.dimension_seed() {
+            Some(h) => {
+                let i = nested_uniform_scramble(self.index, h as u32);
+                unit(nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32))
+            }
+            None => self.rng.uniform(),
+        }
+    }
+
+    /// A point uniform in [0, 1)^2.
+    #[inline]
+    pub fn uniform2(&mut self) -> Vec2 {
+        match self.dimension_seed() {
+            Some(h) => {
+                let i = nested_uniform_scramble(self.index, h as u32);
+                let h2 = mix64(h);
+                let x = nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32);
+                let y = nested_uniform_scramble(sobol_dim1(i), h2 as u32);
+                Vec2::new(unit(x), unit(y))
+            }
+            None => self.rng.uniform2(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod sobol_tests {
+    use super::*;
+
+    #[test]
+    fn sobol_tables_match_the_direction_numbers() {
+        for index in [0u32, 1, 2, 3, 255, 256, 12345, 0xdead_beef, u32::MAX] {
+            let (mut v, mut x, mut i) = (1u32 << 31, 0u32, index);
+            while i != 0 {
+                if i & 1 != 0 {
+                    x ^= v;
+                }
+                i >>= 1;
+                v ^= v >> 1;
+            }
+            assert_eq!(sobol_dim1(index), x, "index {index}");
+        }
+    }
+
+    /// The first 2^k samples of a pixel put exactly one point in each cell of every
+    /// 2^a x 2^b grid with a + b = k: the (0, 2)-sequence property survives scrambling.
+    #[test]
+    fn scrambled_sobol_points_are_stratified() {
+        for dim_skip in 0..3 {
+            let pts: Vec<Vec2> = (0..64)
+                .map(|s| {
+                    let mut sm = Sampler::new(11, 42, s);
+                    for _ in 0..dim_skip {
+                        sm.uniform2();
+                    }
+                    sm.uniform2()
+                })
+                .collect();
+            for a in 0..=6 {
+                let (nx, ny) = (1usize << a, 1usize << (6 - a));
+                let mut seen = vec![false; 64];
+                for p in &pts {
+                    let c = (p.y * ny as f32) as usize * nx + (p.x * nx as f32) as usize;
+                    assert!(!seen[c], "dimension {dim_skip}: two points in one {nx} x {ny} cell");
+                    seen[c] = true;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn one_dimensional_samples_are_stratified() {
+        let mut seen = [false; 32];
+        for s in 0..32 {
+            let mut sm = Sampler::new(5, 7, s);
+            sm.uniform2();
+            let x = sm.uniform();
+            let c = (x * 32.0) as usize;
+            assert!(!seen[c]);
+            seen[c] = true;
+        }
+    }
+}

@@ -74,7 +74,7 @@ impl World {
 
     /// The nearest surface along the ray.
     pub fn intersect(&self, ray: &Ray) -> Option<SurfacePoint> {
-        let hit = self.bvh.intersect(&self.geometry, ray)?;
+        let hit = self.bvh.intersect(ray)?;
         Some(self.geometry.surface_point(ray, &hit))
     }
 
@@ -90,7 +90,7 @@ impl World {
             return false;
         }
         let ray = Ray { o, d: w / len, t_max: len * (1.0 - 1e-5) };
-        self.bvh.occluded(&self.geometry, &ray)
+        self.bvh.occluded(&ray)
     }
 
     /// A ray leaving surface point `sp` in direction `d`.

@@ -5,7 +5,7 @@
 //! child on the ray's side of the split first, so that far hits are culled early.
 
 use super::ray::{Aabb, Ray};
-use super::shapes::{Geometry, Hit, RayPre};
+use super::shapes::{Geometry, Hit, Prim, RayPre, intersect_box, intersect_sphere, intersect_triangle};
 use glam::Vec3;
 
 const BINS: usize = 16;
@@ -37,11 +37,142 @@ impl Node {
     }
 }
 
+/// A node with four children, its boxes stored axis by axis so that the four slab
+/// tests run side by side.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Node4 {
+    min: [[f32; 4]; 3],
+    max: [[f32; 4]; 3],
+    /// Interior child: node index. Leaf: `LEAF | first shape`. Empty slot: `EMPTY`.
+    child: [u32; 4],
+    /// Shape count of leaf children.
+    count: [u32; 4],
+}
+
+const LEAF: u32 = 1 << 31;
+const EMPTY: u32 = u32::MAX;
+
+impl Node4 {
+    /// Distance at which the ray enters each child's box, or infinity if it misses it
+    /// before `t_max`.
+    #[inline(always)]
+    fn entry_distances(&self, org: &[f32; 3], inv: &[f32; 3], t_max: f32) -> [f32; 4] {
+        let mut near = [0.0f32; 4];
+        let mut far = [t_max; 4];
+        for axis in 0..3 {
+            for i in 0..4 {
+                let t0 = (self.min[axis][i] - org[axis]) * inv[axis];
+                let t1 = (self.max[axis][i] - org[axis]) * inv[axis];
+                // Plain comparisons (single min/max instructions). A NaN (ray in a slab
+                // plane with a zero direction component) falls through to the other
+                // operand, and in the end to the running bound: the box counts as hit.
+                let (lo, hi) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+                near[i] = if lo > near[i] { lo } else { near[i] };
+                far[i] = if hi < far[i] { hi } else { far[i] };
+            }
+        }
+        // The slack keeps rays that graze a box edge from slipping through it.
+        std::array::from_fn(|i| {
+            if near[i] <= far[i] * (1.0 + 4.0 * f32::EPSILON) { near[i] } else { f32::INFINITY }
+        })
+    }
+}
+
+/// The traversal stack of pending children (reference, shape count, entry distance):
+/// small and on the machine stack, spilling to the heap only for pathological trees.
+struct Stack {
+    items: [(u32, u32, f32); 48],
+    len: usize,
+    spill: Vec<(u32, u32, f32)>,
+}
+
+impl Stack {
+    #[inline(always)]
+    fn new() -> Stack {
+        Stack { items: [(0, 0, 0.0); 48], len: 0, spill: Vec::new() }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, v: (u32, u32, f32)) {
+        if self.len < self.items.len() {
+            self.items[self.len] = v;
+            self.len += 1;
+        } else {
+            self.spill.push(v);
+        }
+    }
+
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(u32, u32, f32)> {
+        if let Some(v) = self.spill.pop() {
+            return Some(v);
+        }
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        Some(self.items[self.len])
+    }
+}
+
+/// Collapses the binary subtree at `b` into four-wide nodes; returns the index of its
+/// root in `out`.
+fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>) -> u32 {
+    let me = out.len();
+    out.push(Node4 {
+        min: [[f32::INFINITY; 4]; 3],
+        max: [[f32::NEG_INFINITY; 4]; 3],
+        child: [EMPTY; 4],
+        count: [0; 4],
+    });
+    // Gather up to four descendants, opening the largest interior one each time.
+    let mut kids: Vec<usize> =
+        if bin[b].b & INTERIOR != 0 { vec![b + 1, bin[b].a as usize] } else { vec![b] };
+    while kids.len() < 4 {
+        let open = kids
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| bin[**k].b & INTERIOR != 0)
+            .max_by(|a, b| area(&bin[*a.1]).total_cmp(&area(&bin[*b.1])))
+            .map(|(i, _)| i);
+        let Some(i) = open else { break };
+        let k = kids.swap_remove(i);
+        kids.push(k + 1);
+        kids.push(bin[k].a as usize);
+    }
+    for (slot, &k) in kids.iter().enumerate() {
+        let n = &bin[k];
+        for axis in 0..3 {
+            out[me].min[axis][slot] = n.min[axis];
+            out[me].max[axis][slot] = n.max[axis];
+        }
+        if n.b & INTERIOR == 0 {
+            out[me].child[slot] = LEAF | n.a;
+            out[me].count[slot] = n.b;
+        } else {
+            let c = collapse(bin, k, out);
+            out[me].child[slot] = c;
+        }
+    }
+    me as u32
+}
+
+fn area(n: &Node) -> f32 {
+    Aabb { min: n.min, max: n.max }.half_area()
+}
+
 /// The hierarchy over every shape of a [`Geometry`].
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
+    /// The binary tree as built.
     nodes: Vec<Node>,
+    /// The same tree collapsed to four children per node, which traversal uses.
+    wide: Vec<Node4>,
+    /// Shape numbers in leaf order.
     indices: Vec<u32>,
+    /// The shapes' geometry in leaf order, so that a leaf's shapes are contiguous.
+    prims: Vec<Prim>,
 }
 
 #[derive(Clone, Copy)]
@@ -67,7 +198,14 @@ impl Bvh {
         }
         let mut nodes = Vec::with_capacity(refs.len() / 2 + 1);
         build(&mut refs, 0, &mut nodes, 0);
-        Bvh { nodes, indices: refs.iter().map(|r| r.index).collect() }
+        let mut wide = Vec::with_capacity(nodes.len() / 3 + 1);
+        collapse(&nodes, 0, &mut wide);
+        Bvh {
+            nodes,
+            wide,
+            indices: refs.iter().map(|r| r.index).collect(),
+            prims: refs.iter().map(|r| geo.prims[r.index as usize]).collect(),
+        }
     }
 
     /// Number of nodes (for statistics).
@@ -81,14 +219,14 @@ impl Bvh {
     }
 
     /// The nearest hit along the ray, if any.
-    pub fn intersect(&self, geo: &Geometry, ray: &Ray) -> Option<Hit> {
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let mut best = None;
         self.traverse(
             ray,
-            |t_max, i, pre| {
-                let h = geo.intersect(i, &Ray { t_max, ..*ray }, pre)?;
-                best = Some(h);
-                Some(h.t)
+            |t_max, k, pre| {
+                let (t, b) = intersect_prim(&self.prims[k], &Ray { t_max, ..*ray }, pre)?;
+                best = Some(Hit { t, prim: self.indices[k], b });
+                Some(t)
             },
             false,
         );
@@ -96,70 +234,92 @@ impl Bvh {
     }
 
     /// Whether anything blocks the ray before its `t_max`.
-    pub fn occluded(&self, geo: &Geometry, ray: &Ray) -> bool {
+    pub fn occluded(&self, ray: &Ray) -> bool {
         let mut hit = false;
         self.traverse(
             ray,
-            |_, i, pre| {
-                if geo.intersect(i, ray, pre).is_some() {
-                    hit = true;
-                    return Some(0.0);
-                }
-                None
+            |_, k, pre| {
+                intersect_prim(&self.prims[k], ray, pre)?;
+                hit = true;
+                Some(0.0)
             },
             true,
         );
         hit
     }
 
-    /// Walks the nodes the ray enters, nearest first. `visit(t_max, shape, pre)` tests a
-    /// shape and returns the new `t_max` when it hits; with `any`, the first hit ends the walk.
-    #[inline]
-    fn traverse(&self, ray: &Ray, mut visit: impl FnMut(f32, u32, &RayPre) -> Option<f32>, any: bool) {
-        if self.nodes.is_empty() {
+    /// Walks the nodes the ray enters, nearest child first. `visit(t_max, k, pre)` tests
+    /// the k-th shape in leaf order and returns the new `t_max` when it hits; with `any`,
+    /// the first hit ends the walk.
+    #[inline(always)]
+    fn traverse(&self, ray: &Ray, mut visit: impl FnMut(f32, usize, &RayPre) -> Option<f32>, any: bool) {
+        if self.wide.is_empty() {
             return;
         }
         let pre = RayPre::new(ray);
-        let inv_d = pre.inv_d;
-        let neg = [inv_d.x < 0.0, inv_d.y < 0.0, inv_d.z < 0.0];
+        let inv = pre.inv_d.to_array();
+        let org = ray.o.to_array();
         let mut t_max = ray.t_max;
-        let mut stack = [0u32; MAX_DEPTH + 8];
-        let mut sp = 0usize;
-        let mut node = 0u32;
+        let mut stack = Stack::new();
+        let mut current = Some((0u32, 0u32));
         loop {
-            let n = &self.nodes[node as usize];
-            let t0 = (n.min - ray.o) * inv_d;
-            let t1 = (n.max - ray.o) * inv_d;
-            let near = t0.min(t1).max_element().max(0.0);
-            // A NaN (zero direction component on a slab plane) counts as a hit, never a miss.
-            let far = t0.max(t1).min_element().min(t_max);
-            let enter = !(near > far * (1.0 + 2.0 * 1.2e-7));
-            if enter {
-                if n.b & INTERIOR == 0 {
-                    let first = n.a as usize;
-                    for &i in &self.indices[first..first + n.b as usize] {
-                        if let Some(t) = visit(t_max, i, &pre) {
-                            if any {
-                                return;
-                            }
-                            t_max = t;
-                        }
+            let (child, count) = match current.take() {
+                Some(c) => c,
+                None => loop {
+                    let Some((c, n, t)) = stack.pop() else { return };
+                    if t <= t_max {
+                        break (c, n);
                     }
-                } else {
-                    let axis = (n.b & 3) as usize;
-                    let (first, second) = if neg[axis] { (n.a, node + 1) } else { (node + 1, n.a) };
-                    stack[sp] = second;
-                    sp += 1;
-                    node = first;
-                    continue;
+                },
+            };
+            if child & LEAF != 0 {
+                let first = (child & !LEAF) as usize;
+                for k in first..first + count as usize {
+                    if let Some(t) = visit(t_max, k, &pre) {
+                        if any {
+                            return;
+                        }
+                        t_max = t;
+                    }
+                }
+                continue;
+            }
+            let n = &self.wide[child as usize];
+            let near = n.entry_distances(&org, &inv, t_max);
+            // Visit the nearest child now and push the others, farthest first.
+            let mut hits = [(0u32, 0u32, 0.0f32); 4];
+            let mut nh = 0;
+            for c in 0..4 {
+                if near[c] < f32::INFINITY {
+                    // Insertion keeps `hits` sorted by distance.
+                    let mut k = nh;
+                    while k > 0 && hits[k - 1].2 > near[c] {
+                        hits[k] = hits[k - 1];
+                        k -= 1;
+                    }
+                    hits[k] = (n.child[c], n.count[c], near[c]);
+                    nh += 1;
                 }
             }
-            if sp == 0 {
-                return;
+            if nh > 0 {
+                for &h in hits[1..nh].iter().rev() {
+                    stack.push(h);
+                }
+                current = Some((hits[0].0, hits[0].1));
             }
-            sp -= 1;
-            node = stack[sp];
         }
+    }
+}
+
+/// Intersects one shape: distance and triangle barycentrics.
+#[inline(always)]
+fn intersect_prim(prim: &Prim, ray: &Ray, pre: &RayPre) -> Option<(f32, glam::Vec2)> {
+    match prim {
+        Prim::Triangle(p) => intersect_triangle(p, ray, pre),
+        Prim::Sphere { center, radius } => {
+            intersect_sphere(*center, *radius, ray).map(|t| (t, glam::Vec2::ZERO))
+        }
+        Prim::Box(b) => intersect_box(b, ray, pre.inv_d).map(|t| (t, glam::Vec2::ZERO)),
     }
 }
 
@@ -295,9 +455,6 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::shapes::Prim;
-    use crate::geometry::shapes::TriangleShading;
-    use glam::Vec2;
 
     fn random_geometry(n: usize) -> Geometry {
         let mut s = 12345u64;
@@ -318,8 +475,7 @@ mod tests {
                 ]),
             });
         }
-        let shading = vec![TriangleShading { normals: None, uv: [Vec2::ZERO; 3] }; n];
-        Geometry { material: vec![0; n], prims, shading }
+        Geometry::from_prims(prims)
     }
 
     #[test]
@@ -344,9 +500,9 @@ mod tests {
                     brute = Some(h);
                 }
             }
-            let fast = bvh.intersect(&geo, &ray);
+            let fast = bvh.intersect(&ray);
             assert_eq!(brute.map(|h| h.prim), fast.map(|h| h.prim));
-            assert_eq!(brute.is_some(), bvh.occluded(&geo, &ray));
+            assert_eq!(brute.is_some(), bvh.occluded(&ray));
         }
     }
 }

@@ -29,6 +29,15 @@ pub struct TriangleShading {
     pub normals: Option<[Vec3; 3]>,
     /// Vertex texture coordinates.
     pub uv: [Vec2; 3],
+    /// Unit normal of the triangle's plane, (v1 - v0) x (v2 - v0) normalized.
+    pub face_normal: Vec3,
+}
+
+impl TriangleShading {
+    /// Shading data of a triangle with corners `p`.
+    pub fn new(p: &[Vec3; 3], normals: Option<[Vec3; 3]>, uv: [Vec2; 3]) -> TriangleShading {
+        TriangleShading { normals, uv, face_normal: (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero() }
+    }
 }
 
 /// The nearest hit of a ray: distance, shape, and barycentrics for triangles.
@@ -241,6 +250,18 @@ pub struct Geometry {
 }
 
 impl Geometry {
+    /// Geometry made of the given shapes (material 0, no vertex normals or uvs).
+    pub fn from_prims(prims: Vec<Prim>) -> Geometry {
+        let shading = prims
+            .iter()
+            .map(|p| match p {
+                Prim::Triangle(c) => TriangleShading::new(c, None, [Vec2::ZERO; 3]),
+                _ => TriangleShading { normals: None, uv: [Vec2::ZERO; 3], face_normal: Vec3::ZERO },
+            })
+            .collect();
+        Geometry { material: vec![0; prims.len()], prims, shading }
+    }
+
     /// World-space geometry of every shape in `scene`.
     pub fn new(scene: &Scene) -> Geometry {
         let n = scene.shapes.len();
@@ -249,7 +270,7 @@ impl Geometry {
         let mut shading = Vec::with_capacity(n);
         for s in &scene.shapes {
             let t = s.translation;
-            let mut sh = TriangleShading { normals: None, uv: [Vec2::ZERO; 3] };
+            let mut sh = TriangleShading { normals: None, uv: [Vec2::ZERO; 3], face_normal: Vec3::ZERO };
             let prim = match s.kind {
                 ShapeKind::Sphere { center, radius } => Prim::Sphere { center: center + t, radius },
                 ShapeKind::Box { center, size } => {
@@ -258,11 +279,10 @@ impl Geometry {
                 }
                 ShapeKind::Triangle { vertices, interpolate_normals } => {
                     let v = vertices.map(|i| scene.vertices[i as usize]);
-                    sh.uv = v.map(|v| Vec2::from(v.uv));
-                    if interpolate_normals {
-                        sh.normals = Some(v.map(|v| v.normal.normalize_or_zero()));
-                    }
-                    Prim::Triangle(v.map(|v| v.position + t))
+                    let p = v.map(|v| v.position + t);
+                    let normals = interpolate_normals.then(|| v.map(|v| v.normal.normalize_or_zero()));
+                    sh = TriangleShading::new(&p, normals, v.map(|v| Vec2::from(v.uv)));
+                    Prim::Triangle(p)
                 }
             };
             prims.push(prim);
@@ -316,7 +336,7 @@ impl Geometry {
         let b0 = 1.0 - b.x - b.y;
         let pos = p[0] * b0 + p[1] * b.x + p[2] * b.y;
         let sh = &self.shading[i];
-        let mut ng = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        let mut ng = sh.face_normal;
         let mut ns = ng;
         if let Some(n) = sh.normals {
             let ni = (n[0] * b0 + n[1] * b.x + n[2] * b.y).normalize_or_zero();

@@ -184,27 +184,56 @@ pub fn key(prim: u32, outside: bool, texel: u32) -> u64 {
     ((prim as u64) << 33) | ((outside as u64) << 32) | texel as u64
 }
 
+/// Flux sums per texel key.
+pub type FluxMap = HashMap<u64, [f64; 3], BuildHasherDefault<KeyHasher>>;
+
+/// Adds `flux` to a texel of `map`.
+#[inline]
+pub fn add_flux(map: &mut FluxMap, key: u64, flux: Rgb) {
+    let e = map.entry(key).or_insert([0.0; 3]);
+    e[0] += flux.x as f64;
+    e[1] += flux.y as f64;
+    e[2] += flux.z as f64;
+}
+
 /// The flux gathered by every texel that received light.
 #[derive(Clone, Debug)]
 pub struct Depositories {
     /// Texel layout.
     pub layout: Layout,
-    /// Flux per texel key (f64 sums, merged in a fixed order).
-    pub flux: HashMap<u64, [f64; 3], BuildHasherDefault<KeyHasher>>,
+    /// Flux per texel key: the sums of the flux that light paths carried, each path
+    /// carrying its light's full power (f64 sums, merged in a fixed order).
+    pub flux: FluxMap,
+    /// Light paths traced from each light so far: the flux is divided by it, so that
+    /// the depositories are a valid estimate after any number of light passes.
+    pub paths: u64,
 }
 
 impl Depositories {
     /// Empty depositories over `layout`.
     pub fn new(layout: Layout) -> Depositories {
-        Depositories { layout, flux: HashMap::default() }
+        Depositories { layout, flux: HashMap::default(), paths: 0 }
     }
 
     /// Adds `flux` to a texel.
     pub fn add(&mut self, key: u64, flux: Rgb) {
-        let e = self.flux.entry(key).or_insert([0.0; 3]);
-        e[0] += flux.x as f64;
-        e[1] += flux.y as f64;
-        e[2] += flux.z as f64;
+        add_flux(&mut self.flux, key, flux);
+    }
+
+    /// Adds the flux of a light pass, after which `paths` paths per light have been
+    /// traced. Each texel gets one addition, so the order of `pass` does not matter.
+    pub fn add_pass(&mut self, pass: FluxMap, paths: u64) {
+        for (k, v) in pass {
+            let e = self.flux.entry(k).or_insert([0.0; 3]);
+            (0..3).for_each(|c| e[c] += v[c]);
+        }
+        self.paths = paths;
+    }
+
+    /// The factor from flux sums to flux: one over the paths traced per light.
+    #[inline]
+    fn scale(&self) -> f64 {
+        if self.paths > 0 { 1.0 / self.paths as f64 } else { 0.0 }
     }
 
     /// Irradiance at `sp` on the side that direction `w` points to: the texel's flux
@@ -212,7 +241,10 @@ impl Depositories {
     pub fn irradiance(&self, geo: &Geometry, sp: &SurfacePoint, w: Vec3) -> Rgb {
         let (texel, area) = self.layout.texel(geo, sp);
         match self.flux.get(&key(sp.prim, w.dot(sp.ng) >= 0.0, texel)) {
-            Some(f) => Rgb::new(f[0] as f32, f[1] as f32, f[2] as f32) / area,
+            Some(f) => {
+                let s = self.scale();
+                Rgb::new((f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32) / area
+            }
             None => Rgb::ZERO,
         }
     }
@@ -225,7 +257,7 @@ impl Depositories {
         for t in 0..self.layout.texel_count(i) as u32 {
             if let Some(f) = self.flux.get(&key(i as u32, outside, t)) {
                 let (x, y, area) = self.layout.texel_position(i, t);
-                pixels[(y * w + x) as usize] = f.map(|c| (c / area as f64) as f32);
+                pixels[(y * w + x) as usize] = f.map(|c| (c * self.scale() / area as f64) as f32);
                 any = true;
             }
         }
@@ -237,16 +269,9 @@ impl Depositories {
 mod tests {
     use super::*;
     use crate::geometry::Aabb;
-    use crate::geometry::shapes::TriangleShading;
-    use glam::Vec2;
 
     fn geometry(prims: Vec<Prim>) -> Geometry {
-        let n = prims.len();
-        Geometry {
-            prims,
-            material: vec![0; n],
-            shading: vec![TriangleShading { normals: None, uv: [Vec2::ZERO; 3] }; n],
-        }
+        Geometry::from_prims(prims)
     }
 
     /// Uniform points on each shape fall evenly into its texels, and texel areas add up

@@ -252,8 +252,9 @@ impl Bsdf {
         if self.prob[lobe] == 0.0 {
             return None;
         }
-        let (fr, t) = self.dielectric(lo);
-        // The Fresnel term picks reflection or refraction of the dielectric lobe.
+        // The Fresnel term picks reflection or refraction of the dielectric lobe (only
+        // computed when that lobe was chosen).
+        let (fr, t) = if lobe == 3 { self.dielectric(lo) } else { (1.0, None) };
         let choose_reflect = t.is_none() || x / self.prob[3] < fr;
         // A lobe's sample on the wrong side of the surface fails: `pdf` counts each lobe
         // only on its own side, so the density of the samples made is exactly `pdf`.
