@@ -9,12 +9,16 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod camera;
+pub mod checkpoint;
 pub mod film;
 pub mod geometry;
 pub mod integrator;
+pub mod interrupt;
 pub mod light;
 pub mod material;
+pub mod merge;
 pub mod metrics;
+pub mod passes;
 pub mod render;
 pub mod sampler;
 pub mod sampling;

@@ -10,10 +10,11 @@
 //! surface: L S+ D); the regular path tracer renders the rest and skips the camera paths
 //! those deposits account for (see [`super::path`]).
 
-use super::depository::{Depositories, Layout, key};
+use super::depository::{Depositories, FluxMap, Layout, add_flux, key};
 use super::path::CausticLookup;
 use super::{Integrator, SampleContext};
 use crate::geometry::{Ray, SurfacePoint};
+use crate::interrupt::StopFlag;
 use crate::material::TransportMode;
 use crate::sampler::Rng;
 use crate::scene::{DepositorySettings, Rgb};
@@ -21,6 +22,7 @@ use crate::world::World;
 use glam::{Vec2, Vec3};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Which light paths deposit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,6 +32,9 @@ pub enum DepositMode {
     /// Only L S+ D paths, at their first non-delta hit (`#backandreg`).
     Caustic,
 }
+
+/// A light job's deposits (texel key, flux) and counts.
+type JobResult = (Vec<(u64, Rgb)>, LightPassStats);
 
 /// Light paths traced per job; jobs are merged in index order.
 const JOB: u64 = 4096;
@@ -43,6 +48,14 @@ pub struct LightPassStats {
     pub deposits: u64,
     /// Rays traced.
     pub rays: u64,
+}
+
+impl std::ops::AddAssign for LightPassStats {
+    fn add_assign(&mut self, o: LightPassStats) {
+        self.paths += o.paths;
+        self.deposits += o.deposits;
+        self.rays += o.rays;
+    }
 }
 
 /// Bytes a light pass may need at most: one texel entry (key, flux and hash-table
@@ -60,8 +73,8 @@ pub fn memory_bound(world: &World, d: &DepositorySettings, mode: DepositMode) ->
     texels.min(deposits) * 64
 }
 
-/// The light pass: `d.rays_per_light` paths from each light, each carrying the light's
-/// power divided by that number.
+/// The whole light pass at once: `d.rays_per_light` paths from each light, as one
+/// pass.
 pub fn light_pass(
     world: &World,
     d: &DepositorySettings,
@@ -70,45 +83,79 @@ pub fn light_pass(
     progress: &ProgressBar,
 ) -> (Depositories, LightPassStats) {
     let mut deps = Depositories::new(Layout::new(&world.geometry, d.width, d.height));
-    let mut stats = LightPassStats::default();
     let r = d.rays_per_light;
-    let jobs: Vec<(usize, u64)> = (0..world.lights.lights.len())
-        .flat_map(|l| (0..r.div_ceil(JOB)).map(move |j| (l, j * JOB)))
-        .collect();
+    let never = StopFlag::new();
+    let (flux, stats) = light_paths(world, &deps.layout, mode, seed, 0..r, progress, &never)
+        .unwrap_or_else(|| (FluxMap::default(), LightPassStats::default()));
+    deps.add_pass(flux, r);
+    (deps, stats)
+}
+
+/// One light pass: paths `paths` (indices among each light's paths) from every light,
+/// each carrying its light's full power (the depositories divide by the paths traced).
+///
+/// Returns None, with nothing kept, when `stop` is set before the pass is done: the
+/// flag is checked before every job of 4096 paths, so a stop takes effect within a
+/// job's time.
+pub fn light_paths(
+    world: &World,
+    layout: &Layout,
+    mode: DepositMode,
+    seed: u64,
+    paths: Range<u64>,
+    progress: &ProgressBar,
+    stop: &StopFlag,
+) -> Option<(FluxMap, LightPassStats)> {
+    let mut flux = FluxMap::default();
+    let mut stats = LightPassStats::default();
+    let jobs: Vec<(usize, u64)> =
+        (0..world.lights.lights.len()).flat_map(|l| (0..pass_jobs(&paths)).map(move |j| (l, j))).collect();
     // Jobs run in parallel in batches; their deposits are merged in job order, so the
     // f64 sums are the same for any number of threads.
     let batch = 4 * rayon::current_num_threads().max(1);
     for chunk in jobs.chunks(batch) {
-        let results: Vec<(Vec<(u64, Rgb)>, LightPassStats)> = chunk
+        let results: Option<Vec<JobResult>> = chunk
             .par_iter()
-            .map(|&(l, start)| {
+            .map(|&(l, job)| {
+                if stop.requested() {
+                    return None;
+                }
                 let mut out = Vec::new();
                 let mut st = LightPassStats::default();
-                for j in start..(start + JOB).min(r) {
-                    trace_light_path(world, &deps.layout, mode, seed, l, j, r, &mut out, &mut st);
+                let first = paths.start + job * JOB;
+                for j in first..(first + JOB).min(paths.end) {
+                    trace_light_path(world, layout, mode, seed, l, j, &paths, &mut out, &mut st);
                 }
                 progress.inc(1);
-                (out, st)
+                Some((out, st))
             })
             .collect();
-        for (deposits, st) in results {
-            for (k, flux) in deposits {
-                deps.add(k, flux);
+        for (deposits, st) in results? {
+            for (k, f) in deposits {
+                add_flux(&mut flux, k, f);
             }
-            stats.paths += st.paths;
-            stats.deposits += st.deposits;
-            stats.rays += st.rays;
+            stats += st;
         }
     }
-    (deps, stats)
+    Some((flux, stats))
+}
+
+/// Jobs of one light's share of a pass.
+fn pass_jobs(paths: &Range<u64>) -> u64 {
+    (paths.end.saturating_sub(paths.start)).div_ceil(JOB)
 }
 
 /// Number of jobs of a light pass (for progress bars).
 pub fn light_jobs(world: &World, d: &DepositorySettings) -> u64 {
-    world.lights.lights.len() as u64 * d.rays_per_light.div_ceil(JOB)
+    light_jobs_in(world, &(0..d.rays_per_light))
 }
 
-/// The j-th of `r` light paths of light `l`.
+/// Number of jobs of the light paths `paths` of every light (for progress bars).
+pub fn light_jobs_in(world: &World, paths: &Range<u64>) -> u64 {
+    world.lights.lights.len() as u64 * pass_jobs(paths)
+}
+
+/// The j-th light path of light `l`, in the pass of paths `pass`.
 #[allow(clippy::too_many_arguments)]
 fn trace_light_path(
     world: &World,
@@ -117,19 +164,21 @@ fn trace_light_path(
     seed: u64,
     l: usize,
     j: u64,
-    r: u64,
+    pass: &Range<u64>,
     out: &mut Vec<(u64, Rgb)>,
     st: &mut LightPassStats,
 ) {
     let mut rng = Rng::new(seed ^ 0x4c49_4748_5420_5041, l as u64, j);
-    // Stratified emission: the point's first coordinate by the path's index among r,
+    // Stratified emission: the point's first coordinate by the path's index within its
+    // pass (so that every pass, and so every prefix of passes, covers the whole light),
     // its second by a radical inverse, both shifted by a random offset per light.
     let shift = {
         let mut light_rng = Rng::new(seed ^ 0x5348_4946_5400, l as u64, 0);
         light_rng.uniform2()
     };
+    let n = (pass.end - pass.start).max(1);
     let u_pos = Vec2::new(
-        ((j as f64 + rng.uniform() as f64) / r as f64) as f32 + shift.x,
+        (((j - pass.start) as f64 + rng.uniform() as f64) / n as f64) as f32 + shift.x,
         radical_inverse_2(j) + shift.y,
     );
     let u_pos = Vec2::new(u_pos.x.fract(), u_pos.y.fract()).min(Vec2::splat(1.0 - f32::EPSILON));
@@ -139,7 +188,7 @@ fn trace_light_path(
     if e.pdf_area <= 0.0 || e.pdf_dir <= 0.0 {
         return;
     }
-    let mut beta = e.radiance * (cos / (e.pdf_area * e.pdf_dir * r as f32));
+    let mut beta = e.radiance * (cos / (e.pdf_area * e.pdf_dir));
     let mut ray = world.spawn(&e.point, e.dir);
     let max_depth = world.path.max_depth;
     let rr = world.path.russian_roulette;

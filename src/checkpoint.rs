@@ -1,0 +1,761 @@
+//! Checkpoints and part files: the accumulated state of a render, in a small versioned
+//! binary format.
+//!
+//! Both kinds hold the exact fixed-point film and splat sums (never an image, so that
+//! continuing or merging them is exact), a fingerprint of everything that affects the
+//! image, and which passes and which part they hold. Checkpoints also hold the
+//! depositories of the backward integrators, so that a resumed render goes on with the
+//! very same light.
+//!
+//! Layout (all integers little-endian):
+//!
+//! ```text
+//! magic     8 bytes  "RFSTATE\0"
+//! version   u32      FORMAT_VERSION
+//! kind      u8       1 = checkpoint, 2 = part
+//! length    u64      bytes in the whole file, checksum included
+//! fingerprint        (see Fingerprint::write)
+//! part      u32 u32  index, count
+//! passes    u32 u32  passes done, passes in all
+//! seconds   f64      rendering time of all runs so far
+//! samples   u64      samples per pixel taken
+//! counters  u64 u64  rays, dropped samples
+//! light     u64 x3   light paths, deposits, light rays
+//! film      u32 u32, then width * height * 3 zigzag LEB128 sums (camera samples)
+//! splats    the same
+//! deps      u8 (0: none; 1: u64 paths per light, u64 count, count x (u64 key, 3 x f64))
+//! checksum  u64      FNV-1a of every byte before it
+//! ```
+//!
+//! Sums are varints because most of an i128's bits are zero: files are about a third of
+//! the raw size.
+
+use crate::film::Film;
+use crate::integrator::Counters;
+use crate::integrator::backward::LightPassStats;
+use crate::integrator::depository::FluxMap;
+use crate::passes::Subset;
+use crate::render::Accumulator;
+use crate::scene::{IntegratorKind, LoadedScene};
+use std::path::Path;
+
+/// First bytes of every checkpoint and part file.
+pub const MAGIC: &[u8; 8] = b"RFSTATE\0";
+/// The version of the layout this program reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+/// The usual extension of checkpoints.
+pub const CHECKPOINT_EXTENSION: &str = "rfck";
+/// The extension of part files.
+pub const PART_EXTENSION: &str = "rfpart";
+
+/// Bytes before the fingerprint: magic, version, kind, length.
+const PREAMBLE: usize = 8 + 4 + 1 + 8;
+
+/// FNV-1a, 64 bits: a fast, well-known hash to recognise files (not a defence against
+/// deliberate collisions, which nothing here needs).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// Which kind of file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// A render's state, to resume from.
+    Checkpoint,
+    /// A finished (or stopped) part of a render, to merge.
+    Part,
+}
+
+impl Kind {
+    fn code(self) -> u8 {
+        match self {
+            Kind::Checkpoint => 1,
+            Kind::Part => 2,
+        }
+    }
+
+    /// "checkpoint" or "part file".
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Checkpoint => "checkpoint",
+            Kind::Part => "part file",
+        }
+    }
+}
+
+/// Everything that affects the image of a render: if two renders have equal
+/// fingerprints, their sample sums can be continued or added.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fingerprint {
+    /// The program's version (another build may trace different paths).
+    pub renderer: String,
+    /// FNV-1a of the scene file's bytes.
+    pub scene_hash: u64,
+    /// Each texture's name as written and FNV-1a of its file's bytes.
+    pub textures: Vec<(String, u64)>,
+    /// Image size.
+    pub width: u32,
+    /// Image size.
+    pub height: u32,
+    /// Samples per stratification cell (`#N` or `--samples`).
+    pub samples_per_cell: u32,
+    /// Stratification cells across and down a pixel.
+    pub strata: (u32, u32),
+    /// Samples per pixel.
+    pub spp: u64,
+    /// Seed of the random streams.
+    pub seed: u64,
+    /// Largest number of scattering events.
+    pub max_depth: u32,
+    /// Russian roulette probability (0: none).
+    pub russian_roulette: f32,
+    /// The integrator's name.
+    pub integrator: String,
+    /// Depository texels across and down, and light paths per light (0 when none).
+    pub depositories: (u32, u32, u64),
+    /// Number of passes (follows from the samples per pixel).
+    pub passes: u32,
+}
+
+impl Fingerprint {
+    /// The fingerprint of a render of `loaded` with these effective settings. Reads the
+    /// texture files again to hash them.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        loaded: &LoadedScene,
+        width: u32,
+        height: u32,
+        samples_per_cell: u32,
+        path: crate::world::PathSettings,
+        integrator: IntegratorKind,
+        seed: u64,
+        passes: u32,
+    ) -> Result<Fingerprint, String> {
+        let s = &loaded.scene.settings;
+        let mut textures = Vec::with_capacity(loaded.scene.textures.len());
+        for t in &loaded.scene.textures {
+            let bytes = std::fs::read(&t.path)
+                .map_err(|e| format!("cannot read texture `{}` to fingerprint it: {e}", t.path.display()))?;
+            textures.push((t.name.clone(), fnv1a(&bytes)));
+        }
+        let (name, depositories) = match integrator {
+            IntegratorKind::Regular => ("regular", (0, 0, 0)),
+            IntegratorKind::Backward(d) => ("backward", (d.width, d.height, d.rays_per_light)),
+            IntegratorKind::BackAndReg(d) => ("backandreg", (d.width, d.height, d.rays_per_light)),
+            IntegratorKind::Bidirectional => ("bidirectional", (0, 0, 0)),
+        };
+        Ok(Fingerprint {
+            renderer: env!("CARGO_PKG_VERSION").to_string(),
+            scene_hash: fnv1a(loaded.source.as_bytes()),
+            textures,
+            width,
+            height,
+            samples_per_cell,
+            strata: (s.strata_x, s.strata_y),
+            spp: samples_per_cell as u64 * s.strata_x as u64 * s.strata_y as u64,
+            seed,
+            max_depth: path.max_depth,
+            russian_roulette: path.russian_roulette,
+            integrator: name.to_string(),
+            depositories,
+            passes,
+        })
+    }
+
+    /// Each field as (name, value) for messages; textures one by one.
+    fn fields(&self) -> Vec<(String, String)> {
+        let mut f = vec![
+            ("renderer version".to_string(), self.renderer.clone()),
+            ("scene file".to_string(), format!("{:016x}", self.scene_hash)),
+            ("number of textures".to_string(), self.textures.len().to_string()),
+        ];
+        for (i, (name, hash)) in self.textures.iter().enumerate() {
+            f.push((format!("texture {i}"), format!("`{name}` with hash {hash:016x}")));
+        }
+        let (dw, dh, dr) = self.depositories;
+        f.extend([
+            ("resolution".to_string(), format!("{}x{}", self.width, self.height)),
+            ("samples per cell".to_string(), self.samples_per_cell.to_string()),
+            ("strata".to_string(), format!("{} x {}", self.strata.0, self.strata.1)),
+            ("samples per pixel".to_string(), self.spp.to_string()),
+            ("seed".to_string(), self.seed.to_string()),
+            ("max depth".to_string(), self.max_depth.to_string()),
+            ("russian roulette".to_string(), self.russian_roulette.to_string()),
+            ("integrator".to_string(), self.integrator.clone()),
+            (
+                "depositories".to_string(),
+                if dr == 0 { "none".to_string() } else { format!("{dw} x {dh} texels, {dr} rays per light") },
+            ),
+            ("passes".to_string(), self.passes.to_string()),
+        ]);
+        f
+    }
+
+    /// What differs between `self` (described as `ours`) and `other` (`theirs`), one
+    /// line per field: e.g. "seed: 3 in `ck.rfck`, 4 in this render". Empty when equal.
+    pub fn differences(&self, ours: &str, other: &Fingerprint, theirs: &str) -> Vec<String> {
+        if self == other {
+            return Vec::new();
+        }
+        let (a, b) = (self.fields(), other.fields());
+        // Compared by name, so that a texture present on one side only is reported too.
+        let mut names: Vec<&str> = a.iter().map(|f| f.0.as_str()).collect();
+        for (n, _) in &b {
+            if !names.contains(&n.as_str()) {
+                names.push(n);
+            }
+        }
+        let value = |f: &[(String, String)], name: &str| -> String {
+            f.iter().find(|x| x.0 == name).map_or("none".to_string(), |x| x.1.clone())
+        };
+        let mut out = Vec::new();
+        for name in names {
+            let (va, vb) = (value(&a, name), value(&b, name));
+            if va == vb {
+                continue;
+            }
+            if name == "scene file" {
+                out.push(format!(
+                    "scene file: its contents hash to {vb} in {theirs}, {va} in {ours} (the scene was edited, or is another one)"
+                ));
+            } else {
+                out.push(format!("{name}: {vb} in {theirs}, {va} in {ours}"));
+            }
+        }
+        if out.is_empty() {
+            out.push("the settings differ".to_string());
+        }
+        out
+    }
+
+    fn write(&self, w: &mut Vec<u8>) {
+        put_str(w, &self.renderer);
+        put_u64(w, self.scene_hash);
+        put_u32(w, self.textures.len() as u32);
+        for (name, hash) in &self.textures {
+            put_str(w, name);
+            put_u64(w, *hash);
+        }
+        put_u32(w, self.width);
+        put_u32(w, self.height);
+        put_u32(w, self.samples_per_cell);
+        put_u32(w, self.strata.0);
+        put_u32(w, self.strata.1);
+        put_u64(w, self.spp);
+        put_u64(w, self.seed);
+        put_u32(w, self.max_depth);
+        put_u32(w, self.russian_roulette.to_bits());
+        put_str(w, &self.integrator);
+        put_u32(w, self.depositories.0);
+        put_u32(w, self.depositories.1);
+        put_u64(w, self.depositories.2);
+        put_u32(w, self.passes);
+    }
+
+    fn read(r: &mut Reader) -> Result<Fingerprint, String> {
+        let renderer = r.string("renderer version")?;
+        let scene_hash = r.u64("scene hash")?;
+        let n = r.u32("texture count")? as usize;
+        // Each texture takes at least 12 bytes: refuse counts the file cannot hold
+        // before allocating for them.
+        r.need(n.saturating_mul(12), "textures")?;
+        let mut textures = Vec::with_capacity(n);
+        for _ in 0..n {
+            textures.push((r.string("texture name")?, r.u64("texture hash")?));
+        }
+        Ok(Fingerprint {
+            renderer,
+            scene_hash,
+            textures,
+            width: r.u32("width")?,
+            height: r.u32("height")?,
+            samples_per_cell: r.u32("samples per cell")?,
+            strata: (r.u32("strata")?, r.u32("strata")?),
+            spp: r.u64("samples per pixel")?,
+            seed: r.u64("seed")?,
+            max_depth: r.u32("max depth")?,
+            russian_roulette: f32::from_bits(r.u32("russian roulette")?),
+            integrator: r.string("integrator")?,
+            depositories: (r.u32("depositories")?, r.u32("depositories")?, r.u64("depositories")?),
+            passes: r.u32("passes")?,
+        })
+    }
+}
+
+/// The depositories as saved: paths traced per light and the flux of every texel that
+/// received light.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SavedDepositories {
+    /// Light paths traced from each light.
+    pub paths: u64,
+    /// (texel key, flux sums), by key.
+    pub flux: Vec<(u64, [f64; 3])>,
+}
+
+/// A render's state as written to, or read from, a checkpoint or part file.
+#[derive(Clone, Debug)]
+pub struct Saved {
+    /// Checkpoint or part.
+    pub kind: Kind,
+    /// What was rendered.
+    pub fingerprint: Fingerprint,
+    /// Which part of the samples.
+    pub subset: Subset,
+    /// Passes finished (of `fingerprint.passes`).
+    pub passes_done: u32,
+    /// Rendering time of all runs so far.
+    pub seconds: f64,
+    /// Film and splat sums, samples per pixel and counters.
+    pub acc: Accumulator,
+    /// Light pass counts.
+    pub light: LightPassStats,
+    /// Depositories (checkpoints of the backward integrators only).
+    pub deps: Option<SavedDepositories>,
+}
+
+impl Saved {
+    /// Whether every pass of this part was rendered.
+    pub fn complete(&self) -> bool {
+        self.passes_done >= self.fingerprint.passes
+    }
+}
+
+/// The state of a render in progress, borrowed for writing.
+pub struct View<'a> {
+    /// Checkpoint or part.
+    pub kind: Kind,
+    /// What is rendered.
+    pub fingerprint: &'a Fingerprint,
+    /// Which part.
+    pub subset: Subset,
+    /// Passes finished.
+    pub passes_done: u32,
+    /// Rendering time of all runs so far.
+    pub seconds: f64,
+    /// Sums so far.
+    pub acc: &'a Accumulator,
+    /// Light pass counts so far.
+    pub light: LightPassStats,
+    /// The depositories (paths traced per light, flux per texel), for checkpoints of
+    /// the backward integrators.
+    pub deps: Option<(u64, &'a FluxMap)>,
+}
+
+impl View<'_> {
+    /// The file's bytes.
+    pub fn encode(&self) -> Vec<u8> {
+        let film_bytes = self.acc.film.sum.len() * 3 * 8;
+        let mut w = Vec::with_capacity(PREAMBLE + 256 + 2 * film_bytes);
+        w.extend_from_slice(MAGIC);
+        put_u32(&mut w, FORMAT_VERSION);
+        w.push(self.kind.code());
+        put_u64(&mut w, 0); // the length, filled in below
+        self.fingerprint.write(&mut w);
+        put_u32(&mut w, self.subset.index);
+        put_u32(&mut w, self.subset.count);
+        put_u32(&mut w, self.passes_done);
+        put_u32(&mut w, self.fingerprint.passes);
+        put_u64(&mut w, self.seconds.to_bits());
+        put_u64(&mut w, self.acc.samples);
+        put_u64(&mut w, self.acc.counters.rays);
+        put_u64(&mut w, self.acc.counters.dropped);
+        put_u64(&mut w, self.light.paths);
+        put_u64(&mut w, self.light.deposits);
+        put_u64(&mut w, self.light.rays);
+        put_film(&mut w, &self.acc.film);
+        put_film(&mut w, &self.acc.splats);
+        match self.deps {
+            None => w.push(0),
+            Some((paths, flux)) => {
+                w.push(1);
+                put_u64(&mut w, paths);
+                // Sorted, so that equal states give equal files.
+                let mut entries: Vec<(&u64, &[f64; 3])> = flux.iter().collect();
+                entries.sort_unstable_by_key(|e| *e.0);
+                put_u64(&mut w, entries.len() as u64);
+                for (k, v) in entries {
+                    put_u64(&mut w, *k);
+                    v.iter().for_each(|c| put_u64(&mut w, c.to_bits()));
+                }
+            }
+        }
+        let len = (w.len() + 8) as u64;
+        w[PREAMBLE - 8..PREAMBLE].copy_from_slice(&len.to_le_bytes());
+        let sum = fnv1a(&w);
+        put_u64(&mut w, sum);
+        w
+    }
+
+    /// Writes the file atomically (a reader never sees half of it).
+    pub fn save(&self, path: &Path) -> Result<(), String> {
+        crate::film::write_atomically(path, &self.encode())
+    }
+}
+
+/// Reads a checkpoint or part file; every problem is an error naming the file.
+pub fn load(path: &Path) -> Result<Saved, String> {
+    let data = std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+    decode(&data).map_err(|e| format!("`{}` {e}", path.display()))
+}
+
+/// Parses a checkpoint or part file's bytes. Errors read after the file's name.
+pub fn decode(data: &[u8]) -> Result<Saved, String> {
+    if data.len() < MAGIC.len() || &data[..MAGIC.len()] != MAGIC {
+        return Err("is not a rayfile checkpoint or part file (it does not start with RFSTATE)".into());
+    }
+    if data.len() < PREAMBLE {
+        return Err(format!("is truncated: {} bytes, not even a header", data.len()));
+    }
+    let mut r = Reader { data, pos: MAGIC.len() };
+    let version = r.u32("version")?;
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "has format version {version}, but this rayfile reads version {FORMAT_VERSION} only"
+        ));
+    }
+    let kind = match r.u8("kind")? {
+        1 => Kind::Checkpoint,
+        2 => Kind::Part,
+        k => return Err(format!("is corrupt: unknown kind {k}")),
+    };
+    let len = r.u64("length")?;
+    if (data.len() as u64) < len {
+        return Err(format!(
+            "is truncated: {} of {len} bytes (was it copied or written completely?)",
+            data.len()
+        ));
+    }
+    if data.len() as u64 != len {
+        return Err(format!("is corrupt: {} bytes, but its header says {len}", data.len()));
+    }
+    let body = data.len() - 8;
+    let stored = u64::from_le_bytes(data[body..].try_into().map_err(|_| "is corrupt: no checksum")?);
+    if fnv1a(&data[..body]) != stored {
+        return Err("is corrupt: its checksum does not match its contents".into());
+    }
+    let mut r = Reader { data: &data[..body], pos: PREAMBLE };
+    let parse = |r: &mut Reader| -> Result<Saved, String> {
+        let fingerprint = Fingerprint::read(r)?;
+        let subset = Subset { index: r.u32("part index")?, count: r.u32("part count")? };
+        if subset.count == 0 || subset.index >= subset.count {
+            return Err(format!("part {subset} does not exist"));
+        }
+        let passes_done = r.u32("passes done")?;
+        let passes = r.u32("passes")?;
+        if passes != fingerprint.passes || passes_done > passes {
+            return Err(format!("{passes_done} of {passes} passes done"));
+        }
+        let seconds = f64::from_bits(r.u64("seconds")?);
+        let samples = r.u64("samples")?;
+        let counters = Counters { rays: r.u64("rays")?, dropped: r.u64("dropped samples")? };
+        let light = LightPassStats {
+            paths: r.u64("light paths")?,
+            deposits: r.u64("deposits")?,
+            rays: r.u64("light rays")?,
+        };
+        let film = r.film("film", (fingerprint.width, fingerprint.height))?;
+        let splats = r.film("splats", (fingerprint.width, fingerprint.height))?;
+        let deps = match r.u8("depository flag")? {
+            0 => None,
+            1 => {
+                let paths = r.u64("depository paths")?;
+                let n = r.u64("depository size")?;
+                let n = usize::try_from(n).map_err(|_| "depository size overflows".to_string())?;
+                r.need(n.saturating_mul(32), "depositories")?;
+                let mut flux = Vec::with_capacity(n);
+                for _ in 0..n {
+                    let k = r.u64("texel key")?;
+                    let v = [r.u64("flux")?, r.u64("flux")?, r.u64("flux")?].map(f64::from_bits);
+                    flux.push((k, v));
+                }
+                Some(SavedDepositories { paths, flux })
+            }
+            f => return Err(format!("unknown depository flag {f}")),
+        };
+        if r.pos != r.data.len() {
+            return Err(format!("{} bytes left over after the data", r.data.len() - r.pos));
+        }
+        let acc = Accumulator { film, splats, samples, counters };
+        Ok(Saved { kind, fingerprint, subset, passes_done, seconds, acc, light, deps })
+    };
+    parse(&mut r).map_err(|e| format!("is corrupt: {e}"))
+}
+
+/// Reads the checkpoint at `path` to resume a render with this fingerprint and part:
+/// None when there is no such file (the render starts afresh), an error naming what
+/// differs when it was saved for another render, or when it is damaged.
+pub fn resume(
+    path: &Path,
+    fingerprint: &Fingerprint,
+    subset: Subset,
+    schedule: &crate::passes::Schedule,
+) -> Result<Option<Saved>, String> {
+    match std::fs::metadata(path) {
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("cannot read checkpoint `{}`: {e}", path.display())),
+    }
+    let shown = format!("`{}`", path.display());
+    let saved =
+        load(path).map_err(|e| format!("cannot resume: checkpoint {e}; delete it to start afresh"))?;
+    if saved.kind != Kind::Checkpoint {
+        return Err(format!(
+            "cannot resume from {shown}: it is a {}, not a checkpoint; give --checkpoint a file of its own",
+            saved.kind.name()
+        ));
+    }
+    let diffs = fingerprint.differences("this render", &saved.fingerprint, &shown);
+    if !diffs.is_empty() {
+        return Err(format!(
+            "cannot resume from {shown}: it was saved for a different render:\n  {}\ndelete it to start afresh, or choose another --checkpoint file",
+            diffs.join("\n  ")
+        ));
+    }
+    if saved.subset != subset {
+        return Err(format!(
+            "cannot resume from {shown}: it holds part {} of the samples, but this render is part {subset}",
+            saved.subset
+        ));
+    }
+    // The state must be one that this schedule produces: the samples of the passes
+    // done, and the light of those passes (or of one more, whose camera pass was cut).
+    let done = saved.passes_done as usize;
+    let expect = schedule.samples_before(done, subset);
+    if saved.acc.samples != expect {
+        return Err(format!(
+            "cannot resume from {shown}: it is corrupt: {} samples per pixel after {done} passes, not {expect}",
+            saved.acc.samples
+        ));
+    }
+    let light_ends = |k: usize| if k == 0 { 0 } else { schedule.passes[k - 1].light.end };
+    let uses_light = fingerprint.depositories.2 > 0;
+    let light_ok = match &saved.deps {
+        None => !uses_light,
+        Some(d) => {
+            uses_light
+                && (d.paths == light_ends(done) || (done < schedule.len() && d.paths == light_ends(done + 1)))
+        }
+    };
+    if !light_ok {
+        return Err(format!(
+            "cannot resume from {shown}: it is corrupt: its depositories do not match {done} passes"
+        ));
+    }
+    Ok(Some(saved))
+}
+
+fn put_u32(w: &mut Vec<u8>, v: u32) {
+    w.extend_from_slice(&v.to_le_bytes());
+}
+
+fn put_u64(w: &mut Vec<u8>, v: u64) {
+    w.extend_from_slice(&v.to_le_bytes());
+}
+
+fn put_str(w: &mut Vec<u8>, s: &str) {
+    put_u32(w, s.len() as u32);
+    w.extend_from_slice(s.as_bytes());
+}
+
+/// Zigzag LEB128: small magnitudes of either sign take few bytes.
+fn put_i128(w: &mut Vec<u8>, v: i128) {
+    let mut z = ((v << 1) ^ (v >> 127)) as u128;
+    loop {
+        let b = (z & 0x7f) as u8;
+        z >>= 7;
+        if z == 0 {
+            w.push(b);
+            return;
+        }
+        w.push(b | 0x80);
+    }
+}
+
+fn put_film(w: &mut Vec<u8>, f: &Film) {
+    put_u32(w, f.width);
+    put_u32(w, f.height);
+    for px in &f.sum {
+        px.iter().for_each(|&c| put_i128(w, c));
+    }
+}
+
+/// Reads fields in order, checking every length against the data.
+struct Reader<'a> {
+    data: &'a [u8],
+    pos: usize,
+}
+
+impl Reader<'_> {
+    fn need(&self, n: usize, what: &str) -> Result<(), String> {
+        if self.data.len() - self.pos < n {
+            Err(format!("it ends at byte {} while reading the {what}", self.data.len()))
+        } else {
+            Ok(())
+        }
+    }
+
+    fn bytes(&mut self, n: usize, what: &str) -> Result<&[u8], String> {
+        self.need(n, what)?;
+        let b = &self.data[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(b)
+    }
+
+    fn u8(&mut self, what: &str) -> Result<u8, String> {
+        Ok(self.bytes(1, what)?[0])
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        let b = self.bytes(4, what)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn u64(&mut self, what: &str) -> Result<u64, String> {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(self.bytes(8, what)?);
+        Ok(u64::from_le_bytes(a))
+    }
+
+    fn string(&mut self, what: &str) -> Result<String, String> {
+        let n = self.u32(what)? as usize;
+        let b = self.bytes(n, what)?;
+        String::from_utf8(b.to_vec()).map_err(|_| format!("the {what} is not UTF-8"))
+    }
+
+    fn i128(&mut self, what: &str) -> Result<i128, String> {
+        let mut z: u128 = 0;
+        // 19 groups of 7 bits hold 128 bits; a longer run is corruption.
+        for i in 0..19 {
+            let b = self.u8(what)?;
+            z |= ((b & 0x7f) as u128) << (7 * i);
+            if b & 0x80 == 0 {
+                return Ok(((z >> 1) as i128) ^ -((z & 1) as i128));
+            }
+        }
+        Err(format!("a {what} value is too long"))
+    }
+
+    fn film(&mut self, what: &str, size: (u32, u32)) -> Result<Film, String> {
+        let (w, h) = (self.u32(what)?, self.u32(what)?);
+        if (w, h) != size {
+            return Err(format!("the {what} is {w} x {h}, but the resolution is {} x {}", size.0, size.1));
+        }
+        let n = (w as usize).checked_mul(h as usize).ok_or_else(|| format!("the {what} size overflows"))?;
+        // Every sum takes at least one byte: refuse a size the file cannot hold before
+        // allocating for it.
+        self.need(n.saturating_mul(3), what)?;
+        let mut sum = Vec::with_capacity(n);
+        for _ in 0..n {
+            sum.push([self.i128(what)?, self.i128(what)?, self.i128(what)?]);
+        }
+        Ok(Film { width: w, height: h, sum })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fingerprint() -> Fingerprint {
+        Fingerprint {
+            renderer: "0.1.0".into(),
+            scene_hash: 42,
+            textures: vec![("grid.png".into(), 7)],
+            width: 3,
+            height: 2,
+            samples_per_cell: 4,
+            strata: (2, 2),
+            spp: 16,
+            seed: 5,
+            max_depth: 16,
+            russian_roulette: 0.1,
+            integrator: "backward".into(),
+            depositories: (8, 8, 1000),
+            passes: 5,
+        }
+    }
+
+    fn state() -> (Fingerprint, Accumulator, FluxMap) {
+        let mut acc = Accumulator::new(3, 2);
+        for (i, px) in acc.film.sum.iter_mut().enumerate() {
+            *px = [i as i128 * 1_000_000_007, -(i as i128), i128::MAX >> i];
+        }
+        acc.splats.sum[4] = [i128::MIN, 0, 1];
+        acc.samples = 7;
+        acc.counters.rays = 99;
+        let mut flux = FluxMap::default();
+        flux.insert(3, [1.5, -0.0, f64::MAX]);
+        flux.insert(1, [0.25, 2.0, 3.0]);
+        (fingerprint(), acc, flux)
+    }
+
+    fn view<'a>(fp: &'a Fingerprint, acc: &'a Accumulator, flux: &'a FluxMap) -> View<'a> {
+        View {
+            kind: Kind::Checkpoint,
+            fingerprint: fp,
+            subset: Subset { index: 1, count: 3 },
+            passes_done: 2,
+            seconds: 1.25,
+            acc,
+            light: LightPassStats { paths: 1, deposits: 2, rays: 3 },
+            deps: Some((321, flux)),
+        }
+    }
+
+    #[test]
+    fn round_trip_keeps_every_bit() {
+        let (fp, acc, deps) = state();
+        let bytes = view(&fp, &acc, &deps).encode();
+        let back = decode(&bytes).unwrap();
+        assert_eq!(back.fingerprint, fp);
+        assert_eq!(back.acc.film, acc.film);
+        assert_eq!(back.acc.splats, acc.splats);
+        assert_eq!((back.acc.samples, back.acc.counters.rays), (7, 99));
+        assert_eq!(back.subset, Subset { index: 1, count: 3 });
+        assert_eq!(back.passes_done, 2);
+        let d = back.deps.unwrap();
+        assert_eq!(d.paths, 321);
+        assert_eq!(d.flux, vec![(1, [0.25, 2.0, 3.0]), (3, [1.5, -0.0, f64::MAX])]);
+    }
+
+    #[test]
+    fn every_truncation_and_corruption_is_an_error() {
+        let (fp, acc, deps) = state();
+        let bytes = view(&fp, &acc, &deps).encode();
+        for n in 0..bytes.len() {
+            assert!(decode(&bytes[..n]).is_err(), "a file cut at {n} bytes was accepted");
+        }
+        assert!(decode(&bytes[..bytes.len() - 1]).unwrap_err().contains("truncated"));
+        for i in 0..bytes.len() {
+            let mut b = bytes.clone();
+            b[i] ^= 0x10;
+            assert!(decode(&b).is_err(), "a flipped bit at byte {i} was accepted");
+        }
+        assert!(decode(b"hello").unwrap_err().contains("not a rayfile"));
+    }
+
+    #[test]
+    fn differences_name_the_fields() {
+        let a = fingerprint();
+        let mut b = a.clone();
+        b.seed = 6;
+        b.textures[0].1 = 8;
+        let d = a.differences("this render", &b, "`ck`");
+        assert_eq!(d.len(), 2, "{d:?}");
+        assert!(d[0].starts_with("texture 0: `grid.png` with hash 0000000000000008 in `ck`"), "{d:?}");
+        assert!(d[1].contains("seed: 6 in `ck`, 5 in this render"), "{d:?}");
+        let mut c = a.clone();
+        c.textures.clear();
+        c.scene_hash = 1;
+        c.width = 4;
+        let d = a.differences("this render", &c, "`ck`");
+        assert!(d.iter().any(|l| l.contains("scene file")), "{d:?}");
+        assert!(d.iter().any(|l| l.starts_with("number of textures")), "{d:?}");
+        assert!(d.iter().any(|l| l.starts_with("resolution: 4x2")), "{d:?}");
+        assert!(a.differences("a", &a.clone(), "b").is_empty());
+    }
+}

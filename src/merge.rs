@@ -1,0 +1,140 @@
+//! `rayfile merge`: adds the sums of part files rendered separately (`--passes i/n`)
+//! into one image.
+//!
+//! Parts hold exact fixed-point sums of disjoint sample subsets, so adding them in any
+//! order gives the very sums, and the very image, that one render of all the samples
+//! gives.
+
+use crate::checkpoint::{self, Fingerprint, Kind};
+use crate::render::Accumulator;
+use std::path::{Path, PathBuf};
+
+/// The sum of some parts of a render.
+pub struct Merged {
+    /// Summed film and splat sums, samples per pixel and counters.
+    pub acc: Accumulator,
+    /// What was rendered (equal in every part).
+    pub fingerprint: Fingerprint,
+    /// Part count of the split.
+    pub count: u32,
+    /// Samples per pixel of a complete render.
+    pub target_samples_per_pixel: u64,
+    /// What the image lacks (missing or incomplete parts), one line each.
+    pub warnings: Vec<String>,
+}
+
+/// Reads and adds the part files `paths`. Refuses files that are not parts, parts of
+/// different renders or splits, and overlapping parts, naming the files; missing and
+/// incomplete parts only give warnings, since the sum is still a valid image.
+pub fn merge_parts(paths: &[PathBuf]) -> Result<Merged, String> {
+    let first_path = paths.first().ok_or("merge needs at least one part file")?;
+    let mut merged: Option<(Merged, Vec<Option<PathBuf>>)> = None;
+    let mut first_subset = crate::passes::Subset::ALL;
+    for path in paths {
+        let part = checkpoint::load(path)?;
+        if part.kind != Kind::Part {
+            return Err(format!(
+                "`{}` is a {}, not a part file (parts are written by `rayfile render --passes I/N -o FILE.{}`)",
+                path.display(),
+                part.kind.name(),
+                checkpoint::PART_EXTENSION
+            ));
+        }
+        let Some((m, seen)) = merged.as_mut() else {
+            let mut seen = vec![None; part.subset.count as usize];
+            seen[part.subset.index as usize] = Some(path.clone());
+            let complete = part.complete();
+            let mut warnings = Vec::new();
+            if !complete {
+                warnings.push(incomplete(path, &part));
+            }
+            let count = part.subset.count;
+            first_subset = part.subset;
+            merged = Some((
+                Merged {
+                    target_samples_per_pixel: part.fingerprint.spp,
+                    fingerprint: part.fingerprint,
+                    acc: part.acc,
+                    count,
+                    warnings,
+                },
+                seen,
+            ));
+            continue;
+        };
+        let diffs = part.fingerprint.differences(
+            &format!("`{}`", path.display()),
+            &m.fingerprint,
+            &format!("`{}`", first_path.display()),
+        );
+        if !diffs.is_empty() {
+            return Err(format!(
+                "`{}` and `{}` are parts of different renders:\n  {}",
+                first_path.display(),
+                path.display(),
+                diffs.join("\n  ")
+            ));
+        }
+        if part.subset.count != m.count {
+            return Err(format!(
+                "`{}` is part {} but `{}` is part {first_subset}: parts of different splits cannot be merged",
+                path.display(),
+                part.subset,
+                first_path.display(),
+            ));
+        }
+        let slot = &mut seen[part.subset.index as usize];
+        if let Some(other) = slot {
+            return Err(format!(
+                "`{}` and `{}` both hold part {}: they overlap (the same samples would count twice)",
+                other.display(),
+                path.display(),
+                part.subset
+            ));
+        }
+        *slot = Some(path.clone());
+        if !part.complete() {
+            m.warnings.push(incomplete(path, &part));
+        }
+        add(&mut m.acc, &part.acc);
+    }
+    let (mut m, seen) = merged.ok_or("merge needs at least one part file")?;
+    let missing: Vec<String> = seen
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.is_none())
+        .map(|(i, _)| format!("{i}/{}", m.count))
+        .collect();
+    if !missing.is_empty() {
+        m.warnings.insert(
+            0,
+            format!(
+                "part{} {} {} missing: the image holds {} of {} samples per pixel",
+                if missing.len() > 1 { "s" } else { "" },
+                missing.join(", "),
+                if missing.len() > 1 { "are" } else { "is" },
+                m.acc.samples,
+                m.target_samples_per_pixel
+            ),
+        );
+    }
+    Ok(m)
+}
+
+fn incomplete(path: &Path, part: &checkpoint::Saved) -> String {
+    format!(
+        "`{}` (part {}) holds {} of {} passes: it was stopped early",
+        path.display(),
+        part.subset,
+        part.passes_done,
+        part.fingerprint.passes
+    )
+}
+
+/// Adds `b`'s sums and counts to `a` (of the same size).
+pub fn add(a: &mut Accumulator, b: &Accumulator) {
+    a.film.merge(&b.film);
+    a.splats.merge(&b.splats);
+    a.samples += b.samples;
+    a.counters += b.counters;
+}
