@@ -34,35 +34,16 @@ impl LoadedScene {
 
 /// Reads, parses and validates a scene file and decodes its textures.
 pub fn load(path: &Path) -> Result<LoadedScene, SceneError> {
-    let fail = |source: String, diagnostics| SceneError { file: path.to_path_buf(), source, diagnostics };
-    let bytes = std::fs::read(path).map_err(|e| {
-        fail(
-            String::new(),
-            vec![Diagnostic::error(
-                Span { line: 1, col: 1, ..Span::default() },
-                format!("cannot read the scene file: {e}"),
-            )],
-        )
+    let bytes = std::fs::read(path).map_err(|e| SceneError {
+        file: path.to_path_buf(),
+        source: String::new(),
+        diagnostics: vec![Diagnostic::error(
+            Span { line: 1, col: 1, ..Span::default() },
+            format!("cannot read the scene file: {e}"),
+        )],
     })?;
-    let source = match String::from_utf8(bytes) {
-        Ok(s) => s,
-        Err(e) => {
-            let good = e.utf8_error().valid_up_to();
-            let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
-            let prefix = &e.as_bytes()[..good];
-            let line = 1 + prefix.iter().filter(|&&b| b == b'\n').count() as u32;
-            let line_start = prefix.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-            let col = 1 + String::from_utf8_lossy(&prefix[line_start..]).chars().count() as u32;
-            let span = Span { offset: good.min(text.len()), line, col, len: 1 };
-            let text = if text.is_char_boundary(span.offset) { text } else { String::new() };
-            return Err(fail(text, vec![Diagnostic::error(span, "the file is not UTF-8 text")]));
-        }
-    };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let scene = match parse(&source, dir) {
-        Ok(s) => s,
-        Err(d) => return Err(fail(source, d)),
-    };
+    let (source, scene) = parse_bytes(path, bytes)?;
+    let fail = |source: String, diagnostics| SceneError { file: path.to_path_buf(), source, diagnostics };
     let mut textures = Vec::with_capacity(scene.textures.len());
     let mut errors = Vec::new();
     for t in &scene.textures {
@@ -70,7 +51,7 @@ pub fn load(path: &Path) -> Result<LoadedScene, SceneError> {
             Ok(tex) => textures.push(tex),
             Err(e) => errors.push(Diagnostic::error(
                 t.span,
-                format!("cannot load texture `{}` ({}): {e}", t.name, t.path.display()),
+                format!("cannot load texture `{}` (resolved to `{}`): {e}", t.name, t.path.display()),
             )),
         }
     }
@@ -78,4 +59,40 @@ pub fn load(path: &Path) -> Result<LoadedScene, SceneError> {
         return Err(fail(source, errors));
     }
     Ok(LoadedScene { path: path.to_path_buf(), source, scene, textures })
+}
+
+/// Checks that a scene file's bytes are UTF-8 text, then parses and validates them.
+/// `path` names the file in messages, and texture names are relative to its folder;
+/// the textures themselves are not opened (that is [`load`]'s work).
+///
+/// Returns the text with the scene, or the errors with the text they point into.
+pub fn parse_bytes(path: &Path, bytes: Vec<u8>) -> Result<(String, Scene), SceneError> {
+    let fail = |source: String, diagnostics| SceneError { file: path.to_path_buf(), source, diagnostics };
+    let source = match String::from_utf8(bytes) {
+        Ok(s) => s,
+        Err(e) => {
+            let good = e.utf8_error().valid_up_to();
+            let prefix = &e.as_bytes()[..good];
+            let lines = prefix.iter().filter(|&&b| b == b'\n').count();
+            let line = u32::try_from(lines).unwrap_or(u32::MAX).saturating_add(1);
+            let line_start = prefix.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            // The prefix is valid UTF-8, so counting its characters is exact.
+            let chars = String::from_utf8_lossy(&prefix[line_start..]).chars().count();
+            let col = u32::try_from(chars).unwrap_or(u32::MAX).saturating_add(1);
+            let byte = e.as_bytes().get(good).copied().unwrap_or(0);
+            // The bytes before the bad one are valid, so the lossy text keeps their
+            // offsets and the caret lands on the replacement character.
+            let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
+            let span = Span { offset: good.min(text.len()), line, col, len: 1 };
+            let text = if text.is_char_boundary(span.offset) { text } else { String::new() };
+            let msg =
+                format!("the file is not UTF-8 text: byte 0x{byte:02X} is not valid here; save it as UTF-8");
+            return Err(fail(text, vec![Diagnostic::error(span, msg)]));
+        }
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    match parse(&source, dir) {
+        Ok(scene) => Ok((source, scene)),
+        Err(d) => Err(fail(source, d)),
+    }
 }

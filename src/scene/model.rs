@@ -206,9 +206,9 @@ pub struct TextureDecl {
 pub struct CameraDecl {
     /// Eye position.
     pub position: Vec3,
-    /// View direction (not normalised, not zero).
+    /// View direction, scaled to unit length.
     pub towards: Vec3,
-    /// Approximate up (not parallel to `towards`).
+    /// Approximate up, scaled to unit length, not parallel to `towards`.
     pub up: Vec3,
     /// Half the vertical field of view, in radians.
     pub half_height_angle: f32,

@@ -1,14 +1,23 @@
 //! Reads the Rayfile commands into a [`Scene`], checking every rule of the format.
+//!
+//! The parser reads a command name, then exactly as many arguments as the command takes;
+//! a token that starts with `#` always begins the next command, so a command cut short
+//! is reported where the next one starts (or where the file ends) rather than eating it.
+//! After an error in a command the rest of that command is skipped and checking goes on
+//! with the next one, so that one run reports many errors.
 
 use super::diagnostics::{Diagnostic, Span};
 use super::lexer::{Lexer, Token};
 use super::model::*;
 use glam::Vec3;
-use std::collections::HashMap;
 use std::path::Path;
 
 /// Stop collecting after this many errors: later ones are usually echoes.
 const MAX_ERRORS: usize = 20;
+
+/// Warnings of one kind past this many are summed up in a single warning, so that a
+/// generated scene with a million degenerate triangles stays readable (and small).
+const MAX_SIMILAR_WARNINGS: usize = 10;
 
 /// Every command of the format and the number of arguments it takes.
 pub const COMMANDS: &[(&str, usize)] = &[
@@ -33,15 +42,131 @@ pub const COMMANDS: &[(&str, usize)] = &[
     ("#translate", 4),
 ];
 
+/// How messages name vertices.
+const VERTEX: (&str, &str) = ("vertex", "vertices");
+
 /// Names of the 27 numbers of `#material`, in order.
 const MATERIAL_FIELDS: [&str; 27] = [
     "sdr", "sdg", "sdb", "ssr", "ssg", "ssb", "sn", "er", "eg", "eb", "idr", "idg", "idb", "isr", "isg",
     "isb", "in", "rdr", "rdg", "rdb", "rsr", "rsg", "rsb", "rn", "kt", "ir", "texid",
 ];
 
+/// The commands, in the order of [`COMMANDS`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Cmd {
+    N,
+    Sw,
+    Sh,
+    DepthOfField,
+    Russian,
+    Resolution,
+    Backward,
+    Bidirectional,
+    BackAndReg,
+    Texture,
+    Material,
+    Camera,
+    ShapeBox,
+    ShapeSphere,
+    ShapeSphereLight,
+    Vertex,
+    ShapeTriangle,
+    ShapeTriangleLight,
+    Translate,
+}
+
+const CMD_COUNT: usize = 19;
+
+impl Cmd {
+    fn lookup(text: &str) -> Option<Cmd> {
+        Some(match text {
+            "#N" => Cmd::N,
+            "#SW" => Cmd::Sw,
+            "#SH" => Cmd::Sh,
+            "#depthoffield" => Cmd::DepthOfField,
+            "#russian" => Cmd::Russian,
+            "#resolution" => Cmd::Resolution,
+            "#backward" => Cmd::Backward,
+            "#bidirectional" => Cmd::Bidirectional,
+            "#backandreg" => Cmd::BackAndReg,
+            "#texture" => Cmd::Texture,
+            "#material" => Cmd::Material,
+            "#camera" => Cmd::Camera,
+            "#shape_box" => Cmd::ShapeBox,
+            "#shape_sphere" => Cmd::ShapeSphere,
+            "#shape_spherelight" => Cmd::ShapeSphereLight,
+            "#vertex" => Cmd::Vertex,
+            "#shape_triangle" => Cmd::ShapeTriangle,
+            "#shape_trianglelight" => Cmd::ShapeTriangleLight,
+            "#translate" => Cmd::Translate,
+            _ => return None,
+        })
+    }
+
+    fn name(self) -> &'static str {
+        COMMANDS[self as usize].0
+    }
+
+    /// The names of the command's arguments, as the syntax text calls them.
+    fn fields(self) -> &'static [&'static str] {
+        match self {
+            Cmd::N => &["n"],
+            Cmd::Sw => &["w"],
+            Cmd::Sh => &["h"],
+            Cmd::DepthOfField => &["fl", "aper"],
+            Cmd::Russian => &["p"],
+            Cmd::Resolution => &["w", "h"],
+            Cmd::Backward | Cmd::BackAndReg => &["w", "h", "r"],
+            Cmd::Bidirectional => &[],
+            Cmd::Texture => &["filename"],
+            Cmd::Material => &MATERIAL_FIELDS,
+            Cmd::Camera => &["x", "y", "z", "tx", "ty", "tz", "ux", "uy", "uz", "ha"],
+            Cmd::ShapeBox => &["m", "cx", "cy", "cz", "lx", "ly", "lz"],
+            Cmd::ShapeSphere | Cmd::ShapeSphereLight => &["m", "cx", "cy", "cz", "r"],
+            Cmd::Vertex => &["px", "py", "pz", "nx", "ny", "nz", "tu", "tv"],
+            Cmd::ShapeTriangle | Cmd::ShapeTriangleLight => &["m", "v0", "v1", "v2", "in"],
+            Cmd::Translate => &["s", "dx", "dy", "dz"],
+        }
+    }
+
+    /// `#vertex px py pz nx ny nz tu tv`, for messages about missing arguments.
+    fn usage(self) -> String {
+        let mut s = self.name().to_string();
+        for f in self.fields() {
+            s.push(' ');
+            s.push_str(f);
+        }
+        s
+    }
+}
+
+/// Kinds of warnings that are counted so that the long runs can be summed up.
+#[derive(Clone, Copy)]
+enum Warn {
+    Twice,
+    Energy,
+    Degenerate,
+    Unused,
+}
+
+const WARN_KINDS: usize = 4;
+
+impl Warn {
+    /// How the omitted ones are summed up: "N more ...".
+    fn plural(self) -> &'static str {
+        match self {
+            Warn::Twice => "settings given again",
+            Warn::Energy => "materials that may return more energy than they receive",
+            Warn::Degenerate => "degenerate triangles",
+            Warn::Unused => "unused materials",
+        }
+    }
+}
+
 /// Parses a scene's text. `scene_dir` is the folder texture names are relative to.
 ///
-/// Returns the scene (with its warnings) or every error found, in file order.
+/// Returns the scene (with its warnings) or every error found, in file order. Texture
+/// files are not opened here: [`crate::scene::load`] does that.
 pub fn parse(source: &str, scene_dir: &Path) -> Result<Scene, Vec<Diagnostic>> {
     let mut p = Parser::new(source, scene_dir);
     p.run();
@@ -49,7 +174,11 @@ pub fn parse(source: &str, scene_dir: &Path) -> Result<Scene, Vec<Diagnostic>> {
 }
 
 struct Parser<'a> {
-    lexer: std::iter::Peekable<Lexer<'a>>,
+    lexer: Lexer<'a>,
+    /// The token looked at but not yet taken.
+    peeked: Option<Token<'a>>,
+    /// Just past the last token taken: where a missing argument at the end of the file
+    /// would have gone.
     end: Span,
     scene_dir: &'a Path,
     settings: Settings,
@@ -58,27 +187,36 @@ struct Parser<'a> {
     material_spans: Vec<Span>,
     material_used: Vec<bool>,
     camera: Option<(CameraDecl, Span)>,
+    /// A `#camera` command was read, even if its arguments were wrong.
+    camera_seen: bool,
     vertices: Vec<Vertex>,
     shapes: Vec<Shape>,
-    /// First place each setting was given, for "given twice" warnings.
-    seen: HashMap<&'static str, Span>,
+    /// Last place each setting was given, for "given twice" warnings.
+    seen: [Option<Span>; CMD_COUNT],
     bidirectional: Option<Span>,
     depository: Option<Span>,
     resolution_span: Option<Span>,
+    /// The file was not read to its end because of too many errors.
+    stopped: bool,
     errors: Vec<Diagnostic>,
     warnings: Vec<Diagnostic>,
+    /// Warnings of each kind so far, and the first one left out.
+    warn_counts: [usize; WARN_KINDS],
+    warn_first_omitted: [Option<Span>; WARN_KINDS],
 }
 
-/// Why reading a command's arguments stopped.
+/// Why reading a command's arguments stopped (the error is already recorded).
 struct Abort;
+
+/// A number as written: its value, its token.
+type Num<'a> = (f32, Token<'a>);
 
 impl<'a> Parser<'a> {
     fn new(source: &'a str, scene_dir: &'a Path) -> Self {
-        let lexer = Lexer::new(source);
-        let end = lexer.end_span();
         Parser {
-            lexer: lexer.peekable(),
-            end,
+            lexer: Lexer::new(source),
+            peeked: None,
+            end: Span { offset: 0, line: 1, col: 1, len: 1 },
             scene_dir,
             settings: Settings::default(),
             textures: Vec::new(),
@@ -86,44 +224,119 @@ impl<'a> Parser<'a> {
             material_spans: Vec::new(),
             material_used: Vec::new(),
             camera: None,
+            camera_seen: false,
             vertices: Vec::new(),
             shapes: Vec::new(),
-            seen: HashMap::new(),
+            seen: [None; CMD_COUNT],
             bidirectional: None,
             depository: None,
             resolution_span: None,
+            stopped: false,
             errors: Vec::new(),
             warnings: Vec::new(),
+            warn_counts: [0; WARN_KINDS],
+            warn_first_omitted: [None; WARN_KINDS],
         }
     }
 
+    fn peek(&mut self) -> Option<Token<'a>> {
+        if self.peeked.is_none() {
+            self.peeked = self.lexer.next();
+        }
+        self.peeked
+    }
+
+    /// The next token, taken.
+    #[inline]
+    fn bump(&mut self) -> Option<Token<'a>> {
+        let t = match self.peeked.take() {
+            Some(t) => t,
+            None => self.lexer.next()?,
+        };
+        self.end = t.end();
+        Some(t)
+    }
+
     fn run(&mut self) {
-        while let Some(tok) = self.lexer.next() {
+        while let Some(tok) = self.bump() {
             if self.errors.len() >= MAX_ERRORS {
+                self.error(
+                    tok.span,
+                    format!("too many errors ({MAX_ERRORS}); the rest of the file is not checked"),
+                );
+                self.stopped = true;
                 return;
             }
-            let Some(&(name, arity)) = COMMANDS.iter().find(|(n, _)| *n == tok.text) else {
+            let Some(cmd) = Cmd::lookup(tok.text) else {
                 let msg = if tok.text.starts_with('#') {
                     format!("unknown command `{}`", tok.text)
                 } else {
                     format!("expected a command (a name starting with `#`), found `{}`", tok.text)
                 };
-                self.errors.push(Diagnostic::error(tok.span, msg));
+                self.error(tok.span, msg);
                 self.skip_to_next_command();
                 continue;
             };
-            if self.command(name, arity, tok).is_err() {
+            let declared = self.declared();
+            if self.command(cmd, tok.span).is_err() {
+                self.placeholder(cmd, declared, tok.span);
                 self.skip_to_next_command();
             }
         }
     }
 
+    /// How many items of each numbered kind have been declared.
+    fn declared(&self) -> [usize; 4] {
+        [self.textures.len(), self.materials.len(), self.vertices.len(), self.shapes.len()]
+    }
+
+    /// After a declaration failed, stands in for it, so that the numbering of later
+    /// items stays as the user wrote it and references to them raise no echo errors.
+    /// The scene is refused anyway, so the stand-in's values never matter.
+    fn placeholder(&mut self, cmd: Cmd, before: [usize; 4], span: Span) {
+        match cmd {
+            Cmd::Texture if self.textures.len() == before[0] => {
+                self.textures.push(TextureDecl { name: String::new(), path: Default::default(), span })
+            }
+            Cmd::Material if self.materials.len() == before[1] => {
+                let side = SideCoefficients { diffuse: Vec3::ZERO, specular: Vec3::ZERO, exponent: 0.0 };
+                self.materials.push(Material {
+                    surface: side,
+                    emission: Vec3::ZERO,
+                    internal: side,
+                    transmit_diffuse: Vec3::ZERO,
+                    transmit_specular: Vec3::ZERO,
+                    transmit_exponent: 0.0,
+                    kt: 0.0,
+                    ior: 1.0,
+                    texture: None,
+                });
+                self.material_spans.push(span);
+                self.material_used.push(true);
+            }
+            Cmd::Vertex if self.vertices.len() == before[2] => {
+                self.vertices.push(Vertex { position: Vec3::ZERO, normal: Vec3::Z, uv: [0.0; 2] })
+            }
+            Cmd::ShapeBox
+            | Cmd::ShapeSphere
+            | Cmd::ShapeSphereLight
+            | Cmd::ShapeTriangle
+            | Cmd::ShapeTriangleLight
+                if self.shapes.len() == before[3] =>
+            {
+                let kind = ShapeKind::Sphere { center: Vec3::ZERO, radius: 1.0 };
+                self.push_shape(0, kind, false, span)
+            }
+            _ => {}
+        }
+    }
+
     fn skip_to_next_command(&mut self) {
-        while let Some(t) = self.lexer.peek() {
+        while let Some(t) = self.peek() {
             if t.text.starts_with('#') {
                 break;
             }
-            self.lexer.next();
+            self.bump();
         }
     }
 
@@ -131,167 +344,244 @@ impl<'a> Parser<'a> {
         self.errors.push(Diagnostic::error(span, msg));
     }
 
+    /// Records a warning of a counted kind; past [`MAX_SIMILAR_WARNINGS`] of that kind
+    /// only the count goes on (and the message is never built).
+    fn warn(&mut self, kind: Warn, span: Span, msg: impl FnOnce() -> String) {
+        let k = kind as usize;
+        self.warn_counts[k] += 1;
+        if self.warn_counts[k] <= MAX_SIMILAR_WARNINGS {
+            self.warnings.push(Diagnostic::warning(span, msg()));
+        } else if self.warn_first_omitted[k].is_none() {
+            self.warn_first_omitted[k] = Some(span);
+        }
+    }
+
     /// The next argument token of `cmd`, or an error if the command is cut short.
-    fn arg(&mut self, cmd: &str, field: &str) -> Result<Token<'a>, Abort> {
-        match self.lexer.peek() {
-            Some(t) if !t.text.starts_with('#') => Ok(self.lexer.next().expect("peeked token")),
+    fn arg(&mut self, cmd: Cmd, field: &str) -> Result<Token<'a>, Abort> {
+        // Take the token first and put a command back: one move on the hot path.
+        let next = match self.peeked.take() {
+            Some(t) => Some(t),
+            None => self.lexer.next(),
+        };
+        match next {
+            Some(t) if !t.text.starts_with('#') => {
+                self.end = t.end();
+                Ok(t)
+            }
             Some(t) => {
-                let t = *t;
+                self.peeked = Some(t);
                 self.error(
                     t.span,
-                    format!("missing argument `{field}` of {cmd}: found the command `{}`", t.text),
+                    format!(
+                        "missing argument `{field}` of {}: found `{}` (usage: {})",
+                        cmd.name(),
+                        t.text,
+                        cmd.usage()
+                    ),
                 );
                 Err(Abort)
             }
             None => {
                 let end = self.end;
-                self.error(end, format!("missing argument `{field}` of {cmd}: the file ends"));
+                self.error(
+                    end,
+                    format!(
+                        "missing argument `{field}` of {}: the file ends (usage: {})",
+                        cmd.name(),
+                        cmd.usage()
+                    ),
+                );
                 Err(Abort)
             }
         }
     }
 
-    /// A finite number.
-    fn number(&mut self, cmd: &str, field: &str) -> Result<(f32, Span), Abort> {
-        let (v, span) = self.raw_number(cmd, field)?;
-        if !v.is_finite() {
-            self.error(span, format!("`{field}` of {cmd} must be a finite number, found `{v}`"));
+    /// Any number, `inf` and overflowing ones included (but not NaN), as an f64.
+    fn raw_number(&mut self, cmd: Cmd, field: &str) -> Result<(f64, Token<'a>), Abort> {
+        let tok = self.arg(cmd, field)?;
+        match parse_decimal(tok.text) {
+            Some(v) if v.is_nan() => {
+                self.error(
+                    tok.span,
+                    format!(
+                        "`{field}` of {} must be a number, found `{}` (not a number)",
+                        cmd.name(),
+                        tok.text
+                    ),
+                );
+                Err(Abort)
+            }
+            Some(v) => Ok((v, tok)),
+            None => {
+                self.error(
+                    tok.span,
+                    format!("expected a number for `{field}` of {}, found `{}`", cmd.name(), tok.text),
+                );
+                Err(Abort)
+            }
+        }
+    }
+
+    /// A finite number that fits an f32.
+    fn number(&mut self, cmd: Cmd, field: &str) -> Result<Num<'a>, Abort> {
+        let (v, tok) = self.raw_number(cmd, field)?;
+        if v.is_infinite() {
+            self.error(
+                tok.span,
+                format!("`{field}` of {} must be a finite number, found `{}`", cmd.name(), tok.text),
+            );
             return Err(Abort);
         }
-        Ok((v, span))
-    }
-
-    /// A number that may also be `inf` (Phong exponents), never negative.
-    fn exponent(&mut self, cmd: &str, field: &str) -> Result<f32, Abort> {
-        let (v, span) = self.raw_number(cmd, field)?;
-        if v.is_nan() || v < 0.0 {
-            self.error(span, format!("exponent `{field}` of {cmd} must be >= 0 (or `inf`), found `{v}`"));
+        let x = v as f32;
+        if x.is_infinite() {
+            self.error(
+                tok.span,
+                format!(
+                    "`{field}` of {} is too large: `{}` (the largest magnitude is about 3.4e38)",
+                    cmd.name(),
+                    tok.text
+                ),
+            );
+            return Err(Abort);
         }
-        Ok(v)
+        Ok((x, tok))
     }
 
-    fn raw_number(&mut self, cmd: &str, field: &str) -> Result<(f32, Span), Abort> {
+    /// A Phong exponent: a number >= 0, where `inf` (or anything too large for an f32)
+    /// means a perfect mirror or refraction.
+    fn exponent(&mut self, cmd: Cmd, field: &str) -> Result<f32, Abort> {
+        let (v, tok) = self.raw_number(cmd, field)?;
+        if v < 0.0 {
+            self.error(
+                tok.span,
+                format!(
+                    "exponent `{field}` of {} must be >= 0 (>= 10000 or `inf` for a perfect lobe), found `{}`",
+                    cmd.name(),
+                    tok.text
+                ),
+            );
+        }
+        // f64 -> f32 saturates to infinity, which is the delta lobe it means.
+        Ok(v as f32)
+    }
+
+    /// An integer: digits with an optional sign, no decimal point or exponent.
+    fn integer(&mut self, cmd: Cmd, field: &str) -> Result<(i64, Span), Abort> {
         let tok = self.arg(cmd, field)?;
-        match tok.text.parse::<f64>() {
-            Ok(v) if v.is_nan() => {
-                self.error(tok.span, format!("`{field}` of {cmd} is not a number (`{}`)", tok.text));
+        match parse_integer(tok.text) {
+            Ok(v) => Ok((v, tok.span)),
+            Err(IntError::Overflow) => {
+                self.error(tok.span, format!("`{field}` of {} is out of range: `{}`", cmd.name(), tok.text));
                 Err(Abort)
             }
-            Ok(v) if v.is_finite() && (v as f32).is_infinite() => {
-                self.error(tok.span, format!("`{field}` of {cmd} is out of range: `{}`", tok.text));
-                Err(Abort)
-            }
-            Ok(v) => Ok((v as f32, tok.span)),
-            Err(_) => {
+            Err(IntError::Invalid) => {
+                let hint = if parse_decimal(tok.text).is_some() {
+                    " (write it without a decimal point or exponent)"
+                } else {
+                    ""
+                };
                 self.error(
                     tok.span,
-                    format!("expected a number for `{field}` of {cmd}, found `{}`", tok.text),
+                    format!(
+                        "expected an integer for `{field}` of {}, found `{}`{hint}",
+                        cmd.name(),
+                        tok.text
+                    ),
                 );
                 Err(Abort)
             }
         }
     }
 
-    /// An integer (digits with an optional sign).
-    fn integer(&mut self, cmd: &str, field: &str) -> Result<(i64, Span), Abort> {
-        let tok = self.arg(cmd, field)?;
-        let digits = tok.text.strip_prefix(['+', '-']).unwrap_or(tok.text);
-        let ok = !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit());
-        match tok.text.parse::<i64>() {
-            Ok(v) if ok => Ok((v, tok.span)),
-            _ if ok => {
-                self.error(tok.span, format!("`{field}` of {cmd} is out of range: `{}`", tok.text));
-                Err(Abort)
-            }
-            _ => {
-                self.error(
-                    tok.span,
-                    format!("expected an integer for `{field}` of {cmd}, found `{}`", tok.text),
-                );
-                Err(Abort)
-            }
-        }
-    }
-
-    /// A count that must be > 0 and fit `max`.
-    fn count(&mut self, cmd: &str, field: &str, max: u64) -> Result<u64, Abort> {
+    /// A count that must be > 0 and at most `max`.
+    fn count(&mut self, cmd: Cmd, field: &str, max: u64) -> Result<u64, Abort> {
         let (v, span) = self.integer(cmd, field)?;
         if v <= 0 {
-            self.error(span, format!("`{field}` of {cmd} must be greater than 0, found {v}"));
+            self.error(span, format!("`{field}` of {} must be greater than 0, found {v}", cmd.name()));
             return Err(Abort);
         }
         if v as u64 > max {
-            self.error(span, format!("`{field}` of {cmd} must be at most {max}, found {v}"));
+            self.error(span, format!("`{field}` of {} must be at most {max}, found {v}", cmd.name()));
             return Err(Abort);
         }
         Ok(v as u64)
     }
 
     /// An index into a list of `len` items declared before.
-    fn index(&mut self, cmd: &str, field: &str, what: &str, len: usize) -> Result<u32, Abort> {
+    fn index(&mut self, cmd: Cmd, field: &str, what: (&str, &str), len: usize) -> Result<u32, Abort> {
+        let (what, plural) = what;
         let (v, span) = self.integer(cmd, field)?;
         if v < 0 || v as u64 >= len as u64 {
             let declared = match len {
                 0 => format!("no {what} has been declared before it"),
                 1 => format!("only {what} 0 has been declared before it"),
-                n => format!("{what}s 0 to {} have been declared before it", n - 1),
+                n => format!("{plural} 0 to {} have been declared before it", n - 1),
             };
-            self.error(span, format!("`{field}` of {cmd} refers to {what} {v}, but {declared}"));
+            self.error(span, format!("`{field}` of {} refers to {what} {v}, but {declared}", cmd.name()));
             return Err(Abort);
         }
+        // `len` comes from a Vec of fewer than 2^32 items of a file that is smaller.
         Ok(v as u32)
     }
 
-    fn vec3(&mut self, cmd: &str, fields: [&str; 3]) -> Result<(Vec3, Span), Abort> {
-        let (x, span) = self.number(cmd, fields[0])?;
-        let (y, _) = self.number(cmd, fields[1])?;
-        let (z, _) = self.number(cmd, fields[2])?;
-        Ok((Vec3::new(x, y, z), span))
+    /// Three numbers, with their tokens (so that a check can point at the bad one).
+    fn vec3(&mut self, cmd: Cmd, fields: [&str; 3]) -> Result<(Vec3, [Token<'a>; 3]), Abort> {
+        let (x, tx) = self.number(cmd, fields[0])?;
+        let (y, ty) = self.number(cmd, fields[1])?;
+        let (z, tz) = self.number(cmd, fields[2])?;
+        Ok((Vec3::new(x, y, z), [tx, ty, tz]))
     }
 
     /// Records a setting; warns when it was given before.
-    fn setting(&mut self, name: &'static str, span: Span) {
-        if let Some(first) = self.seen.insert(name, span) {
-            self.warnings.push(Diagnostic::warning(
-                span,
-                format!("{name} is given twice (first on line {}); the later one wins", first.line),
-            ));
+    fn setting(&mut self, cmd: Cmd, span: Span) {
+        if let Some(first) = self.seen[cmd as usize].replace(span) {
+            self.warn(Warn::Twice, span, || {
+                format!("{} is given twice (before on line {}); the later one wins", cmd.name(), first.line)
+            });
         }
     }
 
-    fn command(&mut self, cmd: &'static str, _arity: usize, tok: Token<'a>) -> Result<(), Abort> {
-        let span = tok.span;
+    fn command(&mut self, cmd: Cmd, span: Span) -> Result<(), Abort> {
         match cmd {
-            "#N" | "#SW" | "#SH" => {
-                let v = self.count(cmd, "n", 1 << 20)? as u32;
+            Cmd::N | Cmd::Sw | Cmd::Sh => {
+                let v = self.count(cmd, cmd.fields()[0], 1 << 20)? as u32;
                 self.setting(cmd, span);
                 match cmd {
-                    "#N" => self.settings.samples_per_cell = v,
-                    "#SW" => self.settings.strata_x = v,
+                    Cmd::N => self.settings.samples_per_cell = v,
+                    Cmd::Sw => self.settings.strata_x = v,
                     _ => self.settings.strata_y = v,
                 }
             }
-            "#depthoffield" => {
-                let (fl, fs) = self.number(cmd, "fl")?;
-                let (aper, aspan) = self.number(cmd, "aper")?;
+            Cmd::DepthOfField => {
+                let (fl, ft) = self.number(cmd, "fl")?;
+                let (aper, at) = self.number(cmd, "aper")?;
                 if fl <= 0.0 {
-                    self.error(fs, format!("focal distance `fl` of {cmd} must be > 0, found {fl}"));
+                    self.error(
+                        ft.span,
+                        format!("focal distance `fl` of #depthoffield must be > 0, found `{}`", ft.text),
+                    );
                 }
                 if aper <= 0.0 {
-                    self.error(aspan, format!("aperture number `aper` of {cmd} must be > 0, found {aper}"));
+                    self.error(
+                        at.span,
+                        format!("aperture number `aper` of #depthoffield must be > 0, found `{}`", at.text),
+                    );
                 }
                 self.setting(cmd, span);
                 self.settings.depth_of_field = Some(DepthOfField { focal_distance: fl, f_number: aper });
             }
-            "#russian" => {
-                let (p, ps) = self.number(cmd, "p")?;
+            Cmd::Russian => {
+                let (p, pt) = self.number(cmd, "p")?;
                 if !(0.0..1.0).contains(&p) {
-                    self.error(ps, format!("probability `p` of {cmd} must be in [0, 1), found {p}"));
+                    self.error(
+                        pt.span,
+                        format!("probability `p` of #russian must be in [0, 1), found `{}`", pt.text),
+                    );
                 }
                 self.setting(cmd, span);
                 self.settings.russian_roulette = Some(p);
             }
-            "#resolution" => {
+            Cmd::Resolution => {
                 let w = self.count(cmd, "w", u32::MAX as u64)? as u32;
                 let h = self.count(cmd, "h", u32::MAX as u64)? as u32;
                 self.setting(cmd, span);
@@ -299,36 +589,35 @@ impl<'a> Parser<'a> {
                 self.settings.height = h;
                 self.resolution_span = Some(span);
             }
-            "#backward" | "#backandreg" => {
+            Cmd::Backward | Cmd::BackAndReg => {
                 let width = self.count(cmd, "w", 1 << 16)? as u32;
                 let height = self.count(cmd, "h", 1 << 16)? as u32;
                 let rays_per_light = self.count(cmd, "r", 1 << 48)?;
                 if let Some(b) = self.bidirectional {
                     self.error(
                         span,
-                        format!("{cmd} cannot be combined with #bidirectional (line {})", b.line),
+                        format!("{} cannot be combined with #bidirectional (line {})", cmd.name(), b.line),
                     );
                 }
+                // #backward and #backandreg are one setting: which depositories to fill.
                 if let Some(first) = self.depository {
-                    self.warnings.push(Diagnostic::warning(
-                        span,
+                    let name = cmd.name();
+                    self.warn(Warn::Twice, span, || {
                         format!(
-                            "{cmd} replaces the depository setting of line {}; the later one wins",
+                            "{name} replaces the depository setting of line {}; the later one wins",
                             first.line
-                        ),
-                    ));
-                } else {
-                    self.seen.insert(cmd, span);
+                        )
+                    });
                 }
                 self.depository = Some(span);
                 let d = DepositorySettings { width, height, rays_per_light };
-                self.settings.integrator = if cmd == "#backward" {
+                self.settings.integrator = if cmd == Cmd::Backward {
                     IntegratorKind::Backward(d)
                 } else {
                     IntegratorKind::BackAndReg(d)
                 };
             }
-            "#bidirectional" => {
+            Cmd::Bidirectional => {
                 if let Some(d) = self.depository {
                     self.error(
                         span,
@@ -342,7 +631,7 @@ impl<'a> Parser<'a> {
                 self.bidirectional = Some(span);
                 self.settings.integrator = IntegratorKind::Bidirectional;
             }
-            "#texture" => {
+            Cmd::Texture => {
                 let t = self.arg(cmd, "filename")?;
                 self.textures.push(TextureDecl {
                     name: t.text.to_string(),
@@ -350,118 +639,138 @@ impl<'a> Parser<'a> {
                     span: t.span,
                 });
             }
-            "#material" => self.material(span)?,
-            "#camera" => {
-                let (position, _) = self.vec3(cmd, ["x", "y", "z"])?;
-                let (towards, ts) = self.vec3(cmd, ["tx", "ty", "tz"])?;
-                let (up, us) = self.vec3(cmd, ["ux", "uy", "uz"])?;
-                let (ha, hs) = self.number(cmd, "ha")?;
-                if towards.length_squared() == 0.0 || !towards.length_squared().is_normal() {
-                    self.error(ts, "the `towards` direction of #camera is zero");
-                } else if up.normalize_or_zero().cross(towards.normalize()).length() < 1e-6 {
-                    self.error(us, "the `up` direction of #camera is zero or parallel to `towards`");
-                }
-                if !(ha > 0.0 && ha < std::f32::consts::FRAC_PI_2) {
-                    self.error(
-                        hs,
-                        format!("half height angle `ha` of #camera must be in (0, pi/2) radians, found {ha}"),
-                    );
-                }
-                if let Some((_, first)) = self.camera {
-                    self.error(
-                        span,
-                        format!(
-                            "a second #camera (the first is on line {}); exactly one is required",
-                            first.line
-                        ),
-                    );
-                }
-                let decl = CameraDecl { position, towards, up, half_height_angle: ha };
-                self.camera.get_or_insert((decl, span));
-            }
-            "#shape_box" => {
+            Cmd::Material => self.material(span)?,
+            Cmd::Camera => self.camera(span)?,
+            Cmd::ShapeBox => {
                 let material = self.material_ref(cmd)?;
                 let (center, _) = self.vec3(cmd, ["cx", "cy", "cz"])?;
-                let (size, ss) = self.vec3(cmd, ["lx", "ly", "lz"])?;
-                if size.min_element() <= 0.0 {
+                let fields = ["lx", "ly", "lz"];
+                let (size, st) = self.vec3(cmd, fields)?;
+                if let Some(i) = (0..3).find(|&i| !(size[i] > 0.0)) {
                     self.error(
-                        ss,
+                        st[i].span,
                         format!(
-                            "the size of #shape_box must be > 0 on every axis, found ({}, {}, {})",
-                            size.x, size.y, size.z
+                            "the size `{}` of #shape_box must be > 0 (a box has a positive size on every axis), found `{}`",
+                            fields[i], st[i].text
                         ),
                     );
                 }
                 self.push_shape(material, ShapeKind::Box { center, size }, false, span);
             }
-            "#shape_sphere" | "#shape_spherelight" => {
+            Cmd::ShapeSphere | Cmd::ShapeSphereLight => {
                 let material = self.material_ref(cmd)?;
                 let (center, _) = self.vec3(cmd, ["cx", "cy", "cz"])?;
-                let (radius, rs) = self.number(cmd, "r")?;
-                if radius <= 0.0 {
-                    self.error(rs, format!("the radius of {cmd} must be > 0, found {radius}"));
+                let (radius, rt) = self.number(cmd, "r")?;
+                if !(radius > 0.0) {
+                    self.error(
+                        rt.span,
+                        format!("the radius `r` of {} must be > 0, found `{}`", cmd.name(), rt.text),
+                    );
                 }
-                self.push_shape(material, ShapeKind::Sphere { center, radius }, cmd.ends_with("light"), span);
+                let light = cmd == Cmd::ShapeSphereLight;
+                self.push_shape(material, ShapeKind::Sphere { center, radius }, light, span);
             }
-            "#vertex" => {
+            Cmd::Vertex => {
                 let (position, _) = self.vec3(cmd, ["px", "py", "pz"])?;
                 let (normal, _) = self.vec3(cmd, ["nx", "ny", "nz"])?;
                 let (u, _) = self.number(cmd, "tu")?;
                 let (v, _) = self.number(cmd, "tv")?;
                 self.vertices.push(Vertex { position, normal, uv: [u, v] });
             }
-            "#shape_triangle" | "#shape_trianglelight" => {
-                let material = self.material_ref(cmd)?;
-                let n = self.vertices.len();
-                let v0 = self.index(cmd, "v0", "vertex", n)?;
-                let v1 = self.index(cmd, "v1", "vertex", n)?;
-                let v2 = self.index(cmd, "v2", "vertex", n)?;
-                let (interp, _) = self.number(cmd, "in")?;
-                let vertices = [v0, v1, v2];
-                let interpolate_normals = interp > 0.0;
-                let p = vertices.map(|i| self.vertices[i as usize].position);
-                let area2 = (p[1] - p[0]).cross(p[2] - p[0]).length();
-                if !(area2 > 0.0) {
-                    self.warnings.push(Diagnostic::warning(
-                        span,
-                        format!(
-                            "degenerate triangle (vertices {v0}, {v1}, {v2} enclose no area); it is never hit"
-                        ),
-                    ));
-                }
-                if interpolate_normals {
-                    for i in vertices {
-                        let nrm = self.vertices[i as usize].normal;
-                        if !(nrm.length_squared() > 0.0) || !nrm.length_squared().is_finite() {
-                            self.error(
-                                span,
-                                format!("{cmd} interpolates normals, but vertex {i} has a zero normal"),
-                            );
-                            break;
-                        }
-                    }
-                }
-                self.push_shape(
-                    material,
-                    ShapeKind::Triangle { vertices, interpolate_normals },
-                    cmd.ends_with("light"),
-                    span,
-                );
-            }
-            "#translate" => {
+            Cmd::ShapeTriangle | Cmd::ShapeTriangleLight => self.triangle(cmd, span)?,
+            Cmd::Translate => {
                 let n = self.shapes.len();
-                let s = self.index(cmd, "s", "shape", n)?;
+                let s = self.index(cmd, "s", ("shape", "shapes"), n)?;
                 let (d, _) = self.vec3(cmd, ["dx", "dy", "dz"])?;
-                self.shapes[s as usize].translation += d;
+                if let Some(shape) = self.shapes.get_mut(s as usize) {
+                    shape.translation += d;
+                }
             }
-            _ => unreachable!("every command of COMMANDS is handled"),
         }
         Ok(())
     }
 
-    fn material_ref(&mut self, cmd: &str) -> Result<u32, Abort> {
-        let m = self.index(cmd, "m", "material", self.materials.len())?;
-        self.material_used[m as usize] = true;
+    fn camera(&mut self, span: Span) -> Result<(), Abort> {
+        let cmd = Cmd::Camera;
+        self.camera_seen = true;
+        let (position, _) = self.vec3(cmd, ["x", "y", "z"])?;
+        let (towards, tt) = self.vec3(cmd, ["tx", "ty", "tz"])?;
+        let (up, ut) = self.vec3(cmd, ["ux", "uy", "uz"])?;
+        let (ha, ht) = self.number(cmd, "ha")?;
+        let forward = unit(towards);
+        let up_dir = unit(up);
+        match (forward, up_dir) {
+            (None, _) => self.error(tt[0].span, "the `towards` direction (tx ty tz) of #camera is zero"),
+            (Some(_), None) => self.error(ut[0].span, "the `up` direction (ux uy uz) of #camera is zero"),
+            // The sine of the angle between them: the camera's right vector is their
+            // cross product, which must not vanish.
+            (Some(f), Some(u)) if f.cross(u).length() < 1e-6 => {
+                self.error(ut[0].span, "the `up` direction (ux uy uz) of #camera is parallel to `towards`")
+            }
+            _ => {}
+        }
+        if !(ha > 0.0 && ha < std::f32::consts::FRAC_PI_2) {
+            self.error(
+                ht.span,
+                format!(
+                    "half height angle `ha` of #camera must be in (0, pi/2) radians, found `{}`",
+                    ht.text
+                ),
+            );
+        }
+        if let Some((_, first)) = self.camera {
+            self.error(
+                span,
+                format!("a second #camera (the first is on line {}); exactly one is required", first.line),
+            );
+        }
+        let decl = CameraDecl {
+            position,
+            towards: forward.unwrap_or(Vec3::NEG_Z),
+            up: up_dir.unwrap_or(Vec3::Y),
+            half_height_angle: ha,
+        };
+        self.camera.get_or_insert((decl, span));
+        Ok(())
+    }
+
+    fn triangle(&mut self, cmd: Cmd, span: Span) -> Result<(), Abort> {
+        let material = self.material_ref(cmd)?;
+        let n = self.vertices.len();
+        let v0 = self.index(cmd, "v0", VERTEX, n)?;
+        let v1 = self.index(cmd, "v1", VERTEX, n)?;
+        let v2 = self.index(cmd, "v2", VERTEX, n)?;
+        let (interp, _) = self.number(cmd, "in")?;
+        let vertices = [v0, v1, v2];
+        let interpolate_normals = interp > 0.0;
+        // The indices were checked against `n` above.
+        let vs = vertices.map(|i| self.vertices[i as usize]);
+        let area2 = (vs[1].position - vs[0].position).cross(vs[2].position - vs[0].position).length();
+        if !(area2 > 0.0) {
+            self.warn(Warn::Degenerate, span, || {
+                format!("degenerate triangle: vertices {v0}, {v1} and {v2} enclose no area; it is never hit")
+            });
+        }
+        if interpolate_normals && let Some(i) = (0..3).find(|&k| vs[k].normal == Vec3::ZERO) {
+            self.error(
+                span,
+                format!(
+                    "{} interpolates normals (`in` > 0), but vertex {} has a zero normal",
+                    cmd.name(),
+                    vertices[i]
+                ),
+            );
+        }
+        let light = cmd == Cmd::ShapeTriangleLight;
+        self.push_shape(material, ShapeKind::Triangle { vertices, interpolate_normals }, light, span);
+        Ok(())
+    }
+
+    fn material_ref(&mut self, cmd: Cmd) -> Result<u32, Abort> {
+        let m = self.index(cmd, "m", ("material", "materials"), self.materials.len())?;
+        if let Some(used) = self.material_used.get_mut(m as usize) {
+            *used = true;
+        }
         Ok(m)
     }
 
@@ -470,40 +779,52 @@ impl<'a> Parser<'a> {
     }
 
     fn material(&mut self, span: Span) -> Result<(), Abort> {
-        const CMD: &str = "#material";
+        let cmd = Cmd::Material;
         let mut v = [0.0f32; 26];
         for (i, field) in MATERIAL_FIELDS[..26].iter().enumerate() {
-            let exponent = matches!(*field, "sn" | "in" | "rn");
-            if exponent {
-                v[i] = self.exponent(CMD, field)?;
-            } else {
-                let (x, s) = self.number(CMD, field)?;
-                let colour = i < 24;
-                if colour && x < 0.0 {
-                    self.error(s, format!("colour component `{field}` of #material must be >= 0, found {x}"));
-                }
-                if *field == "kt" && !(0.0..=1.0).contains(&x) {
-                    self.error(s, format!("transmission `kt` of #material must be in [0, 1], found {x}"));
-                }
-                if *field == "ir" && x <= 0.0 {
-                    self.error(s, format!("index of refraction `ir` of #material must be > 0, found {x}"));
-                }
-                v[i] = x;
+            if matches!(*field, "sn" | "in" | "rn") {
+                v[i] = self.exponent(cmd, field)?;
+                continue;
             }
+            let (x, t) = self.number(cmd, field)?;
+            // Every field before `kt` but the exponents is a colour.
+            let colour = i < 24;
+            if colour && x < 0.0 {
+                self.error(
+                    t.span,
+                    format!("colour component `{field}` of #material must be >= 0, found `{}`", t.text),
+                );
+            }
+            if *field == "kt" && !(0.0..=1.0).contains(&x) {
+                self.error(
+                    t.span,
+                    format!("transmission `kt` of #material must be in [0, 1], found `{}`", t.text),
+                );
+            }
+            if *field == "ir" && !(x > 0.0) {
+                self.error(
+                    t.span,
+                    format!("index of refraction `ir` of #material must be > 0, found `{}`", t.text),
+                );
+            }
+            v[i] = x;
         }
         let n = self.textures.len();
-        let (tex, ts) = self.integer(CMD, "texid")?;
+        let (tex, ts) = self.integer(cmd, "texid")?;
         let texture = if tex < 0 {
             None
         } else if (tex as u64) < n as u64 {
             Some(tex as u32)
         } else {
-            let declared = if n == 0 {
-                "no texture has been declared before it".to_string()
-            } else {
-                format!("textures 0 to {} have been declared before it", n - 1)
+            let declared = match n {
+                0 => "no texture has been declared before it".to_string(),
+                1 => "only texture 0 has been declared before it".to_string(),
+                _ => format!("textures 0 to {} have been declared before it", n - 1),
             };
-            self.error(ts, format!("`texid` of #material refers to texture {tex}, but {declared}"));
+            self.error(
+                ts,
+                format!("`texid` of #material refers to texture {tex}, but {declared} (use -1 for none)"),
+            );
             return Err(Abort);
         };
         let rgb = |i: usize| Vec3::new(v[i], v[i + 1], v[i + 2]);
@@ -520,13 +841,13 @@ impl<'a> Parser<'a> {
         };
         let albedo = m.max_albedo();
         if albedo > 1.0 {
-            self.warnings.push(Diagnostic::warning(
-                span,
+            let index = self.materials.len();
+            self.warn(Warn::Energy, span, || {
                 format!(
-                    "material {} may return more energy than it receives (albedo up to {albedo})",
-                    self.materials.len()
-                ),
-            ));
+                    "material {index} may return more energy than it receives: \
+                     (1-kt)(D+S) + kt(rd+rs) reaches {albedo:.3} on a channel"
+                )
+            });
         }
         self.materials.push(m);
         self.material_spans.push(span);
@@ -535,27 +856,44 @@ impl<'a> Parser<'a> {
     }
 
     fn finish(mut self) -> Result<Scene, Vec<Diagnostic>> {
-        if self.camera.is_none() && self.errors.is_empty() {
+        if !self.camera_seen && !self.stopped {
             let end = self.end;
-            self.error(end, "the scene has no #camera; exactly one is required");
+            self.error(
+                end,
+                format!("the scene has no #camera; exactly one is required (usage: {})", Cmd::Camera.usage()),
+            );
         }
         if let Some(span) = self.resolution_span
             && let Err(msg) = check_image_memory(self.settings.width, self.settings.height)
         {
             self.error(span, msg);
         }
-        if !self.errors.is_empty() {
+        let camera = self.camera.map(|(c, _)| c);
+        let Some(camera) = camera.filter(|_| self.errors.is_empty()) else {
+            if self.errors.is_empty() {
+                // Unreachable in practice: a #camera that failed recorded its error.
+                let end = self.end;
+                self.error(end, "the scene has no valid #camera");
+            }
             self.errors.sort_by_key(|d| d.span.offset);
             return Err(self.errors);
+        };
+        for i in 0..self.material_used.len() {
+            if !self.material_used[i] {
+                let span = self.material_spans[i];
+                self.warn(Warn::Unused, span, || format!("material {i} is never used by a shape"));
+            }
         }
-        for (i, used) in self.material_used.iter().enumerate() {
-            if !used {
-                self.warnings
-                    .push(Diagnostic::warning(self.material_spans[i], format!("material {i} is never used")));
+        for (k, kind) in [Warn::Twice, Warn::Energy, Warn::Degenerate, Warn::Unused].into_iter().enumerate() {
+            if let Some(span) = self.warn_first_omitted[k] {
+                let more = self.warn_counts[k] - MAX_SIMILAR_WARNINGS;
+                self.warnings.push(Diagnostic::warning(
+                    span,
+                    format!("{more} more {} from here on are not listed", kind.plural()),
+                ));
             }
         }
         self.warnings.sort_by_key(|d| d.span.offset);
-        let (camera, _) = self.camera.expect("checked above");
         Ok(Scene {
             settings: self.settings,
             textures: self.textures,
@@ -566,6 +904,82 @@ impl<'a> Parser<'a> {
             warnings: self.warnings,
         })
     }
+}
+
+/// `v` scaled to unit length, or None when it is zero. Dividing by the largest
+/// component first keeps huge and tiny vectors from overflowing or underflowing.
+fn unit(v: Vec3) -> Option<Vec3> {
+    let m = v.abs().max_element();
+    (m > 0.0 && m.is_finite()).then(|| (v / m).normalize())
+}
+
+/// Exact powers of ten for the decimal fast path.
+const POW10: [f64; 16] =
+    [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
+
+/// A decimal number as Rust reads it (`1`, `-2.5`, `.5`, `3e-4`, `inf`, `nan`, ...),
+/// or None.
+///
+/// Plain decimals of up to 15 digits, the bulk of any scene, skip the general parser:
+/// mantissa and power of ten are then exact in an f64, so one division is correctly
+/// rounded and gives the same value the general parser would.
+pub(crate) fn parse_decimal(text: &str) -> Option<f64> {
+    fast_decimal(text.as_bytes()).or_else(|| text.parse::<f64>().ok())
+}
+
+fn fast_decimal(b: &[u8]) -> Option<f64> {
+    let (negative, digits) = match b.first()? {
+        b'-' => (true, &b[1..]),
+        b'+' => (false, &b[1..]),
+        _ => (false, b),
+    };
+    if digits.is_empty() || digits.len() > 16 {
+        return None;
+    }
+    let mut mantissa = 0u64;
+    let mut count = 0usize;
+    let mut fraction: Option<usize> = None;
+    for &c in digits {
+        match c {
+            b'0'..=b'9' => {
+                mantissa = mantissa * 10 + (c - b'0') as u64;
+                count += 1;
+            }
+            b'.' if fraction.is_none() => fraction = Some(count),
+            _ => return None,
+        }
+    }
+    if count == 0 || count > 15 {
+        return None;
+    }
+    let decimals = fraction.map_or(0, |at| count - at);
+    let v = mantissa as f64 / POW10[decimals];
+    Some(if negative { -v } else { v })
+}
+
+enum IntError {
+    Invalid,
+    Overflow,
+}
+
+/// An optionally signed decimal integer.
+fn parse_integer(text: &str) -> Result<i64, IntError> {
+    let b = text.as_bytes();
+    let (negative, digits) = match b.first() {
+        Some(b'-') => (true, &b[1..]),
+        Some(b'+') => (false, &b[1..]),
+        _ => (false, b),
+    };
+    if digits.is_empty() || !digits.iter().all(u8::is_ascii_digit) {
+        return Err(IntError::Invalid);
+    }
+    let mut v: i64 = 0;
+    for &c in digits {
+        let d = (c - b'0') as i64;
+        // Accumulate negatively so that i64::MIN is reachable.
+        v = v.checked_mul(10).and_then(|v| v.checked_sub(d)).ok_or(IntError::Overflow)?;
+    }
+    if negative { Ok(v) } else { v.checked_neg().ok_or(IntError::Overflow) }
 }
 
 /// Bytes the film of a `width x height` image needs while rendering: f64 sums of
@@ -611,4 +1025,62 @@ pub fn human_bytes(n: u128) -> String {
         u += 1;
     }
     if u == 0 { format!("{n} bytes") } else { format!("{v:.1} {}", units[u]) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn command_table_matches_the_dispatch() {
+        for (i, &(name, arity)) in COMMANDS.iter().enumerate() {
+            let cmd = Cmd::lookup(name);
+            assert_eq!(cmd.map(|c| c as usize), Some(i), "{name}");
+            assert_eq!(cmd.map(|c| c.fields().len()), Some(arity), "{name}");
+        }
+        assert_eq!(COMMANDS.len(), CMD_COUNT);
+    }
+
+    #[test]
+    fn fast_decimals_agree_with_the_general_parser() {
+        for s in [
+            "0",
+            "-0",
+            "1",
+            "+1",
+            "0.1",
+            "-0.5",
+            ".5",
+            "5.",
+            "0.343024",
+            "123456789012345",
+            "1.00000000000001",
+            "0.1234567890123",
+            "17",
+            "-1",
+            "3.14159265358979",
+            "0.000000000000001",
+        ] {
+            let general: f64 = s.parse().unwrap_or(f64::NAN);
+            let fast = parse_decimal(s).unwrap_or(f64::NAN);
+            assert_eq!(fast.to_bits(), general.to_bits(), "{s}");
+        }
+        for s in ["", "-", ".", "+.", "1..2", "1.2.3", "x", "1e", "--1", "0x10", "1,5"] {
+            assert_eq!(parse_decimal(s), None, "{s:?}");
+        }
+        assert_eq!(parse_decimal("1e3"), Some(1000.0));
+        assert_eq!(parse_decimal("inf"), Some(f64::INFINITY));
+    }
+
+    #[test]
+    fn integers() {
+        assert!(matches!(parse_integer("42"), Ok(42)));
+        assert!(matches!(parse_integer("-1"), Ok(-1)));
+        assert!(matches!(parse_integer("+7"), Ok(7)));
+        assert!(matches!(parse_integer("-9223372036854775808"), Ok(i64::MIN)));
+        assert!(matches!(parse_integer("9223372036854775808"), Err(IntError::Overflow)));
+        for s in ["", "-", "1.0", "1e3", " 1", "x"] {
+            assert!(matches!(parse_integer(s), Err(IntError::Invalid)), "{s:?}");
+        }
+    }
 }
