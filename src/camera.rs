@@ -4,6 +4,25 @@ use crate::geometry::Ray;
 use crate::sampling;
 use crate::scene::{CameraDecl, DepthOfField};
 use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+/// A lens point chosen to connect a scene point to the camera (light paths that reach
+/// the image, Veach's t = 1 strategy).
+#[derive(Clone, Copy, Debug)]
+pub struct LensSample {
+    /// The point on the lens (the eye, for the pinhole).
+    pub lens: Vec3,
+    /// Image position (pixels) of the ray from the lens point toward the scene point.
+    pub raster: Vec2,
+    /// Unit direction from the scene point toward the lens point.
+    pub wi: Vec3,
+    /// Distance from the scene point to the lens point.
+    pub dist: f32,
+    /// Importance We emitted by the lens point toward the scene point.
+    pub importance: f32,
+    /// Density of the lens point in solid angle as seen from the scene point.
+    pub pdf: f32,
+}
 
 /// A perspective camera; image x grows right, y grows down.
 #[derive(Clone, Copy, Debug)]
@@ -80,6 +99,77 @@ impl Camera {
         4.0 * self.tan_half * self.tan_half * self.aspect
     }
 
+    /// Area of the lens aperture; 1 for the pinhole, whose single point is "sampled"
+    /// with density 1 (pbrt's convention: the delta cancels in every estimator).
+    pub fn lens_area(&self) -> f32 {
+        if self.lens_radius > 0.0 { PI * self.lens_radius * self.lens_radius } else { 1.0 }
+    }
+
+    /// Density (area) with which [`Camera::generate_ray`] picks its lens point.
+    pub fn pdf_lens(&self) -> f32 {
+        1.0 / self.lens_area()
+    }
+
+    /// Importance We(lens, w) of the ray leaving lens point `lens` in unit direction
+    /// `w`, and the image position it passes through; None outside the image.
+    ///
+    /// Film positions are uniform over the image plane at distance 1 (area A), so a
+    /// lens point sends directions with density 1 / (A cos^3 theta) (see
+    /// [`Camera::pdf_direction`]). We = 1 / (A A_lens cos^4 theta) makes a camera ray's
+    /// weight We cos theta / (pdf_lens pdf_dir) exactly 1, as `generate_ray`'s
+    /// estimator assumes; it integrates to 1 over the whole image, which is what a
+    /// splat needs: each of the spp x pixels light paths adds to one pixel, and the
+    /// image divides splats by spp.
+    pub fn importance(&self, lens: Vec3, w: Vec3) -> Option<(f32, Vec2)> {
+        let cos = w.dot(self.forward);
+        if cos <= 0.0 {
+            return None;
+        }
+        let raster = self.raster_of(lens, lens + w)?;
+        let cos2 = cos * cos;
+        Some((1.0 / (self.film_area() * self.lens_area() * cos2 * cos2), raster))
+    }
+
+    /// Density in solid angle with which [`Camera::generate_ray`] sends unit direction
+    /// `w` from lens point `lens`: 1 / (A cos^3 theta) inside the image, else 0. The
+    /// film point maps to the plane in focus at distance fl / cos theta from the lens
+    /// point, and the A fl^2 of that plane's image-sized window cancels the fl^2.
+    pub fn pdf_direction(&self, lens: Vec3, w: Vec3) -> f32 {
+        if self.raster_of(lens, lens + w).is_none() {
+            return 0.0;
+        }
+        self.pdf_direction_in_image(w)
+    }
+
+    /// [`Camera::pdf_direction`] for a direction known to pass through the image (a
+    /// camera ray, or one that [`Camera::importance`] found a raster position for).
+    pub fn pdf_direction_in_image(&self, w: Vec3) -> f32 {
+        let cos = w.dot(self.forward);
+        if cos <= 0.0 { 0.0 } else { 1.0 / (self.film_area() * cos * cos * cos) }
+    }
+
+    /// Picks a lens point (`u` uniform in the unit square) to connect scene point `p`
+    /// to the camera; None when `p` is behind the lens or out of the picture.
+    pub fn sample_lens_toward(&self, p: Vec3, u: Vec2) -> Option<LensSample> {
+        let lens = if self.lens_radius > 0.0 {
+            let l = sampling::concentric_disk(u) * self.lens_radius;
+            self.position + self.right * l.x + self.up * l.y
+        } else {
+            self.position
+        };
+        let to_lens = lens - p;
+        let dist = to_lens.length();
+        if !(dist > 0.0) {
+            return None;
+        }
+        let wi = to_lens / dist;
+        let (importance, raster) = self.importance(lens, -wi)?;
+        // Area density on the lens, 1 / A_lens, in solid angle at `p`.
+        let cos_lens = (-wi).dot(self.forward);
+        let pdf = dist * dist / (cos_lens * self.lens_area());
+        Some(LensSample { lens, raster, wi, dist, importance, pdf })
+    }
+
     /// Image position (pixels) that a ray from the lens centre toward `p` passes
     /// through on its way from a lens point `lens` to `p`, or None when `p` is behind
     /// the camera or outside the image.
@@ -126,5 +216,58 @@ mod tests {
             // Row 0 is the top of the picture.
             assert!(cam.generate_ray(Vec2::new(32.0, 0.5), Vec2::splat(0.5)).d.y > 0.0);
         }
+    }
+
+    fn camera(dof: Option<DepthOfField>) -> Camera {
+        let decl = CameraDecl {
+            position: Vec3::new(0.5, -0.2, 3.0),
+            towards: Vec3::new(0.1, 0.05, -1.0),
+            up: Vec3::Y,
+            half_height_angle: 0.4,
+        };
+        Camera::new(&decl, dof, 64, 48)
+    }
+
+    #[test]
+    fn camera_rays_have_unit_weight_and_directions_integrate_to_one() {
+        for dof in [None, Some(DepthOfField { focal_distance: 2.5, f_number: 2.0 })] {
+            let cam = camera(dof);
+            let mut rng = crate::sampler::Rng::new(5, 6, 7);
+            for _ in 0..100 {
+                let film = rng.uniform2() * Vec2::new(64.0, 48.0);
+                let ray = cam.generate_ray(film, rng.uniform2());
+                let (we, raster) = cam.importance(ray.o, ray.d).unwrap();
+                assert!((raster - film).length() < 1e-3);
+                let weight = we * ray.d.dot(cam.forward) / (cam.pdf_lens() * cam.pdf_direction(ray.o, ray.d));
+                assert!((weight - 1.0).abs() < 1e-4, "{weight}");
+            }
+            // The direction density integrates to 1 over the sphere, from any lens point.
+            let lens = cam.generate_ray(Vec2::new(3.0, 40.0), Vec2::new(0.9, 0.2)).o;
+            let n = 400_000;
+            let sum: f64 = (0..n)
+                .map(|_| cam.pdf_direction(lens, sampling::uniform_sphere(rng.uniform2())) as f64)
+                .sum();
+            let integral = sum * 4.0 * std::f64::consts::PI / n as f64;
+            assert!((integral - 1.0).abs() < 0.02, "{integral}");
+        }
+    }
+
+    #[test]
+    fn lens_samples_see_the_point_through_their_raster_position() {
+        let dof = Some(DepthOfField { focal_distance: 2.5, f_number: 2.0 });
+        for dof in [None, dof] {
+            let cam = camera(dof);
+            let p = Vec3::new(0.7, 0.1, -0.5);
+            let u = Vec2::new(0.8, 0.35);
+            let ls = cam.sample_lens_toward(p, u).unwrap();
+            // The camera ray through that raster position from the same lens point
+            // heads for `p`.
+            let ray = cam.generate_ray(ls.raster, u);
+            assert!((ray.o - ls.lens).length() < 1e-5);
+            assert!((ray.d + ls.wi).length() < 1e-3, "{} vs {}", ray.d, -ls.wi);
+            assert!((ls.dist - (p - ls.lens).length()).abs() < 1e-5);
+        }
+        // Behind the camera: no connection.
+        assert!(camera(None).sample_lens_toward(Vec3::new(0.5, -0.2, 5.0), Vec2::ZERO).is_none());
     }
 }

@@ -2,6 +2,7 @@
 //! sample, over the shared scene queries of [`World`].
 
 pub mod backward;
+pub mod bdpt;
 pub mod depository;
 pub mod path;
 
