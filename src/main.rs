@@ -1,8 +1,13 @@
 //! The `rayfile` command line: check a scene, render it.
 
 use clap::{Parser, Subcommand};
+use rayfile::checkpoint::PART_EXTENSION;
+use rayfile::interrupt::StopFlag;
+use rayfile::passes::Subset;
 use rayfile::scene;
-use rayfile::session::{self, IntegratorChoice, RenderOptions, RenderStats};
+use rayfile::session::{
+    self, CheckpointOptions, IntegratorChoice, RenderOptions, RenderStats, StopReason, TimeLimit,
+};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -23,6 +28,8 @@ enum Command {
     },
     /// Render a scene to an image (.png, .exr or .pfm).
     Render(RenderArgs),
+    /// Merge part files (written by `render --passes I/N`) into one image.
+    Merge(MergeArgs),
     /// Compare two images (PFM): mean, relative MSE, block error.
     Compare {
         /// The image to judge (.pfm).
@@ -66,9 +73,61 @@ struct RenderArgs {
     /// Write every shape's depository (backward integrators) as PFM images into DIR.
     #[arg(long, value_name = "DIR")]
     dump_depositories: Option<PathBuf>,
+    /// Bidirectional only: write each strategy's MIS-weighted contribution into DIR as
+    /// s<S>_t<T>.pfm (they sum to the image; paths of more than 8 scattering events
+    /// share deeper.pfm).
+    #[arg(long, value_name = "DIR")]
+    strategy_images: Option<PathBuf>,
+    /// Render for at most about this long (seconds, from the start): pass after pass,
+    /// none started that is predicted to end more than 5% late; at least one.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    time_limit: Option<f64>,
+    /// Save the render's state to FILE now and then and when stopped; if FILE exists,
+    /// resume from it (it must be of the same scene and settings).
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Least time between two checkpoint saves (0: after every pass).
+    #[arg(long, value_name = "SECONDS", default_value_t = 300.0, value_parser = parse_seconds_or_zero)]
+    checkpoint_interval: f64,
+    /// Render part I of N (numbered from 0): every pixel's samples whose index is I
+    /// modulo N. Writes a part file (-o NAME.rfpart) for `rayfile merge`.
+    #[arg(long, value_name = "I/N")]
+    passes: Option<Subset>,
     /// No progress bar, no summary.
     #[arg(short, long)]
     quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// The part files, in any order.
+    #[arg(required = true, value_name = "PART")]
+    parts: Vec<PathBuf>,
+    /// The image to write; its extension picks the format (.png, .exr or .pfm).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Refuse to merge (and write nothing) unless every part is there and complete;
+    /// by default missing or stopped parts only give warnings.
+    #[arg(long)]
+    require_all: bool,
+    /// No summary (warnings are still printed).
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match parse_seconds_or_zero(s)? {
+        t if t > 0.0 => Ok(t),
+        _ => Err("the time must be greater than 0".into()),
+    }
+}
+
+fn parse_seconds_or_zero(s: &str) -> Result<f64, String> {
+    let t: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if !(0.0..=1e9).contains(&t) {
+        return Err(format!("`{s}` is not a usable number of seconds"));
+    }
+    Ok(t)
 }
 
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -84,12 +143,13 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Check { scene } => check(&scene),
+        Command::Check { scene } => check(&scene).map(|()| ExitCode::SUCCESS),
         Command::Render(args) => render(args),
-        Command::Compare { image, reference } => compare(&image, &reference),
+        Command::Merge(args) => merge(args).map(|()| ExitCode::SUCCESS),
+        Command::Compare { image, reference } => compare(&image, &reference).map(|()| ExitCode::SUCCESS),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(msg) => {
             eprintln!("{msg}");
             ExitCode::FAILURE
@@ -165,16 +225,46 @@ fn compare(image: &Path, reference: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn render(args: RenderArgs) -> Result<(), String> {
+fn render(args: RenderArgs) -> Result<ExitCode, String> {
+    let started = Instant::now();
+    // Installed first, so that Ctrl-C while the scene loads also stops cleanly.
+    let stop = StopFlag::new();
+    stop.install_signal_handlers()?;
+    let is_part = |p: &Path| p.extension().and_then(|e| e.to_str()) == Some(PART_EXTENSION);
     let output = match &args.output {
         Some(o) => o.clone(),
         None => {
             let stem = args.scene.file_stem().ok_or("the scene path has no file name")?;
-            PathBuf::from(stem).with_extension("png")
+            match args.passes {
+                Some(p) => PathBuf::from(format!(
+                    "{}-part{}of{}.{PART_EXTENSION}",
+                    stem.to_string_lossy(),
+                    p.index,
+                    p.count
+                )),
+                None => PathBuf::from(stem).with_extension("png"),
+            }
         }
     };
     // Refuse a bad output name before any work.
-    rayfile::film::Format::from_path(&output)?;
+    let part_output = is_part(&output);
+    if args.passes.is_some() && !part_output {
+        return Err(format!(
+            "cannot write `{}`: --passes writes a part file (sums to merge, not an image); give -o NAME.{PART_EXTENSION}",
+            output.display()
+        ));
+    }
+    if !part_output {
+        rayfile::film::Format::from_path(&output)?;
+    }
+    if let Some(ck) = &args.checkpoint
+        && (ck == &output || is_part(ck))
+    {
+        return Err(format!(
+            "`{}` cannot be the checkpoint: give --checkpoint a file of its own (e.g. NAME.rfck)",
+            ck.display()
+        ));
+    }
     let (loaded, parse_seconds) = load(&args.scene)?;
     if !args.quiet {
         for w in loaded.rendered_warnings() {
@@ -191,28 +281,112 @@ fn render(args: RenderArgs) -> Result<(), String> {
         threads: args.threads,
         progress: !args.quiet,
         dump_depositories: args.dump_depositories.clone(),
+        strategy_images: args.strategy_images.clone(),
+        time_limit: args.time_limit.map(|seconds| TimeLimit { start: started, seconds }),
+        stop: stop.clone(),
+        checkpoint: args.checkpoint.clone().map(|path| CheckpointOptions {
+            path,
+            interval: std::time::Duration::from_secs_f64(args.checkpoint_interval),
+        }),
+        subset: args.passes.unwrap_or_default(),
     };
-    let (image, stats) =
-        session::render(&loaded, &opts).map_err(|e| format!("{}: error: {e}", args.scene.display()))?;
-    image.write(&output)?;
+    let rendered =
+        session::render_sums(&loaded, &opts).map_err(|e| format!("{}: error: {e}", args.scene.display()))?;
+    let stats = &rendered.stats;
+    let interrupted = stats.stop == StopReason::Interrupted;
+    if interrupted && stats.passes_done == 0 {
+        eprintln!("interrupted before the first pass was finished: nothing was written");
+        return Ok(ExitCode::from(stop.exit_status()));
+    }
+    if part_output {
+        rendered.write_part(&output)?;
+    } else {
+        rendered.acc.image().write(&output)?;
+    }
     if let Some(p) = &args.stats {
-        rayfile::film::write_atomically(p, stats_json(&stats, parse_seconds).as_bytes())?;
+        rayfile::film::write_atomically(p, stats_json(stats, parse_seconds).as_bytes())?;
     }
     if stats.dropped > 0 {
         eprintln!("warning: {} samples were NaN or infinite and were dropped", stats.dropped);
     }
+    let ck_note = match &args.checkpoint {
+        Some(ck) => format!("; the checkpoint `{}` holds them: run the same command to go on", ck.display()),
+        None => String::new(),
+    };
     if !args.quiet {
+        if let Some(ck) = &args.checkpoint
+            && stats.resumed_passes > 0
+        {
+            eprintln!(
+                "resumed from `{}`: {} of {} passes ({} spp) were done before",
+                ck.display(),
+                stats.resumed_passes,
+                stats.passes,
+                stats.resumed_samples_per_pixel
+            );
+        }
         let secs = stats.render_seconds.max(1e-9);
+        let spp = if stats.samples_per_pixel == stats.target_samples_per_pixel {
+            format!("{} spp", stats.samples_per_pixel)
+        } else {
+            format!("{} of {} spp", stats.samples_per_pixel, stats.target_samples_per_pixel)
+        };
+        let part = match args.passes {
+            Some(p) => format!(" (part {p})"),
+            None => String::new(),
+        };
         eprintln!(
-            "{}: {} x {}, {} spp, {} in {:.2} s ({:.2} M samples/s, {:.2} M rays/s)",
+            "{}{part}: {} x {}, {spp}, {} in {:.2} s ({:.2} M samples/s, {:.2} M rays/s)",
             output.display(),
             stats.width,
             stats.height,
-            stats.samples_per_pixel,
             stats.integrator,
             secs,
             stats.samples as f64 / secs / 1e6,
             stats.rays as f64 / secs / 1e6
+        );
+        if stats.stop == StopReason::TimeLimit {
+            eprintln!(
+                "stopped by the time limit after {} of {} passes{ck_note}",
+                stats.passes_done, stats.passes
+            );
+        }
+    }
+    if interrupted {
+        eprintln!(
+            "interrupted: wrote `{}` with the {} of {} passes completed ({} of {} spp){ck_note}",
+            output.display(),
+            stats.passes_done,
+            stats.passes,
+            stats.samples_per_pixel,
+            stats.target_samples_per_pixel
+        );
+        return Ok(ExitCode::from(stop.exit_status()));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn merge(args: MergeArgs) -> Result<(), String> {
+    rayfile::film::Format::from_path(&args.output)?;
+    let m = rayfile::merge::merge_parts(&args.parts)?;
+    if args.require_all && !m.warnings.is_empty() {
+        return Err(format!("not merged (--require-all): {}", m.warnings.join("; ")));
+    }
+    for w in &m.warnings {
+        eprintln!("warning: {w}");
+    }
+    m.acc.image().write(&args.output)?;
+    if !args.quiet {
+        eprintln!(
+            "{}: merged {} of {} parts: {} x {}, {} of {} spp, {}",
+            args.output.display(),
+            args.parts.len(),
+            m.count,
+            m.fingerprint.width,
+            m.fingerprint.height,
+            m.acc.samples,
+            m.target_samples_per_pixel,
+            m.fingerprint.integrator
         );
     }
     Ok(())
@@ -229,6 +403,19 @@ fn stats_json(s: &RenderStats, parse_seconds: f64) -> String {
         ("light_paths", s.light_paths.to_string()),
         ("deposits", s.deposits.to_string()),
         ("dropped_samples", s.dropped.to_string()),
+        ("target_samples_per_pixel", s.target_samples_per_pixel.to_string()),
+        ("resumed_samples_per_pixel", s.resumed_samples_per_pixel.to_string()),
+        ("passes_done", s.passes_done.to_string()),
+        ("passes", s.passes.to_string()),
+        (
+            "stop_reason",
+            match s.stop {
+                StopReason::Complete => "\"complete\"",
+                StopReason::TimeLimit => "\"time limit\"",
+                StopReason::Interrupted => "\"interrupted\"",
+            }
+            .to_string(),
+        ),
     ];
     let settings = [
         ("width", s.width.to_string()),

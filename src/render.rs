@@ -4,7 +4,9 @@
 
 use crate::film::{Film, to_fixed};
 use crate::integrator::{Counters, Integrator, SampleContext, Splat};
-use crate::sampler::Rng;
+use crate::interrupt::StopFlag;
+use crate::passes::SampleSet;
+use crate::sampler::Sampler;
 use crate::world::World;
 use glam::Vec2;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -52,7 +54,7 @@ impl Accumulator {
 /// Image position of sample `s` of pixel (x, y): the sample's stratum (N samples per
 /// cell, SW x SH cells) jittered by two random numbers.
 #[inline]
-pub fn film_position(world: &World, x: u32, y: u32, s: u64, rng: &mut Rng) -> Vec2 {
+pub fn film_position(world: &World, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Vec2 {
     let st = &world.settings;
     let cell = s / st.samples_per_cell as u64;
     let cells = st.strata_x as u64 * st.strata_y as u64;
@@ -72,15 +74,36 @@ pub fn render_pass(
     acc: &mut Accumulator,
     progress: &ProgressBar,
 ) {
+    render_samples(world, integrator, seed, &SampleSet::range(samples), acc, progress, &StopFlag::new());
+}
+
+/// Renders the samples `set` of every pixel and adds them to `acc`; `progress`
+/// advances by one per tile.
+///
+/// `stop` is checked before each tile. Once it is set, the tiles not yet started are
+/// skipped, the pass is discarded (`acc` is left as it was) and false is returned: an
+/// image must hold the same samples in every pixel.
+pub fn render_samples(
+    world: &World,
+    integrator: &dyn Integrator,
+    seed: u64,
+    set: &SampleSet,
+    acc: &mut Accumulator,
+    progress: &ProgressBar,
+    stop: &StopFlag,
+) -> bool {
     let (w, h) = (world.camera.width, world.camera.height);
     let tiles_x = w.div_ceil(TILE);
     let tiles: Vec<(u32, u32)> =
         (0..h.div_ceil(TILE)).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
     // Each tile sums its pixels' samples in fixed point; integer sums make the order
     // in which tiles finish irrelevant.
-    let results: Vec<TileResult> = tiles
+    let results: Option<Vec<TileResult>> = tiles
         .par_iter()
         .map(|&(tx, ty)| {
+            if stop.requested() {
+                return None;
+            }
             let mut counters = Counters::default();
             let mut splats = Vec::new();
             let mut sums = Vec::with_capacity((TILE * TILE) as usize);
@@ -88,8 +111,8 @@ pub fn render_pass(
                 for x in tx * TILE..((tx + 1) * TILE).min(w) {
                     let index = (y * w + x) as usize;
                     let mut sum = [0i128; 3];
-                    for s in samples.clone() {
-                        let mut rng = Rng::new(seed, index as u64, s);
+                    for s in set.iter() {
+                        let mut rng = Sampler::new(seed, index as u64, s);
                         let film = film_position(world, x, y, s, &mut rng);
                         let ray = world.camera.generate_ray(film, rng.uniform2());
                         let mut ctx =
@@ -104,9 +127,10 @@ pub fn render_pass(
                 }
             }
             progress.inc(1);
-            (sums, splats, counters)
+            Some((sums, splats, counters))
         })
         .collect();
+    let Some(results) = results else { return false };
     for (sums, splats, counters) in results {
         for (index, v) in sums {
             let px = &mut acc.film.sum[index];
@@ -120,7 +144,8 @@ pub fn render_pass(
         }
         acc.counters += counters;
     }
-    acc.samples += samples.end - samples.start;
+    acc.samples += set.len();
+    true
 }
 
 /// A progress bar on stderr when it is a terminal and `show` is set; hidden otherwise.

@@ -162,14 +162,21 @@ pub struct Sampler {
     index: u32,
     seed: u64,
     dim: u32,
-    rng: Rng,
+    rng: Option<Rng>,
 }
 
 impl Sampler {
     /// The sampler of sample `sample` of pixel `pixel`, for a render seed.
     pub fn new(seed: u64, pixel: u64, sample: u64) -> Sampler {
         let pixel_seed = mix64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mix64(pixel ^ 0x5555_5555_0000));
-        Sampler { index: sample as u32, seed: pixel_seed, dim: 0, rng: Rng::new(seed, pixel, sample) }
+        Sampler { index: sample as u32, seed: pixel_seed, dim: 0, rng: None }
+    }
+
+    /// The PCG stream for dimensions past the scrambled ones, started on first use
+    /// (most samples never need it).
+    fn stream(&mut self) -> &mut Rng {
+        let (seed, index) = (self.seed, self.index);
+        self.rng.get_or_insert_with(|| Rng::new(seed, index as u64, 0x5052_4e47))
     }
 
     #[inline]
@@ -187,7 +194,7 @@ impl Sampler {
                 let i = nested_uniform_scramble(self.index, h as u32);
                 unit(nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32))
             }
-            None => self.rng.uniform(),
+            None => self.stream().uniform(),
         }
     }
 
@@ -202,7 +209,7 @@ impl Sampler {
                 let y = nested_uniform_scramble(sobol_dim1(i), h2 as u32);
                 Vec2::new(unit(x), unit(y))
             }
-            None => self.rng.uniform2(),
+            None => self.stream().uniform2(),
         }
     }
 }
@@ -242,7 +249,7 @@ mod sobol_tests {
                 .collect();
             for a in 0..=6 {
                 let (nx, ny) = (1usize << a, 1usize << (6 - a));
-                let mut seen = vec![false; 64];
+                let mut seen = [false; 64];
                 for p in &pts {
                     let c = (p.y * ny as f32) as usize * nx + (p.x * nx as f32) as usize;
                     assert!(!seen[c], "dimension {dim_skip}: two points in one {nx} x {ny} cell");

@@ -1,17 +1,22 @@
 //! One render from start to end: options, the integrator the scene chooses, passes,
 //! timing and statistics. The command line and the tests both go through here.
 
+use crate::checkpoint::{Fingerprint, Kind, View};
 use crate::film::Image;
 use crate::integrator::Integrator;
 use crate::integrator::backward::{
-    BackwardCamera, CausticMaps, DepositMode, LightPassStats, light_jobs, light_pass, memory_bound,
+    BackwardCamera, CausticMaps, DepositMode, LightPassStats, light_jobs_in, light_paths, memory_bound,
 };
-use crate::integrator::depository::Depositories;
+use crate::integrator::bdpt::{Bidirectional, StrategyImages};
+use crate::integrator::depository::{Depositories, Layout};
 use crate::integrator::path::{CausticLookup, PathTracer};
-use crate::render::{Accumulator, progress_bar, render_pass};
+use crate::interrupt::StopFlag;
+use crate::passes::{Schedule, Subset};
+use crate::render::{Accumulator, progress_bar, render_samples};
 use crate::scene::{IntegratorKind, LoadedScene, check_image_memory};
 use crate::world::{PathSettings, World};
-use std::time::Instant;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 /// What the command line can change about a scene's render.
 #[derive(Clone, Debug, Default)]
@@ -34,6 +39,54 @@ pub struct RenderOptions {
     pub progress: bool,
     /// Write every shape's depository as an image into this folder.
     pub dump_depositories: Option<std::path::PathBuf>,
+    /// Bidirectional only: write each strategy's weighted contribution into this
+    /// folder, as `s<S>_t<T>.pfm`.
+    pub strategy_images: Option<std::path::PathBuf>,
+    /// Stop between passes before the time runs out (at least one pass is rendered).
+    pub time_limit: Option<TimeLimit>,
+    /// Checked between tiles and light jobs: once set, the render stops and returns
+    /// the passes it completed (a pass in progress is discarded).
+    pub stop: StopFlag,
+    /// Save the state there now and then and when stopped; resume from it if it exists.
+    pub checkpoint: Option<CheckpointOptions>,
+    /// Render only this part of every pixel's samples.
+    pub subset: Subset,
+}
+
+/// A time budget: no pass starts that is predicted to end more than
+/// [`TIME_LIMIT_SLACK`] past `start + seconds`.
+#[derive(Clone, Copy, Debug)]
+pub struct TimeLimit {
+    /// When the clock started (the command's start, so that loading counts too).
+    pub start: Instant,
+    /// The budget.
+    pub seconds: f64,
+}
+
+/// How far past its limit a pass may be predicted to end and still be started, as a
+/// share of the limit: passes have fixed sizes, and stopping a pass early for a small
+/// predicted overrun would waste most of a pass's worth of time.
+pub const TIME_LIMIT_SLACK: f64 = 0.05;
+
+/// Where and how often to save a render's state.
+#[derive(Clone, Debug)]
+pub struct CheckpointOptions {
+    /// The checkpoint file.
+    pub path: PathBuf,
+    /// Least time between two saves (zero: after every pass).
+    pub interval: Duration,
+}
+
+/// Why a render ended.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum StopReason {
+    /// Every pass was rendered.
+    #[default]
+    Complete,
+    /// The time limit left no room for the next pass.
+    TimeLimit,
+    /// A stop was requested (Ctrl-C, SIGTERM).
+    Interrupted,
 }
 
 /// An integrator named on the command line.
@@ -95,6 +148,19 @@ pub struct RenderStats {
     pub seed: u64,
     /// Threads.
     pub threads: usize,
+    /// Passes rendered (this run and any it resumed), of `passes`.
+    pub passes_done: u32,
+    /// Passes in all.
+    pub passes: u32,
+    /// Passes that a checkpoint already held when this run started.
+    pub resumed_passes: u32,
+    /// Samples per pixel that a checkpoint already held when this run started (the
+    /// counts above, `samples`, `rays`, `light_paths`, `deposits`, are this run's own).
+    pub resumed_samples_per_pixel: u64,
+    /// Samples per pixel that the whole render (this part of it) takes when complete.
+    pub target_samples_per_pixel: u64,
+    /// Why the render ended.
+    pub stop: StopReason,
 }
 
 /// Why a render could not be done (the scene was valid).
@@ -153,11 +219,54 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
             }
         }
     };
+    if opts.strategy_images.is_some() && integrator != IntegratorKind::Bidirectional {
+        return Err(RenderError::Settings("--strategy-images needs the bidirectional integrator".into()));
+    }
     Ok(Plan { width, height, path, integrator, spp })
 }
 
 /// Renders a loaded scene; returns the image and statistics.
 pub fn render(loaded: &LoadedScene, opts: &RenderOptions) -> Result<(Image, RenderStats), RenderError> {
+    let r = render_sums(loaded, opts)?;
+    Ok((r.acc.image(), r.stats))
+}
+
+/// A render's result as sums: what images, part files and merges are made from.
+pub struct Rendered {
+    /// Film and splat sums of the completed passes.
+    pub acc: Accumulator,
+    /// Statistics.
+    pub stats: RenderStats,
+    /// What was rendered.
+    pub fingerprint: Fingerprint,
+    /// Which part of the samples.
+    pub subset: Subset,
+    /// Rendering time of all runs (with the ones a checkpoint recorded).
+    pub seconds: f64,
+    /// Light pass counts of all runs.
+    pub light: LightPassStats,
+}
+
+impl Rendered {
+    /// Writes the sums as a part file, for `rayfile merge`.
+    pub fn write_part(&self, path: &std::path::Path) -> Result<(), String> {
+        View {
+            kind: Kind::Part,
+            fingerprint: &self.fingerprint,
+            subset: self.subset,
+            passes_done: self.stats.passes_done,
+            seconds: self.seconds,
+            acc: &self.acc,
+            light: self.light,
+            deps: None,
+        }
+        .save(path)
+    }
+}
+
+/// Renders a loaded scene in passes, resuming from and saving to a checkpoint if asked,
+/// until every pass is done, the time limit leaves no room, or a stop is requested.
+pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendered, RenderError> {
     let plan = plan(loaded, opts)?;
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
@@ -174,7 +283,7 @@ fn render_planned(
     opts: &RenderOptions,
     plan: &Plan,
     threads: usize,
-) -> Result<(Image, RenderStats), RenderError> {
+) -> Result<Rendered, RenderError> {
     let mut scene_settings = loaded.scene.settings.clone();
     if let Some(n) = opts.samples_per_cell {
         scene_settings.samples_per_cell = n;
@@ -203,7 +312,6 @@ fn render_planned(
         }
     }
     let t1 = Instant::now();
-    let mut acc = Accumulator::new(plan.width, plan.height);
     let tiles =
         plan.width.div_ceil(crate::render::TILE) as u64 * plan.height.div_ceil(crate::render::TILE) as u64;
     let name = match plan.integrator {
@@ -212,51 +320,164 @@ fn render_planned(
         IntegratorKind::BackAndReg(_) => "backandreg",
         IntegratorKind::Bidirectional => "bidirectional",
     };
-    // The light pass of the depository integrators comes first.
-    let mut light_stats = LightPassStats::default();
-    let deps = match plan.integrator {
-        IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) => {
-            let mode = if matches!(plan.integrator, IntegratorKind::Backward(_)) {
-                DepositMode::All
-            } else {
-                DepositMode::Caustic
-            };
-            let bar = progress_bar(light_jobs(&world, &d), "light", opts.progress);
-            let (deps, st) = light_pass(&world, &d, mode, opts.seed, &bar);
-            bar.finish_and_clear();
-            light_stats = st;
-            if let Some(dir) = &opts.dump_depositories {
-                dump_depositories(&deps, world.geometry.prims.len(), dir)?;
-            }
-            Some(deps)
-        }
+    let light = match plan.integrator {
+        IntegratorKind::Backward(d) => Some((d, DepositMode::All)),
+        IntegratorKind::BackAndReg(d) => Some((d, DepositMode::Caustic)),
         _ => None,
     };
-    let caustics = deps.as_ref().map(|deps| CausticMaps { deps, world: &world });
-    let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &deps) {
-        (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
-        (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
-        (IntegratorKind::BackAndReg(_), Some(_)) => {
-            Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
+    // Each pass renders its samples and, for the depository integrators, first traces
+    // its share of the light paths, so any prefix of passes is a valid image.
+    let schedule = Schedule::new(plan.spp, light.map(|(d, _)| d.rays_per_light));
+    let fingerprint = Fingerprint::new(
+        loaded,
+        plan.width,
+        plan.height,
+        world.settings.samples_per_cell,
+        plan.path,
+        plan.integrator,
+        opts.seed,
+        schedule.len() as u32,
+    )
+    .map_err(RenderError::Settings)?;
+    if opts.strategy_images.is_some() && (opts.checkpoint.is_some() || opts.subset != Subset::ALL) {
+        return Err(RenderError::Settings(
+            "--strategy-images cannot be combined with --checkpoint or --passes: strategy images are not kept with the sums".into(),
+        ));
+    }
+    let mut acc = Accumulator::new(plan.width, plan.height);
+    let mut light_stats = LightPassStats::default();
+    let mut deps = light.map(|(d, _)| Depositories::new(Layout::new(&world.geometry, d.width, d.height)));
+    let mut done = 0usize;
+    let mut earlier_seconds = 0.0;
+    if let Some(ck) = &opts.checkpoint
+        && let Some(saved) = crate::checkpoint::resume(&ck.path, &fingerprint, opts.subset, &schedule)
+            .map_err(RenderError::Settings)?
+    {
+        acc = saved.acc;
+        light_stats = saved.light;
+        done = saved.passes_done as usize;
+        earlier_seconds = saved.seconds;
+        if let (Some(deps), Some(sd)) = (deps.as_mut(), saved.deps) {
+            deps.flux = sd.flux.into_iter().collect();
+            deps.paths = sd.paths;
         }
-        _ => return Err(RenderError::Settings(format!("the {name} integrator is not available yet"))),
-    };
-    let passes = pass_sizes(plan.spp);
-    let bar = progress_bar(tiles * passes.len() as u64, "render", opts.progress);
-    let mut start = 0;
-    for n in passes {
-        render_pass(&world, integrator.as_ref(), opts.seed, start..start + n, &mut acc, &bar);
-        start += n;
+    }
+    let (resumed, resumed_spp, resumed_rays, resumed_light) =
+        (done, acc.samples, acc.counters.rays, light_stats);
+    let work: u64 = schedule.passes[done..]
+        .iter()
+        .map(|p| {
+            let cam = if opts.subset.samples_in(p.samples.clone()).is_empty() { 0 } else { tiles };
+            cam + if light.is_some() { light_jobs_in(&world, &p.light) } else { 0 }
+        })
+        .sum();
+    let bar = progress_bar(work, "render", opts.progress);
+    let strategies = opts
+        .strategy_images
+        .as_ref()
+        .map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
+    let mut budget = opts.time_limit.map(PassTimer::new);
+    let mut last_save = Instant::now();
+    let mut unsaved = false;
+    let mut stop = StopReason::Complete;
+    let pixels = plan.width as u64 * plan.height as u64;
+    while done < schedule.len() {
+        let pass = &schedule.passes[done];
+        let set = opts.subset.samples_in(pass.samples.clone());
+        // The light of this pass may already be in the depositories: a checkpoint
+        // saved after a light pass whose camera pass was interrupted.
+        let light_todo = match &deps {
+            Some(d) if d.paths < pass.light.end => pass.light.clone(),
+            _ => 0..0,
+        };
+        let light_count = (light_todo.end - light_todo.start) * world.lights.lights.len() as u64;
+        if opts.stop.requested() {
+            stop = StopReason::Interrupted;
+            break;
+        }
+        if let Some(b) = &budget
+            && done > resumed
+            && !b.fits(light_count, set.len() * pixels)
+        {
+            stop = StopReason::TimeLimit;
+            break;
+        }
+        let t_pass = Instant::now();
+        if let (Some(deps), Some((_, mode))) = (deps.as_mut(), light)
+            && !light_todo.is_empty()
+        {
+            let layout = &deps.layout;
+            let Some((flux, st)) =
+                light_paths(&world, layout, mode, opts.seed, light_todo.clone(), &bar, &opts.stop)
+            else {
+                stop = StopReason::Interrupted;
+                break;
+            };
+            deps.add_pass(flux, light_todo.end);
+            light_stats += st;
+            unsaved = true;
+        }
+        let t_light = t_pass.elapsed().as_secs_f64();
+        let caustics = deps.as_ref().map(|deps| CausticMaps { deps, world: &world });
+        let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &deps) {
+            (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
+            (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
+            (IntegratorKind::BackAndReg(_), Some(_)) => {
+                Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
+            }
+            (IntegratorKind::Bidirectional, _) => {
+                Box::new(Bidirectional { strategies: strategies.clone(), ..Default::default() })
+            }
+            _ => return Err(RenderError::Settings(format!("the {name} integrator is not available yet"))),
+        };
+        if !set.is_empty()
+            && !render_samples(&world, integrator.as_ref(), opts.seed, &set, &mut acc, &bar, &opts.stop)
+        {
+            stop = StopReason::Interrupted;
+            break;
+        }
+        if let Some(b) = budget.as_mut() {
+            let t_camera = t_pass.elapsed().as_secs_f64() - t_light;
+            b.record(light_count, t_light, set.len() * pixels, t_camera);
+        }
+        done += 1;
+        unsaved = true;
+        if let Some(ck) = &opts.checkpoint
+            && last_save.elapsed() >= ck.interval
+            && done < schedule.len()
+        {
+            let seconds = earlier_seconds + t1.elapsed().as_secs_f64();
+            save_checkpoint(ck, &fingerprint, opts.subset, done, seconds, &acc, light_stats, deps.as_ref())?;
+            last_save = Instant::now();
+            unsaved = false;
+        }
     }
     bar.finish_and_clear();
+    let render_seconds = t1.elapsed().as_secs_f64();
+    // Whatever ended the render, the checkpoint gets the passes completed so far; a
+    // finished render keeps a complete checkpoint, so that running the command again
+    // writes the image without rendering anything.
+    if let Some(ck) = &opts.checkpoint
+        && unsaved
+    {
+        let seconds = earlier_seconds + render_seconds;
+        save_checkpoint(ck, &fingerprint, opts.subset, done, seconds, &acc, light_stats, deps.as_ref())?;
+    }
+    if let (Some(dir), Some(deps)) = (&opts.dump_depositories, &deps) {
+        dump_depositories(deps, world.geometry.prims.len(), dir)?;
+    }
+    if let (Some(dir), Some(images)) = (&opts.strategy_images, &strategies) {
+        images.write(dir, acc.samples).map_err(RenderError::Settings)?;
+    }
+    let run_spp = acc.samples - resumed_spp;
     let stats = RenderStats {
         bvh_seconds,
-        render_seconds: t1.elapsed().as_secs_f64(),
+        render_seconds,
         samples_per_pixel: acc.samples,
-        samples: acc.samples * plan.width as u64 * plan.height as u64,
-        rays: acc.counters.rays + light_stats.rays,
-        light_paths: light_stats.paths,
-        deposits: light_stats.deposits,
+        samples: run_spp * pixels,
+        rays: acc.counters.rays - resumed_rays + light_stats.rays - resumed_light.rays,
+        light_paths: light_stats.paths - resumed_light.paths,
+        deposits: light_stats.deposits - resumed_light.deposits,
         dropped: acc.counters.dropped,
         width: plan.width,
         height: plan.height,
@@ -265,8 +486,81 @@ fn render_planned(
         russian_roulette: plan.path.russian_roulette,
         seed: opts.seed,
         threads,
+        passes_done: done as u32,
+        passes: schedule.len() as u32,
+        resumed_passes: resumed as u32,
+        resumed_samples_per_pixel: resumed_spp,
+        target_samples_per_pixel: schedule.samples_before(schedule.len(), opts.subset),
+        stop,
     };
-    Ok((acc.image(), stats))
+    Ok(Rendered {
+        acc,
+        stats,
+        fingerprint,
+        subset: opts.subset,
+        seconds: earlier_seconds + render_seconds,
+        light: light_stats,
+    })
+}
+
+/// Writes a checkpoint of the render's state.
+#[allow(clippy::too_many_arguments)]
+fn save_checkpoint(
+    ck: &CheckpointOptions,
+    fingerprint: &Fingerprint,
+    subset: Subset,
+    passes_done: usize,
+    seconds: f64,
+    acc: &Accumulator,
+    light: LightPassStats,
+    deps: Option<&Depositories>,
+) -> Result<(), RenderError> {
+    View {
+        kind: Kind::Checkpoint,
+        fingerprint,
+        subset,
+        passes_done: passes_done as u32,
+        seconds,
+        acc,
+        light,
+        deps: deps.map(|d| (d.paths, &d.flux)),
+    }
+    .save(&ck.path)
+    .map_err(RenderError::Settings)
+}
+
+/// Predicts the time of the next pass from the passes so far, for a time limit.
+struct PassTimer {
+    limit: TimeLimit,
+    /// Seconds per light path and per camera sample, measured (None: none yet).
+    light_rate: Option<f64>,
+    camera_rate: Option<f64>,
+}
+
+impl PassTimer {
+    fn new(limit: TimeLimit) -> PassTimer {
+        PassTimer { limit, light_rate: None, camera_rate: None }
+    }
+
+    /// Records a pass that traced `light` light paths in `light_s` seconds and
+    /// rendered `camera` samples in `camera_s`. The latest pass counts most: it is the
+    /// largest so far, and the closest in kind to the next one.
+    fn record(&mut self, light: u64, light_s: f64, camera: u64, camera_s: f64) {
+        if light > 0 {
+            self.light_rate = Some(light_s / light as f64);
+        }
+        if camera > 0 {
+            self.camera_rate = Some(camera_s / camera as f64);
+        }
+    }
+
+    /// Whether a pass of `light` light paths and `camera` samples may start.
+    fn fits(&self, light: u64, camera: u64) -> bool {
+        let elapsed = self.limit.start.elapsed().as_secs_f64();
+        let predicted =
+            light as f64 * self.light_rate.unwrap_or(0.0) + camera as f64 * self.camera_rate.unwrap_or(0.0);
+        elapsed < self.limit.seconds && elapsed + predicted <= self.limit.seconds * (1.0 + TIME_LIMIT_SLACK)
+    }
 }
 
 /// Splits `spp` samples into passes: a first pass of one sample (a quick full preview),

@@ -289,15 +289,15 @@ impl Bvh {
             // Visit the nearest child now and push the others, farthest first.
             let mut hits = [(0u32, 0u32, 0.0f32); 4];
             let mut nh = 0;
-            for c in 0..4 {
-                if near[c] < f32::INFINITY {
+            for (c, &t) in near.iter().enumerate() {
+                if t < f32::INFINITY {
                     // Insertion keeps `hits` sorted by distance.
                     let mut k = nh;
-                    while k > 0 && hits[k - 1].2 > near[c] {
+                    while k > 0 && hits[k - 1].2 > t {
                         hits[k] = hits[k - 1];
                         k -= 1;
                     }
-                    hits[k] = (n.child[c], n.count[c], near[c]);
+                    hits[k] = (n.child[c], n.count[c], t);
                     nh += 1;
                 }
             }
@@ -326,13 +326,22 @@ fn intersect_prim(prim: &Prim, ray: &Ray, pre: &RayPre) -> Option<(f32, glam::Ve
 /// Builds the subtree over `refs` (which start at `offset` in the whole array) into
 /// `nodes`; returns nothing, the subtree's root is the first node it pushes.
 fn build(refs: &mut [Ref], offset: usize, nodes: &mut Vec<Node>, depth: usize) {
-    let bounds = refs.iter().fold(Aabb::EMPTY, |b, r| b.union(r.bounds));
+    use rayon::prelude::*;
+    // Bounds of the shapes and of their centroids, in one pass (by all threads when large).
+    let grow = |(b, c): (Aabb, Aabb), r: &Ref| (b.union(r.bounds), c.grow(r.centroid));
+    let join = |(b1, c1): (Aabb, Aabb), (b2, c2): (Aabb, Aabb)| (b1.union(b2), c1.union(c2));
+    let (bounds, cbounds) = if refs.len() >= PARALLEL_MIN {
+        refs.par_chunks(PARALLEL_MIN / 4)
+            .map(|c| c.iter().fold((Aabb::EMPTY, Aabb::EMPTY), grow))
+            .reduce(|| (Aabb::EMPTY, Aabb::EMPTY), join)
+    } else {
+        refs.iter().fold((Aabb::EMPTY, Aabb::EMPTY), grow)
+    };
     let n = refs.len();
     if n <= 1 || depth >= MAX_DEPTH {
         nodes.push(Node::leaf(bounds, offset, n));
         return;
     }
-    let cbounds = refs.iter().fold(Aabb::EMPTY, |b, r| b.grow(r.centroid));
     let extent = cbounds.max - cbounds.min;
     let split = best_split(refs, &cbounds, bounds.half_area());
     let mid = match split {
@@ -392,23 +401,62 @@ fn bin_of(c: f32, min: f32, scale: f32) -> usize {
     (((c - min) * scale) as usize).min(BINS - 1)
 }
 
+/// Shape counts and bounds per bin, on all three axes.
+#[derive(Clone, Copy)]
+struct Bins {
+    counts: [[u32; BINS]; 3],
+    boxes: [[Aabb; BINS]; 3],
+}
+
+impl Bins {
+    fn empty() -> Bins {
+        Bins { counts: [[0; BINS]; 3], boxes: [[Aabb::EMPTY; BINS]; 3] }
+    }
+
+    /// Bins `refs` along all three axes in one pass.
+    fn fill(refs: &[Ref], min: Vec3, scale: Vec3) -> Bins {
+        let mut b = Bins::empty();
+        for r in refs {
+            for axis in 0..3 {
+                let k = bin_of(r.centroid[axis], min[axis], scale[axis]);
+                b.counts[axis][k] += 1;
+                b.boxes[axis][k] = b.boxes[axis][k].union(r.bounds);
+            }
+        }
+        b
+    }
+
+    fn merge(mut self, o: Bins) -> Bins {
+        for axis in 0..3 {
+            for k in 0..BINS {
+                self.counts[axis][k] += o.counts[axis][k];
+                self.boxes[axis][k] = self.boxes[axis][k].union(o.boxes[axis][k]);
+            }
+        }
+        self
+    }
+}
+
 /// The cheapest binned split: (axis, last bin of the left side, SAH cost in units of
 /// one shape test), or None when the centroids do not spread on any axis.
 fn best_split(refs: &[Ref], cb: &Aabb, parent_area: f32) -> Option<(usize, usize, f32)> {
+    use rayon::prelude::*;
     let extent = cb.max - cb.min;
+    let scale = Vec3::select(extent.cmpgt(Vec3::ZERO), Vec3::splat(BINS as f32) / extent, Vec3::ZERO);
+    // Large nodes are binned by all threads, in chunks merged in order.
+    let bins = if refs.len() >= PARALLEL_MIN {
+        refs.par_chunks(PARALLEL_MIN / 4)
+            .map(|c| Bins::fill(c, cb.min, scale))
+            .reduce(Bins::empty, Bins::merge)
+    } else {
+        Bins::fill(refs, cb.min, scale)
+    };
     let mut best: Option<(usize, usize, f32)> = None;
     for axis in 0..3 {
         if !(extent[axis] > 0.0) {
             continue;
         }
-        let scale = BINS as f32 / extent[axis];
-        let mut counts = [0u32; BINS];
-        let mut boxes = [Aabb::EMPTY; BINS];
-        for r in refs {
-            let b = bin_of(r.centroid[axis], cb.min[axis], scale);
-            counts[b] += 1;
-            boxes[b] = boxes[b].union(r.bounds);
-        }
+        let (counts, boxes) = (&bins.counts[axis], &bins.boxes[axis]);
         // Sweep from the right to get the right-hand areas and counts.
         let mut right_area = [0.0f32; BINS];
         let mut right_count = [0u32; BINS];

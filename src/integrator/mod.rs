@@ -7,7 +7,7 @@ pub mod depository;
 pub mod path;
 
 use crate::geometry::Ray;
-use crate::sampler::Rng;
+use crate::sampler::Sampler;
 use crate::scene::Rgb;
 use crate::world::World;
 use glam::Vec2;
@@ -42,7 +42,7 @@ impl std::ops::AddAssign for Counters {
 /// splats and the counters.
 pub struct SampleContext<'a> {
     /// This sample's random numbers.
-    pub rng: &'a mut Rng,
+    pub rng: &'a mut Sampler,
     /// Splats produced by this sample.
     pub splats: &'a mut Vec<Splat>,
     /// Counters.
