@@ -24,6 +24,21 @@ pub const DEFAULT_MAX_DEPTH: u32 = 16;
 pub const ROULETTE_MAX_DEPTH: u32 = 1024;
 
 impl PathSettings {
+    /// Russian roulette after a scattering event: whether the path goes on. A survivor's
+    /// throughput is divided by 1 - p; a path whose throughput is zero or not finite ends.
+    /// `u` is drawn only when the scene uses roulette.
+    #[inline]
+    pub fn survives(&self, beta: &mut Rgb, u: impl FnOnce() -> f32) -> bool {
+        let p = self.russian_roulette;
+        if p > 0.0 {
+            if u() < p {
+                return false;
+            }
+            *beta /= 1.0 - p;
+        }
+        beta.max_element() > 0.0 && beta.is_finite()
+    }
+
     /// The scene's roulette, and the depth limit given on the command line (if any).
     pub fn new(settings: &Settings, max_depth: Option<u32>) -> PathSettings {
         let rr = settings.russian_roulette.unwrap_or(0.0);

@@ -191,7 +191,6 @@ fn trace_light_path(
     let mut beta = e.radiance * (cos / (e.pdf_area * e.pdf_dir));
     let mut ray = world.spawn(&e.point, e.dir);
     let max_depth = world.path.max_depth;
-    let rr = world.path.russian_roulette;
     let mut delta_chain = 0u32;
     // Scattering events so far; a deposit after k of them is light of depth k + 1.
     let mut k = 0u32;
@@ -221,13 +220,7 @@ fn trace_light_path(
         beta *= s.f * (s.wi.dot(bsdf.normal()).abs() / s.pdf);
         delta_chain = if s.delta { delta_chain + 1 } else { 0 };
         k += 1;
-        if rr > 0.0 {
-            if rng.uniform() < rr {
-                return;
-            }
-            beta /= 1.0 - rr;
-        }
-        if !(beta.max_element() > 0.0) || !beta.is_finite() {
+        if !world.path.survives(&mut beta, || rng.uniform()) {
             return;
         }
         ray = world.spawn(&sp, s.wi);

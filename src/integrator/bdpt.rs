@@ -262,7 +262,6 @@ fn random_walk(
             TransportMode::Radiance => 2,
             TransportMode::Importance => 1,
         };
-    let rr = world.path.russian_roulette;
     while path.len() < max_vertices {
         ctx.counters.rays += 1;
         let Some(sp) = world.intersect(&ray) else { break };
@@ -290,13 +289,7 @@ fn random_walk(
         };
         let p = sp.p;
         path[n - 1].pdf_rev = to_area(pdf_rev, p, &path[n - 1]);
-        if rr > 0.0 {
-            if ctx.rng.uniform() < rr {
-                break;
-            }
-            beta /= 1.0 - rr;
-        }
-        if beta.max_element() <= 0.0 || !beta.is_finite() {
+        if !world.path.survives(&mut beta, || ctx.rng.uniform()) {
             break;
         }
         ray = world.spawn(&sp, s.wi);

@@ -35,7 +35,6 @@ pub fn trace(
     caustics: Option<&dyn CausticLookup>,
 ) -> Rgb {
     let max_depth = world.path.max_depth;
-    let rr = world.path.russian_roulette;
     let mut l = Rgb::ZERO;
     let mut beta = Rgb::ONE;
     // The camera "bounce" is delta: nothing but this path sees what it hits first.
@@ -95,13 +94,7 @@ pub fn trace(
         prev_pdf = s.pdf;
         prev_p = sp.p;
         bounces += 1;
-        if rr > 0.0 {
-            if ctx.rng.uniform() < rr {
-                break;
-            }
-            beta /= 1.0 - rr;
-        }
-        if beta.max_element() <= 0.0 || !beta.is_finite() {
+        if !world.path.survives(&mut beta, || ctx.rng.uniform()) {
             break;
         }
         ray = world.spawn(&sp, s.wi);
