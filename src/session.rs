@@ -419,6 +419,10 @@ fn render_planned(
         }
         let t_light = t_pass.elapsed().as_secs_f64();
         let caustics = deps.as_ref().map(|deps| CausticMaps { deps, world: &world });
+        // Strategy images of this pass alone, added to the totals only when it completes,
+        // so that an interrupted pass leaves them out like it leaves out the image.
+        let pass_strategies =
+            strategies.as_ref().map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
         let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &deps) {
             (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
             (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
@@ -426,7 +430,7 @@ fn render_planned(
                 Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
             }
             (IntegratorKind::Bidirectional, _) => {
-                Box::new(Bidirectional { strategies: strategies.clone(), ..Default::default() })
+                Box::new(Bidirectional { strategies: pass_strategies.clone(), ..Default::default() })
             }
             _ => return Err(RenderError::Settings(format!("the {name} integrator is not available yet"))),
         };
@@ -435,6 +439,9 @@ fn render_planned(
         {
             stop = StopReason::Interrupted;
             break;
+        }
+        if let (Some(total), Some(pass)) = (&strategies, &pass_strategies) {
+            total.merge(pass);
         }
         if let Some(b) = budget.as_mut() {
             let t_camera = t_pass.elapsed().as_secs_f64() - t_light;

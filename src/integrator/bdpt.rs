@@ -669,6 +669,15 @@ impl StrategyImages {
         }
     }
 
+    /// Adds the sums of `other` (the same size).
+    pub fn merge(&self, other: &StrategyImages) {
+        let theirs = other.films.lock().unwrap_or_else(|e| e.into_inner());
+        let mut films = self.films.lock().unwrap_or_else(|e| e.into_inner());
+        for (bucket, film) in theirs.iter() {
+            films.entry(*bucket).or_insert_with(|| Film::new(self.width, self.height)).merge(film);
+        }
+    }
+
     /// The image of strategy (s, t) after `spp` samples per pixel, if it contributed;
     /// (s, t) must be a path of at most [`STRATEGY_IMAGE_DEPTH`] scattering events.
     pub fn image(&self, s: usize, t: usize, spp: u64) -> Option<Image> {
