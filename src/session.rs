@@ -13,7 +13,7 @@ use crate::integrator::path::{CausticLookup, PathTracer};
 use crate::interrupt::StopFlag;
 use crate::passes::{Schedule, Subset};
 use crate::render::{Accumulator, progress_bar, render_samples};
-use crate::scene::{IntegratorKind, LoadedScene, check_image_memory};
+use crate::scene::{DepositorySettings, IntegratorKind, LoadedScene, check_image_memory};
 use crate::world::{PathSettings, World};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -210,7 +210,7 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
         Some(c) => {
             let d = match s.integrator {
                 IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) => d,
-                _ => crate::scene::DepositorySettings { width: 128, height: 128, rays_per_light: 1_000_000 },
+                _ => DepositorySettings { width: 128, height: 128, rays_per_light: 1_000_000 },
             };
             if c == IntegratorChoice::Backward {
                 IntegratorKind::Backward(d)
@@ -278,6 +278,46 @@ pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendere
     pool.install(|| render_planned(loaded, opts, &plan, pool.current_num_threads()))
 }
 
+/// The name of an integrator, as `--integrator` and `--stats` spell it.
+fn integrator_name(kind: IntegratorKind) -> &'static str {
+    match kind {
+        IntegratorKind::Regular => "regular",
+        IntegratorKind::Backward(_) => "backward",
+        IntegratorKind::BackAndReg(_) => "backandreg",
+        IntegratorKind::Bidirectional => "bidirectional",
+    }
+}
+
+/// The light pass a depository integrator needs: its settings and what it deposits.
+fn light_pass_of(kind: IntegratorKind) -> Option<(DepositorySettings, DepositMode)> {
+    match kind {
+        IntegratorKind::Backward(d) => Some((d, DepositMode::All)),
+        IntegratorKind::BackAndReg(d) => Some((d, DepositMode::Caustic)),
+        _ => None,
+    }
+}
+
+/// Refuses, before any work, depositories that may not fit in this machine's memory.
+fn check_depository_memory(
+    world: &World,
+    d: &DepositorySettings,
+    mode: DepositMode,
+) -> Result<(), RenderError> {
+    let need = memory_bound(world, d, mode);
+    let have = crate::scene::parser::available_memory() as u128;
+    if need > have {
+        return Err(RenderError::Settings(format!(
+            "depositories of {} x {} texels with {} rays per light may need {} of memory, but only {} is available; use fewer texels or rays",
+            d.width,
+            d.height,
+            d.rays_per_light,
+            crate::scene::human_bytes(need),
+            crate::scene::human_bytes(have)
+        )));
+    }
+    Ok(())
+}
+
 fn render_planned(
     loaded: &LoadedScene,
     opts: &RenderOptions,
@@ -292,39 +332,14 @@ fn render_planned(
     let mut world = World::new(loaded, plan.width, plan.height, plan.path);
     world.settings = scene_settings;
     let bvh_seconds = t0.elapsed().as_secs_f64();
-    if let IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) = plan.integrator {
-        let mode = if matches!(plan.integrator, IntegratorKind::Backward(_)) {
-            DepositMode::All
-        } else {
-            DepositMode::Caustic
-        };
-        let need = memory_bound(&world, &d, mode);
-        let have = crate::scene::parser::available_memory() as u128;
-        if need > have {
-            return Err(RenderError::Settings(format!(
-                "depositories of {} x {} texels with {} rays per light may need {} of memory, but only {} is available; use fewer texels or rays",
-                d.width,
-                d.height,
-                d.rays_per_light,
-                crate::scene::human_bytes(need),
-                crate::scene::human_bytes(have)
-            )));
-        }
+    let light = light_pass_of(plan.integrator);
+    if let Some((d, mode)) = light {
+        check_depository_memory(&world, &d, mode)?;
     }
     let t1 = Instant::now();
     let tiles =
         plan.width.div_ceil(crate::render::TILE) as u64 * plan.height.div_ceil(crate::render::TILE) as u64;
-    let name = match plan.integrator {
-        IntegratorKind::Regular => "regular",
-        IntegratorKind::Backward(_) => "backward",
-        IntegratorKind::BackAndReg(_) => "backandreg",
-        IntegratorKind::Bidirectional => "bidirectional",
-    };
-    let light = match plan.integrator {
-        IntegratorKind::Backward(d) => Some((d, DepositMode::All)),
-        IntegratorKind::BackAndReg(d) => Some((d, DepositMode::Caustic)),
-        _ => None,
-    };
+    let name = integrator_name(plan.integrator);
     // Each pass renders its samples and, for the depository integrators, first traces
     // its share of the light paths, so any prefix of passes is a valid image.
     let schedule = Schedule::new(plan.spp, light.map(|(d, _)| d.rays_per_light));
