@@ -257,6 +257,9 @@ fn render(args: RenderArgs) -> Result<ExitCode, String> {
     if !part_output {
         rayfile::film::Format::from_path(&output)?;
     }
+    for file in std::iter::once(&output).chain(&args.stats).chain(&args.checkpoint) {
+        check_folder(file)?;
+    }
     if let Some(ck) = &args.checkpoint
         && (ck == &output || is_part(ck))
     {
@@ -390,6 +393,16 @@ fn merge(args: MergeArgs) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// Refuses, before any work, an output file whose folder does not exist.
+fn check_folder(file: &Path) -> Result<(), String> {
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if dir.is_dir() {
+        Ok(())
+    } else {
+        Err(format!("cannot write `{}`: the folder `{}` does not exist", file.display(), dir.display()))
+    }
 }
 
 fn stats_json(s: &RenderStats, parse_seconds: f64) -> String {

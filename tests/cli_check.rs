@@ -226,3 +226,21 @@ fn render_refuses_a_file_that_is_not_utf8() {
         "scene.ray:1:35: error: the file is not UTF-8 text: byte 0xB5 is not valid here",
     );
 }
+
+#[test]
+fn render_refuses_an_output_folder_that_does_not_exist_before_any_work() {
+    let dir = temp_dir("no-folder");
+    write(&dir.join("scene.ray"), format!("{CAM}#resolution 4000 3000\n#N 64\n"));
+    let started = std::time::Instant::now();
+    for args in [
+        &["render", "scene.ray", "-o", "missing/out.png", "--quiet"][..],
+        &["render", "scene.ray", "-o", "out.png", "--stats", "missing/s.json", "--quiet"][..],
+    ] {
+        let out = rayfile(args, &dir);
+        assert!(!out.status.success());
+        assert!(text(&out.stderr).contains("the folder `missing` does not exist"), "{}", text(&out.stderr));
+    }
+    // A 4000 x 3000 render at 64 spp takes far longer than refusing it.
+    assert!(started.elapsed().as_secs() < 10, "the render must be refused before it starts");
+    assert_eq!(listing(&dir), vec!["scene.ray".to_string()]);
+}
