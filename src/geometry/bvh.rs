@@ -81,8 +81,11 @@ impl Node4 {
 
 /// The traversal stack of pending children (reference, shape count, entry distance):
 /// small and on the machine stack, spilling to the heap only for pathological trees.
+/// Every traversal zeroes `items`, so it is kept short enough for that to be a few
+/// vector stores rather than a call to `memset`; 32 entries cover ten levels of
+/// four-wide nodes even when every level leaves three children pending.
 struct Stack {
-    items: [(u32, u32, f32); 48],
+    items: [(u32, u32, f32); 32],
     len: usize,
     spill: Vec<(u32, u32, f32)>,
 }
@@ -90,7 +93,7 @@ struct Stack {
 impl Stack {
     #[inline(always)]
     fn new() -> Stack {
-        Stack { items: [(0, 0, 0.0); 48], len: 0, spill: Vec::new() }
+        Stack { items: [(0, 0, 0.0); 32], len: 0, spill: Vec::new() }
     }
 
     #[inline(always)]
