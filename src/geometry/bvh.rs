@@ -168,9 +168,8 @@ fn area(n: &Node) -> f32 {
 /// The hierarchy over every shape of a [`Geometry`].
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
-    /// The binary tree as built.
-    nodes: Vec<Node>,
-    /// The same tree collapsed to four children per node, which traversal uses.
+    /// The binary SAH tree collapsed to four children per node, which traversal uses
+    /// (the binary tree is dropped once collapsed).
     wide: Vec<Node4>,
     /// Shape numbers in leaf order.
     indices: Vec<u32>,
@@ -204,21 +203,15 @@ impl Bvh {
         let mut wide = Vec::with_capacity(nodes.len() / 3 + 1);
         collapse(&nodes, 0, &mut wide);
         Bvh {
-            nodes,
             wide,
             indices: refs.iter().map(|r| r.index).collect(),
             prims: refs.iter().map(|r| geo.prims[r.index as usize]).collect(),
         }
     }
 
-    /// Number of nodes (for statistics).
+    /// Number of four-wide nodes (for statistics).
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
-    }
-
-    /// Bounds of everything.
-    pub fn bounds(&self) -> Aabb {
-        self.nodes.first().map_or(Aabb::EMPTY, |n| Aabb { min: n.min, max: n.max })
+        self.wide.len()
     }
 
     /// The nearest hit along the ray, if any.
