@@ -111,3 +111,43 @@ fn dump_depositories_writes_what_the_light_pass_stored() {
     assert!(floor.mean() > 0.0);
     assert!(!dump.join("shape0-inside.pfm").exists(), "no light reaches the floor's underside");
 }
+
+/// A closed box whose walls interpolate strongly tilted vertex normals: light paths
+/// need the adjoint BSDF's shading-normal correction (Veach 1997, 5.3) to carry the
+/// same light as camera paths. Without it the mean is 2.5% and the blocks 8% off.
+#[test]
+fn light_paths_correct_for_shading_normals() {
+    let mut text = String::from("#resolution 48 36\n#camera 0 0 0.9  0 0 -1  0 1 0  0.6\n#russian 0.2\n");
+    text += &diffuse_material([0.8; 3], [0.0; 3]);
+    text += &diffuse_material([0.0; 3], [20.0; 3]);
+    let faces: [([f32; 3], [[f32; 3]; 4]); 6] = [
+        ([0.0, 0.0, 1.0], [[-1.0, -1.0, -1.0], [1.0, -1.0, -1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, -1.0]]),
+        ([0.0, 0.0, -1.0], [[-1.0, -1.0, 1.0], [-1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, -1.0, 1.0]]),
+        ([0.0, 1.0, 0.0], [[-1.0, -1.0, -1.0], [-1.0, -1.0, 1.0], [1.0, -1.0, 1.0], [1.0, -1.0, -1.0]]),
+        ([0.0, -1.0, 0.0], [[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]),
+        ([1.0, 0.0, 0.0], [[-1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, 1.0, 1.0], [-1.0, -1.0, 1.0]]),
+        ([-1.0, 0.0, 0.0], [[1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, -1.0]]),
+    ];
+    let mut rng = rayfile::sampler::Rng::new(3, 0, 0);
+    for (f, (n, quad)) in faces.iter().enumerate() {
+        for p in quad {
+            let t = n.map(|c| c + 0.6 * (rng.uniform() - 0.5));
+            text += &format!("#vertex {} {} {} {} {} {} 0 0\n", p[0], p[1], p[2], t[0], t[1], t[2]);
+        }
+        let b = 4 * f;
+        text += &format!(
+            "#shape_triangle 0 {b} {} {} 1\n#shape_triangle 0 {b} {} {} 1\n",
+            b + 1,
+            b + 2,
+            b + 2,
+            b + 3
+        );
+    }
+    text += "#shape_spherelight 1 0 0.3 -0.2 0.1\n";
+    let regular = render_text("sn-reg", &text, &samples(256));
+    let backward = render_text("sn-bw", &format!("{text}#backward 8 8 2000000\n"), &samples(16));
+    let block = block_rel_error(&backward, &regular, 8, 1e-3);
+    println!("{}", rayfile::metrics::summary(&backward, &regular));
+    assert!((mean(&backward) / mean(&regular) - 1.0).abs() < 0.02);
+    assert!(block < 0.05, "8x8 block error {block}");
+}

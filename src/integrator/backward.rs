@@ -15,7 +15,7 @@ use super::path::CausticLookup;
 use super::{Integrator, SampleContext};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::interrupt::StopFlag;
-use crate::material::TransportMode;
+use crate::material::{TransportMode, scattering_cosine};
 use crate::sampler::Rng;
 use crate::scene::{DepositorySettings, Rgb};
 use crate::world::World;
@@ -217,7 +217,7 @@ fn trace_light_path(
         let Some(s) = bsdf.sample(wo, rng.uniform(), rng.uniform2(), TransportMode::Importance) else {
             return;
         };
-        beta *= s.f * (s.wi.dot(bsdf.normal()).abs() / s.pdf);
+        beta *= s.f * (scattering_cosine(&sp, wo, s.wi, TransportMode::Importance) / s.pdf);
         delta_chain = if s.delta { delta_chain + 1 } else { 0 };
         k += 1;
         if !world.path.survives(&mut beta, || rng.uniform()) {

@@ -31,7 +31,7 @@ use super::{Integrator, SampleContext, Splat};
 use crate::film::{Film, Image};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::light::Lights;
-use crate::material::{Bsdf, TransportMode};
+use crate::material::{Bsdf, TransportMode, scattering_cosine};
 use crate::scene::Rgb;
 use crate::world::World;
 use glam::{Vec2, Vec3};
@@ -155,21 +155,10 @@ impl Vertex {
     /// transport equation pairs with it (see [`cosine`]).
     fn scatter(&self, w: Vec3, mode: TransportMode) -> Rgb {
         match &self.kind {
-            Kind::Surface(bsdf) => bsdf.eval(self.wo, w, mode) * cosine(&self.sp, self.wo, w, mode),
+            Kind::Surface(bsdf) => {
+                bsdf.eval(self.wo, w, mode) * scattering_cosine(&self.sp, self.wo, w, mode)
+            }
             Kind::Camera | Kind::Light => Rgb::ZERO,
-        }
-    }
-}
-
-/// The cosine factor of a scattering from `wo` (where the subpath came from) to `wi`.
-/// Radiance: |wi . ns|. Importance: with shading normals the adjoint BSDF is not the
-/// BSDF (Veach 1997, 5.3), which gives |wo . ns| |wi . ng| / |wo . ng| instead.
-fn cosine(sp: &SurfacePoint, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
-    match mode {
-        TransportMode::Radiance => wi.dot(sp.ns).abs(),
-        TransportMode::Importance => {
-            let den = wo.dot(sp.ng).abs();
-            if den == 0.0 { 0.0 } else { wo.dot(sp.ns).abs() * wi.dot(sp.ng).abs() / den }
         }
     }
 }
@@ -277,7 +266,7 @@ fn random_walk(
         }
         let (u_lobe, u_dir) = (ctx.rng.uniform(), ctx.rng.uniform2());
         let Some(s) = bsdf.sample(wo, u_lobe, u_dir, mode) else { break };
-        beta *= s.f * (cosine(&sp, wo, s.wi, mode) / s.pdf);
+        beta *= s.f * (scattering_cosine(&sp, wo, s.wi, mode) / s.pdf);
         // The density of going back: the successor samples this vertex's predecessor.
         let pdf_rev = if s.delta {
             path[n].delta = true;

@@ -314,5 +314,18 @@ impl Bsdf {
     }
 }
 
+/// The cosine factor of a scattering from `wo` (where the subpath came from) to `wi`.
+/// Radiance: |wi . ns|. Importance: with shading normals the adjoint BSDF is not the
+/// BSDF (Veach 1997, 5.3), which gives |wo . ns| |wi . ng| / |wo . ng| instead.
+pub fn scattering_cosine(sp: &SurfacePoint, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+    match mode {
+        TransportMode::Radiance => wi.dot(sp.ns).abs(),
+        TransportMode::Importance => {
+            let den = wo.dot(sp.ng).abs();
+            if den == 0.0 { 0.0 } else { wo.dot(sp.ns).abs() * wi.dot(sp.ng).abs() / den }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests;
