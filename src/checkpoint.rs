@@ -122,8 +122,8 @@ pub struct Fingerprint {
 }
 
 impl Fingerprint {
-    /// The fingerprint of a render of `loaded` with these effective settings. Reads the
-    /// texture files again to hash them.
+    /// The fingerprint of a render of `loaded` with these effective settings (textures
+    /// by the hashes taken when they were loaded).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         loaded: &LoadedScene,
@@ -134,21 +134,19 @@ impl Fingerprint {
         integrator: IntegratorKind,
         seed: u64,
         passes: u32,
-    ) -> Result<Fingerprint, String> {
+    ) -> Fingerprint {
         let s = &loaded.scene.settings;
-        let mut textures = Vec::with_capacity(loaded.scene.textures.len());
-        for t in &loaded.scene.textures {
-            let bytes = std::fs::read(&t.path)
-                .map_err(|e| format!("cannot read texture `{}` to fingerprint it: {e}", t.path.display()))?;
-            textures.push((t.name.clone(), fnv1a(&bytes)));
-        }
-        let (name, depositories) = match integrator {
-            IntegratorKind::Regular => ("regular", (0, 0, 0)),
-            IntegratorKind::Backward(d) => ("backward", (d.width, d.height, d.rays_per_light)),
-            IntegratorKind::BackAndReg(d) => ("backandreg", (d.width, d.height, d.rays_per_light)),
-            IntegratorKind::Bidirectional => ("bidirectional", (0, 0, 0)),
-        };
-        Ok(Fingerprint {
+        let textures = loaded
+            .scene
+            .textures
+            .iter()
+            .zip(loaded.textures.iter())
+            .map(|(t, tex)| (t.name.clone(), tex.file_hash))
+            .collect();
+        let name = integrator.name();
+        let depositories =
+            integrator.depositories().map_or((0, 0, 0), |d| (d.width, d.height, d.rays_per_light));
+        Fingerprint {
             renderer: env!("CARGO_PKG_VERSION").to_string(),
             scene_hash: fnv1a(loaded.source.as_bytes()),
             textures,
@@ -163,7 +161,7 @@ impl Fingerprint {
             integrator: name.to_string(),
             depositories,
             passes,
-        })
+        }
     }
 
     /// Each field as (name, value) for messages; textures one by one.

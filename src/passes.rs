@@ -3,7 +3,7 @@
 //! rendered on different machines and merged exactly).
 //!
 //! Pass `k` holds the camera samples `[S_k, S_{k+1})` of every pixel, where the pass
-//! sizes are [`crate::session::pass_sizes`]. For the depository integrators it also
+//! sizes are [`pass_sizes`]. For the depository integrators it also
 //! traces its share of light paths: after pass `k`, each light has traced
 //! `ceil(r * S_{k+1} / spp)` of its `r` paths, so light work keeps step with camera work
 //! and the depositories (normalized by the paths traced so far) are valid at every
@@ -11,6 +11,21 @@
 //! the part, which is what makes resumed and merged renders identical to one render.
 
 use std::ops::Range;
+
+/// Splits `spp` samples into passes: a first pass of one sample (a quick full preview),
+/// then doubling passes of at most 64.
+pub fn pass_sizes(spp: u64) -> Vec<u64> {
+    let mut out = Vec::new();
+    let mut left = spp;
+    let mut n = 1;
+    while left > 0 {
+        let k = n.min(left);
+        out.push(k);
+        left -= k;
+        n = (n * 2).min(64);
+    }
+    out
+}
 
 /// One pass: which samples of each pixel, and which light paths of each light.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -35,7 +50,7 @@ impl Schedule {
         let mut passes = Vec::new();
         let mut start = 0u64;
         let mut light_done = 0u64;
-        for n in crate::session::pass_sizes(spp) {
+        for n in pass_sizes(spp) {
             let end = start + n;
             let light_end = match rays_per_light {
                 // Rounding up gives every pass at least one path in all, so that no

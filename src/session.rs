@@ -208,10 +208,11 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
         Some(IntegratorChoice::Regular) => IntegratorKind::Regular,
         Some(IntegratorChoice::Bidirectional) => IntegratorKind::Bidirectional,
         Some(c) => {
-            let d = match s.integrator {
-                IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) => d,
-                _ => DepositorySettings { width: 128, height: 128, rays_per_light: 1_000_000 },
-            };
+            let d = s.integrator.depositories().unwrap_or(DepositorySettings {
+                width: 128,
+                height: 128,
+                rays_per_light: 1_000_000,
+            });
             if c == IntegratorChoice::Backward {
                 IntegratorKind::Backward(d)
             } else {
@@ -278,16 +279,6 @@ pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendere
     pool.install(|| render_planned(loaded, opts, &plan, pool.current_num_threads()))
 }
 
-/// The name of an integrator, as `--integrator` and `--stats` spell it.
-fn integrator_name(kind: IntegratorKind) -> &'static str {
-    match kind {
-        IntegratorKind::Regular => "regular",
-        IntegratorKind::Backward(_) => "backward",
-        IntegratorKind::BackAndReg(_) => "backandreg",
-        IntegratorKind::Bidirectional => "bidirectional",
-    }
-}
-
 /// The light pass a depository integrator needs: its settings and what it deposits.
 fn light_pass_of(kind: IntegratorKind) -> Option<(DepositorySettings, DepositMode)> {
     match kind {
@@ -339,7 +330,7 @@ fn render_planned(
     let t1 = Instant::now();
     let tiles =
         plan.width.div_ceil(crate::render::TILE) as u64 * plan.height.div_ceil(crate::render::TILE) as u64;
-    let name = integrator_name(plan.integrator);
+    let name = plan.integrator.name();
     // Each pass renders its samples and, for the depository integrators, first traces
     // its share of the light paths, so any prefix of passes is a valid image.
     let schedule = Schedule::new(plan.spp, light.map(|(d, _)| d.rays_per_light));
@@ -352,8 +343,7 @@ fn render_planned(
         plan.integrator,
         opts.seed,
         schedule.len() as u32,
-    )
-    .map_err(RenderError::Settings)?;
+    );
     if opts.strategy_images.is_some() && (opts.checkpoint.is_some() || opts.subset != Subset::ALL) {
         return Err(RenderError::Settings(
             "--strategy-images cannot be combined with --checkpoint or --passes: strategy images are not kept with the sums".into(),
@@ -583,21 +573,6 @@ impl PassTimer {
             light as f64 * self.light_rate.unwrap_or(0.0) + camera as f64 * self.camera_rate.unwrap_or(0.0);
         elapsed < self.limit.seconds && elapsed + predicted <= self.limit.seconds * (1.0 + TIME_LIMIT_SLACK)
     }
-}
-
-/// Splits `spp` samples into passes: a first pass of one sample (a quick full preview),
-/// then doubling passes of at most 64.
-pub fn pass_sizes(spp: u64) -> Vec<u64> {
-    let mut out = Vec::new();
-    let mut left = spp;
-    let mut n = 1;
-    while left > 0 {
-        let k = n.min(left);
-        out.push(k);
-        left -= k;
-        n = (n * 2).min(64);
-    }
-    out
 }
 
 /// Writes each shape's depository (irradiance per texel, linear PFM) into `dir`:

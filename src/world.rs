@@ -56,7 +56,7 @@ pub struct World {
     /// Materials, by index.
     pub materials: Vec<Material>,
     /// Decoded textures, by index.
-    pub textures: Vec<Texture>,
+    pub textures: std::sync::Arc<[Texture]>,
     /// Emitters.
     pub lights: Lights,
     /// The camera at the output resolution.

@@ -9,6 +9,8 @@ pub struct Texture {
     width: usize,
     height: usize,
     texels: Vec<Rgb>,
+    /// FNV-1a hash of the file's bytes, so checkpoints can tell an edited texture.
+    pub file_hash: u64,
 }
 
 /// The sRGB transfer function, inverted.
@@ -19,9 +21,12 @@ pub fn srgb_to_linear(c: f32) -> f32 {
 impl Texture {
     /// Decodes an image file (PNG, JPEG, BMP, TGA, PPM) and converts sRGB to linear.
     pub fn load(path: &Path) -> Result<Texture, String> {
-        let reader = image::ImageReader::open(path).map_err(|e| e.to_string())?;
-        let reader = reader.with_guessed_format().map_err(|e| e.to_string())?;
-        let mut decoder = reader;
+        // Read once: the bytes are both decoded and hashed.
+        let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+        let file_hash = crate::checkpoint::fnv1a(&bytes);
+        let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| e.to_string())?;
         // A hostile header must not make us allocate gigabytes.
         let mut limits = image::Limits::default();
         limits.max_alloc = Some(1 << 30);
@@ -32,13 +37,13 @@ impl Texture {
             .pixels()
             .map(|p| Rgb::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]))
             .collect();
-        Ok(Texture { width: img.width() as usize, height: img.height() as usize, texels })
+        Ok(Texture { width: img.width() as usize, height: img.height() as usize, texels, file_hash })
     }
 
     /// A texture from linear texels, rows top to bottom (for tests and generated maps).
     pub fn from_texels(width: usize, height: usize, texels: Vec<Rgb>) -> Texture {
         assert_eq!(texels.len(), width * height, "texel count must match the size");
-        Texture { width, height, texels }
+        Texture { width, height, texels, file_hash: 0 }
     }
 
     /// Bilinear lookup with wrap-around; (0, 0) is the image's bottom-left corner.

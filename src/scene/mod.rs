@@ -21,8 +21,9 @@ pub struct LoadedScene {
     pub source: String,
     /// The validated model.
     pub scene: Scene,
-    /// Decoded textures, indexed like `scene.textures`.
-    pub textures: Vec<Texture>,
+    /// Decoded textures, indexed like `scene.textures` (shared with the render's world
+    /// rather than copied).
+    pub textures: std::sync::Arc<[Texture]>,
 }
 
 impl LoadedScene {
@@ -58,7 +59,7 @@ pub fn load(path: &Path) -> Result<LoadedScene, SceneError> {
     if !errors.is_empty() {
         return Err(fail(source, errors));
     }
-    Ok(LoadedScene { path: path.to_path_buf(), source, scene, textures })
+    Ok(LoadedScene { path: path.to_path_buf(), source, scene, textures: textures.into() })
 }
 
 /// Checks that a scene file's bytes are UTF-8 text, then parses and validates them.

@@ -26,6 +26,26 @@ pub enum IntegratorKind {
     Bidirectional,
 }
 
+impl IntegratorKind {
+    /// The integrator's name, as `--integrator` and `--stats` spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorKind::Regular => "regular",
+            IntegratorKind::Backward(_) => "backward",
+            IntegratorKind::BackAndReg(_) => "backandreg",
+            IntegratorKind::Bidirectional => "bidirectional",
+        }
+    }
+
+    /// The depository settings of `#backward` and `#backandreg`.
+    pub fn depositories(self) -> Option<DepositorySettings> {
+        match self {
+            IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) => Some(d),
+            _ => None,
+        }
+    }
+}
+
 /// The numbers of `#backward` and `#backandreg`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DepositorySettings {
