@@ -59,6 +59,19 @@ pub struct EmissionSample {
     pub pdf_dir: f32,
 }
 
+/// The cone a sphere subtends from `p`: the cosine of its half-angle and its solid
+/// angle, or None when `p` is inside (or on) the sphere.
+fn sphere_cone(center: Vec3, radius: f32, p: Vec3) -> Option<(f32, f32)> {
+    let d2 = (center - p).length_squared();
+    if !(d2 > radius * radius * 1.0001) {
+        return None;
+    }
+    let sin2 = radius * radius / d2;
+    let cos_max = (1.0 - sin2).max(0.0).sqrt();
+    // 1 - cos_max written as sin^2 / (1 + cos_max), which keeps precision for far spheres.
+    Some((cos_max, 2.0 * PI * (sin2 / (1.0 + cos_max))))
+}
+
 /// All lights of a scene.
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
@@ -110,18 +123,13 @@ impl Lights {
         let i = light.prim as usize;
         if let Prim::Sphere { center, radius } = geo.prims[i] {
             let to_c = center - p;
-            let d2 = to_c.length_squared();
-            if d2 > radius * radius * 1.0001 {
-                let d = d2.sqrt();
-                let sin2 = radius * radius / d2;
-                let cos_max = (1.0 - sin2).max(0.0).sqrt();
-                let axis = to_c / d;
+            if let Some((cos_max, solid)) = sphere_cone(center, radius, p) {
+                let axis = to_c / to_c.length();
                 let wi = Frame::new(axis).to_world(sampling::uniform_cone(u, cos_max));
                 let t = intersect_sphere(center, radius, &Ray::new(p, wi))
                     .unwrap_or_else(|| (center - p).dot(wi));
                 let n = (p + wi * t - center).normalize_or(-axis);
                 let q = center + n * radius;
-                let solid = 2.0 * PI * (sin2 / (1.0 + cos_max));
                 let point = SurfacePoint {
                     p: q,
                     ng: n,
@@ -168,13 +176,8 @@ impl Lights {
         let light = &self.lights[li];
         let pick = self.choice.pmf(li);
         if let Prim::Sphere { center, radius } = geo.prims[q.prim as usize] {
-            let d2 = (center - p).length_squared();
-            if d2 > radius * radius * 1.0001 {
-                let sin2 = radius * radius / d2;
-                let cos_max = (1.0 - sin2).max(0.0).sqrt();
-                return pick / (2.0 * PI * (sin2 / (1.0 + cos_max)));
-            }
-            return 0.0;
+            // From inside, the sphere is never sampled (its back does not emit).
+            return sphere_cone(center, radius, p).map_or(0.0, |(_, solid)| pick / solid);
         }
         let dist2 = (q.p - p).length_squared();
         let cos_l = -wi.dot(q.ng);
