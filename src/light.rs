@@ -134,7 +134,8 @@ impl Lights {
                     p: q,
                     ng: n,
                     ns: n,
-                    uv: crate::geometry::shapes::sphere_uv(n),
+                    // Emission is not textured and light points do not scatter.
+                    uv: Vec2::ZERO,
                     prim: light.prim,
                 };
                 let w = q - p;

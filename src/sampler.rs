@@ -83,23 +83,31 @@ mod tests {
     }
 }
 
-/// Burley's (2020) hash-based Owen scrambling: reverse the bits, apply a permutation in
-/// which each bit depends only on the bits below it (Laine and Karras), reverse back.
+/// The Laine-Karras permutation at the heart of Burley's (2020) hash-based Owen
+/// scrambling, on bit-reversed values: each output bit depends only on the input bits
+/// below it, which in reversed order are the bits above it.
 #[inline]
-fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
-    let mut v = x.reverse_bits();
+fn laine_karras(mut v: u32, seed: u32) -> u32 {
     v = v.wrapping_add(seed);
     v ^= v.wrapping_mul(0x6c50_b47c);
     v ^= v.wrapping_mul(0xb82f_1e52);
     v ^= v.wrapping_mul(0xc7af_e638);
     v ^= v.wrapping_mul(0x8d22_f6e6);
-    v.reverse_bits()
+    v
 }
 
-/// The second dimension of the Sobol sequence (the first is the bit reversal), by
-/// tables of its generator matrix applied to each byte of the index.
+/// Nested uniform (Owen) scrambling of `x`: reverse the bits, permute, reverse back.
+#[cfg(test)]
+fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// The second dimension of the Sobol sequence (the first is the bit reversal), bit
+/// reversed, by tables of its generator matrix applied to each byte of the index.
+/// Reversal commutes with the XOR of the matrix product, so the tables hold the
+/// reversed direction numbers.
 #[inline]
-fn sobol_dim1(index: u32) -> u32 {
+fn sobol_dim1_reversed(index: u32) -> u32 {
     let t = &SOBOL_DIM1_TABLES;
     t[0][(index & 0xff) as usize]
         ^ t[1][((index >> 8) & 0xff) as usize]
@@ -107,8 +115,8 @@ fn sobol_dim1(index: u32) -> u32 {
         ^ t[3][(index >> 24) as usize]
 }
 
-/// `SOBOL_DIM1_TABLES[k][b]`: the XOR of the direction numbers of the set bits of byte
-/// `b` at byte position `k` of the index.
+/// `SOBOL_DIM1_TABLES[k][b]`: the XOR of the reversed direction numbers of the set bits
+/// of byte `b` at byte position `k` of the index.
 static SOBOL_DIM1_TABLES: [[u32; 256]; 4] = sobol_dim1_tables();
 
 const fn sobol_dim1_tables() -> [[u32; 256]; 4] {
@@ -133,7 +141,7 @@ const fn sobol_dim1_tables() -> [[u32; 256]; 4] {
                 }
                 bit += 1;
             }
-            t[k][b] = x;
+            t[k][b] = x.reverse_bits();
             b += 1;
         }
         k += 1;
@@ -160,6 +168,9 @@ const SOBOL_DIMENSIONS: u32 = 24;
 #[derive(Clone, Debug)]
 pub struct Sampler {
     index: u32,
+    /// `index` bit reversed: the first Sobol dimension's point, which the index shuffle
+    /// scrambles.
+    reversed_index: u32,
     seed: u64,
     dim: u32,
     rng: Option<Rng>,
@@ -169,7 +180,8 @@ impl Sampler {
     /// The sampler of sample `sample` of pixel `pixel`, for a render seed.
     pub fn new(seed: u64, pixel: u64, sample: u64) -> Sampler {
         let pixel_seed = mix64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mix64(pixel ^ 0x5555_5555_0000));
-        Sampler { index: sample as u32, seed: pixel_seed, dim: 0, rng: None }
+        let index = sample as u32;
+        Sampler { index, reversed_index: index.reverse_bits(), seed: pixel_seed, dim: 0, rng: None }
     }
 
     /// The PCG stream for dimensions past the scrambled ones, started on first use
@@ -191,8 +203,10 @@ impl Sampler {
     pub fn uniform(&mut self) -> f32 {
         match self.dimension_seed() {
             Some(h) => {
-                let i = nested_uniform_scramble(self.index, h as u32);
-                unit(nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32))
+                // The shuffled index i, then the first Sobol dimension at i (the reversal
+                // of i), Owen scrambled: the two middle reversals cancel.
+                let i = laine_karras(self.reversed_index, h as u32).reverse_bits();
+                unit(laine_karras(i, (h >> 32) as u32).reverse_bits())
             }
             None => self.stream().uniform(),
         }
@@ -203,10 +217,9 @@ impl Sampler {
     pub fn uniform2(&mut self) -> Vec2 {
         match self.dimension_seed() {
             Some(h) => {
-                let i = nested_uniform_scramble(self.index, h as u32);
-                let h2 = mix64(h);
-                let x = nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32);
-                let y = nested_uniform_scramble(sobol_dim1(i), h2 as u32);
+                let i = laine_karras(self.reversed_index, h as u32).reverse_bits();
+                let x = laine_karras(i, (h >> 32) as u32).reverse_bits();
+                let y = laine_karras(sobol_dim1_reversed(i), mix64(h) as u32).reverse_bits();
                 Vec2::new(unit(x), unit(y))
             }
             None => self.stream().uniform2(),
@@ -229,7 +242,7 @@ mod sobol_tests {
                 i >>= 1;
                 v ^= v >> 1;
             }
-            assert_eq!(sobol_dim1(index), x, "index {index}");
+            assert_eq!(sobol_dim1_reversed(index), x.reverse_bits(), "index {index}");
         }
     }
 
@@ -254,6 +267,37 @@ mod sobol_tests {
                     let c = (p.y * ny as f32) as usize * nx + (p.x * nx as f32) as usize;
                     assert!(!seen[c], "dimension {dim_skip}: two points in one {nx} x {ny} cell");
                     seen[c] = true;
+                }
+            }
+        }
+    }
+
+    /// The sampler's shortcuts (reversals that cancel, reversed tables) give exactly
+    /// Burley's composition: shuffle the index, take the Sobol point there, scramble it.
+    #[test]
+    fn sampler_matches_the_textbook_composition() {
+        let sobol_dim1 = |mut i: u32| {
+            let (mut v, mut x) = (1u32 << 31, 0u32);
+            while i != 0 {
+                if i & 1 != 0 {
+                    x ^= v;
+                }
+                i >>= 1;
+                v ^= v >> 1;
+            }
+            x
+        };
+        for s in [0u64, 1, 5, 63, 1000] {
+            let mut sm = Sampler::new(3, 9, s);
+            for d in 0..6u64 {
+                let h = mix64(sm.seed ^ d.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let i = nested_uniform_scramble(s as u32, h as u32);
+                let x = nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32);
+                if d % 2 == 0 {
+                    assert_eq!(sm.uniform(), unit(x));
+                } else {
+                    let y = nested_uniform_scramble(sobol_dim1(i), mix64(h) as u32);
+                    assert_eq!(sm.uniform2(), Vec2::new(unit(x), unit(y)));
                 }
             }
         }

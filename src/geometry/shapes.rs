@@ -247,6 +247,9 @@ pub struct Geometry {
     pub material: Vec<u32>,
     /// Shading data of each triangle, indexed like `prims` (unused for other shapes).
     pub shading: Vec<TriangleShading>,
+    /// Whether each shape's material has a texture: surface points of the others skip
+    /// their texture coordinates (a sphere's cost two inverse trigonometric functions).
+    pub textured: Vec<bool>,
 }
 
 impl Geometry {
@@ -259,7 +262,7 @@ impl Geometry {
                 _ => TriangleShading { normals: None, uv: [Vec2::ZERO; 3], face_normal: Vec3::ZERO },
             })
             .collect();
-        Geometry { material: vec![0; prims.len()], prims, shading }
+        Geometry { material: vec![0; prims.len()], textured: vec![false; prims.len()], prims, shading }
     }
 
     /// World-space geometry of every shape in `scene`.
@@ -268,6 +271,7 @@ impl Geometry {
         let mut prims = Vec::with_capacity(n);
         let mut material = Vec::with_capacity(n);
         let mut shading = Vec::with_capacity(n);
+        let mut textured = Vec::with_capacity(n);
         for s in &scene.shapes {
             let t = s.translation;
             let mut sh = TriangleShading { normals: None, uv: [Vec2::ZERO; 3], face_normal: Vec3::ZERO };
@@ -288,8 +292,16 @@ impl Geometry {
             prims.push(prim);
             material.push(s.material);
             shading.push(sh);
+            textured.push(scene.materials.get(s.material as usize).is_some_and(|m| m.texture.is_some()));
         }
-        Geometry { prims, material, shading }
+        Geometry { prims, material, shading, textured }
+    }
+
+    /// Texture coordinates of a point of shape `i`, if its material reads them (zero
+    /// otherwise).
+    #[inline(always)]
+    fn uv(&self, i: usize, uv: impl FnOnce() -> Vec2) -> Vec2 {
+        if self.textured.get(i).copied().unwrap_or(false) { uv() } else { Vec2::ZERO }
     }
 
     /// Bounds of shape `i`.
@@ -320,13 +332,19 @@ impl Geometry {
             Prim::Triangle(p) => self.triangle_point(i, &p, hit.b),
             Prim::Sphere { center, radius } => {
                 let d = (ray.at(hit.t) - center).normalize();
-                SurfacePoint { p: center + d * radius, ng: d, ns: d, uv: sphere_uv(d), prim: hit.prim }
+                SurfacePoint {
+                    p: center + d * radius,
+                    ng: d,
+                    ns: d,
+                    uv: self.uv(i, || sphere_uv(d)),
+                    prim: hit.prim,
+                }
             }
             Prim::Box(b) => {
                 let p = ray.at(hit.t).clamp(b.min, b.max);
                 let f = box_face(&b, p);
                 let n = box_face_normal(f);
-                SurfacePoint { p, ng: n, ns: n, uv: box_face_uv(&b, f, p), prim: hit.prim }
+                SurfacePoint { p, ng: n, ns: n, uv: self.uv(i, || box_face_uv(&b, f, p)), prim: hit.prim }
             }
         }
     }
@@ -348,7 +366,7 @@ impl Geometry {
                 }
             }
         }
-        let uv = sh.uv[0] * b0 + sh.uv[1] * b.x + sh.uv[2] * b.y;
+        let uv = self.uv(i, || sh.uv[0] * b0 + sh.uv[1] * b.x + sh.uv[2] * b.y);
         SurfacePoint { p: pos, ng, ns, uv, prim: i as u32 }
     }
 
@@ -371,7 +389,13 @@ impl Geometry {
             }
             Prim::Sphere { center, radius } => {
                 let d = crate::sampling::uniform_sphere(u);
-                SurfacePoint { p: center + d * radius, ng: d, ns: d, uv: sphere_uv(d), prim: i as u32 }
+                SurfacePoint {
+                    p: center + d * radius,
+                    ng: d,
+                    ns: d,
+                    uv: self.uv(i, || sphere_uv(d)),
+                    prim: i as u32,
+                }
             }
             Prim::Box(b) => {
                 // Pick a face by area, then a uniform point on it.
@@ -389,7 +413,7 @@ impl Geometry {
                 let uu = (x / areas[f]).clamp(0.0, 1.0 - f32::EPSILON);
                 let p = box_face_point(&b, f, Vec2::new(uu, u.y));
                 let n = box_face_normal(f);
-                SurfacePoint { p, ng: n, ns: n, uv: box_face_uv(&b, f, p), prim: i as u32 }
+                SurfacePoint { p, ng: n, ns: n, uv: self.uv(i, || box_face_uv(&b, f, p)), prim: i as u32 }
             }
         }
     }
