@@ -129,6 +129,109 @@ pub fn intersect_triangle(p: &[Vec3; 3], ray: &Ray, pre: &RayPre) -> Option<(f32
     Some((t, Vec2::new(v / det, w / det)))
 }
 
+/// Triangles tested side by side, one per lane of a [`TrianglePacket`].
+pub const LANES: usize = 8;
+
+/// Up to [`LANES`] triangles, their corners stored axis by axis so that one ray is
+/// tested against all of them with vector instructions. Unused lanes hold NaN corners,
+/// which no ray hits.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct TrianglePacket {
+    /// `p[corner][axis][lane]`.
+    pub p: [[[f32; LANES]; 3]; 3],
+    /// Shape number of each lane (`u32::MAX` for unused lanes).
+    pub prim: [u32; LANES],
+}
+
+impl TrianglePacket {
+    /// A packet of the given triangles (at most [`LANES`]), with their shape numbers.
+    pub fn new(triangles: &[([Vec3; 3], u32)]) -> TrianglePacket {
+        debug_assert!(triangles.len() <= LANES);
+        let mut pk = TrianglePacket { p: [[[f32::NAN; LANES]; 3]; 3], prim: [u32::MAX; LANES] };
+        for (lane, (corners, prim)) in triangles.iter().enumerate() {
+            for (c, corner) in corners.iter().enumerate() {
+                for axis in 0..3 {
+                    pk.p[c][axis][lane] = corner[axis];
+                }
+            }
+            pk.prim[lane] = *prim;
+        }
+        pk
+    }
+}
+
+/// The distance to each lane's triangle along the ray, infinity where it misses before
+/// `t_max`, and the barycentric numerators and determinant. Lane by lane this is
+/// [`intersect_triangle`], operation for operation, so both give the same bits.
+#[inline(always)]
+fn packet_distances(pk: &TrianglePacket, ray: &Ray, pre: &RayPre, t_max: f32) -> [[f32; LANES]; 4] {
+    let (kx, ky, kz, s) = (pre.kx, pre.ky, pre.kz, pre.s);
+    let (ox, oy, oz) = (ray.o[kx], ray.o[ky], ray.o[kz]);
+    let corner = |c: usize| {
+        let (px, py, pz) = (&pk.p[c][kx], &pk.p[c][ky], &pk.p[c][kz]);
+        let mut x = [0.0f32; LANES];
+        let mut y = [0.0f32; LANES];
+        let mut z = [0.0f32; LANES];
+        for i in 0..LANES {
+            let (ax, ay, az) = (px[i] - ox, py[i] - oy, pz[i] - oz);
+            x[i] = ax - s.x * az;
+            y[i] = ay - s.y * az;
+            z[i] = az;
+        }
+        (x, y, z)
+    };
+    let (ax, ay, az) = corner(0);
+    let (bx, by, bz) = corner(1);
+    let (cx, cy, cz) = corner(2);
+    let mut t = [f32::INFINITY; LANES];
+    let mut v = [0.0f32; LANES];
+    let mut w = [0.0f32; LANES];
+    let mut det = [0.0f32; LANES];
+    for i in 0..LANES {
+        let ui = cx[i] * by[i] - cy[i] * bx[i];
+        let vi = ax[i] * cy[i] - ay[i] * cx[i];
+        let wi = bx[i] * ay[i] - by[i] * ax[i];
+        let outside = (ui < 0.0 || vi < 0.0 || wi < 0.0) && (ui > 0.0 || vi > 0.0 || wi > 0.0);
+        let d = ui + vi + wi;
+        let ti = s.z * (ui * az[i] + vi * bz[i] + wi * cz[i]) / d;
+        // NaN lanes (unused, or a zero determinant's 0/0) fail the range test.
+        let hit = !outside && d != 0.0 && ti > 0.0 && ti < t_max;
+        t[i] = if hit { ti } else { f32::INFINITY };
+        v[i] = vi;
+        w[i] = wi;
+        det[i] = d;
+    }
+    [t, v, w, det]
+}
+
+/// The nearest of a packet's triangles hit before `t_max`: (lane, distance,
+/// barycentrics of corners 1 and 2). Ties go to the lowest lane.
+#[inline(always)]
+pub fn intersect_packet(
+    pk: &TrianglePacket,
+    ray: &Ray,
+    pre: &RayPre,
+    t_max: f32,
+) -> Option<(usize, f32, Vec2)> {
+    let [t, v, w, det] = packet_distances(pk, ray, pre, t_max);
+    let mut best = None;
+    let mut best_t = f32::INFINITY;
+    for (i, &ti) in t.iter().enumerate() {
+        if ti < best_t {
+            best_t = ti;
+            best = Some(i);
+        }
+    }
+    best.map(|i| (i, best_t, Vec2::new(v[i] / det[i], w[i] / det[i])))
+}
+
+/// Whether the ray hits any of a packet's triangles before `t_max`.
+#[inline(always)]
+pub fn packet_occluded(pk: &TrianglePacket, ray: &Ray, pre: &RayPre, t_max: f32) -> bool {
+    packet_distances(pk, ray, pre, t_max)[0].iter().any(|&t| t < f32::INFINITY)
+}
+
 /// Ray-sphere test, robust for far rays (Haines et al., Ray Tracing Gems ch. 7).
 #[inline]
 pub fn intersect_sphere(center: Vec3, radius: f32, ray: &Ray) -> Option<f32> {
@@ -460,5 +563,48 @@ mod tests {
         assert!((intersect_sphere(Vec3::ZERO, 1.0, &r).unwrap() - 4.0).abs() < 1e-5);
         let r = Ray::new(Vec3::ZERO, Vec3::Z);
         assert!((intersect_sphere(Vec3::ZERO, 1.0, &r).unwrap() - 1.0).abs() < 1e-5);
+    }
+}
+
+#[cfg(test)]
+mod packet_tests {
+    use super::*;
+
+    /// Lane by lane, the packet test gives the scalar test's distance and barycentrics,
+    /// bit for bit, and the nearest lane wins.
+    #[test]
+    fn packets_match_the_scalar_triangle_test() {
+        let mut rng = crate::sampler::Rng::new(1, 2, 3);
+        let mut p3 = || Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
+        let mut hits = 0;
+        for _ in 0..2000 {
+            let tris: Vec<([Vec3; 3], u32)> =
+                (0..LANES as u32 - 2).map(|k| ([p3(), p3(), p3()], k + 10)).collect();
+            let pk = TrianglePacket::new(&tris);
+            let o = p3() * 2.0;
+            let d = (p3() - o).normalize_or(Vec3::X);
+            let ray = Ray::new(o, d);
+            let pre = RayPre::new(&ray);
+            let mut best: Option<(usize, f32, Vec2)> = None;
+            for (lane, (t, _)) in tris.iter().enumerate() {
+                let r = Ray { t_max: best.map_or(f32::INFINITY, |b| b.1), ..ray };
+                if let Some((t, b)) = intersect_triangle(t, &r, &pre) {
+                    best = Some((lane, t, b));
+                }
+            }
+            let got = intersect_packet(&pk, &ray, &pre, f32::INFINITY);
+            assert_eq!(
+                got.map(|g| (g.0, g.1.to_bits(), g.2.x.to_bits(), g.2.y.to_bits())),
+                best.map(|b| (b.0, b.1.to_bits(), b.2.x.to_bits(), b.2.y.to_bits()))
+            );
+            assert_eq!(packet_occluded(&pk, &ray, &pre, f32::INFINITY), best.is_some());
+            if let Some((lane, t, _)) = best {
+                assert_eq!(pk.prim[lane], lane as u32 + 10);
+                // A limit at the hit excludes it.
+                assert!(intersect_packet(&pk, &ray, &pre, t).is_none_or(|g| g.1 < t));
+                hits += 1;
+            }
+        }
+        assert!(hits > 200, "only {hits} rays hit: the test shows little");
     }
 }
