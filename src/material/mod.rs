@@ -212,9 +212,13 @@ impl Bsdf {
             if li.z <= 0.0 {
                 return 0.0;
             }
-            let cos_a = li.dot(fresnel::reflect(lo));
             let mut p = self.prob[0] * li.z * FRAC_1_PI;
-            if self.exponent < DELTA_EXPONENT {
+            let glossy = self.exponent < DELTA_EXPONENT && self.prob[1] > 0.0;
+            if !(glossy || glossy_t) {
+                return p;
+            }
+            let cos_a = li.dot(fresnel::reflect(lo));
+            if glossy {
                 p += self.prob[1] * sampling::phong_lobe_pdf(cos_a, self.exponent);
             }
             if glossy_t {
@@ -286,6 +290,17 @@ impl Bsdf {
             Some(BsdfSample { wi, f: weight / li.z.abs(), pdf, delta: true, transmitted })
         };
         match lobe {
+            // A Lambertian surface: the density and value need no other lobe.
+            0 if self.prob[0] == 1.0 => {
+                let li = sampling::cosine_hemisphere(u);
+                let wi = self.frame.to_world(li);
+                let pdf = li.z * FRAC_1_PI;
+                if wi.dot(self.ng) <= 0.0 || pdf <= 0.0 {
+                    return None;
+                }
+                let f = self.diffuse * FRAC_1_PI;
+                Some(BsdfSample { wi, f, pdf, delta: false, transmitted: false })
+            }
             0 => non_delta(sampling::cosine_hemisphere(u)),
             1 => {
                 let r = fresnel::reflect(lo);
