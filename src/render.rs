@@ -6,7 +6,7 @@ use crate::film::{Film, to_fixed};
 use crate::integrator::{Counters, Integrator, SampleContext, Splat};
 use crate::interrupt::StopFlag;
 use crate::passes::SampleSet;
-use crate::sampler::Sampler;
+use crate::sampler::{PixelSeeds, Sampler};
 use crate::world::World;
 use glam::Vec2;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -111,8 +111,9 @@ pub fn render_samples(
                 for x in tx * TILE..((tx + 1) * TILE).min(w) {
                     let index = (y * w + x) as usize;
                     let mut sum = [0i128; 3];
+                    let seeds = PixelSeeds::new(seed, index as u64);
                     for s in set.iter() {
-                        let mut rng = Sampler::new(seed, index as u64, s);
+                        let mut rng = Sampler::of_pixel(&seeds, s);
                         let film = film_position(world, x, y, s, &mut rng);
                         let ray = world.camera.generate_ray(film, rng.uniform2());
                         let mut ctx =

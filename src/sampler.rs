@@ -171,42 +171,69 @@ pub struct Sampler {
     /// `index` bit reversed: the first Sobol dimension's point, which the index shuffle
     /// scrambles.
     reversed_index: u32,
-    seed: u64,
+    seeds: PixelSeeds,
     dim: u32,
     rng: Option<Rng>,
+}
+
+/// The seeds of one pixel's scrambled dimensions: for each, the seed of the index
+/// shuffle and of the scrambles of its two coordinates. They are the same for every
+/// sample of the pixel, so they are hashed once per pixel.
+#[derive(Clone, Debug)]
+pub struct PixelSeeds {
+    seed: u64,
+    dims: [[u32; 3]; SOBOL_DIMENSIONS as usize],
+}
+
+impl PixelSeeds {
+    /// The seeds of pixel `pixel`, for a render seed.
+    pub fn new(seed: u64, pixel: u64) -> PixelSeeds {
+        let pixel_seed = mix64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mix64(pixel ^ 0x5555_5555_0000));
+        let dims = std::array::from_fn(|d| {
+            let h = mix64(pixel_seed ^ (d as u64).wrapping_mul(0xd1b5_4a32_d192_ed03));
+            [h as u32, (h >> 32) as u32, mix64(h) as u32]
+        });
+        PixelSeeds { seed: pixel_seed, dims }
+    }
 }
 
 impl Sampler {
     /// The sampler of sample `sample` of pixel `pixel`, for a render seed.
     pub fn new(seed: u64, pixel: u64, sample: u64) -> Sampler {
-        let pixel_seed = mix64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mix64(pixel ^ 0x5555_5555_0000));
+        Sampler::of_pixel(&PixelSeeds::new(seed, pixel), sample)
+    }
+
+    /// The sampler of sample `sample` of the pixel whose seeds are `seeds`.
+    pub fn of_pixel(seeds: &PixelSeeds, sample: u64) -> Sampler {
         let index = sample as u32;
-        Sampler { index, reversed_index: index.reverse_bits(), seed: pixel_seed, dim: 0, rng: None }
+        Sampler { index, reversed_index: index.reverse_bits(), seeds: seeds.clone(), dim: 0, rng: None }
     }
 
     /// The PCG stream for dimensions past the scrambled ones, started on first use
     /// (most samples never need it).
     fn stream(&mut self) -> &mut Rng {
-        let (seed, index) = (self.seed, self.index);
+        let (seed, index) = (self.seeds.seed, self.index);
         self.rng.get_or_insert_with(|| Rng::new(seed, index as u64, 0x5052_4e47))
     }
 
+    /// The next dimension's seeds (shuffle, first and second coordinate), or None past
+    /// the scrambled dimensions.
     #[inline]
-    fn dimension_seed(&mut self) -> Option<u64> {
-        let d = self.dim;
+    fn dimension_seed(&mut self) -> Option<[u32; 3]> {
+        let d = self.dim as usize;
         self.dim += 1;
-        (d < SOBOL_DIMENSIONS).then(|| mix64(self.seed ^ (d as u64).wrapping_mul(0xd1b5_4a32_d192_ed03)))
+        self.seeds.dims.get(d).copied()
     }
 
     /// Uniform in [0, 1).
     #[inline]
     pub fn uniform(&mut self) -> f32 {
         match self.dimension_seed() {
-            Some(h) => {
+            Some([shuffle, sx, _]) => {
                 // The shuffled index i, then the first Sobol dimension at i (the reversal
                 // of i), Owen scrambled: the two middle reversals cancel.
-                let i = laine_karras(self.reversed_index, h as u32).reverse_bits();
-                unit(laine_karras(i, (h >> 32) as u32).reverse_bits())
+                let i = laine_karras(self.reversed_index, shuffle).reverse_bits();
+                unit(laine_karras(i, sx).reverse_bits())
             }
             None => self.stream().uniform(),
         }
@@ -216,10 +243,10 @@ impl Sampler {
     #[inline]
     pub fn uniform2(&mut self) -> Vec2 {
         match self.dimension_seed() {
-            Some(h) => {
-                let i = laine_karras(self.reversed_index, h as u32).reverse_bits();
-                let x = laine_karras(i, (h >> 32) as u32).reverse_bits();
-                let y = laine_karras(sobol_dim1_reversed(i), mix64(h) as u32).reverse_bits();
+            Some([shuffle, sx, sy]) => {
+                let i = laine_karras(self.reversed_index, shuffle).reverse_bits();
+                let x = laine_karras(i, sx).reverse_bits();
+                let y = laine_karras(sobol_dim1_reversed(i), sy).reverse_bits();
                 Vec2::new(unit(x), unit(y))
             }
             None => self.stream().uniform2(),
@@ -290,7 +317,7 @@ mod sobol_tests {
         for s in [0u64, 1, 5, 63, 1000] {
             let mut sm = Sampler::new(3, 9, s);
             for d in 0..6u64 {
-                let h = mix64(sm.seed ^ d.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let h = mix64(sm.seeds.seed ^ d.wrapping_mul(0xd1b5_4a32_d192_ed03));
                 let i = nested_uniform_scramble(s as u32, h as u32);
                 let x = nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32);
                 if d % 2 == 0 {
