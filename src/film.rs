@@ -31,7 +31,11 @@ pub fn to_fixed(v: Rgb) -> Option<[i128; 3]> {
     if !v.is_finite() {
         return None;
     }
-    Some(v.to_array().map(|c| ((c as f64).clamp(-FIXED_LIMIT, FIXED_LIMIT) * FIXED_SCALE).round() as i128))
+    Some(v.to_array().map(|c| {
+        let x = ((c as f64).clamp(-FIXED_LIMIT, FIXED_LIMIT) * FIXED_SCALE).round();
+        // The same integer either way; the 64-bit conversion is one instruction.
+        if x.abs() < 9.0e18 { x as i64 as i128 } else { x as i128 }
+    }))
 }
 
 impl Film {
@@ -263,6 +267,16 @@ mod tests {
         };
         let bytes = img.encode(Format::Pfm).unwrap();
         assert_eq!(parse_pfm(&bytes).unwrap(), img);
+    }
+
+    /// Small and huge values, on both sides of the 64-bit shortcut, convert exactly.
+    #[test]
+    fn fixed_point_is_exact_across_magnitudes() {
+        for c in [0.0f32, 1.0, -0.5, 1e-9, 3.0e8, 2.1e9, 2.2e9, -5.0e12, 1e19, 1e25, f32::MAX] {
+            let exact = ((c as f64).clamp(-FIXED_LIMIT, FIXED_LIMIT) * FIXED_SCALE).round() as i128;
+            assert_eq!(to_fixed(Rgb::splat(c)), Some([exact; 3]), "{c}");
+        }
+        assert_eq!(to_fixed(Rgb::new(f32::NAN, 0.0, 0.0)), None);
     }
 
     #[test]
