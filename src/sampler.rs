@@ -225,6 +225,14 @@ impl Sampler {
         self.seeds.dims.get(d).copied()
     }
 
+    /// Moves past `n` requests (1D or 2D) without computing them, so that the requests
+    /// after them keep their dimensions. Past the scrambled dimensions, where numbers
+    /// come from one stream in order, it only counts.
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        self.dim += n;
+    }
+
     /// Uniform in [0, 1).
     #[inline]
     pub fn uniform(&mut self) -> f32 {
@@ -328,6 +336,16 @@ mod sobol_tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn skipping_keeps_the_later_dimensions() {
+        let mut a = Sampler::new(1, 2, 3);
+        let mut b = a.clone();
+        a.uniform();
+        a.uniform2();
+        b.skip(2);
+        assert_eq!(a.uniform2(), b.uniform2());
     }
 
     #[test]

@@ -204,10 +204,14 @@ fn regular_mean_at_depth(loaded: &LoadedScene, size: (u32, u32), samples_per_cel
 /// Each strategy (s, t) with weight 1 estimates all paths of its length by itself:
 /// checked for paths of 0, 1 and 2 scattering events (1 to 3 segments).
 fn check_unweighted_strategies(name: &str, loaded: &LoadedScene) {
+    // Unweighted, the inner strategies are noisy: at 128 samples per cell the mean of
+    // (2, 2) strayed by 3% to 5% as the order of the sample's dimensions changed; at
+    // 2048 every strategy was within 0.4%. 1024 keeps the noise well inside the 3%.
+    const SAMPLES: u32 = 1024;
     let size = (64, 48);
-    let (_, images, spp) = render_strategies(loaded, size, 128, 2, false, StrategyRates::ALL);
+    let (_, images, spp) = render_strategies(loaded, size, SAMPLES, 2, false, StrategyRates::ALL);
     for depth in 0..=2usize {
-        let want = regular_mean_at_depth(loaded, size, 128, depth as u32);
+        let want = regular_mean_at_depth(loaded, size, SAMPLES, depth as u32);
         for s in 0..=depth + 1 {
             let t = depth + 2 - s;
             if (s, t) == (1, 1) {
