@@ -24,7 +24,7 @@ const MAX_LEAF: usize = LANES;
 /// halve the nodes and the memory traffic.
 const SINGLE_SHAPE_LEAVES: usize = 128;
 /// Relative cost of testing one packet of triangles against visiting a node.
-const PACKET_COST: f32 = 10.0;
+const PACKET_COST: f32 = 3.0;
 /// Subtrees larger than this are built in parallel.
 const PARALLEL_MIN: usize = 16 * 1024;
 /// Relative cost of visiting a node (the unit of the SAH costs).

@@ -215,21 +215,19 @@ pub fn intersect_packet(
     t_max: f32,
 ) -> Option<(usize, f32, Vec2)> {
     let [t, v, w, det] = packet_distances(pk, ray, pre, t_max);
-    let mut best = None;
-    let mut best_t = f32::INFINITY;
-    for (i, &ti) in t.iter().enumerate() {
-        if ti < best_t {
-            best_t = ti;
-            best = Some(i);
-        }
+    // A vector minimum, then its first lane: no branch per lane.
+    let best_t = t.iter().fold(f32::INFINITY, |a, &b| a.min(b));
+    if best_t == f32::INFINITY {
+        return None;
     }
-    best.map(|i| (i, best_t, Vec2::new(v[i] / det[i], w[i] / det[i])))
+    let i = t.iter().position(|&x| x == best_t)?;
+    Some((i, best_t, Vec2::new(v[i] / det[i], w[i] / det[i])))
 }
 
 /// Whether the ray hits any of a packet's triangles before `t_max`.
 #[inline(always)]
 pub fn packet_occluded(pk: &TrianglePacket, ray: &Ray, pre: &RayPre, t_max: f32) -> bool {
-    packet_distances(pk, ray, pre, t_max)[0].iter().any(|&t| t < f32::INFINITY)
+    packet_distances(pk, ray, pre, t_max)[0].iter().fold(false, |hit, &t| hit | (t < f32::INFINITY))
 }
 
 /// Ray-sphere test, robust for far rays (Haines et al., Ray Tracing Gems ch. 7).
