@@ -96,6 +96,8 @@ pub fn power_heuristic(a: f32, b: f32) -> f32 {
 pub struct Distribution1D {
     cdf: Vec<f64>,
     total: f64,
+    /// Each item's probability, computed once (lights are chosen at every vertex).
+    pmf: Vec<f32>,
 }
 
 impl Distribution1D {
@@ -107,7 +109,13 @@ impl Distribution1D {
             total += w.max(0.0);
             cdf.push(total);
         }
-        Distribution1D { cdf, total }
+        let pmf = (0..cdf.len())
+            .map(|i| {
+                let prev = if i == 0 { 0.0 } else { cdf[i - 1] };
+                if total > 0.0 { ((cdf[i] - prev) / total) as f32 } else { 0.0 }
+            })
+            .collect();
+        Distribution1D { cdf, total, pmf }
     }
 
     /// Sum of the weights.
@@ -117,11 +125,7 @@ impl Distribution1D {
 
     /// Probability of item `i`.
     pub fn pmf(&self, i: usize) -> f32 {
-        if self.total <= 0.0 {
-            return 0.0;
-        }
-        let prev = if i == 0 { 0.0 } else { self.cdf[i - 1] };
-        ((self.cdf[i] - prev) / self.total) as f32
+        self.pmf.get(i).copied().unwrap_or(0.0)
     }
 
     /// An item for `u` in [0, 1), and its probability; None when all weights are zero.

@@ -65,6 +65,8 @@ pub struct World {
     pub settings: Settings,
     /// Depth and roulette.
     pub path: PathSettings,
+    /// Each untextured material's BSDF on its normal and its inner side, made once.
+    unplaced: Vec<Option<[Bsdf; 2]>>,
 }
 
 impl World {
@@ -75,7 +77,15 @@ impl World {
         let bvh = Bvh::build(&geometry);
         let lights = Lights::new(&geometry, &scene.materials);
         let camera = Camera::new(&scene.camera, scene.settings.depth_of_field, width, height);
+        let unplaced = scene
+            .materials
+            .iter()
+            .map(|m| {
+                m.texture.is_none().then(|| [true, false].map(|outside| Bsdf::unplaced(m, outside, None)))
+            })
+            .collect();
         World {
+            unplaced,
             geometry,
             bvh,
             materials: scene.materials.clone(),
@@ -120,7 +130,14 @@ impl World {
 
     /// The BSDF at `sp` for a path arriving from `wo` (pointing away from the surface).
     pub fn bsdf(&self, sp: &SurfacePoint, wo: Vec3) -> Bsdf {
-        Bsdf::new(self.material(sp), &self.textures, sp, wo)
+        let m = self.geometry.material[sp.prim as usize] as usize;
+        match self.unplaced.get(m) {
+            Some(Some(sides)) => {
+                let outside = wo.dot(sp.ng) >= 0.0;
+                sides[usize::from(!outside)].placed(sp, outside)
+            }
+            _ => Bsdf::new(&self.materials[m], &self.textures, sp, wo),
+        }
     }
 
     /// Radiance emitted at `sp` toward `w`.

@@ -79,12 +79,18 @@ impl Bsdf {
     /// The BSDF of `material` at `sp`, for a path arriving from direction `wo`.
     pub fn new(material: &Material, textures: &[Texture], sp: &SurfacePoint, wo: Vec3) -> Bsdf {
         let outside = wo.dot(sp.ng) >= 0.0;
+        let texel =
+            material.texture.and_then(|t| textures.get(t as usize)).map(|t| t.lookup(sp.uv.x, sp.uv.y));
+        Bsdf::unplaced(material, outside, texel).placed(sp, outside)
+    }
+
+    /// The BSDF of `material` on one side, before it is placed at a surface point (its
+    /// frame is the world's axes): everything but the frame is the same at every point
+    /// of an untextured material, so it can be made once. `texel` scales the diffuse
+    /// colour.
+    pub fn unplaced(material: &Material, outside: bool, texel: Option<Rgb>) -> Bsdf {
         let side = if outside { &material.surface } else { &material.internal };
-        let sign = if outside { 1.0 } else { -1.0 };
-        let mut d = side.diffuse;
-        if let Some(t) = material.texture.and_then(|t| textures.get(t as usize)) {
-            d *= t.lookup(sp.uv.x, sp.uv.y);
-        }
+        let d = texel.map_or(side.diffuse, |t| side.diffuse * t);
         let kt = material.kt;
         let diffuse = (1.0 - kt) * d;
         let specular = (1.0 - kt) * side.specular;
@@ -94,8 +100,8 @@ impl Bsdf {
         let total: f32 = w.iter().sum();
         let prob = if total > 0.0 { w.map(|x| x / total) } else { [0.0; 4] };
         Bsdf {
-            frame: Frame::new(sp.ns * sign),
-            ng: sp.ng * sign,
+            frame: Frame::new(Vec3::Z),
+            ng: Vec3::Z,
             diffuse,
             specular,
             exponent: side.exponent,
@@ -105,6 +111,15 @@ impl Bsdf {
             eta: if outside { material.ior } else { 1.0 / material.ior },
             prob,
         }
+    }
+
+    /// This BSDF at `sp`, for a path arriving on the `outside` (normal) side or not.
+    #[inline]
+    pub fn placed(mut self, sp: &SurfacePoint, outside: bool) -> Bsdf {
+        let sign = if outside { 1.0 } else { -1.0 };
+        self.frame = Frame::new(sp.ns * sign);
+        self.ng = sp.ng * sign;
+        self
     }
 
     /// The shading normal on the side the path arrived from.
