@@ -349,9 +349,10 @@ impl Bvh {
             for (c, &t) in near.iter().enumerate() {
                 // An empty slot's inverted box can pass the slab test; its reference can't.
                 if t < f32::INFINITY && n.child[c] != EMPTY {
-                    // Insertion keeps `hits` sorted by distance.
+                    // Insertion keeps `hits` sorted by distance (any hit will do for
+                    // `any`, so it keeps the slot order).
                     let mut k = nh;
-                    while k > 0 && hits[k - 1].1 > t {
+                    while !any && k > 0 && hits[k - 1].1 > t {
                         hits[k] = hits[k - 1];
                         k -= 1;
                     }
