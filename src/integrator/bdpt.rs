@@ -219,15 +219,15 @@ fn light_origin_pdf(lights: &Lights, sp: &SurfacePoint) -> f32 {
 
 /// Area density with which vertex `v`, reached from `prev`, samples `next`.
 fn pdf_area(world: &World, v: &Vertex, prev: Option<&Vertex>, next: &Vertex) -> f32 {
-    let wn = (next.p() - v.p()).normalize_or_zero();
+    let wn = || (next.p() - v.p()).normalize_or_zero();
     match &v.kind {
         Kind::Light => emission_pdf(&v.sp, next),
         // Only the lens point of t = 1 asks this, for a direction it found in the image.
-        Kind::Camera => to_area(world.camera.pdf_direction_in_image(wn), v.p(), next),
+        Kind::Camera => to_area(world.camera.pdf_direction_in_image(wn()), v.p(), next),
         Kind::Surface(bsdf) => {
             let Some(prev) = prev else { return 0.0 };
             let wp = (prev.p() - v.p()).normalize_or_zero();
-            to_area(bsdf_pdf(world, v, bsdf, wp, wn), v.p(), next)
+            to_area(bsdf_pdf(world, v, bsdf, wp, wn()), v.p(), next)
         }
     }
 }
@@ -558,8 +558,11 @@ impl Bidirectional {
         // s = 1 picks its own light point, so it needs no light subpath.
         let max_s = light.len().max(usize::from(!world.lights.is_empty()));
         for t in 1..=camera.len() {
-            for s in 0..=max_s {
-                if s + t < 2 || (s, t) == (1, 1) || s + t - 2 > max_depth || (s >= 2 && t >= 2 && !inner) {
+            // Without inner connections, t >= 2 joins only s <= 1; no path may exceed
+            // the maximum depth (s + t - 2 <= D).
+            let s_max = if t >= 2 && !inner { max_s.min(1) } else { max_s };
+            for s in 0..=s_max.min((max_depth + 2).saturating_sub(t)) {
+                if s + t < 2 || (s, t) == (1, 1) {
                     continue;
                 }
                 let Some(conn) = connect(world, camera, light, s, t, ctx) else { continue };

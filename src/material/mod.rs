@@ -220,8 +220,12 @@ impl Bsdf {
     /// Density with which [`Bsdf::sample`] picks `wi` through a non-delta lobe.
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let reflect = wi.dot(self.ng) > 0.0;
-        let lo = self.local_wo(wo);
         let li = self.local(wi);
+        if self.prob[0] == 1.0 {
+            // Lambertian: the density does not depend on `wo`.
+            return if reflect && li.z > 0.0 { li.z * FRAC_1_PI } else { 0.0 };
+        }
+        let lo = self.local_wo(wo);
         let glossy_t = self.trans_exponent < DELTA_EXPONENT && self.prob[3] > 0.0;
         if reflect {
             if li.z <= 0.0 {
