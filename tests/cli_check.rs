@@ -59,6 +59,22 @@ fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
 }
 
+/// The README's first command, `rayfile render examples/cornell.ray`, writes the
+/// README's image, byte for byte. When a change of the renderer changes the image on
+/// purpose, make it again with `-o docs/images/cornell.png`.
+#[test]
+fn the_readme_example_renders_the_readme_image() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = temp_dir("readme");
+    let scene = root.join("examples/cornell.ray");
+    let scene = scene.to_str().expect("the checkout's path is UTF-8");
+    let out = rayfile(&["render", scene, "--quiet"], &dir);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let made = std::fs::read(dir.join("cornell.png")).expect("the render writes cornell.png");
+    let shown = std::fs::read(root.join("docs/images/cornell.png")).expect("the README's image exists");
+    assert!(made == shown, "examples/cornell.ray no longer renders docs/images/cornell.png");
+}
+
 #[test]
 fn check_prints_the_summary_of_a_valid_scene() {
     let out = rayfile(&["check", "cornell.ray"], &data(""));
