@@ -134,8 +134,7 @@ impl Lights {
                     p: q,
                     ng: n,
                     ns: n,
-                    // Emission is not textured and light points do not scatter.
-                    uv: Vec2::ZERO,
+                    uv: geo.uv(i, || crate::geometry::shapes::sphere_uv(n)),
                     prim: light.prim,
                 };
                 let w = q - p;

@@ -125,12 +125,16 @@ impl World {
 
     /// The material of the shape at `sp`.
     pub fn material(&self, sp: &SurfacePoint) -> &Material {
-        &self.materials[self.geometry.material[sp.prim as usize] as usize]
+        &self.materials[self.material_index(sp)]
+    }
+
+    fn material_index(&self, sp: &SurfacePoint) -> usize {
+        self.geometry.material[sp.prim as usize] as usize
     }
 
     /// The BSDF at `sp` for a path arriving from `wo` (pointing away from the surface).
     pub fn bsdf(&self, sp: &SurfacePoint, wo: Vec3) -> Bsdf {
-        let m = self.geometry.material[sp.prim as usize] as usize;
+        let m = self.material_index(sp);
         match self.unplaced.get(m) {
             Some(Some(sides)) => {
                 let outside = wo.dot(sp.ng) >= 0.0;

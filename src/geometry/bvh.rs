@@ -1,8 +1,8 @@
 //! A bounding volume hierarchy built with the binned surface area heuristic.
 //!
 //! The binary tree is built first (32-byte nodes, depth first), then collapsed into
-//! four-wide nodes whose children's boxes are tested side by side; traversal visits
-//! the nearest child first, so that far hits are culled early. A leaf's triangles are
+//! four-wide nodes whose children's boxes are tested side by side; closest-hit traversal
+//! visits the nearest child first, so that far hits are culled early. A leaf's triangles are
 //! stored in packets of [`LANES`] and tested side by side too; the SAH counts whole
 //! packets, so that leaves fill them.
 
@@ -71,6 +71,18 @@ struct Leaf {
     /// First shape in [`Bvh::others`].
     others: u32,
     other_count: u32,
+}
+
+impl Leaf {
+    /// Indices of its packets in [`Bvh::packets`].
+    fn packets(&self) -> std::ops::Range<usize> {
+        self.packets as usize..(self.packets + self.packet_count) as usize
+    }
+
+    /// Indices of its other shapes in [`Bvh::others`].
+    fn others(&self) -> std::ops::Range<usize> {
+        self.others as usize..(self.others + self.other_count) as usize
+    }
 }
 
 const LEAF: u32 = 1 << 31;
@@ -227,12 +239,7 @@ impl Bvh {
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut make_leaf = |first: u32, count: u32| {
             let shapes = &refs[first as usize..(first + count) as usize];
-            let leaf = Leaf {
-                packets: packets.len() as u32,
-                packet_count: 0,
-                others: others.len() as u32,
-                other_count: 0,
-            };
+            let (first_packet, first_other) = (packets.len() as u32, others.len() as u32);
             let mut triangles = [([Vec3::ZERO; 3], 0u32); LANES];
             let mut n = 0;
             for r in shapes {
@@ -255,9 +262,10 @@ impl Bvh {
                 packets.push(TrianglePacket::new(&triangles[..n]));
             }
             leaves.push(Leaf {
-                packet_count: packets.len() as u32 - leaf.packets,
-                other_count: others.len() as u32 - leaf.others,
-                ..leaf
+                packets: first_packet,
+                packet_count: packets.len() as u32 - first_packet,
+                others: first_other,
+                other_count: others.len() as u32 - first_other,
             });
             leaves.len() as u32 - 1
         };
@@ -276,13 +284,13 @@ impl Bvh {
         self.traverse(ray, false, |leaf, t_max, pre| {
             let mut t_max = t_max;
             let mut found = false;
-            for pk in &self.packets[leaf.packets as usize..(leaf.packets + leaf.packet_count) as usize] {
+            for pk in &self.packets[leaf.packets()] {
                 if let Some((lane, t, b)) = intersect_packet(pk, ray, pre, t_max) {
                     best = Some(Hit { t, prim: pk.prim[lane], b });
                     (t_max, found) = (t, true);
                 }
             }
-            for k in leaf.others as usize..(leaf.others + leaf.other_count) as usize {
+            for k in leaf.others() {
                 if let Some(t) = intersect_other(&self.others[k], &Ray { t_max, ..*ray }, pre) {
                     best = Some(Hit { t, prim: self.other_ids[k], b: glam::Vec2::ZERO });
                     (t_max, found) = (t, true);
@@ -297,20 +305,18 @@ impl Bvh {
     pub fn occluded(&self, ray: &Ray) -> bool {
         let mut hit = false;
         self.traverse(ray, true, |leaf, t_max, pre| {
-            hit = self.packets[leaf.packets as usize..(leaf.packets + leaf.packet_count) as usize]
-                .iter()
-                .any(|pk| packet_occluded(pk, ray, pre, t_max))
-                || self.others[leaf.others as usize..(leaf.others + leaf.other_count) as usize]
-                    .iter()
-                    .any(|p| intersect_other(p, ray, pre).is_some());
+            hit = self.packets[leaf.packets()].iter().any(|pk| packet_occluded(pk, ray, pre, t_max))
+                || self.others[leaf.others()].iter().any(|p| intersect_other(p, ray, pre).is_some());
             hit.then_some(0.0)
         });
         hit
     }
 
-    /// Walks the nodes the ray enters, nearest child first. `visit(leaf, t_max, pre)`
-    /// tests a leaf's shapes and returns the new `t_max` when one is hit; with `any`,
-    /// the first hit ends the walk.
+    /// Walks the nodes the ray enters. `visit(leaf, t_max, pre)` tests a leaf's shapes
+    /// and returns the new `t_max` when one is hit. Without `any`, children are visited
+    /// nearest first, so that far hits are culled early; with `any`, the first hit ends
+    /// the walk and children are visited in slot order (sorting them cost more than it
+    /// saved).
     #[inline(always)]
     fn traverse(&self, ray: &Ray, any: bool, mut visit: impl FnMut(&Leaf, f32, &RayPre) -> Option<f32>) {
         if self.wide.is_empty() {
@@ -343,14 +349,13 @@ impl Bvh {
             }
             let n = &self.wide[child as usize];
             let near = n.entry_distances(&org, &inv, t_max);
-            // Visit the nearest child now and push the others, farthest first.
+            // Visit the first child now and push the others, last first.
             let mut hits = [(0u32, 0.0f32); 4];
             let mut nh = 0;
             for (c, &t) in near.iter().enumerate() {
                 // An empty slot's inverted box can pass the slab test; its reference can't.
                 if t < f32::INFINITY && n.child[c] != EMPTY {
-                    // Insertion keeps `hits` sorted by distance (any hit will do for
-                    // `any`, so it keeps the slot order).
+                    // Insertion keeps `hits` sorted by distance, unless any hit will do.
                     let mut k = nh;
                     while !any && k > 0 && hits[k - 1].1 > t {
                         hits[k] = hits[k - 1];

@@ -401,7 +401,7 @@ impl Geometry {
     /// Texture coordinates of a point of shape `i`, if its material reads them (zero
     /// otherwise).
     #[inline(always)]
-    fn uv(&self, i: usize, uv: impl FnOnce() -> Vec2) -> Vec2 {
+    pub fn uv(&self, i: usize, uv: impl FnOnce() -> Vec2) -> Vec2 {
         if self.textured.get(i).copied().unwrap_or(false) { uv() } else { Vec2::ZERO }
     }
 

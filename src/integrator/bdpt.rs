@@ -533,20 +533,21 @@ impl Bidirectional {
         // The light path's first numbers come before the camera path's, so that both
         // have a fixed place in every sample's sequence (a stratified sampler serves
         // each request from its own dimension).
-        // A sample without a light subpath skips its numbers (leaving the dimensions in
-        // place) rather than computing them.
+        // A sample without a light subpath skips its four requests (leaving the
+        // dimensions in place) rather than computing them.
         let rates = &self.rates;
-        let traced = ctx.rng.uniform() < rates.light_path;
-        let (u_emit, inner) = if traced {
-            ((ctx.rng.uniform(), ctx.rng.uniform2(), ctx.rng.uniform2()), ctx.rng.uniform() < rates.connect)
+        let light_numbers = if ctx.rng.uniform() < rates.light_path {
+            let u_emit = (ctx.rng.uniform(), ctx.rng.uniform2(), ctx.rng.uniform2());
+            Some((u_emit, ctx.rng.uniform() < rates.connect))
         } else {
             ctx.rng.skip(4);
-            ((0.0, Vec2::ZERO, Vec2::ZERO), false)
+            None
         };
         camera_subpath(world, ray, camera, ctx);
-        if traced {
+        if let Some((u_emit, _)) = light_numbers {
             light_subpath(world, u_emit, light, ctx);
         }
+        let inner = light_numbers.is_some_and(|(_, inner)| inner);
         let max_depth = world.path.max_depth as usize;
         // The pixel of this camera sample, for strategy images only, found from its ray
         // (one that passes within rounding of a pixel's edge may count in the next).

@@ -143,6 +143,11 @@ impl Bsdf {
         w
     }
 
+    /// Whether diffuse reflection is the only lobe.
+    fn is_lambertian(&self) -> bool {
+        self.prob[0] == 1.0
+    }
+
     /// Whether the surface scatters at all.
     pub fn is_black(&self) -> bool {
         self.prob == [0.0; 4]
@@ -221,8 +226,8 @@ impl Bsdf {
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let reflect = wi.dot(self.ng) > 0.0;
         let li = self.local(wi);
-        if self.prob[0] == 1.0 {
-            // Lambertian: the density does not depend on `wo`.
+        if self.is_lambertian() {
+            // The density does not depend on `wo`.
             return if reflect && li.z > 0.0 { li.z * FRAC_1_PI } else { 0.0 };
         }
         let lo = self.local_wo(wo);
@@ -309,8 +314,8 @@ impl Bsdf {
             Some(BsdfSample { wi, f: weight / li.z.abs(), pdf, delta: true, transmitted })
         };
         match lobe {
-            // A Lambertian surface: the density and value need no other lobe.
-            0 if self.prob[0] == 1.0 => {
+            // The density and value need no other lobe.
+            0 if self.is_lambertian() => {
                 let li = sampling::cosine_hemisphere(u);
                 let wi = self.frame.to_world(li);
                 let pdf = li.z * FRAC_1_PI;
