@@ -130,13 +130,31 @@ struct Vertex {
     pdf_fwd: f32,
     /// Area density of this vertex, were it sampled from its successor (the other way).
     pdf_rev: f32,
+    /// Turns a solid-angle density at this vertex toward its predecessor into an area
+    /// density there: |cos| at the predecessor over the squared distance (no cosine at
+    /// the lens). Zero at endpoints.
+    to_prev_area: f32,
+    /// The MIS sum of the strategies that would join this subpath at this vertex or
+    /// before it, relative to a strategy that joins it two vertices later (see
+    /// [`mis_tails`]).
+    mis_tail: f32,
     /// Whether this vertex scattered its subpath through a delta lobe.
     delta: bool,
 }
 
 impl Vertex {
     fn endpoint(kind: Kind, sp: SurfacePoint, beta: Rgb, pdf_fwd: f32) -> Vertex {
-        Vertex { kind, sp, wo: Vec3::ZERO, beta, pdf_fwd, pdf_rev: 0.0, delta: false }
+        Vertex {
+            kind,
+            sp,
+            wo: Vec3::ZERO,
+            beta,
+            pdf_fwd,
+            pdf_rev: 0.0,
+            to_prev_area: 0.0,
+            mis_tail: 0.0,
+            delta: false,
+        }
     }
 
     fn p(&self) -> Vec3 {
@@ -151,31 +169,19 @@ impl Vertex {
         }
     }
 
-    /// f(wo, w) |cos| at a surface vertex: the BSDF toward `w` with the cosine that the
-    /// transport equation pairs with it (see [`cosine`]).
-    fn scatter(&self, w: Vec3, mode: TransportMode) -> Rgb {
-        match &self.kind {
-            Kind::Surface(bsdf) => {
-                bsdf.eval(self.wo, w, mode) * scattering_cosine(&self.sp, self.wo, w, mode)
-            }
-            Kind::Camera | Kind::Light => Rgb::ZERO,
+    /// For a connection leaving surface vertex `self` in unit direction `w`: f(wo, w)
+    /// |cos| (the BSDF with the cosine that the transport equation pairs with it, see
+    /// [`scattering_cosine`]), and the solid-angle densities with which the BSDF samples
+    /// `w` when the path arrives from `wo` (forward) and `wo` when it arrives from `w`
+    /// (reverse). Zeros when the BSDF does not scatter from `wo` to `w`.
+    fn scatter(&self, world: &World, w: Vec3, mode: TransportMode) -> (Rgb, f32, f32) {
+        let Kind::Surface(bsdf) = &self.kind else { return (Rgb::ZERO, 0.0, 0.0) };
+        let f = bsdf.eval(self.wo, w, mode) * scattering_cosine(&self.sp, self.wo, w, mode);
+        if f == Rgb::ZERO {
+            return (f, 0.0, 0.0);
         }
+        (f, bsdf.pdf(self.wo, w), bsdf_pdf(world, self, bsdf, w, self.wo))
     }
-}
-
-/// Converts a solid-angle density at `from` toward `to` into an area density at `to`.
-fn to_area(pdf: f32, from: Vec3, to: &Vertex) -> f32 {
-    let w = to.p() - from;
-    let d2 = w.length_squared();
-    if !(d2 > 0.0) {
-        return 0.0;
-    }
-    let cos = match to.kind {
-        // The lens is a point or a disk that nothing samples toward; no cosine.
-        Kind::Camera => 1.0,
-        Kind::Light | Kind::Surface(_) => to.sp.ng.dot(w).abs() / d2.sqrt(),
-    };
-    pdf * cos / d2
 }
 
 /// The power heuristic's 0 for a delta density: delta factors cancel in the ratios.
@@ -196,16 +202,12 @@ fn bsdf_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
     }
 }
 
-/// Area density with which an emitter at `light` sends a light path to `next`: the
-/// cosine-distributed direction of [`Lights::sample_emission`], cos / pi.
-fn emission_pdf(light: &SurfacePoint, next: &Vertex) -> f32 {
-    let w = next.p() - light.p;
-    let d = w.length();
-    if !(d > 0.0) {
-        return 0.0;
-    }
-    let cos = w.dot(light.ng) / d;
-    if cos <= 0.0 { 0.0 } else { to_area(cos * FRAC_1_PI, light.p, next) }
+/// Solid-angle density with which an emitter point of normal `ng` sends a light path
+/// in unit direction `w`: the cosine-distributed direction of
+/// [`Lights::sample_emission`], cos / pi.
+fn emission_pdf(ng: Vec3, w: Vec3) -> f32 {
+    let cos = w.dot(ng);
+    if cos <= 0.0 { 0.0 } else { cos * FRAC_1_PI }
 }
 
 /// Area density with which a light path starts at emitter point `sp`: the choice of
@@ -214,21 +216,6 @@ fn light_origin_pdf(lights: &Lights, sp: &SurfacePoint) -> f32 {
     match lights.of_prim.get(sp.prim as usize) {
         Some(&li) if li != u32::MAX => lights.choice.pmf(li as usize) / lights.lights[li as usize].area,
         _ => 0.0,
-    }
-}
-
-/// Area density with which vertex `v`, reached from `prev`, samples `next`.
-fn pdf_area(world: &World, v: &Vertex, prev: Option<&Vertex>, next: &Vertex) -> f32 {
-    let wn = || (next.p() - v.p()).normalize_or_zero();
-    match &v.kind {
-        Kind::Light => emission_pdf(&v.sp, next),
-        // Only the lens point of t = 1 asks this, for a direction it found in the image.
-        Kind::Camera => to_area(world.camera.pdf_direction_in_image(wn()), v.p(), next),
-        Kind::Surface(bsdf) => {
-            let Some(prev) = prev else { return 0.0 };
-            let wp = (prev.p() - v.p()).normalize_or_zero();
-            to_area(bsdf_pdf(world, v, bsdf, wp, wn()), v.p(), next)
-        }
     }
 }
 
@@ -257,9 +244,21 @@ fn random_walk(
         let wo = -ray.d;
         let bsdf = world.bsdf(&sp, wo);
         let n = path.len();
-        let mut v = Vertex::endpoint(Kind::Surface(bsdf), sp, beta, 0.0);
+        // Solid angle to area, at this vertex (forward) and at its predecessor (reverse).
+        let prev = &path[n - 1];
+        let d2 = (sp.p - prev.p()).length_squared();
+        let (to_here, to_prev) = if d2 > 0.0 {
+            let cos_prev = match prev.kind {
+                Kind::Camera => 1.0,
+                Kind::Light | Kind::Surface(_) => prev.sp.ng.dot(wo).abs(),
+            };
+            (sp.ng.dot(wo).abs() / d2, cos_prev / d2)
+        } else {
+            (0.0, 0.0)
+        };
+        let mut v = Vertex::endpoint(Kind::Surface(bsdf), sp, beta, pdf_dir * to_here);
         v.wo = wo;
-        v.pdf_fwd = to_area(pdf_dir, path[n - 1].p(), &v);
+        v.to_prev_area = to_prev;
         path.push(v);
         if path.len() >= max_vertices || bsdf.is_black() {
             break;
@@ -276,15 +275,13 @@ fn random_walk(
             pdf_dir = s.pdf;
             bsdf_pdf(world, &path[n], &bsdf, s.wi, wo)
         };
-        let p = sp.p;
-        path[n - 1].pdf_rev = to_area(pdf_rev, p, &path[n - 1]);
+        path[n - 1].pdf_rev = pdf_rev * to_prev;
         if !world.path.survives(&mut beta, || ctx.rng.uniform()) {
             break;
         }
         ray = world.spawn(&sp, s.wi);
     }
 }
-
 /// The camera subpath of the primary ray: z_0 on the lens, then up to D + 1 surface
 /// vertices (the last one may be an emitter seen after D scattering events).
 fn camera_subpath(world: &World, ray: Ray, path: &mut Vec<Vertex>, ctx: &mut SampleContext) {
@@ -310,98 +307,123 @@ fn light_subpath(world: &World, u: (f32, Vec2, Vec2), path: &mut Vec<Vertex>, ct
     random_walk(world, ray, beta, e.pdf_dir, TransportMode::Importance, path, ctx);
 }
 
-/// The power-heuristic weight of strategy (s, t) for the path it made. `sampled` is
-/// the endpoint chosen afresh by the s = 1 or t = 1 strategies (it replaces y_0 or
-/// z_0); otherwise it is ignored.
+/// The reverse area densities of the four vertices next to a connection, which depend
+/// on the connection: z_{t-1}, z_{t-2}, y_{s-1}, y_{s-2} (zero where absent).
+#[derive(Clone, Copy, Debug, Default)]
+struct Reverse {
+    pt: f32,
+    pt_minus: f32,
+    qs: f32,
+    qs_minus: f32,
+}
+
+/// Fills in each vertex's `mis_tail`, the part of the MIS sum of [`mis_weight`] that
+/// depends on its subpath alone.
+///
+/// A strategy that joins a camera subpath at z_{t-1} weighs the strategies that join
+/// it at z_{i-1} instead, i < t, by (n_i r_i)^2, where r_i is the product of the
+/// density ratios pdf_rev / pdf_fwd of z_i .. z_{t-1} and n_i the rate of that
+/// strategy. All but the last two ratios are the camera subpath's own, so the terms
+/// with i <= t - 3 sum to r^2 D_{t-3}, r the product of those last two ratios and
+///
+///   D_m = sum over i <= m of n_i^2 prod_{j = i..m} (pdf_rev_j / pdf_fwd_j)^2
+///       = (pdf_rev_m / pdf_fwd_m)^2 (D_{m-1} + n_m^2),
+///
+/// with terms that would join at a delta vertex left out. Light subpaths are the same
+/// with i from 0. Each strategy's weight then costs the same, whatever its length.
+fn mis_tails(path: &mut [Vertex], rates: &StrategyRates, mode: TransportMode) {
+    let mut tail = 0.0f32;
+    // z_0 (the lens) begins no camera-side term; y_0 begins the light-side ones.
+    let first = match mode {
+        TransportMode::Radiance => 1,
+        TransportMode::Importance => 0,
+    };
+    for m in first..path.len() {
+        let v = &path[m];
+        let blocked = v.delta || (m > 0 && path[m - 1].delta);
+        // The strategies these terms stand for join the other subpath at its second
+        // vertex or later, so their rate is that of (2, i) or (i, 2).
+        let n = match mode {
+            TransportMode::Radiance => rates.of(2, m),
+            TransportMode::Importance => rates.of(m, 2),
+        };
+        if !blocked {
+            tail += n * n;
+        }
+        let ratio = remap0(v.pdf_rev) / remap0(v.pdf_fwd);
+        // (0 stays 0 should a ratio overflow.)
+        if tail > 0.0 {
+            tail *= ratio * ratio;
+        }
+        path[m].mis_tail = tail;
+    }
+}
+
+/// The power-heuristic weight of strategy (s, t) for the path it made, given the
+/// reverse densities next to the connection and `qs_fwd`, the forward density of
+/// y_{s-1} (for s = 1, of the light point chosen afresh).
 ///
 /// With p_s the density of strategy (s, t), walking the connection one vertex toward
 /// the camera gives p_{s+1} / p_s = pdf_rev(z_{t-1}) / pdf_fwd(z_{t-1}), and so on
 /// (Veach 10.9); toward the light, p_{s-1} / p_s = pdf_rev(y_{s-1}) / pdf_fwd(y_{s-1}).
-/// The reverse densities of the four vertices next to the connection depend on the
-/// connection, so they are computed here; the rest were stored by the random walks.
-/// A strategy that would connect at a delta vertex cannot make the path and is left
-/// out; remapping a delta's 0 densities to 1 lets its factors cancel in the ratios.
+/// The terms of the two vertices next to the connection on each side are computed
+/// here; the others come from [`mis_tails`]. A strategy that would connect at a delta
+/// vertex cannot make the path and is left out; remapping a delta's 0 densities to 1
+/// lets its factors cancel in the ratios.
 fn mis_weight(
-    world: &World,
     rates: &StrategyRates,
     camera: &[Vertex],
     light: &[Vertex],
-    sampled: &Vertex,
     s: usize,
     t: usize,
+    rev: &Reverse,
+    qs_fwd: f32,
 ) -> f32 {
     if s + t == 2 {
         return 1.0;
     }
-    let qs = match s {
-        0 => None,
-        1 => Some(sampled),
-        _ => Some(&light[s - 1]),
-    };
-    let pt = if t == 1 { sampled } else { &camera[t - 1] };
-    let qs_minus = (s > 1).then(|| &light[s - 2]);
-    let pt_minus = (t > 1).then(|| &camera[t - 2]);
-
-    // Reverse densities at z_{t-1} and z_{t-2}; z_0's is never used.
-    let pt_rev = match qs {
-        _ if t < 2 => 0.0,
-        Some(q) => pdf_area(world, q, qs_minus, pt),
-        None => light_origin_pdf(&world.lights, &pt.sp),
-    };
-    let pt_minus_rev = match (pt_minus, qs) {
-        _ if t < 3 => 0.0,
-        (Some(pm), Some(q)) => pdf_area(world, pt, Some(q), pm),
-        (Some(pm), None) => emission_pdf(&pt.sp, pm),
-        (None, _) => 0.0,
-    };
-    // Reverse densities at y_{s-1} and y_{s-2}.
-    let qs_rev = qs.map_or(0.0, |q| pdf_area(world, pt, pt_minus, q));
-    let qs_minus_rev = match (qs_minus, qs) {
-        (Some(qm), Some(q)) => pdf_area(world, q, Some(pt), qm),
-        _ => 0.0,
-    };
-
-    // Each hypothetical strategy's term is scaled by its rate, relative to this one's.
-    let rate = rates.of(s, t);
+    // Each term is n_i^2 r_i^2, with n_i the rate of its strategy; dividing by this
+    // strategy's rate is left to the end.
     let mut sum = 0.0f32;
     // Strategies that move the connection toward the camera: (s + 1, t - 1), ...
-    let mut r = 1.0f32;
-    for i in (1..t).rev() {
-        let rev = if i == t - 1 {
-            pt_rev
-        } else if i == t - 2 {
-            pt_minus_rev
-        } else {
-            camera[i].pdf_rev
-        };
-        r *= remap0(rev) / remap0(camera[i].pdf_fwd);
-        // The connection vertex scatters through its non-delta part.
-        let delta = i != t - 1 && camera[i].delta;
-        if !delta && !camera[i - 1].delta {
-            let n = rates.of(s + t - i, i) / rate;
+    if t >= 2 {
+        let r = remap0(rev.pt) / remap0(camera[t - 1].pdf_fwd);
+        if !camera[t - 2].delta {
+            let n = rates.of(s + 1, t - 1);
             sum += (n * r) * (n * r);
+        }
+        if t >= 3 {
+            let pm = &camera[t - 2];
+            let r = r * remap0(rev.pt_minus) / remap0(pm.pdf_fwd);
+            if !pm.delta && !camera[t - 3].delta {
+                let n = rates.of(s + 2, t - 2);
+                sum += (n * r) * (n * r);
+            }
+            sum += r * r * camera[t - 3].mis_tail;
         }
     }
     // Strategies that move it toward the light: (s - 1, t + 1), ...
-    let mut r = 1.0f32;
-    for i in (0..s).rev() {
-        let (rev, fwd) = if i == s - 1 {
-            (qs_rev, qs.map_or(0.0, |q| q.pdf_fwd))
-        } else if i == s - 2 {
-            (qs_minus_rev, light[i].pdf_fwd)
-        } else {
-            (light[i].pdf_rev, light[i].pdf_fwd)
-        };
-        r *= remap0(rev) / remap0(fwd);
-        let delta = i != s - 1 && light[i].delta;
+    if s >= 1 {
+        let r = remap0(rev.qs) / remap0(qs_fwd);
         // Area lights are never delta, so y_0 never blocks (1, ...).
-        let delta_before = i > 0 && light[i - 1].delta;
-        if !delta && !delta_before {
-            let n = rates.of(i, s + t - i) / rate;
+        if !(s >= 2 && light[s - 2].delta) {
+            let n = rates.of(s - 1, t + 1);
             sum += (n * r) * (n * r);
         }
+        if s >= 2 {
+            let qm = &light[s - 2];
+            let r = r * remap0(rev.qs_minus) / remap0(qm.pdf_fwd);
+            if !(qm.delta || (s >= 3 && light[s - 3].delta)) {
+                let n = rates.of(s - 2, t + 2);
+                sum += (n * r) * (n * r);
+            }
+            if s >= 3 {
+                sum += r * r * light[s - 3].mis_tail;
+            }
+        }
     }
-    let w = 1.0 / (1.0 + sum);
+    let rate = rates.of(s, t);
+    let w = 1.0 / (1.0 + sum / (rate * rate));
     if w.is_finite() { w } else { 0.0 }
 }
 
@@ -409,8 +431,10 @@ fn mis_weight(
 struct Connection {
     /// The unweighted contribution, were the connection unoccluded.
     value: Rgb,
-    /// The endpoint sampled afresh (s = 1: on a light; t = 1: on the lens).
-    sampled: Option<Vertex>,
+    /// The reverse densities next to the connection.
+    rev: Reverse,
+    /// The forward density of y_{s-1} (s = 1: of the light point chosen afresh).
+    qs_fwd: f32,
     /// The image position (t = 1).
     raster: Option<Vec2>,
     /// The segment that must be clear (all but s = 0).
@@ -430,12 +454,15 @@ fn connect(
         // The camera subpath ends on an emitter by itself.
         let pt = &camera[t - 1];
         let le = world.emitted(&pt.sp, pt.wo);
-        return (le != Rgb::ZERO).then_some(Connection {
-            value: pt.beta * le,
-            sampled: None,
-            raster: None,
-            shadow: None,
-        });
+        if le == Rgb::ZERO {
+            return None;
+        }
+        let rev = Reverse {
+            pt: light_origin_pdf(&world.lights, &pt.sp),
+            pt_minus: emission_pdf(pt.sp.ng, pt.wo) * pt.to_prev_area,
+            ..Reverse::default()
+        };
+        return Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, raster: None, shadow: None });
     }
     if t == 1 {
         // Join y_{s-1} (s >= 2: a surface) to a lens point; the value lands where that
@@ -445,17 +472,25 @@ fn connect(
             return None;
         }
         let ls = world.camera.sample_lens_toward(qs.p(), ctx.rng.uniform2())?;
-        let l = qs.beta * qs.scatter(ls.wi, TransportMode::Importance) * (ls.importance / ls.pdf);
+        let (f, _, pdf_back) = qs.scatter(world, ls.wi, TransportMode::Importance);
+        let l = qs.beta * f * (ls.importance / ls.pdf);
         if l == Rgb::ZERO {
             return None;
         }
+        // The lens would sample y_{s-1} through its image.
+        let to_qs = qs.sp.ng.dot(ls.wi).abs() / (ls.dist * ls.dist);
+        let rev = Reverse {
+            qs: world.camera.pdf_direction_in_image(-ls.wi) * to_qs,
+            qs_minus: pdf_back * qs.to_prev_area,
+            ..Reverse::default()
+        };
         let cam = &world.camera;
         let lens =
             SurfacePoint { p: ls.lens, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX };
-        let sampled = Vertex::endpoint(Kind::Camera, lens, Rgb::ONE, cam.pdf_lens());
         return Some(Connection {
             value: l,
-            sampled: Some(sampled),
+            rev,
+            qs_fwd: qs.pdf_fwd,
             raster: Some(ls.raster),
             shadow: Some((qs.sp, lens)),
         });
@@ -469,15 +504,24 @@ fn connect(
         // Next-event estimation: join z_{t-1} to a fresh point on a light.
         let (u_light, u_pos) = (ctx.rng.uniform(), ctx.rng.uniform2());
         let ls = world.lights.sample(&world.geometry, pt.p(), u_light, u_pos)?;
-        let l = pt.beta * pt.scatter(ls.wi, TransportMode::Radiance) * ls.radiance / ls.pdf;
+        let (f, pdf_w, pdf_back) = pt.scatter(world, ls.wi, TransportMode::Radiance);
+        let l = pt.beta * f * ls.radiance / ls.pdf;
         if l == Rgb::ZERO {
             return None;
         }
-        let pdf_fwd = light_origin_pdf(&world.lights, &ls.point);
-        let sampled = Vertex::endpoint(Kind::Light, ls.point, ls.radiance, pdf_fwd);
+        let d2 = ls.dist * ls.dist;
+        let rev = Reverse {
+            // The light would have sent its path to z_{t-1}, which z_{t-1} would have
+            // continued to z_{t-2}; z_{t-1} would have sampled the light point.
+            pt: emission_pdf(ls.point.ng, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
+            pt_minus: pdf_back * pt.to_prev_area,
+            qs: pdf_w * (ls.point.ng.dot(ls.wi).abs() / d2),
+            qs_minus: 0.0,
+        };
         return Some(Connection {
             value: l,
-            sampled: Some(sampled),
+            rev,
+            qs_fwd: light_origin_pdf(&world.lights, &ls.point),
             raster: None,
             shadow: Some((pt.sp, ls.point)),
         });
@@ -493,15 +537,22 @@ fn connect(
         return None;
     }
     let w = d / d2.sqrt();
-    let l = qs.beta
-        * qs.scatter(w, TransportMode::Importance)
-        * pt.scatter(-w, TransportMode::Radiance)
-        * pt.beta
-        / d2;
+    let (fq, q_w, q_back) = qs.scatter(world, w, TransportMode::Importance);
+    if fq == Rgb::ZERO {
+        return None;
+    }
+    let (fp, p_w, p_back) = pt.scatter(world, -w, TransportMode::Radiance);
+    let l = qs.beta * fq * fp * pt.beta / d2;
     if l == Rgb::ZERO {
         return None;
     }
-    Some(Connection { value: l, sampled: None, raster: None, shadow: Some((qs.sp, pt.sp)) })
+    let rev = Reverse {
+        pt: q_w * (pt.sp.ng.dot(w).abs() / d2),
+        pt_minus: p_back * pt.to_prev_area,
+        qs: p_w * (qs.sp.ng.dot(w).abs() / d2),
+        qs_minus: q_back * qs.to_prev_area,
+    };
+    Some(Connection { value: l, rev, qs_fwd: qs.pdf_fwd, raster: None, shadow: Some((qs.sp, pt.sp)) })
 }
 
 /// Subpath buffers reused by every sample a thread renders, so that samples do not
@@ -548,6 +599,10 @@ impl Bidirectional {
             light_subpath(world, u_emit, light, ctx);
         }
         let inner = light_numbers.is_some_and(|(_, inner)| inner);
+        if self.mis {
+            mis_tails(camera, rates, TransportMode::Radiance);
+            mis_tails(light, rates, TransportMode::Importance);
+        }
         let max_depth = world.path.max_depth as usize;
         // The pixel of this camera sample, for strategy images only, found from its ray
         // (one that passes within rounding of a pixel's edge may count in the next).
@@ -568,8 +623,7 @@ impl Bidirectional {
                 }
                 let Some(conn) = connect(world, camera, light, s, t, ctx) else { continue };
                 let w = if self.mis {
-                    let endpoint = conn.sampled.as_ref().unwrap_or(&camera[0]);
-                    mis_weight(world, rates, camera, light, endpoint, s, t)
+                    mis_weight(rates, camera, light, s, t, &conn.rev, conn.qs_fwd)
                 } else {
                     1.0
                 };
