@@ -106,16 +106,23 @@ impl World {
     /// Whether the segment between two surface points is blocked. Both ends are moved
     /// off their surfaces toward each other.
     pub fn occluded(&self, a: &SurfacePoint, b: &SurfacePoint) -> bool {
+        self.shadow_ray(a, b).is_some_and(|ray| self.blocked(&ray))
+    }
+
+    /// The ray that [`World::occluded`] traces between two surface points; None when
+    /// they coincide (nothing can block them).
+    pub fn shadow_ray(&self, a: &SurfacePoint, b: &SurfacePoint) -> Option<Ray> {
         let d = b.p - a.p;
         let o = offset_origin(a.p, a.ng, d);
         let t = offset_origin(b.p, b.ng, -d);
         let w = t - o;
         let len = w.length();
-        if !(len > 0.0) {
-            return false;
-        }
-        let ray = Ray { o, d: w / len, t_max: len * (1.0 - 1e-5) };
-        self.bvh.occluded(&ray)
+        (len > 0.0).then(|| Ray { o, d: w / len, t_max: len * (1.0 - 1e-5) })
+    }
+
+    /// Whether anything lies along a shadow ray.
+    pub fn blocked(&self, ray: &Ray) -> bool {
+        self.bvh.occluded(ray)
     }
 
     /// A ray leaving surface point `sp` in direction `d`.

@@ -176,11 +176,19 @@ impl Vertex {
     /// (reverse). Zeros when the BSDF does not scatter from `wo` to `w`.
     fn scatter(&self, world: &World, w: Vec3, mode: TransportMode) -> (Rgb, f32, f32) {
         let Kind::Surface(bsdf) = &self.kind else { return (Rgb::ZERO, 0.0, 0.0) };
-        let f = bsdf.eval(self.wo, w, mode) * scattering_cosine(&self.sp, self.wo, w, mode);
+        let (f, pdf_fwd, pdf_rev) = bsdf.eval_pdfs(self.wo, w, mode);
+        let f = f * scattering_cosine(&self.sp, self.wo, w, mode);
         if f == Rgb::ZERO {
             return (f, 0.0, 0.0);
         }
-        (f, bsdf.pdf(self.wo, w), bsdf_pdf(world, self, bsdf, w, self.wo))
+        // Arriving from `w` on the other side, the path sees the other side's BSDF.
+        let ng = self.sp.ng;
+        let pdf_rev = if (w.dot(ng) >= 0.0) == (self.wo.dot(ng) >= 0.0) {
+            pdf_rev
+        } else {
+            world.bsdf(&self.sp, w).pdf(w, self.wo)
+        };
+        (f, pdf_fwd, pdf_rev)
     }
 }
 
@@ -437,8 +445,9 @@ struct Connection {
     qs_fwd: f32,
     /// The image position (t = 1).
     raster: Option<Vec2>,
-    /// The segment that must be clear (all but s = 0).
-    shadow: Option<(SurfacePoint, SurfacePoint)>,
+    /// The shadow ray that must be clear (all but s = 0; None for s = 0 and for
+    /// coinciding ends).
+    shadow: Option<Ray>,
 }
 
 /// Strategy (s, t)'s path; None when it adds nothing.
@@ -492,7 +501,7 @@ fn connect(
             rev,
             qs_fwd: qs.pdf_fwd,
             raster: Some(ls.raster),
-            shadow: Some((qs.sp, lens)),
+            shadow: world.shadow_ray(&qs.sp, &lens),
         });
     }
     // t >= 2: z_{t-1} is a surface.
@@ -523,7 +532,7 @@ fn connect(
             rev,
             qs_fwd: light_origin_pdf(&world.lights, &ls.point),
             raster: None,
-            shadow: Some((pt.sp, ls.point)),
+            shadow: world.shadow_ray(&pt.sp, &ls.point),
         });
     }
     // Join y_{s-1} and z_{t-1} (s >= 2: a surface) by a shadow ray.
@@ -552,7 +561,13 @@ fn connect(
         qs: p_w * (qs.sp.ng.dot(w).abs() / d2),
         qs_minus: q_back * qs.to_prev_area,
     };
-    Some(Connection { value: l, rev, qs_fwd: qs.pdf_fwd, raster: None, shadow: Some((qs.sp, pt.sp)) })
+    Some(Connection {
+        value: l,
+        rev,
+        qs_fwd: qs.pdf_fwd,
+        raster: None,
+        shadow: world.shadow_ray(&qs.sp, &pt.sp),
+    })
 }
 
 /// Subpath buffers reused by every sample a thread renders, so that samples do not
@@ -636,9 +651,9 @@ impl Bidirectional {
                     continue;
                 }
                 // Visibility last: the cheap tests above may make the ray pointless.
-                if let Some((a, b)) = &conn.shadow {
+                if let Some(ray) = &conn.shadow {
                     ctx.counters.rays += 1;
-                    if world.occluded(a, b) {
+                    if world.blocked(ray) {
                         continue;
                     }
                 }

@@ -222,6 +222,22 @@ impl Bsdf {
         }
     }
 
+    /// [`Bsdf::eval`] toward `wi` together with the densities of sampling `wi` from `wo`
+    /// and `wo` from `wi` (both [`Bsdf::pdf`], as this side's BSDF gives them), as a
+    /// connection between two subpaths needs them; a Lambertian BSDF shares the work.
+    pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32, f32) {
+        if self.is_lambertian() {
+            let cos_i = wi.dot(self.frame.n);
+            if !(wi.dot(self.ng) > 0.0 && cos_i > 0.0) {
+                return (Rgb::ZERO, 0.0, 0.0);
+            }
+            let cos_o = wo.dot(self.frame.n);
+            let pdf_rev = if wo.dot(self.ng) > 0.0 && cos_o > 0.0 { cos_o * FRAC_1_PI } else { 0.0 };
+            return (self.diffuse * FRAC_1_PI, cos_i * FRAC_1_PI, pdf_rev);
+        }
+        (self.eval(wo, wi, mode), self.pdf(wo, wi), self.pdf(wi, wo))
+    }
+
     /// Density with which [`Bsdf::sample`] picks `wi` through a non-delta lobe.
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let reflect = wi.dot(self.ng) > 0.0;
