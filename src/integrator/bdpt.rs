@@ -260,7 +260,8 @@ fn random_walk(
                 Kind::Camera => 1.0,
                 Kind::Light | Kind::Surface(_) => prev.sp.ng.dot(wo).abs(),
             };
-            (sp.ng.dot(wo).abs() / d2, cos_prev / d2)
+            let inv_d2 = 1.0 / d2;
+            (sp.ng.dot(wo).abs() * inv_d2, cos_prev * inv_d2)
         } else {
             (0.0, 0.0)
         };
@@ -402,7 +403,7 @@ fn mis_weight(
         }
         if t >= 3 {
             let pm = &camera[t - 2];
-            let r = r * remap0(rev.pt_minus) / remap0(pm.pdf_fwd);
+            let r = r * (remap0(rev.pt_minus) / remap0(pm.pdf_fwd));
             if !pm.delta && !camera[t - 3].delta {
                 let n = rates.of(s + 2, t - 2);
                 sum += (n * r) * (n * r);
@@ -420,7 +421,7 @@ fn mis_weight(
         }
         if s >= 2 {
             let qm = &light[s - 2];
-            let r = r * remap0(rev.qs_minus) / remap0(qm.pdf_fwd);
+            let r = r * (remap0(rev.qs_minus) / remap0(qm.pdf_fwd));
             if !(qm.delta || (s >= 3 && light[s - 3].delta)) {
                 let n = rates.of(s - 2, t + 2);
                 sum += (n * r) * (n * r);
@@ -431,7 +432,7 @@ fn mis_weight(
         }
     }
     let rate = rates.of(s, t);
-    let w = 1.0 / (1.0 + sum / (rate * rate));
+    let w = rate * rate / (rate * rate + sum);
     if w.is_finite() { w } else { 0.0 }
 }
 
