@@ -765,3 +765,125 @@ impl StrategyImages {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The MIS weight as Veach writes it: the products of density ratios walked one
+    /// vertex at a time, in f64. [`mis_weight`] must give the same from its prefix sums.
+    fn direct_weight(
+        rates: &StrategyRates,
+        camera: &[Vertex],
+        light: &[Vertex],
+        s: usize,
+        t: usize,
+        rev: &Reverse,
+        qs_fwd: f32,
+    ) -> f64 {
+        if s + t == 2 {
+            return 1.0;
+        }
+        let remap = |x: f32| f64::from(remap0(x));
+        let rate = f64::from(rates.of(s, t));
+        let mut sum = 0.0f64;
+        let mut r = 1.0f64;
+        for i in (1..t).rev() {
+            let rev_i = if i == t - 1 {
+                rev.pt
+            } else if i == t - 2 {
+                rev.pt_minus
+            } else {
+                camera[i].pdf_rev
+            };
+            r *= remap(rev_i) / remap(camera[i].pdf_fwd);
+            let delta = i != t - 1 && camera[i].delta;
+            if !delta && !camera[i - 1].delta {
+                let n = f64::from(rates.of(s + t - i, i)) / rate;
+                sum += (n * r).powi(2);
+            }
+        }
+        let mut r = 1.0f64;
+        for i in (0..s).rev() {
+            let (rev_i, fwd_i) = if i == s - 1 {
+                (rev.qs, qs_fwd)
+            } else if i == s - 2 {
+                (rev.qs_minus, light[i].pdf_fwd)
+            } else {
+                (light[i].pdf_rev, light[i].pdf_fwd)
+            };
+            r *= remap(rev_i) / remap(fwd_i);
+            let delta = i != s - 1 && light[i].delta;
+            let delta_before = i > 0 && light[i - 1].delta;
+            if !delta && !delta_before {
+                let n = f64::from(rates.of(i, s + t - i)) / rate;
+                sum += (n * r).powi(2);
+            }
+        }
+        1.0 / (1.0 + sum)
+    }
+
+    /// A small deterministic generator for the test's made-up densities.
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn next(&mut self) -> f32 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((self.0 >> 40) as f32 + 0.5) / (1u64 << 24) as f32
+        }
+
+        /// A density over several orders of magnitude, now and then a delta's 0.
+        fn density(&mut self) -> f32 {
+            if self.next() < 0.1 { 0.0 } else { (10.0f32).powf(4.0 * self.next() - 2.0) }
+        }
+    }
+
+    fn subpath(rng: &mut Lcg, kind: Kind, len: usize) -> Vec<Vertex> {
+        let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
+        (0..len)
+            .map(|i| {
+                let mut v =
+                    Vertex::endpoint(if i == 0 { kind } else { Kind::Light }, sp, Rgb::ONE, rng.density());
+                v.pdf_rev = rng.density();
+                v.delta = i > 0 && rng.next() < 0.2;
+                v
+            })
+            .collect()
+    }
+
+    #[test]
+    fn prefix_sums_give_the_weights_of_the_direct_recurrence() {
+        let mut rng = Lcg(7);
+        for rates in
+            [StrategyRates::default(), StrategyRates::ALL, StrategyRates { light_path: 0.5, connect: 0.1 }]
+        {
+            for _ in 0..200 {
+                let (nc, nl) = (1 + (rng.next() * 9.0) as usize, (rng.next() * 9.0) as usize);
+                let mut camera = subpath(&mut rng, Kind::Camera, nc);
+                let mut light = subpath(&mut rng, Kind::Light, nl);
+                mis_tails(&mut camera, &rates, TransportMode::Radiance);
+                mis_tails(&mut light, &rates, TransportMode::Importance);
+                for t in 1..=camera.len() {
+                    for s in 0..=light.len().max(1) {
+                        if s + t < 2 || (s, t) == (1, 1) {
+                            continue;
+                        }
+                        let rev = Reverse {
+                            pt: rng.density(),
+                            pt_minus: rng.density(),
+                            qs: rng.density(),
+                            qs_minus: rng.density(),
+                        };
+                        let qs_fwd = rng.density();
+                        let w = mis_weight(&rates, &camera, &light, s, t, &rev, qs_fwd);
+                        let want = direct_weight(&rates, &camera, &light, s, t, &rev, qs_fwd);
+                        assert!(
+                            (f64::from(w) - want).abs() <= 1e-4 * want.max(1e-6),
+                            "({s}, {t}): {w} against {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
