@@ -3,7 +3,7 @@
 //! sample index), and the film sums exactly, so any thread count gives the same image.
 
 use crate::film::{Film, to_fixed};
-use crate::integrator::{Counters, Integrator, SampleContext, Splat};
+use crate::integrator::{Counters, Integrator, SampleContext};
 use crate::interrupt::StopFlag;
 use crate::passes::SampleSet;
 use crate::sampler::{PixelSeeds, Sampler};
@@ -12,9 +12,16 @@ use glam::Vec2;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// A tile's pixel sums (index, fixed-point sum), its splats and its counters.
-type TileResult = (Vec<(usize, [i128; 3])>, Vec<Splat>, Counters);
+/// What one worker of a pass rendered: its pixels' sums (index, fixed-point sum), the
+/// sum of its splats (if any) and its counters.
+#[derive(Default)]
+struct WorkerResult {
+    sums: Vec<(usize, [i128; 3])>,
+    splats: Option<Film>,
+    counters: Counters,
+}
 
 /// Tile edge in pixels: small enough to balance two cores to the end of a pass.
 pub const TILE: u32 = 16;
@@ -96,54 +103,65 @@ pub fn render_samples(
     let tiles_x = w.div_ceil(TILE);
     let tiles: Vec<(u32, u32)> =
         (0..h.div_ceil(TILE)).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-    // Each tile sums its pixels' samples in fixed point; integer sums make the order
-    // in which tiles finish irrelevant.
-    let results: Option<Vec<TileResult>> = tiles
-        .par_iter()
-        .map(|&(tx, ty)| {
-            if stop.requested() {
-                return None;
-            }
-            let mut counters = Counters::default();
+    // One worker per thread takes tiles in turn until none is left. Each sums its
+    // pixels' samples, and its splats into a film of its own, in fixed point: integer
+    // sums make the order in which tiles finish irrelevant, and the splats (which land
+    // anywhere on the image) are summed in parallel instead of after the pass.
+    let next = AtomicUsize::new(0);
+    let workers: Option<Vec<WorkerResult>> = (0..rayon::current_num_threads())
+        .into_par_iter()
+        .map(|_| {
+            let mut result = WorkerResult::default();
             let mut splats = Vec::new();
-            let mut sums = Vec::with_capacity((TILE * TILE) as usize);
-            for y in ty * TILE..((ty + 1) * TILE).min(h) {
-                for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                    let index = (y * w + x) as usize;
-                    let mut sum = [0i128; 3];
-                    let seeds = PixelSeeds::new(seed, index as u64);
-                    for s in set.iter() {
-                        let mut rng = Sampler::of_pixel(&seeds, s);
-                        let film = film_position(world, x, y, s, &mut rng);
-                        let ray = world.camera.generate_ray(film, rng.uniform2());
-                        let mut ctx =
-                            SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut counters };
-                        let v = integrator.radiance(world, ray, &mut ctx);
-                        match to_fixed(v) {
-                            Some(f) => (0..3).for_each(|c| sum[c] += f[c]),
-                            None => counters.dropped += 1,
-                        }
-                    }
-                    sums.push((index, sum));
+            while let Some(&(tx, ty)) = tiles.get(next.fetch_add(1, Ordering::Relaxed)) {
+                if stop.requested() {
+                    return None;
                 }
+                for y in ty * TILE..((ty + 1) * TILE).min(h) {
+                    for x in tx * TILE..((tx + 1) * TILE).min(w) {
+                        let index = (y * w + x) as usize;
+                        let mut sum = [0i128; 3];
+                        let seeds = PixelSeeds::new(seed, index as u64);
+                        for s in set.iter() {
+                            let mut rng = Sampler::of_pixel(&seeds, s);
+                            let film = film_position(world, x, y, s, &mut rng);
+                            let ray = world.camera.generate_ray(film, rng.uniform2());
+                            let mut ctx = SampleContext {
+                                rng: &mut rng,
+                                splats: &mut splats,
+                                counters: &mut result.counters,
+                            };
+                            let v = integrator.radiance(world, ray, &mut ctx);
+                            match to_fixed(v) {
+                                Some(f) => (0..3).for_each(|c| sum[c] += f[c]),
+                                None => result.counters.dropped += 1,
+                            }
+                        }
+                        result.sums.push((index, sum));
+                    }
+                }
+                for s in splats.drain(..) {
+                    let (x, y) = (s.film.x as u32, s.film.y as u32);
+                    let film = result.splats.get_or_insert_with(|| Film::new(w, h));
+                    if x < w && y < h && !film.add((y * w + x) as usize, s.value) {
+                        result.counters.dropped += 1;
+                    }
+                }
+                progress.inc(1);
             }
-            progress.inc(1);
-            Some((sums, splats, counters))
+            Some(result)
         })
         .collect();
-    let Some(results) = results else { return false };
-    for (sums, splats, counters) in results {
-        for (index, v) in sums {
+    let Some(workers) = workers else { return false };
+    for result in workers {
+        for (index, v) in result.sums {
             let px = &mut acc.film.sum[index];
             (0..3).for_each(|c| px[c] += v[c]);
         }
-        for s in splats {
-            let (x, y) = (s.film.x as u32, s.film.y as u32);
-            if x < w && y < h && !acc.splats.add((y * w + x) as usize, s.value) {
-                acc.counters.dropped += 1;
-            }
+        if let Some(splats) = &result.splats {
+            acc.splats.merge(splats);
         }
-        acc.counters += counters;
+        acc.counters += result.counters;
     }
     acc.samples += set.len();
     true
