@@ -46,7 +46,7 @@ fn bvh_build() {
     for n in [1_000usize, 10_000, 100_000, 1_000_000] {
         let geo = Geometry::from_prims(sphere_mesh(n));
         let (t, bvh) = best_of(3, || Bvh::build(&geo));
-        println!("  {:>9} triangles: {:>8.3} s  ({} four-wide nodes)", geo.prims.len(), t, bvh.node_count());
+        println!("  {:>9} triangles: {:>8.3} s  ({} wide nodes)", geo.prims.len(), t, bvh.node_count());
     }
 }
 
