@@ -429,8 +429,10 @@ impl Geometry {
     /// The surface point of a hit.
     pub fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         let i = hit.prim as usize;
-        match self.prims[i] {
-            Prim::Triangle(p) => self.triangle_point(i, &p, hit.b),
+        // Corners by reference: a copy on the stack, read back at other widths, stalls
+        // the loads that forward from its stores.
+        match &self.prims[i] {
+            Prim::Triangle(p) => self.triangle_point(i, p, hit.b),
             Prim::Sphere { center, radius } => {
                 let d = (ray.at(hit.t) - center).normalize();
                 SurfacePoint {
@@ -482,11 +484,12 @@ impl Geometry {
 
     /// A point uniformly distributed over the area of shape `i`; `u` in [0,1)^2.
     pub fn sample_area(&self, i: usize, u: Vec2) -> SurfacePoint {
-        match self.prims[i] {
+        // Corners by reference, as in `surface_point`.
+        match &self.prims[i] {
             Prim::Triangle(p) => {
                 // Uniform barycentrics by the square-root warp.
                 let su = u.x.sqrt();
-                self.triangle_point(i, &p, Vec2::new(su * (1.0 - u.y), su * u.y))
+                self.triangle_point(i, p, Vec2::new(su * (1.0 - u.y), su * u.y))
             }
             Prim::Sphere { center, radius } => {
                 let d = crate::sampling::uniform_sphere(u);
