@@ -433,7 +433,7 @@ impl Geometry {
         // the loads that forward from its stores.
         match &self.prims[i] {
             Prim::Triangle(p) => self.triangle_point(i, p, hit.b),
-            Prim::Sphere { center, radius } => {
+            &Prim::Sphere { center, radius } => {
                 let d = (ray.at(hit.t) - center).normalize();
                 SurfacePoint {
                     p: center + d * radius,
@@ -443,7 +443,7 @@ impl Geometry {
                     prim: hit.prim,
                 }
             }
-            Prim::Box(b) => {
+            &Prim::Box(b) => {
                 let p = ray.at(hit.t).clamp(b.min, b.max);
                 let f = box_face(&b, p);
                 let n = box_face_normal(f);
@@ -491,7 +491,7 @@ impl Geometry {
                 let su = u.x.sqrt();
                 self.triangle_point(i, p, Vec2::new(su * (1.0 - u.y), su * u.y))
             }
-            Prim::Sphere { center, radius } => {
+            &Prim::Sphere { center, radius } => {
                 let d = crate::sampling::uniform_sphere(u);
                 SurfacePoint {
                     p: center + d * radius,
@@ -501,7 +501,7 @@ impl Geometry {
                     prim: i as u32,
                 }
             }
-            Prim::Box(b) => {
+            &Prim::Box(b) => {
                 // Pick a face by area, then a uniform point on it.
                 let areas: [f32; 6] = std::array::from_fn(|f| box_face_area(&b, f));
                 let total: f32 = areas.iter().sum();
