@@ -290,6 +290,7 @@ impl Bvh {
     }
 
     /// The nearest hit along the ray, if any.
+    #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let mut best = None;
         self.traverse(ray, false, |leaf, t_max, pre| {

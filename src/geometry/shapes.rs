@@ -427,6 +427,7 @@ impl Geometry {
     }
 
     /// The surface point of a hit.
+    #[inline]
     pub fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         let i = hit.prim as usize;
         // Corners by reference: a copy on the stack, read back at other widths, stalls
