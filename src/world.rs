@@ -98,10 +98,9 @@ impl World {
     }
 
     /// The nearest surface along the ray.
-    // Inlined, with the traversal and the surface point, into the integrators: returned
-    // through memory, the hit and the point were read back in wider loads than their
-    // stores, which cannot forward and stall.
-    #[inline]
+    // The traversal and the surface point are inlined here: returned through memory,
+    // the hit was read back in wider loads than its stores, which cannot forward and
+    // stall. (Inlining this function into the integrators in turn was slower.)
     pub fn intersect(&self, ray: &Ray) -> Option<SurfacePoint> {
         let hit = self.bvh.intersect(ray)?;
         Some(self.geometry.surface_point(ray, &hit))
