@@ -427,11 +427,14 @@ impl Geometry {
     }
 
     /// The surface point of a hit.
+    #[inline]
     pub fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         let i = hit.prim as usize;
-        match self.prims[i] {
-            Prim::Triangle(p) => self.triangle_point(i, &p, hit.b),
-            Prim::Sphere { center, radius } => {
+        // Corners by reference: a copy on the stack, read back at other widths, stalls
+        // the loads that forward from its stores.
+        match &self.prims[i] {
+            Prim::Triangle(p) => self.triangle_point(i, p, hit.b),
+            &Prim::Sphere { center, radius } => {
                 let d = (ray.at(hit.t) - center).normalize();
                 SurfacePoint {
                     p: center + d * radius,
@@ -441,7 +444,7 @@ impl Geometry {
                     prim: hit.prim,
                 }
             }
-            Prim::Box(b) => {
+            &Prim::Box(b) => {
                 let p = ray.at(hit.t).clamp(b.min, b.max);
                 let f = box_face(&b, p);
                 let n = box_face_normal(f);
@@ -482,13 +485,14 @@ impl Geometry {
 
     /// A point uniformly distributed over the area of shape `i`; `u` in [0,1)^2.
     pub fn sample_area(&self, i: usize, u: Vec2) -> SurfacePoint {
-        match self.prims[i] {
+        // Corners by reference, as in `surface_point`.
+        match &self.prims[i] {
             Prim::Triangle(p) => {
                 // Uniform barycentrics by the square-root warp.
                 let su = u.x.sqrt();
-                self.triangle_point(i, &p, Vec2::new(su * (1.0 - u.y), su * u.y))
+                self.triangle_point(i, p, Vec2::new(su * (1.0 - u.y), su * u.y))
             }
-            Prim::Sphere { center, radius } => {
+            &Prim::Sphere { center, radius } => {
                 let d = crate::sampling::uniform_sphere(u);
                 SurfacePoint {
                     p: center + d * radius,
@@ -498,7 +502,7 @@ impl Geometry {
                     prim: i as u32,
                 }
             }
-            Prim::Box(b) => {
+            &Prim::Box(b) => {
                 // Pick a face by area, then a uniform point on it.
                 let areas: [f32; 6] = std::array::from_fn(|f| box_face_area(&b, f));
                 let total: f32 = areas.iter().sum();
