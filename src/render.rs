@@ -7,6 +7,7 @@ use crate::integrator::{Counters, Integrator, SampleContext};
 use crate::interrupt::StopFlag;
 use crate::passes::SampleSet;
 use crate::sampler::{PixelSeeds, Sampler};
+use crate::scene::Rgb;
 use crate::world::World;
 use glam::Vec2;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -14,14 +15,18 @@ use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// What one worker of a pass rendered: its pixels' sums (index, fixed-point sum), the
-/// sum of its splats (if any) and its counters.
+/// What one worker of a pass rendered: its pixels' sums (index, fixed-point sum), its
+/// splats (pixel index and value) sorted into bands of rows, and its counters.
 #[derive(Default)]
 struct WorkerResult {
     sums: Vec<(usize, [i128; 3])>,
-    splats: Option<Film>,
+    splats: Vec<Vec<(u32, Rgb)>>,
     counters: Counters,
 }
+
+/// Splats are summed band by band: a band of the film fits a core's cache, where the
+/// whole film (48 bytes a pixel) would not, and splats land anywhere on the image.
+const SPLAT_BANDS: u32 = 16;
 
 /// Tile edge in pixels: small enough to balance two cores to the end of a pass.
 pub const TILE: u32 = 16;
@@ -103,15 +108,16 @@ pub fn render_samples(
     let tiles_x = w.div_ceil(TILE);
     let tiles: Vec<(u32, u32)> =
         (0..h.div_ceil(TILE)).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-    // One worker per thread takes tiles in turn until none is left. Each sums its
-    // pixels' samples, and its splats into a film of its own, in fixed point: integer
-    // sums make the order in which tiles finish irrelevant, and the splats (which land
-    // anywhere on the image) are summed in parallel instead of after the pass.
+    // One worker per thread takes tiles in turn until none is left, and sums its
+    // pixels' samples in fixed point: integer sums make the order in which tiles finish
+    // irrelevant. Splats are sorted into bands of rows, to be summed in parallel.
+    let band_rows = h.div_ceil(SPLAT_BANDS).max(1);
+    let bands = h.div_ceil(band_rows) as usize;
     let next = AtomicUsize::new(0);
     let workers: Option<Vec<WorkerResult>> = (0..rayon::current_num_threads())
         .into_par_iter()
         .map(|_| {
-            let mut result = WorkerResult::default();
+            let mut result = WorkerResult { splats: vec![Vec::new(); bands], ..WorkerResult::default() };
             let mut splats = Vec::new();
             while let Some(&(tx, ty)) = tiles.get(next.fetch_add(1, Ordering::Relaxed)) {
                 if stop.requested() {
@@ -142,9 +148,8 @@ pub fn render_samples(
                 }
                 for s in splats.drain(..) {
                     let (x, y) = (s.film.x as u32, s.film.y as u32);
-                    let film = result.splats.get_or_insert_with(|| Film::new(w, h));
-                    if x < w && y < h && !film.add((y * w + x) as usize, s.value) {
-                        result.counters.dropped += 1;
+                    if x < w && y < h {
+                        result.splats[(y / band_rows) as usize].push((y * w + x, s.value));
                     }
                 }
                 progress.inc(1);
@@ -153,13 +158,31 @@ pub fn render_samples(
         })
         .collect();
     let Some(workers) = workers else { return false };
+    let band_len = (band_rows * w) as usize;
+    let dropped: u64 = acc
+        .splats
+        .sum
+        .par_chunks_mut(band_len)
+        .enumerate()
+        .map(|(band, pixels)| {
+            let mut dropped = 0;
+            for &(index, v) in workers.iter().flat_map(|r| &r.splats[band]) {
+                match to_fixed(v) {
+                    Some(f) => {
+                        let px = &mut pixels[index as usize - band * band_len];
+                        (0..3).for_each(|c| px[c] += f[c]);
+                    }
+                    None => dropped += 1,
+                }
+            }
+            dropped
+        })
+        .sum();
+    acc.counters.dropped += dropped;
     for result in workers {
         for (index, v) in result.sums {
             let px = &mut acc.film.sum[index];
             (0..3).for_each(|c| px[c] += v[c]);
-        }
-        if let Some(splats) = &result.splats {
-            acc.splats.merge(splats);
         }
         acc.counters += result.counters;
     }
