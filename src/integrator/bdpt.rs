@@ -83,8 +83,9 @@ pub struct StrategyRates {
 
 impl Default for StrategyRates {
     /// Measured on the glass and mirror spheres of `cornell-spheres.ray`: the error
-    /// times the render time is about half that of [`StrategyRates::ALL`], and 10% to
-    /// 15% below that of light paths at 0.4 or 0.25, or joins at 0.5.
+    /// times the render time is about half that of [`StrategyRates::ALL`]. Around it
+    /// the optimum is flat: light paths at 0.2 or joins at 0.5 do as well, light paths
+    /// at 0.4 or 0.15 or joins at 0.1 3% to 4% worse.
     fn default() -> Self {
         StrategyRates { light_path: 0.3, connect: 0.25 }
     }
