@@ -170,6 +170,13 @@ impl Vertex {
         }
     }
 
+    /// Whether direction `w` lies on the side of the surface that its subpath arrived
+    /// from, the side its BSDF was made for.
+    fn on_own_side(&self, w: Vec3) -> bool {
+        let ng = self.sp.ng;
+        (w.dot(ng) >= 0.0) == (self.wo.dot(ng) >= 0.0)
+    }
+
     /// For a connection leaving surface vertex `self` in unit direction `w`: f(wo, w)
     /// |cos| (the BSDF with the cosine that the transport equation pairs with it, see
     /// [`scattering_cosine`]), and the solid-angle densities with which the BSDF samples
@@ -183,12 +190,7 @@ impl Vertex {
             return (f, 0.0, 0.0);
         }
         // Arriving from `w` on the other side, the path sees the other side's BSDF.
-        let ng = self.sp.ng;
-        let pdf_rev = if (w.dot(ng) >= 0.0) == (self.wo.dot(ng) >= 0.0) {
-            pdf_rev
-        } else {
-            world.bsdf(&self.sp, w).pdf(w, self.wo)
-        };
+        let pdf_rev = if self.on_own_side(w) { pdf_rev } else { world.bsdf(&self.sp, w).pdf(w, self.wo) };
         (f, pdf_fwd, pdf_rev)
     }
 }
@@ -203,12 +205,7 @@ fn remap0(pdf: f32) -> f32 {
 /// arrival side; a path that arrives from the other side sees the other side's
 /// coefficients and index ratio.
 fn bsdf_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
-    let ng = v.sp.ng;
-    if (wp.dot(ng) >= 0.0) == (v.wo.dot(ng) >= 0.0) {
-        bsdf.pdf(wp, wn)
-    } else {
-        world.bsdf(&v.sp, wp).pdf(wp, wn)
-    }
+    if v.on_own_side(wp) { bsdf.pdf(wp, wn) } else { world.bsdf(&v.sp, wp).pdf(wp, wn) }
 }
 
 /// Solid-angle density with which an emitter point of normal `ng` sends a light path
@@ -292,6 +289,7 @@ fn random_walk(
         ray = world.spawn(&sp, s.wi);
     }
 }
+
 /// The camera subpath of the primary ray: z_0 on the lens, then up to D + 1 surface
 /// vertices (the last one may be an emitter seen after D scattering events).
 fn camera_subpath(world: &World, ray: Ray, path: &mut Vec<Vertex>, ctx: &mut SampleContext) {
@@ -770,6 +768,7 @@ impl StrategyImages {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sampler::Rng;
 
     /// The MIS weight as Veach writes it: the products of density ratios walked one
     /// vertex at a time, in f64. [`mis_weight`] must give the same from its prefix sums.
@@ -824,29 +823,19 @@ mod tests {
         1.0 / (1.0 + sum)
     }
 
-    /// A small deterministic generator for the test's made-up densities.
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn next(&mut self) -> f32 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((self.0 >> 40) as f32 + 0.5) / (1u64 << 24) as f32
-        }
-
-        /// A density over several orders of magnitude, now and then a delta's 0.
-        fn density(&mut self) -> f32 {
-            if self.next() < 0.1 { 0.0 } else { (10.0f32).powf(4.0 * self.next() - 2.0) }
-        }
+    /// A made-up density over several orders of magnitude, now and then a delta's 0.
+    fn density(rng: &mut Rng) -> f32 {
+        if rng.uniform() < 0.1 { 0.0 } else { (10.0f32).powf(4.0 * rng.uniform() - 2.0) }
     }
 
-    fn subpath(rng: &mut Lcg, kind: Kind, len: usize) -> Vec<Vertex> {
+    fn subpath(rng: &mut Rng, kind: Kind, len: usize) -> Vec<Vertex> {
         let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
         (0..len)
             .map(|i| {
                 let mut v =
-                    Vertex::endpoint(if i == 0 { kind } else { Kind::Light }, sp, Rgb::ONE, rng.density());
-                v.pdf_rev = rng.density();
-                v.delta = i > 0 && rng.next() < 0.2;
+                    Vertex::endpoint(if i == 0 { kind } else { Kind::Light }, sp, Rgb::ONE, density(rng));
+                v.pdf_rev = density(rng);
+                v.delta = i > 0 && rng.uniform() < 0.2;
                 v
             })
             .collect()
@@ -854,12 +843,12 @@ mod tests {
 
     #[test]
     fn prefix_sums_give_the_weights_of_the_direct_recurrence() {
-        let mut rng = Lcg(7);
+        let mut rng = Rng::new(7, 0, 0);
         for rates in
             [StrategyRates::default(), StrategyRates::ALL, StrategyRates { light_path: 0.5, connect: 0.1 }]
         {
             for _ in 0..200 {
-                let (nc, nl) = (1 + (rng.next() * 9.0) as usize, (rng.next() * 9.0) as usize);
+                let (nc, nl) = (1 + (rng.uniform() * 9.0) as usize, (rng.uniform() * 9.0) as usize);
                 let mut camera = subpath(&mut rng, Kind::Camera, nc);
                 let mut light = subpath(&mut rng, Kind::Light, nl);
                 mis_tails(&mut camera, &rates, TransportMode::Radiance);
@@ -870,12 +859,12 @@ mod tests {
                             continue;
                         }
                         let rev = Reverse {
-                            pt: rng.density(),
-                            pt_minus: rng.density(),
-                            qs: rng.density(),
-                            qs_minus: rng.density(),
+                            pt: density(&mut rng),
+                            pt_minus: density(&mut rng),
+                            qs: density(&mut rng),
+                            qs_minus: density(&mut rng),
                         };
-                        let qs_fwd = rng.density();
+                        let qs_fwd = density(&mut rng);
                         let w = mis_weight(&rates, &camera, &light, s, t, &rev, qs_fwd);
                         let want = direct_weight(&rates, &camera, &light, s, t, &rev, qs_fwd);
                         assert!(
