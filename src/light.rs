@@ -1,12 +1,17 @@
 //! Emitters: every shape whose material emits. Lights are chosen by power; spheres are
 //! sampled by the solid angle they subtend, triangles and boxes by area.
+//!
+//! Light paths leave an emitter point in a cosine-distributed direction, or, for the
+//! bidirectional tracer, from a mixture that sends some of them toward the shapes with
+//! a mirror or refraction ([`Lights::sample_targeted_direction`]): the caustics those
+//! shapes cast can be found only from the light side.
 
 use crate::geometry::shapes::intersect_sphere;
 use crate::geometry::{Geometry, Prim, Ray, SurfacePoint};
 use crate::sampling::{self, Distribution1D, Frame};
 use crate::scene::{Material, Rgb};
 use glam::{Vec2, Vec3};
-use std::f32::consts::PI;
+use std::f32::consts::{FRAC_1_PI, PI};
 
 /// One emitting shape.
 #[derive(Clone, Copy, Debug)]
@@ -72,6 +77,31 @@ fn sphere_cone(center: Vec3, radius: f32, p: Vec3) -> Option<(f32, f32)> {
     Some((cos_max, 2.0 * PI * (sin2 / (1.0 + cos_max))))
 }
 
+/// The share of targeted light-path directions, at emitter points that see a target.
+pub const TARGETED_SHARE: f32 = 0.7;
+
+/// At most this many shapes are targeted one by one; more are targeted as one sphere
+/// about them all.
+pub const MAX_TARGETS: usize = 8;
+
+/// A bounding sphere of shapes that light paths are sent toward.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Target {
+    /// Centre.
+    pub center: Vec3,
+    /// Radius.
+    pub radius: f32,
+}
+
+/// The cones in which the targets appear from an emitter point: each with its axis,
+/// the cosine of its half-angle and 1 - that cosine.
+struct TargetCones {
+    cones: [(Vec3, f32, f32); MAX_TARGETS],
+    len: usize,
+    /// The sum of their solid angles.
+    solid: f32,
+}
+
 /// All lights of a scene.
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
@@ -81,6 +111,8 @@ pub struct Lights {
     pub choice: Distribution1D,
     /// Light index of each shape, or `u32::MAX`.
     pub of_prim: Vec<u32>,
+    /// Bounding spheres of the shapes with a mirror or refraction that do not emit.
+    pub targets: Vec<Target>,
 }
 
 impl Lights {
@@ -100,7 +132,8 @@ impl Lights {
             let p = l.power();
             ((p.x + p.y + p.z) / 3.0) as f64
         }));
-        Lights { lights, choice, of_prim }
+        let targets = targets_of(geo, materials);
+        Lights { lights, choice, of_prim, targets }
     }
 
     /// Whether the scene has any light.
@@ -199,6 +232,29 @@ impl Lights {
         Some(self.sample_emission_of(geo, li, pick, u_pos, u_dir))
     }
 
+    /// Like [`Lights::sample_emission`], with the direction drawn by
+    /// [`Lights::sample_targeted_direction`].
+    pub fn sample_targeted_emission(
+        &self,
+        geo: &Geometry,
+        u_choice: f32,
+        u_pos: Vec2,
+        u_dir: Vec2,
+    ) -> Option<EmissionSample> {
+        let (li, pick) = self.choice.sample(u_choice)?;
+        let light = &self.lights[li];
+        let point = geo.sample_area(light.prim as usize, u_pos);
+        let (dir, pdf_dir) = self.sample_targeted_direction(point.p, point.ng, u_dir);
+        Some(EmissionSample {
+            light: li,
+            point,
+            dir,
+            radiance: light.emission,
+            pdf_area: pick / light.area,
+            pdf_dir,
+        })
+    }
+
     /// Like [`Lights::sample_emission`] for a given light chosen with probability `pick`.
     pub fn sample_emission_of(
         &self,
@@ -219,6 +275,180 @@ impl Lights {
             radiance: light.emission,
             pdf_area: pick / light.area,
             pdf_dir: local.z / PI,
+        }
+    }
+}
+
+/// The bounding spheres of the non-emitting shapes whose material has a delta lobe: one
+/// per shape, or one about them all when there are more than [`MAX_TARGETS`].
+fn targets_of(geo: &Geometry, materials: &[Material]) -> Vec<Target> {
+    let shapes: Vec<usize> = (0..geo.prims.len())
+        .filter(|&i| {
+            let m = &materials[geo.material[i] as usize];
+            m.has_delta_lobe() && !m.is_emissive()
+        })
+        .collect();
+    let sphere_of =
+        |min: Vec3, max: Vec3| Target { center: 0.5 * (min + max), radius: 0.5 * (max - min).length() };
+    let target = |i: usize| match geo.prims[i] {
+        Prim::Sphere { center, radius } => Target { center, radius },
+        _ => {
+            let b = geo.bounds(i);
+            sphere_of(b.min, b.max)
+        }
+    };
+    let targets: Vec<Target> = if shapes.len() <= MAX_TARGETS {
+        shapes.iter().map(|&i| target(i)).collect()
+    } else {
+        let (min, max) = shapes.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &i| {
+            let b = geo.bounds(i);
+            (lo.min(b.min), hi.max(b.max))
+        });
+        vec![sphere_of(min, max)]
+    };
+    targets.into_iter().filter(|t| t.center.is_finite() && t.radius.is_finite() && t.radius > 0.0).collect()
+}
+
+impl Lights {
+    /// The cones of the targets seen from emitter point `p` of normal `ng`: those in
+    /// front of its surface, not around it.
+    fn target_cones(&self, p: Vec3, ng: Vec3) -> TargetCones {
+        let mut tc = TargetCones { cones: [(Vec3::ZERO, 0.0, 0.0); MAX_TARGETS], len: 0, solid: 0.0 };
+        for t in &self.targets {
+            if (t.center - p).dot(ng) <= -t.radius {
+                continue;
+            }
+            let Some((cos_max, solid)) = sphere_cone(t.center, t.radius, p) else { continue };
+            let axis = (t.center - p).normalize();
+            tc.cones[tc.len] = (axis, cos_max, solid / (2.0 * PI));
+            tc.len += 1;
+            tc.solid += solid;
+        }
+        tc
+    }
+
+    /// A light path's direction from emitter point `p` of normal `ng`, and its density
+    /// (solid angle): with probability [`TARGETED_SHARE`] uniform in a target's cone
+    /// (chosen by solid angle), otherwise cosine-distributed about `ng`. Points that see
+    /// no target use the cosine alone. The direction may leave behind the surface,
+    /// where the emitter sends nothing.
+    pub fn sample_targeted_direction(&self, p: Vec3, ng: Vec3, u: Vec2) -> (Vec3, f32) {
+        let tc = self.target_cones(p, ng);
+        let dir = if tc.len == 0 || u.x >= TARGETED_SHARE {
+            let ux = if tc.len == 0 { u.x } else { (u.x - TARGETED_SHARE) / (1.0 - TARGETED_SHARE) };
+            Frame::new(ng).to_world(sampling::cosine_hemisphere(Vec2::new(ux.min(ONE_MINUS_EPS), u.y)))
+        } else {
+            // Pick a cone by solid angle, reusing what is left of u.x.
+            let mut x = u.x / TARGETED_SHARE * tc.solid;
+            let mut k = 0;
+            while k + 1 < tc.len && x >= tc.cones[k].2 * 2.0 * PI {
+                x -= tc.cones[k].2 * 2.0 * PI;
+                k += 1;
+            }
+            let (axis, _, one_minus) = tc.cones[k];
+            let ux = (x / (one_minus * 2.0 * PI)).clamp(0.0, ONE_MINUS_EPS);
+            let cos_t = 1.0 - ux * one_minus;
+            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+            let phi = 2.0 * PI * u.y;
+            Frame::new(axis).to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t))
+        };
+        (dir, Self::targeted_pdf_of(&tc, ng, dir))
+    }
+
+    /// The density (solid angle) with which [`Lights::sample_targeted_direction`] picks
+    /// unit direction `w` at emitter point `p` of normal `ng`.
+    pub fn targeted_direction_pdf(&self, p: Vec3, ng: Vec3, w: Vec3) -> f32 {
+        Self::targeted_pdf_of(&self.target_cones(p, ng), ng, w)
+    }
+
+    fn targeted_pdf_of(tc: &TargetCones, ng: Vec3, w: Vec3) -> f32 {
+        let cosine = w.dot(ng).max(0.0) * FRAC_1_PI;
+        if tc.len == 0 {
+            return cosine;
+        }
+        // Each cone is chosen with probability solid_k / solid and samples w with
+        // density 1 / solid_k when it holds w.
+        let holding = tc.cones[..tc.len].iter().filter(|(axis, cos_max, _)| w.dot(*axis) >= *cos_max).count();
+        (1.0 - TARGETED_SHARE) * cosine + TARGETED_SHARE * holding as f32 / tc.solid
+    }
+}
+
+/// The largest f32 below one.
+const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Rng;
+
+    /// An emitter point at the origin facing +y, three targets: one in front, one that
+    /// overlaps it, one half behind the emitter's plane; and one wholly behind it, which
+    /// must be left out.
+    fn scene() -> (Lights, Vec3, Vec3) {
+        let targets = vec![
+            Target { center: Vec3::new(0.3, 1.0, 0.2), radius: 0.3 },
+            Target { center: Vec3::new(0.5, 1.1, 0.3), radius: 0.25 },
+            Target { center: Vec3::new(-1.0, 0.0, 0.5), radius: 0.4 },
+            Target { center: Vec3::new(0.0, -1.0, 0.0), radius: 0.5 },
+        ];
+        (Lights { targets, ..Lights::default() }, Vec3::ZERO, Vec3::Y)
+    }
+
+    /// The integral of `g` over the sphere of directions, by the midpoint rule in
+    /// (cos theta, phi), which is uniform in solid angle.
+    fn integrate(g: impl Fn(Vec3) -> f64) -> f64 {
+        let (nz, nphi) = (1000, 2000);
+        let mut sum = 0.0;
+        for i in 0..nz {
+            let z = -1.0 + 2.0 * (i as f64 + 0.5) / nz as f64;
+            let r = (1.0 - z * z).sqrt();
+            for j in 0..nphi {
+                let phi = 2.0 * std::f64::consts::PI * (j as f64 + 0.5) / nphi as f64;
+                sum += g(Vec3::new((r * phi.cos()) as f32, z as f32, (r * phi.sin()) as f32));
+            }
+        }
+        sum * 4.0 * std::f64::consts::PI / (nz * nphi) as f64
+    }
+
+    #[test]
+    fn targeted_direction_pdf_integrates_to_one() {
+        let (lights, p, ng) = scene();
+        assert_eq!(lights.target_cones(p, ng).len, 3);
+        let total = integrate(|w| lights.targeted_direction_pdf(p, ng, w) as f64);
+        assert!((total - 1.0).abs() < 2e-3, "{total}");
+        // Without targets in view, the density is the cosine's.
+        let behind = Lights { targets: vec![lights.targets[3]], ..Lights::default() };
+        let w = Vec3::new(0.3, 0.8, 0.1).normalize();
+        assert_eq!(behind.targeted_direction_pdf(p, ng, w), w.dot(ng) * FRAC_1_PI);
+    }
+
+    #[test]
+    fn targeted_directions_follow_their_density() {
+        // E[g(w) / pdf(w)] over sampled directions is the integral of g, for g zero
+        // where the density is: the cosine (pi), and the inside of each cone.
+        let (lights, p, ng) = scene();
+        let tc = lights.target_cones(p, ng);
+        let mut rng = Rng::new(7, 1, 2);
+        let n = 400_000;
+        let mut cosine = 0.0f64;
+        let mut in_cone = [0.0f64; 3];
+        for _ in 0..n {
+            let (w, pdf) = lights.sample_targeted_direction(p, ng, Vec2::new(rng.uniform(), rng.uniform()));
+            assert!((w.length() - 1.0).abs() < 1e-4 && pdf > 0.0);
+            assert!((pdf - lights.targeted_direction_pdf(p, ng, w)).abs() <= 1e-5 * pdf);
+            cosine += w.dot(ng).max(0.0) as f64 / pdf as f64;
+            for (k, (axis, cos_max, _)) in tc.cones[..3].iter().enumerate() {
+                if w.dot(*axis) >= *cos_max {
+                    in_cone[k] += 1.0 / pdf as f64;
+                }
+            }
+        }
+        let cosine = cosine / n as f64;
+        assert!((cosine / std::f64::consts::PI - 1.0).abs() < 0.01, "{cosine}");
+        for (k, (_, _, one_minus)) in tc.cones[..3].iter().enumerate() {
+            let solid = 2.0 * std::f64::consts::PI * *one_minus as f64;
+            let est = in_cone[k] / n as f64;
+            assert!((est / solid - 1.0).abs() < 0.01, "cone {k}: {est} against {solid}");
         }
     }
 }

@@ -20,7 +20,10 @@
 //! area densities of one vertex each (see [`mis_weight`]).
 //!
 //! Strategies that need a light subpath cost several times more than the others and
-//! are not used in every sample ([`StrategyRates`]); the weights account for it.
+//! are not used in every sample ([`StrategyRates`]); the weights account for it. Light
+//! subpaths leave their emitter toward shapes with a mirror or refraction more often
+//! than a cosine would ([`Lights::sample_targeted_direction`]): the caustics those
+//! cast are what the light side is for.
 //!
 //! A maximum depth D keeps the paths with at most D scattering events (s + t - 2 <= D),
 //! the same set the regular tracer renders. Russian roulette ends each subpath after
@@ -37,7 +40,6 @@ use crate::world::World;
 use glam::{Vec2, Vec3};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::f32::consts::FRAC_1_PI;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
@@ -84,10 +86,11 @@ pub struct StrategyRates {
 impl Default for StrategyRates {
     /// Measured on the glass and mirror spheres of `cornell-spheres.ray`: the error
     /// times the render time is about half that of [`StrategyRates::ALL`]. Around it
-    /// the optimum is flat: light paths at 0.2 or joins at 0.5 do as well, light paths
-    /// at 0.4 or 0.15 or joins at 0.1 3% to 4% worse.
+    /// the optimum is flat. With light paths sent toward the spheres (see
+    /// [`Lights::sample_targeted_direction`]), light paths at 0.25 or 0.3 do 2% to 5%
+    /// worse, joins at 0.15 or 0.4 (with light paths at 0.25) about the same.
     fn default() -> Self {
-        StrategyRates { light_path: 0.3, connect: 0.25 }
+        StrategyRates { light_path: 0.2, connect: 0.25 }
     }
 }
 
@@ -208,12 +211,10 @@ fn bsdf_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
     if v.on_own_side(wp) { bsdf.pdf(wp, wn) } else { world.bsdf(&v.sp, wp).pdf(wp, wn) }
 }
 
-/// Solid-angle density with which an emitter point of normal `ng` sends a light path
-/// in unit direction `w`: the cosine-distributed direction of
-/// [`Lights::sample_emission`], cos / pi.
-fn emission_pdf(ng: Vec3, w: Vec3) -> f32 {
-    let cos = w.dot(ng);
-    if cos <= 0.0 { 0.0 } else { cos * FRAC_1_PI }
+/// Solid-angle density with which a light path leaves emitter point `sp` in unit
+/// direction `w` (see [`Lights::sample_targeted_direction`]).
+fn emission_pdf(lights: &Lights, sp: &SurfacePoint, w: Vec3) -> f32 {
+    lights.targeted_direction_pdf(sp.p, sp.ng, w)
 }
 
 /// Area density with which a light path starts at emitter point `sp`: the choice of
@@ -304,7 +305,9 @@ fn camera_subpath(world: &World, ray: Ray, path: &mut Vec<Vertex>, ctx: &mut Sam
 /// `u` picks the light, the point on it and the direction.
 fn light_subpath(world: &World, u: (f32, Vec2, Vec2), path: &mut Vec<Vertex>, ctx: &mut SampleContext) {
     let (u_choice, u_pos, u_dir) = u;
-    let Some(e) = world.lights.sample_emission(&world.geometry, u_choice, u_pos, u_dir) else { return };
+    let Some(e) = world.lights.sample_targeted_emission(&world.geometry, u_choice, u_pos, u_dir) else {
+        return;
+    };
     path.push(Vertex::endpoint(Kind::Light, e.point, e.radiance, e.pdf_area));
     let cos = e.dir.dot(e.point.ng);
     if !(e.pdf_dir > 0.0 && cos > 0.0) {
@@ -468,7 +471,7 @@ fn connect(
         }
         let rev = Reverse {
             pt: light_origin_pdf(&world.lights, &pt.sp),
-            pt_minus: emission_pdf(pt.sp.ng, pt.wo) * pt.to_prev_area,
+            pt_minus: emission_pdf(&world.lights, &pt.sp, pt.wo) * pt.to_prev_area,
             ..Reverse::default()
         };
         return Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, raster: None, shadow: None });
@@ -522,7 +525,7 @@ fn connect(
         let rev = Reverse {
             // The light would have sent its path to z_{t-1}, which z_{t-1} would have
             // continued to z_{t-2}; z_{t-1} would have sampled the light point.
-            pt: emission_pdf(ls.point.ng, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
+            pt: emission_pdf(&world.lights, &ls.point, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
             pt_minus: pdf_back * pt.to_prev_area,
             qs: pdf_w * (ls.point.ng.dot(ls.wi).abs() / d2),
             qs_minus: 0.0,

@@ -149,6 +149,18 @@ impl Material {
         self.emission.max_element() > 0.0
     }
 
+    /// Whether a side reflects, or the material transmits, through a perfect mirror or
+    /// refraction (an exponent of at least [`DELTA_EXPONENT`] with some weight): light
+    /// that leaves it forms caustics that no connection to the camera can find.
+    pub fn has_delta_lobe(&self) -> bool {
+        let mirror = |s: &SideCoefficients| {
+            (1.0 - self.kt) * s.specular.max_element() > 0.0 && s.exponent >= DELTA_EXPONENT
+        };
+        let refraction =
+            self.kt * self.transmit_specular.max_element() > 0.0 && self.transmit_exponent >= DELTA_EXPONENT;
+        mirror(&self.surface) || mirror(&self.internal) || refraction
+    }
+
     /// The largest fraction of energy a side may return, per channel:
     /// (1-kt)(D+S) + kt(rd+rs), the worse of both sides.
     pub fn max_albedo(&self) -> f32 {
