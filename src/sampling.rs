@@ -17,12 +17,27 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, FRAC_PI_4 * (o.y / o.x))
+    // The angle is pi/4 times a ratio in [-1, 1], or pi/2 minus that, whose cosine and
+    // sine are the sine and cosine of the smaller angle.
+    if o.x.abs() > o.y.abs() {
+        let (sin, cos) = sin_cos_quarter(FRAC_PI_4 * (o.y / o.x));
+        Vec2::new(o.x * cos, o.x * sin)
     } else {
-        (o.y, std::f32::consts::FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y))
-    };
-    Vec2::new(r * theta.cos(), r * theta.sin())
+        let (sin, cos) = sin_cos_quarter(FRAC_PI_4 * (o.x / o.y));
+        Vec2::new(o.y * sin, o.y * cos)
+    }
+}
+
+/// Sine and cosine of `x` in [-pi/4, pi/4], by the minimax polynomials of the Cephes
+/// library's `sinf` and `cosf` for that interval (within 1.2e-7 of the exact values). A
+/// general `sin_cos` first reduces its argument to this interval; the concentric map
+/// needs no reduction, and the library call cost 4% of a Cornell box render.
+#[inline]
+pub fn sin_cos_quarter(x: f32) -> (f32, f32) {
+    let z = x * x;
+    let sin = x + x * z * ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1);
+    let cos = 1.0 - 0.5 * z + z * z * ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2);
+    (sin, cos)
 }
 
 /// Cosine-weighted direction about +z; density cos(theta) / pi.
@@ -150,6 +165,20 @@ mod tests {
             assert!(f.s.dot(f.t).abs() < 1e-5 && f.s.dot(f.n).abs() < 1e-5 && f.t.dot(f.n).abs() < 1e-5);
             assert!((f.s.length() - 1.0).abs() < 1e-5 && (f.t.length() - 1.0).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn quarter_sine_and_cosine_are_accurate() {
+        let steps = 100_000;
+        let mut worst = 0.0f64;
+        for k in 0..=steps {
+            let x = (-1.0 + 2.0 * k as f64 / steps as f64) * std::f64::consts::FRAC_PI_4;
+            let (s, c) = sin_cos_quarter(x as f32);
+            // Against the f64 functions at the f32 argument actually passed.
+            let xf = x as f32 as f64;
+            worst = worst.max((s as f64 - xf.sin()).abs()).max((c as f64 - xf.cos()).abs());
+        }
+        assert!(worst < 2e-7, "{worst}");
     }
 
     #[test]
