@@ -1,8 +1,8 @@
 //! A bounding volume hierarchy built with the binned surface area heuristic.
 //!
 //! The binary tree is built first (32-byte nodes, depth first), then collapsed into
-//! [`WIDTH`]-wide nodes whose children's boxes are tested side by side; closest-hit traversal
-//! visits the nearest child first, so that far hits are culled early. A leaf's triangles are
+//! eight-wide nodes (`WIDTH`) whose children's boxes are tested side by side; closest-hit
+//! traversal visits the nearest child first, so that far hits are culled early. A leaf's triangles are
 //! stored in packets of [`LANES`] and tested side by side too; the SAH counts whole
 //! packets, so that leaves fill them.
 

@@ -17,7 +17,7 @@
 //! heuristic, w_s = p_s^2 / sum_i p_i^2, where p_i is the density with which strategy
 //! (i, s + t - i) would have produced the same path. Those sums are computed, as in
 //! pbrt, from the ratios p_{i+1} / p_i, which only involve the forward and reverse
-//! area densities of one vertex each (see [`mis_weight`]).
+//! area densities of one vertex each (see `mis_weight`).
 //!
 //! Strategies that need a light subpath cost several times more than the others and
 //! are not used in every sample ([`StrategyRates`]); the weights account for it. Light
