@@ -116,7 +116,8 @@ pub struct Lights {
     pub choice: Distribution1D,
     /// Light index of each shape, or `u32::MAX`.
     pub of_prim: Vec<u32>,
-    /// Bounding spheres of the shapes with a mirror or refraction that do not emit.
+    /// Bounding spheres of the shapes with a mirror or refraction that do not emit (the
+    /// first [`MAX_TARGETS`] are used).
     pub targets: Vec<Target>,
 }
 
@@ -340,7 +341,7 @@ impl Lights {
     /// front of its surface, not around it.
     fn target_cones(&self, p: Vec3, ng: Vec3) -> TargetCones {
         let mut tc = TargetCones { cones: [(Vec3::ZERO, 0.0, 0.0); MAX_TARGETS], len: 0, solid: 0.0 };
-        for t in &self.targets {
+        for t in self.targets.iter().take(MAX_TARGETS) {
             if (t.center - p).dot(ng) <= -t.radius {
                 continue;
             }
