@@ -442,6 +442,48 @@ mod tests {
         sum * 4.0 * std::f64::consts::PI / (nz * nphi) as f64
     }
 
+    /// The targets of a scene of four materials (emitting, mirror, glass, glossy), an
+    /// emitting sphere and `shapes`.
+    fn targets(shapes: &str) -> Vec<Target> {
+        let text = format!(
+            "#camera 0 0 5  0 0 -1  0 1 0  0.5\n#material\n 0 0 0 0 0 0 0\n 5 5 5\n 0 0 0 0 0 0 0\n 0 0 0 0 0 0 0\n 0 1 -1\n\
+             #material\n 0 0 0 0.9 0.9 0.9 100000\n 0 0 0\n 0 0 0 0.9 0.9 0.9 100000\n 0 0 0 0 0 0 0\n 0 1 -1\n\
+             #material\n 0 0 0 0 0 0 0\n 0 0 0\n 0 0 0 0 0 0 0\n 0 0 0 1 1 1 100000\n 1 1.5 -1\n\
+             #material\n 0.5 0.5 0.5 0.4 0.4 0.4 50\n 0 0 0\n 0.5 0.5 0.5 0.4 0.4 0.4 50\n 0 0 0 0 0 0 0\n 0 1 -1\n\
+             #shape_sphere 0 0 3 0 0.2\n{shapes}"
+        );
+        let scene = crate::scene::parse(&text, std::path::Path::new(".")).expect("a valid scene");
+        let geo = Geometry::new(&scene);
+        Lights::new(&geo, &scene.materials).targets
+    }
+
+    #[test]
+    fn mirrors_and_glass_are_targets_and_nothing_else() {
+        // The emitting sphere, the glossy one and the diffuse box are not targets; the
+        // mirror and the glass sphere are, as they are.
+        let t =
+            targets("#shape_sphere 1 -1 0 0 0.5\n#shape_sphere 2 1 0 0 0.25\n#shape_sphere 3 0 -1 0 0.5\n");
+        assert_eq!(
+            t,
+            vec![
+                Target { center: Vec3::new(-1.0, 0.0, 0.0), radius: 0.5 },
+                Target { center: Vec3::new(1.0, 0.0, 0.0), radius: 0.25 }
+            ]
+        );
+        // A mirror box is targeted by the sphere about its bounds.
+        let t = targets("#shape_box 1 0 0 0 2 2 2\n");
+        assert_eq!(t.len(), 1);
+        assert!((t[0].radius - 3.0f32.sqrt()).abs() < 1e-6 && t[0].center.length() < 1e-6, "{t:?}");
+        // More than MAX_TARGETS shapes share one sphere about them all.
+        let many: String =
+            (0..=MAX_TARGETS).map(|i| format!("#shape_sphere 2 {} 0 0 0.5\n", 2 * i)).collect();
+        let t = targets(&many);
+        assert_eq!(t.len(), 1);
+        let last = 2.0 * MAX_TARGETS as f32;
+        assert!((t[0].center.x - last / 2.0).abs() < 1e-5, "{t:?}");
+        assert!(t[0].radius >= last / 2.0 + 0.5, "{t:?}");
+    }
+
     #[test]
     fn targeted_direction_pdf_integrates_to_one() {
         let (lights, p, ng) = scene();
