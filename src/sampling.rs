@@ -29,7 +29,7 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
 }
 
 /// Sine and cosine of `x` in [-pi/4, pi/4], by the minimax polynomials of the Cephes
-/// library's `sinf` and `cosf` for that interval (within 1.2e-7 of the exact values). A
+/// library's `sinf` and `cosf` for that interval (within 2e-7 of the exact values). A
 /// general `sin_cos` first reduces its argument to this interval; the concentric map
 /// needs no reduction, and the library call cost 4% of a Cornell box render.
 #[inline]
