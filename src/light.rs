@@ -22,11 +22,6 @@ pub struct Light {
     pub emission: Rgb,
     /// Surface area.
     pub area: f32,
-    /// The corners and unit normal of a triangle without vertex normals or texture,
-    /// whose points [`Lights::sample`] makes itself rather than through
-    /// [`Geometry::sample_area`] (the same points, without the call and the copy of a
-    /// full surface point through memory).
-    pub flat_triangle: Option<([Vec3; 3], Vec3)>,
 }
 
 impl Light {
@@ -131,13 +126,7 @@ impl Lights {
             let area = geo.area(i);
             if m.is_emissive() && area > 0.0 && area.is_finite() {
                 of_prim[i] = lights.len() as u32;
-                let flat_triangle = match geo.prims[i] {
-                    Prim::Triangle(p) if geo.shading[i].normals.is_none() && !geo.textured[i] => {
-                        Some((p, geo.shading[i].face_normal))
-                    }
-                    _ => None,
-                };
-                lights.push(Light { prim: i as u32, emission: m.emission, area, flat_triangle });
+                lights.push(Light { prim: i as u32, emission: m.emission, area });
             }
         }
         let choice = Distribution1D::new(lights.iter().map(|l: &Light| {
@@ -195,22 +184,7 @@ impl Lights {
             // From inside, the sphere shows only its back, which does not emit.
             return None;
         }
-        let point = match light.flat_triangle {
-            Some((c, n)) => {
-                // As `Geometry::sample_area` and `triangle_point` do it, to the bit.
-                let su = u.x.sqrt();
-                let b = Vec2::new(su * (1.0 - u.y), su * u.y);
-                let b0 = 1.0 - b.x - b.y;
-                SurfacePoint {
-                    p: c[0] * b0 + c[1] * b.x + c[2] * b.y,
-                    ng: n,
-                    ns: n,
-                    uv: Vec2::ZERO,
-                    prim: light.prim,
-                }
-            }
-            None => geo.sample_area(i, u),
-        };
+        let point = geo.sample_area(i, u);
         let w = point.p - p;
         let dist2 = w.length_squared();
         let dist = dist2.sqrt();

@@ -454,6 +454,7 @@ impl Geometry {
     }
 
     /// The point of triangle `i` at barycentrics `b` (weights of corners 1 and 2).
+    #[inline(always)]
     pub fn triangle_point(&self, i: usize, p: &[Vec3; 3], b: Vec2) -> SurfacePoint {
         let b0 = 1.0 - b.x - b.y;
         let pos = p[0] * b0 + p[1] * b.x + p[2] * b.y;
@@ -484,6 +485,7 @@ impl Geometry {
     }
 
     /// A point uniformly distributed over the area of shape `i`; `u` in [0,1)^2.
+    #[inline(always)]
     pub fn sample_area(&self, i: usize, u: Vec2) -> SurfacePoint {
         // Corners by reference, as in `surface_point`.
         match &self.prims[i] {
