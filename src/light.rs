@@ -64,8 +64,8 @@ pub struct EmissionSample {
     pub pdf_dir: f32,
 }
 
-/// The cone a sphere subtends from `p`: the cosine of its half-angle and its solid
-/// angle, or None when `p` is inside (or on) the sphere.
+/// The cone a sphere subtends from `p`: the cosine of its half-angle and 1 minus that
+/// cosine (its solid angle over 2 pi), or None when `p` is inside (or on) the sphere.
 fn sphere_cone(center: Vec3, radius: f32, p: Vec3) -> Option<(f32, f32)> {
     let d2 = (center - p).length_squared();
     if !(d2 > radius * radius * 1.0001) {
@@ -74,7 +74,7 @@ fn sphere_cone(center: Vec3, radius: f32, p: Vec3) -> Option<(f32, f32)> {
     let sin2 = radius * radius / d2;
     let cos_max = (1.0 - sin2).max(0.0).sqrt();
     // 1 - cos_max written as sin^2 / (1 + cos_max), which keeps precision for far spheres.
-    Some((cos_max, 2.0 * PI * (sin2 / (1.0 + cos_max))))
+    Some((cos_max, sin2 / (1.0 + cos_max)))
 }
 
 /// The share of targeted light-path directions, at emitter points that see a target.
@@ -94,12 +94,12 @@ pub struct Target {
 }
 
 /// The cones in which the targets appear from an emitter point: each with its axis,
-/// the cosine of its half-angle and 1 - that cosine.
+/// the cosine of its half-angle and 1 - that cosine (its solid angle over 2 pi).
 struct TargetCones {
     cones: [(Vec3, f32, f32); MAX_TARGETS],
     len: usize,
-    /// The sum of their solid angles.
-    solid: f32,
+    /// The sum of their solid angles over 2 pi.
+    one_minus_sum: f32,
 }
 
 /// All lights of a scene.
@@ -157,9 +157,9 @@ impl Lights {
         let i = light.prim as usize;
         if let Prim::Sphere { center, radius } = geo.prims[i] {
             let to_c = center - p;
-            if let Some((cos_max, solid)) = sphere_cone(center, radius, p) {
+            if let Some((_, one_minus)) = sphere_cone(center, radius, p) {
                 let axis = to_c / to_c.length();
-                let wi = Frame::new(axis).to_world(sampling::uniform_cone(u, cos_max));
+                let wi = Frame::new(axis).to_world(sampling::uniform_cone(u, one_minus));
                 let t = intersect_sphere(center, radius, &Ray::new(p, wi))
                     .unwrap_or_else(|| (center - p).dot(wi));
                 let n = (p + wi * t - center).normalize_or(-axis);
@@ -178,7 +178,7 @@ impl Lights {
                     wi: w / dist,
                     dist,
                     radiance: light.emission,
-                    pdf: pick / solid,
+                    pdf: pick / (2.0 * PI * one_minus),
                 });
             }
             // From inside, the sphere shows only its back, which does not emit.
@@ -211,7 +211,8 @@ impl Lights {
         let pick = self.choice.pmf(li);
         if let Prim::Sphere { center, radius } = geo.prims[q.prim as usize] {
             // From inside, the sphere is never sampled (its back does not emit).
-            return sphere_cone(center, radius, p).map_or(0.0, |(_, solid)| pick / solid);
+            return sphere_cone(center, radius, p)
+                .map_or(0.0, |(_, one_minus)| pick / (2.0 * PI * one_minus));
         }
         let dist2 = (q.p - p).length_squared();
         let cos_l = -wi.dot(q.ng);
@@ -314,21 +315,21 @@ impl Lights {
     /// The cones of the targets seen from emitter point `p` of normal `ng`: those in
     /// front of its surface, not around it.
     fn target_cones(&self, p: Vec3, ng: Vec3) -> TargetCones {
-        let mut tc = TargetCones { cones: [(Vec3::ZERO, 0.0, 0.0); MAX_TARGETS], len: 0, solid: 0.0 };
+        let mut tc = TargetCones { cones: [(Vec3::ZERO, 0.0, 0.0); MAX_TARGETS], len: 0, one_minus_sum: 0.0 };
         for t in self.targets.iter().take(MAX_TARGETS) {
             if (t.center - p).dot(ng) <= -t.radius {
                 continue;
             }
-            let Some((cos_max, solid)) = sphere_cone(t.center, t.radius, p) else { continue };
+            let Some((cos_max, one_minus)) = sphere_cone(t.center, t.radius, p) else { continue };
             // A cone too narrow for f32 (a tiny or far target) is left out: its density
             // would be infinite.
-            if !(solid > 0.0 && solid.is_finite()) {
+            if !(one_minus > 0.0 && one_minus.is_finite()) {
                 continue;
             }
             let axis = (t.center - p).normalize();
-            tc.cones[tc.len] = (axis, cos_max, solid / (2.0 * PI));
+            tc.cones[tc.len] = (axis, cos_max, one_minus);
             tc.len += 1;
-            tc.solid += solid;
+            tc.one_minus_sum += one_minus;
         }
         tc
     }
@@ -345,18 +346,15 @@ impl Lights {
             Frame::new(ng).to_world(sampling::cosine_hemisphere(Vec2::new(ux.min(ONE_MINUS_EPS), u.y)))
         } else {
             // Pick a cone by solid angle, reusing what is left of u.x.
-            let mut x = u.x / TARGETED_SHARE * tc.solid;
+            let mut x = u.x / TARGETED_SHARE * tc.one_minus_sum;
             let mut k = 0;
-            while k + 1 < tc.len && x >= tc.cones[k].2 * 2.0 * PI {
-                x -= tc.cones[k].2 * 2.0 * PI;
+            while k + 1 < tc.len && x >= tc.cones[k].2 {
+                x -= tc.cones[k].2;
                 k += 1;
             }
             let (axis, _, one_minus) = tc.cones[k];
-            let ux = (x / (one_minus * 2.0 * PI)).clamp(0.0, ONE_MINUS_EPS);
-            let cos_t = 1.0 - ux * one_minus;
-            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-            let phi = 2.0 * PI * u.y;
-            Frame::new(axis).to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t))
+            let ux = (x / one_minus).clamp(0.0, ONE_MINUS_EPS);
+            Frame::new(axis).to_world(sampling::uniform_cone(Vec2::new(ux, u.y), one_minus))
         };
         (dir, Self::targeted_pdf_of(&tc, ng, dir))
     }
@@ -375,7 +373,7 @@ impl Lights {
         // Each cone is chosen with probability solid_k / solid and samples w with
         // density 1 / solid_k when it holds w.
         let holding = tc.cones[..tc.len].iter().filter(|(axis, cos_max, _)| w.dot(*axis) >= *cos_max).count();
-        (1.0 - TARGETED_SHARE) * cosine + TARGETED_SHARE * holding as f32 / tc.solid
+        (1.0 - TARGETED_SHARE) * cosine + TARGETED_SHARE * holding as f32 / (2.0 * PI * tc.one_minus_sum)
     }
 }
 

@@ -59,9 +59,11 @@ pub fn phong_lobe_pdf(cos_t: f32, n: f32) -> f32 {
     if cos_t <= 0.0 { 0.0 } else { (n + 1.0) / (2.0 * PI) * cos_t.powf(n) }
 }
 
-/// Uniform direction in the cone of half-angle acos(`cos_max`) about +z.
-pub fn uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
-    let cos_t = 1.0 - u.x * (1.0 - cos_max);
+/// Uniform direction in the cone about +z whose half-angle has cosine 1 -
+/// `one_minus_cos` (given so, rather than as the cosine, it keeps its precision for
+/// narrow cones); the density is 1 / (2 pi `one_minus_cos`).
+pub fn uniform_cone(u: Vec2, one_minus_cos: f32) -> Vec3 {
+    let cos_t = 1.0 - u.x * one_minus_cos;
     let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
     let phi = 2.0 * PI * u.y;
     Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
