@@ -38,6 +38,21 @@ pub fn to_fixed(v: Rgb) -> Option<[i128; 3]> {
     }))
 }
 
+/// Adds a sample value to one pixel's fixed-point sum; returns false (and adds nothing)
+/// for a value that is not finite.
+#[inline]
+pub fn add_fixed(sum: &mut [i128; 3], v: Rgb) -> bool {
+    match to_fixed(v) {
+        Some(f) => {
+            for c in 0..3 {
+                sum[c] += f[c];
+            }
+            true
+        }
+        None => false,
+    }
+}
+
 impl Film {
     /// A black film.
     pub fn new(width: u32, height: u32) -> Film {
@@ -48,16 +63,7 @@ impl Film {
     /// that is not finite.
     #[inline]
     pub fn add(&mut self, index: usize, v: Rgb) -> bool {
-        match to_fixed(v) {
-            Some(f) => {
-                let s = &mut self.sum[index];
-                for c in 0..3 {
-                    s[c] += f[c];
-                }
-                true
-            }
-            None => false,
-        }
+        add_fixed(&mut self.sum[index], v)
     }
 
     /// Adds another film of the same size.

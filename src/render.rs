@@ -2,7 +2,7 @@
 //! progress and counters. Every sample's random stream derives from (seed, pixel,
 //! sample index), and the film sums exactly, so any thread count gives the same image.
 
-use crate::film::{Film, to_fixed};
+use crate::film::{Film, add_fixed};
 use crate::integrator::{Counters, Integrator, SampleContext};
 use crate::interrupt::StopFlag;
 use crate::passes::SampleSet;
@@ -138,9 +138,8 @@ pub fn render_samples(
                                 counters: &mut result.counters,
                             };
                             let v = integrator.radiance(world, ray, &mut ctx);
-                            match to_fixed(v) {
-                                Some(f) => (0..3).for_each(|c| sum[c] += f[c]),
-                                None => result.counters.dropped += 1,
+                            if !add_fixed(&mut sum, v) {
+                                result.counters.dropped += 1;
                             }
                         }
                         result.sums.push((index, sum));
@@ -167,12 +166,8 @@ pub fn render_samples(
         .map(|(band, pixels)| {
             let mut dropped = 0;
             for &(index, v) in workers.iter().flat_map(|r| &r.splats[band]) {
-                match to_fixed(v) {
-                    Some(f) => {
-                        let px = &mut pixels[index as usize - band * band_len];
-                        (0..3).for_each(|c| px[c] += f[c]);
-                    }
-                    None => dropped += 1,
+                if !add_fixed(&mut pixels[index as usize - band * band_len], v) {
+                    dropped += 1;
                 }
             }
             dropped
