@@ -2,9 +2,9 @@
 //!
 //! The binary tree is built first (32-byte nodes, depth first), then collapsed into
 //! eight-wide nodes (`WIDTH`) whose children's boxes are tested side by side; closest-hit
-//! traversal visits the nearest child first, so that far hits are culled early. A leaf's triangles are
-//! stored in packets of [`LANES`] and tested side by side too; the SAH counts whole
-//! packets, so that leaves fill them.
+//! traversal visits the nearest child first, so that far hits are culled early. A leaf's
+//! triangles are stored in packets of [`LANES`] and tested side by side too; the SAH
+//! counts whole packets, so that leaves fill them.
 
 use super::ray::{Aabb, Ray};
 use super::shapes::{
