@@ -93,13 +93,52 @@ pub struct Target {
     pub radius: f32,
 }
 
-/// The cones in which the targets appear from an emitter point: each with its axis,
-/// the cosine of its half-angle and 1 - that cosine (its solid angle over 2 pi).
-struct TargetCones {
+/// The cones in which the targets appear from a point: each with its axis, the cosine
+/// of its half-angle and 1 - that cosine (its solid angle over 2 pi).
+#[derive(Clone, Copy, Debug)]
+pub struct TargetCones {
     cones: [(Vec3, f32, f32); MAX_TARGETS],
     len: usize,
     /// The sum of their solid angles over 2 pi.
     one_minus_sum: f32,
+}
+
+impl TargetCones {
+    /// No cones (a point that sees no target, or a scene without targets).
+    pub const NONE: TargetCones =
+        TargetCones { cones: [(Vec3::ZERO, 0.0, 0.0); MAX_TARGETS], len: 0, one_minus_sum: 0.0 };
+
+    /// Whether no target is seen.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// A direction uniform in the union of the cones, counted with multiplicity where
+    /// they overlap: `u.x` picks a cone by solid angle (what is left of it and `u.y`
+    /// place the direction in the cone). Not for empty cones.
+    pub fn sample(&self, u: Vec2) -> Vec3 {
+        let mut x = u.x * self.one_minus_sum;
+        let mut k = 0;
+        while k + 1 < self.len && x >= self.cones[k].2 {
+            x -= self.cones[k].2;
+            k += 1;
+        }
+        let (axis, _, one_minus) = self.cones[k];
+        let ux = (x / one_minus).clamp(0.0, ONE_MINUS_EPS);
+        Frame::new(axis).to_world(sampling::uniform_cone(Vec2::new(ux, u.y), one_minus))
+    }
+
+    /// `share` times the density (solid angle) with which [`TargetCones::sample`] picks
+    /// unit direction `w`: each cone is chosen with probability solid_k / solid and
+    /// samples `w` with density 1 / solid_k when it holds `w`.
+    pub fn density(&self, share: f32, w: Vec3) -> f32 {
+        if self.len == 0 {
+            return 0.0;
+        }
+        let holding =
+            self.cones[..self.len].iter().filter(|(axis, cos_max, _)| w.dot(*axis) >= *cos_max).count();
+        share * holding as f32 / (2.0 * PI * self.one_minus_sum)
+    }
 }
 
 /// All lights of a scene.
@@ -312,12 +351,12 @@ fn targets_of(geo: &Geometry, materials: &[Material]) -> Vec<Target> {
 }
 
 impl Lights {
-    /// The cones of the targets seen from emitter point `p` of normal `ng`: those in
-    /// front of its surface, not around it.
-    fn target_cones(&self, p: Vec3, ng: Vec3) -> TargetCones {
-        let mut tc = TargetCones { cones: [(Vec3::ZERO, 0.0, 0.0); MAX_TARGETS], len: 0, one_minus_sum: 0.0 };
+    /// The cones of the targets seen from point `p` on the side its normal `n` points
+    /// to: those not wholly behind its surface, and not around it.
+    pub fn target_cones(&self, p: Vec3, n: Vec3) -> TargetCones {
+        let mut tc = TargetCones::NONE;
         for t in self.targets.iter().take(MAX_TARGETS) {
-            if (t.center - p).dot(ng) <= -t.radius {
+            if (t.center - p).dot(n) <= -t.radius {
                 continue;
             }
             let Some((cos_max, one_minus)) = sphere_cone(t.center, t.radius, p) else { continue };
@@ -345,16 +384,7 @@ impl Lights {
             let ux = if tc.len == 0 { u.x } else { (u.x - TARGETED_SHARE) / (1.0 - TARGETED_SHARE) };
             Frame::new(ng).to_world(sampling::cosine_hemisphere(Vec2::new(ux.min(ONE_MINUS_EPS), u.y)))
         } else {
-            // Pick a cone by solid angle, reusing what is left of u.x.
-            let mut x = u.x / TARGETED_SHARE * tc.one_minus_sum;
-            let mut k = 0;
-            while k + 1 < tc.len && x >= tc.cones[k].2 {
-                x -= tc.cones[k].2;
-                k += 1;
-            }
-            let (axis, _, one_minus) = tc.cones[k];
-            let ux = (x / one_minus).clamp(0.0, ONE_MINUS_EPS);
-            Frame::new(axis).to_world(sampling::uniform_cone(Vec2::new(ux, u.y), one_minus))
+            tc.sample(Vec2::new(u.x / TARGETED_SHARE, u.y))
         };
         (dir, Self::targeted_pdf_of(&tc, ng, dir))
     }
@@ -370,10 +400,7 @@ impl Lights {
         if tc.len == 0 {
             return cosine;
         }
-        // Each cone is chosen with probability solid_k / solid and samples w with
-        // density 1 / solid_k when it holds w.
-        let holding = tc.cones[..tc.len].iter().filter(|(axis, cos_max, _)| w.dot(*axis) >= *cos_max).count();
-        (1.0 - TARGETED_SHARE) * cosine + TARGETED_SHARE * holding as f32 / (2.0 * PI * tc.one_minus_sum)
+        (1.0 - TARGETED_SHARE) * cosine + tc.density(TARGETED_SHARE, w)
     }
 }
 

@@ -23,13 +23,16 @@
 //! are not used in every sample ([`StrategyRates`]); the weights account for it. Light
 //! subpaths leave their emitter toward shapes with a mirror or refraction more often
 //! than a cosine would ([`Lights::sample_targeted_direction`]): the caustics those
-//! cast are what the light side is for.
+//! cast are what the light side is for. Camera subpaths are guided toward the same
+//! shapes ([`CameraScatter`]), and every density of the camera side's sampling in the
+//! MIS weights is the guided mixture's.
 //!
 //! A maximum depth D keeps the paths with at most D scattering events (s + t - 2 <= D),
 //! the same set the regular tracer renders. Russian roulette ends each subpath after
 //! each scattering event. Roulette does not enter the MIS densities: every strategy
 //! evaluates the same expressions for the same path, so the weights still sum to one.
 
+use super::guide::CameraScatter;
 use super::{Integrator, SampleContext, Splat};
 use crate::film::{Film, Image};
 use crate::geometry::{Ray, SurfacePoint};
@@ -193,8 +196,17 @@ impl Vertex {
             return (f, 0.0, 0.0);
         }
         // Arriving from `w` on the other side, the path sees the other side's BSDF.
-        let pdf_rev = if self.on_own_side(w) { pdf_rev } else { world.bsdf(&self.sp, w).pdf(w, self.wo) };
-        (f, pdf_fwd, pdf_rev)
+        let other = (!self.on_own_side(w)).then(|| world.bsdf(&self.sp, w));
+        let pdf_rev = other.map_or(pdf_rev, |b| b.pdf(w, self.wo));
+        // The camera side samples by the guided mixture: forward on a camera subpath,
+        // backward on a light subpath.
+        let guided = |b: &Bsdf, arrival: Vec3| CameraScatter::new(&world.lights, &self.sp, b, arrival, true);
+        match mode {
+            TransportMode::Radiance => (f, guided(bsdf, self.wo).mix(pdf_fwd, w), pdf_rev),
+            TransportMode::Importance => {
+                (f, pdf_fwd, guided(other.as_ref().unwrap_or(bsdf), w).mix(pdf_rev, self.wo))
+            }
+        }
     }
 }
 
@@ -209,6 +221,13 @@ fn remap0(pdf: f32) -> f32 {
 /// coefficients and index ratio.
 fn bsdf_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
     if v.on_own_side(wp) { bsdf.pdf(wp, wn) } else { world.bsdf(&v.sp, wp).pdf(wp, wn) }
+}
+
+/// Like [`bsdf_pdf`], for the camera side's guided sampling ([`CameraScatter`]).
+fn camera_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
+    let other = (!v.on_own_side(wp)).then(|| world.bsdf(&v.sp, wp));
+    let b = other.as_ref().unwrap_or(bsdf);
+    CameraScatter::new(&world.lights, &v.sp, b, wp, true).pdf(b, wp, wn)
 }
 
 /// Solid-angle density with which a light path leaves emitter point `sp` in unit
@@ -272,16 +291,25 @@ fn random_walk(
             break;
         }
         let (u_lobe, u_dir) = (ctx.rng.uniform(), ctx.rng.uniform2());
-        let Some(s) = bsdf.sample(wo, u_lobe, u_dir, mode) else { break };
+        let sample = match mode {
+            TransportMode::Radiance => {
+                CameraScatter::new(&world.lights, &sp, &bsdf, wo, true).sample(&bsdf, wo, u_lobe, u_dir)
+            }
+            TransportMode::Importance => bsdf.sample(wo, u_lobe, u_dir, mode),
+        };
+        let Some(s) = sample else { break };
         beta *= s.f * (scattering_cosine(&sp, wo, s.wi, mode) / s.pdf);
-        // The density of going back: the successor samples this vertex's predecessor.
+        // The density of going back: the other side samples this vertex's predecessor.
         let pdf_rev = if s.delta {
             path[n].delta = true;
             pdf_dir = 0.0;
             0.0
         } else {
             pdf_dir = s.pdf;
-            bsdf_pdf(world, &path[n], &bsdf, s.wi, wo)
+            match mode {
+                TransportMode::Radiance => bsdf_pdf(world, &path[n], &bsdf, s.wi, wo),
+                TransportMode::Importance => camera_pdf(world, &path[n], &bsdf, s.wi, wo),
+            }
         };
         path[n - 1].pdf_rev = pdf_rev * to_prev;
         if !world.path.survives(&mut beta, || ctx.rng.uniform()) {

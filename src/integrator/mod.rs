@@ -4,6 +4,7 @@
 pub mod backward;
 pub mod bdpt;
 pub mod depository;
+pub mod guide;
 pub mod path;
 
 use crate::geometry::Ray;

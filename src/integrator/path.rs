@@ -1,6 +1,8 @@
 //! Forward path tracing with next-event estimation and multiple importance sampling
-//! (power heuristic) between light sampling and BSDF sampling.
+//! (power heuristic) between light sampling and BSDF sampling, the latter guided
+//! toward mirrors and glass ([`CameraScatter`]).
 
+use super::guide::CameraScatter;
 use super::{Integrator, SampleContext};
 use crate::geometry::Ray;
 use crate::material::TransportMode;
@@ -66,6 +68,8 @@ pub fn trace(
             break;
         }
         let n = bsdf.normal();
+        // Depositories hold the caustics that guided bounces would find.
+        let scatter = CameraScatter::new(&world.lights, &sp, &bsdf, wo, caustics.is_none());
         if !bsdf.is_delta_only() {
             if let Some(c) = caustics {
                 l += beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * c.irradiance(&sp, wo);
@@ -76,14 +80,14 @@ pub fn trace(
                 if f != Rgb::ZERO {
                     ctx.counters.rays += 1;
                     if !world.occluded(&sp, &ls.point) {
-                        let w = power_heuristic(ls.pdf, bsdf.pdf(wo, ls.wi));
+                        let w = power_heuristic(ls.pdf, scatter.pdf(&bsdf, wo, ls.wi));
                         l += beta * f * ls.radiance * (ls.wi.dot(n).abs() * w / ls.pdf);
                     }
                 }
             }
         }
         let (u_lobe, u_dir) = (ctx.rng.uniform(), ctx.rng.uniform2());
-        let Some(s) = bsdf.sample(wo, u_lobe, u_dir, TransportMode::Radiance) else { break };
+        let Some(s) = scatter.sample(&bsdf, wo, u_lobe, u_dir) else { break };
         beta *= s.f * (s.wi.dot(n).abs() / s.pdf);
         caustic_chain = s.delta && seen_non_delta && (caustic_chain || !delta_bounce);
         if !s.delta {

@@ -132,6 +132,17 @@ impl Bsdf {
         self.non_delta_weight() == 0.0
     }
 
+    /// Whether some lobe is a delta lobe (a mirror or a sharp refraction).
+    pub fn has_delta_lobe(&self) -> bool {
+        (self.prob[1] > 0.0 && self.exponent >= DELTA_EXPONENT)
+            || (self.prob[3] > 0.0 && self.trans_exponent >= DELTA_EXPONENT)
+    }
+
+    /// The geometric normal on the side the path arrived from.
+    pub fn geometric_normal(&self) -> Vec3 {
+        self.ng
+    }
+
     fn non_delta_weight(&self) -> f32 {
         let mut w = self.prob[0] + self.prob[2];
         if self.exponent < DELTA_EXPONENT {

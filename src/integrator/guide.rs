@@ -1,0 +1,210 @@
+//! How camera paths leave a surface: by the BSDF's own sampling, mixed with directions
+//! toward the shapes that have a mirror or a refraction (the light's targets, see
+//! [`Lights::target_cones`]).
+//!
+//! A caustic seen on a diffuse surface (light -> glass or mirror -> diffuse -> camera)
+//! is found from the camera side only when the bounce at the diffuse point happens to
+//! go to the glass or mirror, and then on to the light. Sending a share of those
+//! bounces into the cones of the targets finds it far more often. The mixture's density
+//! (one-sample MIS, the balance heuristic) goes into the path's throughput and into
+//! every MIS weight that asks how the camera side samples a direction, so the estimate
+//! keeps its expectation. Only BSDFs without delta lobes are guided: delta directions
+//! have no density to mix.
+
+use crate::geometry::SurfacePoint;
+use crate::light::{Lights, TargetCones};
+use crate::material::{Bsdf, BsdfSample, TransportMode};
+use glam::{Vec2, Vec3};
+
+/// The share of guided bounces at a surface point that sees a target. Measured on
+/// `cornell-spheres.ray` (see docs/integrators.md).
+pub const GUIDED_SHARE: f32 = 0.2;
+
+/// The camera side's direction sampling at one surface vertex, for a path arriving
+/// from `wo`.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraScatter {
+    cones: TargetCones,
+    /// The probability of a guided direction: [`GUIDED_SHARE`] where targets are seen
+    /// and the BSDF has no delta lobe, else 0 (the BSDF's sampling alone).
+    share: f32,
+}
+
+impl CameraScatter {
+    /// Sampling by the BSDF alone.
+    pub const UNGUIDED: CameraScatter = CameraScatter { cones: TargetCones::NONE, share: 0.0 };
+
+    /// The sampling at `sp` of `bsdf`, the BSDF for a path arriving from `wo`; guided
+    /// when `guided` is set.
+    #[inline]
+    pub fn new(lights: &Lights, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3, guided: bool) -> CameraScatter {
+        if !guided || lights.targets.is_empty() || bsdf.has_delta_lobe() {
+            return CameraScatter::UNGUIDED;
+        }
+        let n = if wo.dot(sp.ng) >= 0.0 { sp.ng } else { -sp.ng };
+        let cones = lights.target_cones(sp.p, n);
+        if cones.is_empty() {
+            return CameraScatter::UNGUIDED;
+        }
+        CameraScatter { cones, share: GUIDED_SHARE }
+    }
+
+    /// A direction for the path: `u_lobe` picks a guided direction or the BSDF's lobe,
+    /// `u` places it. The sample's `pdf` is the mixture's density.
+    #[inline]
+    pub fn sample(&self, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
+        if self.share == 0.0 {
+            return bsdf.sample(wo, u_lobe, u, TransportMode::Radiance);
+        }
+        if u_lobe < self.share {
+            let wi = self.cones.sample(u);
+            let f = bsdf.eval(wo, wi, TransportMode::Radiance);
+            let pdf = self.pdf(bsdf, wo, wi);
+            if f == crate::scene::Rgb::ZERO || !(pdf > 0.0) {
+                return None;
+            }
+            let transmitted = wi.dot(bsdf.geometric_normal()) < 0.0;
+            return Some(BsdfSample { wi, f, pdf, delta: false, transmitted });
+        }
+        let u_lobe = ((u_lobe - self.share) / (1.0 - self.share)).min(ONE_MINUS_EPS);
+        let s = bsdf.sample(wo, u_lobe, u, TransportMode::Radiance)?;
+        Some(BsdfSample { pdf: (1.0 - self.share) * s.pdf + self.cones.density(self.share, s.wi), ..s })
+    }
+
+    /// The density (solid angle) with which [`CameraScatter::sample`] picks `wi` other
+    /// than through a delta lobe.
+    #[inline]
+    pub fn pdf(&self, bsdf: &Bsdf, wo: Vec3, wi: Vec3) -> f32 {
+        self.mix(bsdf.pdf(wo, wi), wi)
+    }
+
+    /// The mixture's density for a direction whose BSDF density is `bsdf_pdf`.
+    #[inline]
+    pub fn mix(&self, bsdf_pdf: f32, wi: Vec3) -> f32 {
+        if self.share == 0.0 {
+            return bsdf_pdf;
+        }
+        (1.0 - self.share) * bsdf_pdf + self.cones.density(self.share, wi)
+    }
+}
+
+/// The largest f32 below one.
+const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::light::Target;
+    use crate::sampler::Rng;
+    use crate::sampling::uniform_sphere;
+    use crate::scene::{Material, Rgb, SideCoefficients};
+
+    fn material(diffuse: f32, specular: f32, exponent: f32) -> Material {
+        let side =
+            SideCoefficients { diffuse: Rgb::splat(diffuse), specular: Rgb::splat(specular), exponent };
+        Material {
+            surface: side,
+            emission: Rgb::ZERO,
+            internal: side,
+            transmit_diffuse: Rgb::ZERO,
+            transmit_specular: Rgb::ZERO,
+            transmit_exponent: 0.0,
+            kt: 0.0,
+            ior: 1.5,
+            texture: None,
+        }
+    }
+
+    /// A surface point at the origin facing +z, with a glossy-and-diffuse BSDF (no delta
+    /// lobe), seen from `wo`; two overlapping targets and one half behind the surface.
+    fn setup() -> (Lights, SurfacePoint, Bsdf, Vec3) {
+        let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
+        let wo = Vec3::new(0.6, 0.0, 0.8);
+        let targets = vec![
+            Target { center: Vec3::new(0.3, 0.2, 1.0), radius: 0.3 },
+            Target { center: Vec3::new(0.5, 0.3, 1.1), radius: 0.25 },
+            Target { center: Vec3::new(-1.0, 0.5, 0.0), radius: 0.4 },
+        ];
+        (Lights { targets, ..Lights::default() }, sp, Bsdf::new(&material(0.5, 0.3, 20.0), &[], &sp, wo), wo)
+    }
+
+    /// The mixture's density integrates to the probability that a direction is made
+    /// (the BSDF's own integral, mixed with the cones' one).
+    #[test]
+    fn guided_density_integrates_to_the_bsdf_share_plus_the_cones() {
+        let (lights, sp, bsdf, wo) = setup();
+        let guided = CameraScatter::new(&lights, &sp, &bsdf, wo, true);
+        assert!(guided.share > 0.0, "targets in view guide the bounce");
+        let mut rng = Rng::new(3, 1, 4);
+        let n = 2_000_000;
+        let (mut mix, mut plain) = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let w = uniform_sphere(rng.uniform2());
+            mix += guided.pdf(&bsdf, wo, w) as f64;
+            plain += bsdf.pdf(wo, w) as f64;
+        }
+        let scale = 4.0 * std::f64::consts::PI / n as f64;
+        let (mix, plain) = (mix * scale, plain * scale);
+        let expected = (1.0 - GUIDED_SHARE as f64) * plain + GUIDED_SHARE as f64;
+        assert!((mix - expected).abs() < 0.01, "integral {mix}, expected {expected}");
+    }
+
+    /// Sampled directions follow the density: E[g / pdf] over the samples made is the
+    /// integral of g f |cos| for a smooth g, and each sample's pdf and f are the
+    /// mixture's and the BSDF's.
+    #[test]
+    fn guided_samples_follow_the_mixture_density() {
+        let (lights, sp, bsdf, wo) = setup();
+        let guided = CameraScatter::new(&lights, &sp, &bsdf, wo, true);
+        let g = |w: Vec3| 1.0 + 4.0 * (w.x + w.y).max(0.0) as f64 + if w.z > 0.9 { 3.0 } else { 0.0 };
+        let mut rng = Rng::new(2, 7, 1);
+        let n = 1_000_000;
+        let mut estimate = 0.0f64;
+        let mut guided_hits = 0usize;
+        for _ in 0..n {
+            let Some(s) = guided.sample(&bsdf, wo, rng.uniform(), rng.uniform2()) else { continue };
+            assert!((s.pdf - guided.pdf(&bsdf, wo, s.wi)).abs() <= 1e-4 * s.pdf);
+            let f = bsdf.eval(wo, s.wi, TransportMode::Radiance);
+            assert!((s.f - f).abs().max_element() <= 1e-5);
+            estimate += g(s.wi) * (s.f.x * s.wi.z.abs() / s.pdf) as f64;
+            guided_hits += usize::from(guided.cones.density(1.0, s.wi) > 0.0);
+        }
+        estimate /= n as f64;
+        let mut rng = Rng::new(9, 9, 9);
+        let m = 4_000_000;
+        let mut exact = 0.0f64;
+        for _ in 0..m {
+            let w = uniform_sphere(rng.uniform2());
+            exact += g(w) * (bsdf.eval(wo, w, TransportMode::Radiance).x * w.z.abs()) as f64;
+        }
+        exact *= 4.0 * std::f64::consts::PI / m as f64;
+        assert!((estimate - exact).abs() < 0.01 * exact, "estimate {estimate}, integral {exact}");
+        // At least the guided share lands in the cones.
+        assert!(guided_hits as f64 > GUIDED_SHARE as f64 * n as f64 * 0.95, "{guided_hits} in the cones");
+    }
+
+    /// No guiding without targets in view, for BSDFs with a delta lobe, or when asked
+    /// for none: the BSDF's own sampling, number for number.
+    #[test]
+    fn unguided_cases_are_the_bsdf_itself() {
+        let (lights, sp, bsdf, wo) = setup();
+        let none = Lights::default();
+        let mirror = Bsdf::new(&material(0.2, 0.7, 1e9), &[], &sp, wo);
+        assert!(mirror.has_delta_lobe() && !bsdf.has_delta_lobe());
+        assert_eq!(CameraScatter::new(&none, &sp, &bsdf, wo, true).share, 0.0);
+        assert_eq!(CameraScatter::new(&lights, &sp, &bsdf, wo, false).share, 0.0);
+        assert_eq!(CameraScatter::new(&lights, &sp, &mirror, wo, true).share, 0.0);
+        // Every target wholly behind the surface.
+        let behind = Lights { targets: vec![Target { center: -Vec3::Z, radius: 0.5 }], ..Lights::default() };
+        assert_eq!(CameraScatter::new(&behind, &sp, &bsdf, wo, true).share, 0.0);
+        let plain = CameraScatter::UNGUIDED;
+        let mut rng = Rng::new(1, 1, 1);
+        for _ in 0..1000 {
+            let (u, v) = (rng.uniform(), rng.uniform2());
+            let a = plain.sample(&bsdf, wo, u, v).map(|s| (s.wi, s.pdf));
+            let b = bsdf.sample(wo, u, v, TransportMode::Radiance).map(|s| (s.wi, s.pdf));
+            assert_eq!(a.map(|x| x.0), b.map(|x| x.0));
+            assert_eq!(a.map(|x| x.1), b.map(|x| x.1));
+        }
+    }
+}
