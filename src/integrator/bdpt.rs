@@ -872,6 +872,127 @@ mod tests {
             .collect()
     }
 
+    /// The area densities with which the light side (`light[j]`) and the camera side
+    /// (`camera[j]`) sample each point x_j of a complete path x_0 (on a light) ..
+    /// x_{m-1}, seen from the lens at `lens`, computed from scratch along the path: what
+    /// each strategy's density p_s = prod_{j<s} light[j] prod_{j>=s} camera[j] is made of
+    /// (the lens's own density is common to all and left out).
+    fn path_densities(world: &World, x: &[SurfacePoint], lens: Vec3) -> (Vec<f64>, Vec<f64>) {
+        let m = x.len();
+        let to_area = |from: Vec3, j: usize| {
+            let d = x[j].p - from;
+            f64::from(x[j].ng.dot(d.normalize()).abs() / d.length_squared())
+        };
+        let dir = |a: Vec3, b: Vec3| (b - a).normalize();
+        let mut light = vec![f64::from(light_origin_pdf(&world.lights, &x[0]))];
+        for j in 1..m {
+            let pdf = if j == 1 {
+                emission_pdf(&world.lights, &x[0], dir(x[0].p, x[1].p))
+            } else {
+                let (arrival, toward) = (dir(x[j - 1].p, x[j - 2].p), dir(x[j - 1].p, x[j].p));
+                world.bsdf(&x[j - 1], arrival).pdf(arrival, toward)
+            };
+            light.push(f64::from(pdf) * to_area(x[j - 1].p, j));
+        }
+        let mut camera = vec![0.0; m];
+        for j in (0..m).rev() {
+            let pdf = if j == m - 1 {
+                world.camera.pdf_direction_in_image(dir(lens, x[j].p))
+            } else {
+                let next = if j + 2 < m { x[j + 2].p } else { lens };
+                let (arrival, toward) = (dir(x[j + 1].p, next), dir(x[j + 1].p, x[j].p));
+                let bsdf = world.bsdf(&x[j + 1], arrival);
+                CameraScatter::new(&world.lights, &x[j + 1], &bsdf, arrival, true).pdf(&bsdf, arrival, toward)
+            };
+            let from = if j + 1 < m { x[j + 1].p } else { lens };
+            camera[j] = f64::from(pdf) * to_area(from, j);
+        }
+        (light, camera)
+    }
+
+    /// Every strategy weighs the path it made by densities that each other strategy would
+    /// use for the same path, so that the weights sum to one: checked against the
+    /// power heuristic over densities computed afresh along the whole path, for paths of
+    /// `cornell-spheres.ray` (guided camera bounces, targeted light paths) without delta
+    /// vertices.
+    #[test]
+    fn weights_match_the_power_heuristic_over_the_whole_path() {
+        use crate::sampler::Sampler;
+        let path =
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/cornell-spheres.ray"));
+        let loaded = crate::scene::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let world =
+            World::new(&loaded, 32, 24, crate::world::PathSettings { max_depth: 6, russian_roulette: 0.0 });
+        let rates = StrategyRates::default();
+        let (mut splats, mut counters) = (Vec::new(), super::super::Counters::default());
+        let (mut checked, mut guided) = (0, 0);
+        for sample in 0..1000u64 {
+            let mut rng = Sampler::new(5, sample % 768, sample);
+            let film = Vec2::new(rng.uniform() * 32.0, rng.uniform() * 24.0);
+            let ray = world.camera.generate_ray(film, rng.uniform2());
+            let mut ctx = SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut counters };
+            let (mut camera, mut light) = (Vec::new(), Vec::new());
+            let u_emit = (ctx.rng.uniform(), ctx.rng.uniform2(), ctx.rng.uniform2());
+            camera_subpath(&world, ray, &mut camera, &mut ctx);
+            light_subpath(&world, u_emit, &mut light, &mut ctx);
+            mis_tails(&mut camera, &rates, TransportMode::Radiance);
+            mis_tails(&mut light, &rates, TransportMode::Importance);
+            for t in 1..=camera.len() {
+                for s in 0..=light.len().max(1) {
+                    if s + t < 2 || (s, t) == (1, 1) || s + t > 8 {
+                        continue;
+                    }
+                    let numbers = ctx.rng.clone();
+                    let Some(conn) = connect(&world, &camera, &light, s, t, &mut ctx) else { continue };
+                    if conn.value == Rgb::ZERO
+                        || camera[..t].iter().any(|v| v.delta)
+                        || light[..s.min(light.len())].iter().any(|v| v.delta)
+                    {
+                        continue;
+                    }
+                    // The points the connection chose afresh, from the same numbers.
+                    let mut again = numbers;
+                    let mut x: Vec<SurfacePoint> = if s == 1 {
+                        let (u_light, u_pos) = (again.uniform(), again.uniform2());
+                        let ls = world.lights.sample(&world.geometry, camera[t - 1].p(), u_light, u_pos);
+                        vec![ls.expect("the connection found this light point").point]
+                    } else {
+                        light[..s].iter().map(|v| v.sp).collect()
+                    };
+                    let lens = if t == 1 {
+                        let ls = world.camera.sample_lens_toward(light[s - 1].p(), again.uniform2());
+                        ls.expect("the connection found this lens point").lens
+                    } else {
+                        camera[0].p()
+                    };
+                    x.extend(camera[1..t].iter().rev().map(|v| v.sp));
+                    let (lp, cp) = path_densities(&world, &x, lens);
+                    let m = x.len();
+                    let density = |i: usize| {
+                        let p: f64 = lp[..i].iter().product::<f64>() * cp[i..].iter().product::<f64>();
+                        f64::from(rates.of(i, m + 1 - i)) * p
+                    };
+                    let sum: f64 = (0..=m).filter(|&i| !(i == 1 && m == 1)).map(|i| density(i).powi(2)).sum();
+                    let want = density(s).powi(2) / sum;
+                    let w = f64::from(mis_weight(&rates, &camera, &light, s, t, &conn.rev, conn.qs_fwd));
+                    assert!(
+                        (w - want).abs() <= 2e-3 * want.max(0.05),
+                        "sample {sample}, ({s}, {t}): weight {w}, power heuristic {want}"
+                    );
+                    checked += 1;
+                    // Count the paths where guiding changed some camera-side density.
+                    guided += usize::from((0..m.saturating_sub(1)).any(|j| {
+                        let next = if j + 2 < m { x[j + 2].p } else { lens };
+                        let arrival = (next - x[j + 1].p).normalize();
+                        let bsdf = world.bsdf(&x[j + 1], arrival);
+                        CameraScatter::new(&world.lights, &x[j + 1], &bsdf, arrival, true).is_guided()
+                    }));
+                }
+            }
+        }
+        assert!(checked > 1000 && guided > checked / 4, "{checked} weights checked, {guided} guided");
+    }
+
     #[test]
     fn prefix_sums_give_the_weights_of_the_direct_recurrence() {
         let mut rng = Rng::new(7, 0, 0);

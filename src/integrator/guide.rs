@@ -49,6 +49,11 @@ impl CameraScatter {
         CameraScatter { cones, share: GUIDED_SHARE }
     }
 
+    /// Whether some directions are guided here.
+    pub fn is_guided(&self) -> bool {
+        self.share > 0.0
+    }
+
     /// A direction for the path: `u_lobe` picks a guided direction or the BSDF's lobe,
     /// `u` places it. The sample's `pdf` is the mixture's density.
     #[inline]
