@@ -22,75 +22,81 @@ pub const GUIDED_SHARE: f32 = 0.2;
 
 /// The camera side's direction sampling at one surface vertex, for a path arriving
 /// from `wo`.
+// An enum, so that the unguided case (every vertex of a scene without mirrors or
+// glass) writes a tag rather than the cones' 170 bytes.
 #[derive(Clone, Copy, Debug)]
-pub struct CameraScatter {
-    cones: TargetCones,
-    /// The probability of a guided direction: [`GUIDED_SHARE`] where targets are seen
-    /// and the BSDF has no delta lobe, else 0 (the BSDF's sampling alone).
-    share: f32,
+pub enum CameraScatter {
+    /// By the BSDF alone.
+    Unguided,
+    /// [`GUIDED_SHARE`] of the directions uniform in these cones, the rest by the BSDF.
+    Guided(TargetCones),
 }
 
 impl CameraScatter {
-    /// Sampling by the BSDF alone.
-    pub const UNGUIDED: CameraScatter = CameraScatter { cones: TargetCones::NONE, share: 0.0 };
-
-    /// The sampling at `sp` of `bsdf`, the BSDF for a path arriving from `wo`; guided
-    /// when `guided` is set.
-    #[inline]
+    /// The sampling at `sp` of `bsdf`, the BSDF for a path arriving from `wo`: guided
+    /// when `guided` is set, the BSDF has no delta lobe and a target is in view.
+    #[inline(always)]
     pub fn new(lights: &Lights, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3, guided: bool) -> CameraScatter {
         if !guided || lights.targets.is_empty() || bsdf.has_delta_lobe() {
-            return CameraScatter::UNGUIDED;
+            return CameraScatter::Unguided;
         }
         let n = if wo.dot(sp.ng) >= 0.0 { sp.ng } else { -sp.ng };
         let cones = lights.target_cones(sp.p, n);
-        if cones.is_empty() {
-            return CameraScatter::UNGUIDED;
-        }
-        CameraScatter { cones, share: GUIDED_SHARE }
+        if cones.is_empty() { CameraScatter::Unguided } else { CameraScatter::Guided(cones) }
     }
 
     /// Whether some directions are guided here.
     pub fn is_guided(&self) -> bool {
-        self.share > 0.0
+        matches!(self, CameraScatter::Guided(_))
     }
 
     /// A direction for the path: `u_lobe` picks a guided direction or the BSDF's lobe,
     /// `u` places it. The sample's `pdf` is the mixture's density.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
-        if self.share == 0.0 {
-            return bsdf.sample(wo, u_lobe, u, TransportMode::Radiance);
+        match self {
+            CameraScatter::Unguided => bsdf.sample(wo, u_lobe, u, TransportMode::Radiance),
+            CameraScatter::Guided(cones) => sample_guided(cones, bsdf, wo, u_lobe, u),
         }
-        if u_lobe < self.share {
-            let wi = self.cones.sample(u);
-            let f = bsdf.eval(wo, wi, TransportMode::Radiance);
-            let pdf = self.pdf(bsdf, wo, wi);
-            if f == crate::scene::Rgb::ZERO || !(pdf > 0.0) {
-                return None;
-            }
-            let transmitted = wi.dot(bsdf.geometric_normal()) < 0.0;
-            return Some(BsdfSample { wi, f, pdf, delta: false, transmitted });
-        }
-        let u_lobe = ((u_lobe - self.share) / (1.0 - self.share)).min(ONE_MINUS_EPS);
-        let s = bsdf.sample(wo, u_lobe, u, TransportMode::Radiance)?;
-        Some(BsdfSample { pdf: (1.0 - self.share) * s.pdf + self.cones.density(self.share, s.wi), ..s })
     }
 
     /// The density (solid angle) with which [`CameraScatter::sample`] picks `wi` other
     /// than through a delta lobe.
-    #[inline]
+    #[inline(always)]
     pub fn pdf(&self, bsdf: &Bsdf, wo: Vec3, wi: Vec3) -> f32 {
         self.mix(bsdf.pdf(wo, wi), wi)
     }
 
     /// The mixture's density for a direction whose BSDF density is `bsdf_pdf`.
-    #[inline]
+    #[inline(always)]
     pub fn mix(&self, bsdf_pdf: f32, wi: Vec3) -> f32 {
-        if self.share == 0.0 {
-            return bsdf_pdf;
+        match self {
+            CameraScatter::Unguided => bsdf_pdf,
+            CameraScatter::Guided(cones) => mix(cones, bsdf_pdf, wi),
         }
-        (1.0 - self.share) * bsdf_pdf + self.cones.density(self.share, wi)
     }
+}
+
+fn mix(cones: &TargetCones, bsdf_pdf: f32, wi: Vec3) -> f32 {
+    (1.0 - GUIDED_SHARE) * bsdf_pdf + cones.density(GUIDED_SHARE, wi)
+}
+
+// Out of line: unguided vertices pay only the test of the tag.
+#[inline(never)]
+fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
+    if u_lobe < GUIDED_SHARE {
+        let wi = cones.sample(u);
+        let f = bsdf.eval(wo, wi, TransportMode::Radiance);
+        let pdf = mix(cones, bsdf.pdf(wo, wi), wi);
+        if f == crate::scene::Rgb::ZERO || !(pdf > 0.0) {
+            return None;
+        }
+        let transmitted = wi.dot(bsdf.geometric_normal()) < 0.0;
+        return Some(BsdfSample { wi, f, pdf, delta: false, transmitted });
+    }
+    let u_lobe = ((u_lobe - GUIDED_SHARE) / (1.0 - GUIDED_SHARE)).min(ONE_MINUS_EPS);
+    let s = bsdf.sample(wo, u_lobe, u, TransportMode::Radiance)?;
+    Some(BsdfSample { pdf: mix(cones, s.pdf, s.wi), ..s })
 }
 
 /// The largest f32 below one.
@@ -139,7 +145,7 @@ mod tests {
     fn guided_density_integrates_to_the_bsdf_share_plus_the_cones() {
         let (lights, sp, bsdf, wo) = setup();
         let guided = CameraScatter::new(&lights, &sp, &bsdf, wo, true);
-        assert!(guided.share > 0.0, "targets in view guide the bounce");
+        assert!(guided.is_guided(), "targets in view guide the bounce");
         let mut rng = Rng::new(3, 1, 4);
         let n = 2_000_000;
         let (mut mix, mut plain) = (0.0f64, 0.0f64);
@@ -172,7 +178,7 @@ mod tests {
             let f = bsdf.eval(wo, s.wi, TransportMode::Radiance);
             assert!((s.f - f).abs().max_element() <= 1e-5);
             estimate += g(s.wi) * (s.f.x * s.wi.z.abs() / s.pdf) as f64;
-            guided_hits += usize::from(guided.cones.density(1.0, s.wi) > 0.0);
+            guided_hits += usize::from(guided.mix(0.0, s.wi) > 0.0);
         }
         estimate /= n as f64;
         let mut rng = Rng::new(9, 9, 9);
@@ -196,13 +202,13 @@ mod tests {
         let none = Lights::default();
         let mirror = Bsdf::new(&material(0.2, 0.7, 1e9), &[], &sp, wo);
         assert!(mirror.has_delta_lobe() && !bsdf.has_delta_lobe());
-        assert_eq!(CameraScatter::new(&none, &sp, &bsdf, wo, true).share, 0.0);
-        assert_eq!(CameraScatter::new(&lights, &sp, &bsdf, wo, false).share, 0.0);
-        assert_eq!(CameraScatter::new(&lights, &sp, &mirror, wo, true).share, 0.0);
+        assert_eq!(CameraScatter::new(&none, &sp, &bsdf, wo, true).is_guided(), false);
+        assert_eq!(CameraScatter::new(&lights, &sp, &bsdf, wo, false).is_guided(), false);
+        assert_eq!(CameraScatter::new(&lights, &sp, &mirror, wo, true).is_guided(), false);
         // Every target wholly behind the surface.
         let behind = Lights { targets: vec![Target { center: -Vec3::Z, radius: 0.5 }], ..Lights::default() };
-        assert_eq!(CameraScatter::new(&behind, &sp, &bsdf, wo, true).share, 0.0);
-        let plain = CameraScatter::UNGUIDED;
+        assert_eq!(CameraScatter::new(&behind, &sp, &bsdf, wo, true).is_guided(), false);
+        let plain = CameraScatter::Unguided;
         let mut rng = Rng::new(1, 1, 1);
         for _ in 0..1000 {
             let (u, v) = (rng.uniform(), rng.uniform2());

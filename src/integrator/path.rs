@@ -47,6 +47,8 @@ pub fn trace(
     let mut prev_p = ray.o;
     let mut prev_pdf = 0.0f32;
     let mut bounces = 0u32;
+    // Depositories hold the caustics that guided bounces would find.
+    let guided = caustics.is_none() && !world.lights.targets.is_empty();
     loop {
         ctx.counters.rays += 1;
         let Some(sp) = world.intersect(&ray) else { break };
@@ -68,8 +70,7 @@ pub fn trace(
             break;
         }
         let n = bsdf.normal();
-        // Depositories hold the caustics that guided bounces would find.
-        let scatter = CameraScatter::new(&world.lights, &sp, &bsdf, wo, caustics.is_none());
+        let scatter = CameraScatter::new(&world.lights, &sp, &bsdf, wo, guided);
         if !bsdf.is_delta_only() {
             if let Some(c) = caustics {
                 l += beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * c.irradiance(&sp, wo);
