@@ -202,12 +202,12 @@ mod tests {
         let none = Lights::default();
         let mirror = Bsdf::new(&material(0.2, 0.7, 1e9), &[], &sp, wo);
         assert!(mirror.has_delta_lobe() && !bsdf.has_delta_lobe());
-        assert_eq!(CameraScatter::new(&none, &sp, &bsdf, wo, true).is_guided(), false);
-        assert_eq!(CameraScatter::new(&lights, &sp, &bsdf, wo, false).is_guided(), false);
-        assert_eq!(CameraScatter::new(&lights, &sp, &mirror, wo, true).is_guided(), false);
+        assert!(!CameraScatter::new(&none, &sp, &bsdf, wo, true).is_guided());
+        assert!(!CameraScatter::new(&lights, &sp, &bsdf, wo, false).is_guided());
+        assert!(!CameraScatter::new(&lights, &sp, &mirror, wo, true).is_guided());
         // Every target wholly behind the surface.
         let behind = Lights { targets: vec![Target { center: -Vec3::Z, radius: 0.5 }], ..Lights::default() };
-        assert_eq!(CameraScatter::new(&behind, &sp, &bsdf, wo, true).is_guided(), false);
+        assert!(!CameraScatter::new(&behind, &sp, &bsdf, wo, true).is_guided());
         let plain = CameraScatter::Unguided;
         let mut rng = Rng::new(1, 1, 1);
         for _ in 0..1000 {
