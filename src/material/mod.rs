@@ -201,8 +201,12 @@ impl Bsdf {
     /// The non-delta part of f(wo, wi) (world directions), without the cosine.
     pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb {
         let reflect = wi.dot(self.ng) > 0.0;
-        let lo = self.local_wo(wo);
         let li = self.local(wi);
+        if reflect && self.is_lambertian() {
+            // What the general case gives when only the diffuse lobe has weight.
+            return if li.z <= 0.0 { Rgb::ZERO } else { self.diffuse * FRAC_1_PI };
+        }
+        let lo = self.local_wo(wo);
         if reflect {
             if li.z <= 0.0 {
                 return Rgb::ZERO;
@@ -292,8 +296,26 @@ impl Bsdf {
         }
     }
 
+    /// Cosine sampling of a Lambertian BSDF: the density and value need no other lobe.
+    #[inline(always)]
+    fn sample_lambert(&self, u: Vec2) -> Option<BsdfSample> {
+        let li = sampling::cosine_hemisphere(u);
+        let wi = self.frame.to_world(li);
+        let pdf = li.z * FRAC_1_PI;
+        if wi.dot(self.ng) <= 0.0 || pdf <= 0.0 {
+            return None;
+        }
+        let f = self.diffuse * FRAC_1_PI;
+        Some(BsdfSample { wi, f, pdf, delta: false, transmitted: false })
+    }
+
     /// Samples a direction: `u_lobe` picks the lobe, `u` the direction within it.
     pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+        // A Lambertian BSDF's only lobe needs neither `wo` in its frame nor the lobe
+        // choice (which picks it for every u_lobe < 1).
+        if self.is_lambertian() && u_lobe < 1.0 {
+            return self.sample_lambert(u);
+        }
         let lo = self.local_wo(wo);
         let mut x = u_lobe;
         let mut lobe = 3;
@@ -341,17 +363,6 @@ impl Bsdf {
             Some(BsdfSample { wi, f: weight / li.z.abs(), pdf, delta: true, transmitted })
         };
         match lobe {
-            // The density and value need no other lobe.
-            0 if self.is_lambertian() => {
-                let li = sampling::cosine_hemisphere(u);
-                let wi = self.frame.to_world(li);
-                let pdf = li.z * FRAC_1_PI;
-                if wi.dot(self.ng) <= 0.0 || pdf <= 0.0 {
-                    return None;
-                }
-                let f = self.diffuse * FRAC_1_PI;
-                Some(BsdfSample { wi, f, pdf, delta: false, transmitted: false })
-            }
             0 => non_delta(sampling::cosine_hemisphere(u)),
             1 => {
                 let r = fresnel::reflect(lo);
