@@ -131,7 +131,15 @@ pub fn render_samples(
                         for s in set.iter() {
                             let mut rng = Sampler::of_pixel(&seeds, s);
                             let film = film_position(world, x, y, s, &mut rng);
-                            let ray = world.camera.generate_ray(film, rng.uniform2());
+                            // A pinhole needs no lens point: skipping its dimension keeps
+                            // the later ones where they were.
+                            let u_lens = if world.camera.lens_radius > 0.0 {
+                                rng.uniform2()
+                            } else {
+                                rng.skip(1);
+                                Vec2::ZERO
+                            };
+                            let ray = world.camera.generate_ray(film, u_lens);
                             let mut ctx = SampleContext {
                                 rng: &mut rng,
                                 splats: &mut splats,
