@@ -87,7 +87,14 @@ pub fn trace(
                 }
             }
         }
-        let (u_lobe, u_dir) = (ctx.rng.uniform(), ctx.rng.uniform2());
+        // An unguided Lambertian bounce has no choice to make: its dimension is skipped.
+        let u_lobe = if scatter.is_guided() || !bsdf.is_lambertian() {
+            ctx.rng.uniform()
+        } else {
+            ctx.rng.skip(1);
+            0.0
+        };
+        let u_dir = ctx.rng.uniform2();
         let Some(s) = scatter.sample(&bsdf, wo, u_lobe, u_dir) else { break };
         beta *= s.f * (s.wi.dot(n).abs() / s.pdf);
         caustic_chain = s.delta && seen_non_delta && (caustic_chain || !delta_bounce);

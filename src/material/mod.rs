@@ -154,8 +154,8 @@ impl Bsdf {
         w
     }
 
-    /// Whether diffuse reflection is the only lobe.
-    fn is_lambertian(&self) -> bool {
+    /// Whether diffuse reflection is the only lobe (sampling then ignores `u_lobe`).
+    pub fn is_lambertian(&self) -> bool {
         self.prob[0] == 1.0
     }
 
