@@ -166,12 +166,14 @@ const SOBOL_DIMENSIONS: u32 = 24;
 /// dimension is well stratified over a pixel's samples, and dimensions are decorrelated
 /// (Burley, "Practical Hash-based Owen Scrambling", 2020).
 #[derive(Clone, Debug)]
-pub struct Sampler {
+pub struct Sampler<'a> {
     index: u32,
     /// `index` bit reversed: the first Sobol dimension's point, which the index shuffle
     /// scrambles.
     reversed_index: u32,
-    seeds: PixelSeeds,
+    /// The pixel's seeds, borrowed from the render loop (a copy per sample cost 1% of a
+    /// render's instructions), or owned by a sampler made on its own.
+    seeds: std::borrow::Cow<'a, PixelSeeds>,
     dim: u32,
     rng: Option<Rng>,
 }
@@ -197,16 +199,22 @@ impl PixelSeeds {
     }
 }
 
-impl Sampler {
+impl Sampler<'static> {
     /// The sampler of sample `sample` of pixel `pixel`, for a render seed.
-    pub fn new(seed: u64, pixel: u64, sample: u64) -> Sampler {
-        Sampler::of_pixel(&PixelSeeds::new(seed, pixel), sample)
+    pub fn new(seed: u64, pixel: u64, sample: u64) -> Sampler<'static> {
+        Sampler::with_seeds(std::borrow::Cow::Owned(PixelSeeds::new(seed, pixel)), sample)
+    }
+}
+
+impl<'a> Sampler<'a> {
+    /// The sampler of sample `sample` of the pixel whose seeds are `seeds`.
+    pub fn of_pixel(seeds: &'a PixelSeeds, sample: u64) -> Sampler<'a> {
+        Sampler::with_seeds(std::borrow::Cow::Borrowed(seeds), sample)
     }
 
-    /// The sampler of sample `sample` of the pixel whose seeds are `seeds`.
-    pub fn of_pixel(seeds: &PixelSeeds, sample: u64) -> Sampler {
+    fn with_seeds(seeds: std::borrow::Cow<'a, PixelSeeds>, sample: u64) -> Sampler<'a> {
         let index = sample as u32;
-        Sampler { index, reversed_index: index.reverse_bits(), seeds: seeds.clone(), dim: 0, rng: None }
+        Sampler { index, reversed_index: index.reverse_bits(), seeds, dim: 0, rng: None }
     }
 
     /// The PCG stream for dimensions past the scrambled ones, started on first use

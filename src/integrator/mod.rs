@@ -41,9 +41,9 @@ impl std::ops::AddAssign for Counters {
 
 /// What one camera sample needs besides the world: its random stream, a place for
 /// splats and the counters.
-pub struct SampleContext<'a> {
+pub struct SampleContext<'a, 's> {
     /// This sample's random numbers.
-    pub rng: &'a mut Sampler,
+    pub rng: &'a mut Sampler<'s>,
     /// Splats produced by this sample.
     pub splats: &'a mut Vec<Splat>,
     /// Counters.
