@@ -9,7 +9,7 @@
 use super::ray::{Aabb, Ray};
 use super::shapes::{
     Geometry, Hit, LANES, Prim, RayPre, TrianglePacket, intersect_box, intersect_packet, intersect_sphere,
-    intersect_triangle, packet_occluded,
+    packet_occluded,
 };
 use glam::Vec3;
 
@@ -216,7 +216,7 @@ pub struct Bvh {
     /// The triangles of each leaf, in packets.
     packets: Vec<TrianglePacket>,
     /// The other shapes of each leaf (spheres, boxes), contiguous per leaf.
-    others: Vec<Prim>,
+    others: Vec<Other>,
     /// Shape numbers of `others`.
     other_ids: Vec<u32>,
 }
@@ -263,8 +263,12 @@ impl Bvh {
                             n = 0;
                         }
                     }
-                    other => {
-                        others.push(other);
+                    Prim::Sphere { center, radius } => {
+                        others.push(Other::Sphere { center, radius });
+                        other_ids.push(r.index);
+                    }
+                    Prim::Box(b) => {
+                        others.push(Other::Box(b));
                         other_ids.push(r.index);
                     }
                 }
@@ -387,13 +391,19 @@ impl Bvh {
     }
 }
 
-/// Intersects a sphere or a box (triangles come in packets).
+/// A leaf's shape other than a triangle (triangles come in packets).
+#[derive(Clone, Copy, Debug)]
+enum Other {
+    Sphere { center: Vec3, radius: f32 },
+    Box(Aabb),
+}
+
+/// Intersects a sphere or a box.
 #[inline(always)]
-fn intersect_other(prim: &Prim, ray: &Ray, pre: &RayPre) -> Option<f32> {
-    match prim {
-        Prim::Triangle(p) => intersect_triangle(p, ray, pre).map(|(t, _)| t),
-        Prim::Sphere { center, radius } => intersect_sphere(*center, *radius, ray),
-        Prim::Box(b) => intersect_box(b, ray, pre.inv_d),
+fn intersect_other(other: &Other, ray: &Ray, pre: &RayPre) -> Option<f32> {
+    match other {
+        Other::Sphere { center, radius } => intersect_sphere(*center, *radius, ray),
+        Other::Box(b) => intersect_box(b, ray, pre.inv_d),
     }
 }
 
