@@ -4,11 +4,13 @@
 
 use super::guide::CameraScatter;
 use super::{Integrator, SampleContext};
-use crate::geometry::Ray;
+use crate::geometry::{Ray, SurfacePoint};
+use crate::material::Bsdf;
 use crate::material::TransportMode;
 use crate::sampling::power_heuristic;
 use crate::scene::Rgb;
 use crate::world::World;
+use glam::Vec3;
 
 /// Caustic irradiance stored by a light pass, looked up at non-delta camera vertices
 /// (`#backandreg`).
@@ -27,6 +29,20 @@ impl Integrator for PathTracer<'_> {
     fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb {
         trace(world, ray, ctx, self.caustics)
     }
+}
+
+/// The MIS weight of next-event estimation toward a light point in direction `wi`,
+/// sampled with solid-angle density `light_pdf`, against the vertex's bounce sampling.
+#[inline(always)]
+fn light_sample_weight(scatter: &CameraScatter, bsdf: &Bsdf, wo: Vec3, wi: Vec3, light_pdf: f32) -> f32 {
+    power_heuristic(light_pdf, scatter.pdf(bsdf, wo, wi))
+}
+
+/// The MIS weight of emitter point `sp`, hit in direction `d` by a bounce from `prev_p`
+/// of solid-angle density `bounce_pdf`, against light sampling from `prev_p`.
+#[inline(always)]
+fn bounce_hit_weight(world: &World, prev_p: Vec3, bounce_pdf: f32, sp: &SurfacePoint, d: Vec3) -> f32 {
+    power_heuristic(bounce_pdf, world.lights.pdf(&world.geometry, prev_p, sp, d))
 }
 
 /// One path from the camera.
@@ -58,8 +74,7 @@ pub fn trace(
             if delta_bounce {
                 l += beta * le;
             } else {
-                let light_pdf = world.lights.pdf(&world.geometry, prev_p, &sp, ray.d);
-                l += beta * le * power_heuristic(prev_pdf, light_pdf);
+                l += beta * le * bounce_hit_weight(world, prev_p, prev_pdf, &sp, ray.d);
             }
         }
         if bounces >= max_depth {
@@ -81,7 +96,7 @@ pub fn trace(
                 if f != Rgb::ZERO {
                     ctx.counters.rays += 1;
                     if !world.occluded(&sp, &ls.point) {
-                        let w = power_heuristic(ls.pdf, scatter.pdf(&bsdf, wo, ls.wi));
+                        let w = light_sample_weight(&scatter, &bsdf, wo, ls.wi, ls.pdf);
                         l += beta * f * ls.radiance * (ls.wi.dot(n).abs() * w / ls.pdf);
                     }
                 }
@@ -112,4 +127,49 @@ pub fn trace(
         ray = world.spawn(&sp, s.wi);
     }
     l
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Rng;
+
+    /// Next-event estimation and a bounce that hits the same light point weigh that point
+    /// by the same two densities, so their weights sum to one: checked at diffuse points
+    /// of `cornell-spheres.ray` whose bounces are guided, for light points both in and out
+    /// of the targets' cones.
+    #[test]
+    fn light_and_bounce_weights_sum_to_one() {
+        let path =
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/cornell-spheres.ray"));
+        let loaded = crate::scene::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let world =
+            World::new(&loaded, 32, 24, crate::world::PathSettings { max_depth: 4, russian_roulette: 0.0 });
+        let mut rng = Rng::new(4, 2, 1);
+        let (mut checked, mut in_cones) = (0, 0);
+        for _ in 0..20_000 {
+            let film = glam::Vec2::new(rng.uniform() * 32.0, rng.uniform() * 24.0);
+            let ray = world.camera.generate_ray(film, rng.uniform2());
+            let Some(sp) = world.intersect(&ray) else { continue };
+            let wo = -ray.d;
+            let bsdf = world.bsdf(&sp, wo);
+            let scatter = CameraScatter::new(&world.lights, &sp, &bsdf, wo, true);
+            if !scatter.is_guided() {
+                continue;
+            }
+            let Some(ls) = world.lights.sample(&world.geometry, sp.p, rng.uniform(), rng.uniform2()) else {
+                continue;
+            };
+            let bounce_pdf = scatter.pdf(&bsdf, wo, ls.wi);
+            if bounce_pdf == 0.0 {
+                continue;
+            }
+            let w_light = light_sample_weight(&scatter, &bsdf, wo, ls.wi, ls.pdf);
+            let w_bounce = bounce_hit_weight(&world, sp.p, bounce_pdf, &ls.point, ls.wi);
+            assert!((w_light + w_bounce - 1.0).abs() < 1e-4, "weights {w_light} + {w_bounce}");
+            checked += 1;
+            in_cones += usize::from(scatter.mix(0.0, ls.wi) > 0.0);
+        }
+        assert!(checked > 2000 && in_cones > 100, "{checked} checked, {in_cones} in the cones");
+    }
 }
