@@ -261,20 +261,8 @@ impl Lights {
         pick * dist2 / (cos_l * light.area)
     }
 
-    /// Samples a light, a point on it by area and a cosine-distributed direction.
-    pub fn sample_emission(
-        &self,
-        geo: &Geometry,
-        u_choice: f32,
-        u_pos: Vec2,
-        u_dir: Vec2,
-    ) -> Option<EmissionSample> {
-        let (li, pick) = self.choice.sample(u_choice)?;
-        Some(self.sample_emission_of(geo, li, pick, u_pos, u_dir))
-    }
-
-    /// Like [`Lights::sample_emission`], with the direction drawn by
-    /// [`Lights::sample_targeted_direction`].
+    /// Samples a light by power, a point on it by area and a direction by
+    /// [`Lights::sample_targeted_direction`] (the bidirectional tracer's light paths).
     pub fn sample_targeted_emission(
         &self,
         geo: &Geometry,
@@ -296,7 +284,8 @@ impl Lights {
         })
     }
 
-    /// Like [`Lights::sample_emission`] for a given light chosen with probability `pick`.
+    /// For light `li`, chosen with probability `pick`: a point on it by area and a
+    /// cosine-distributed direction (the backward tracer's light paths).
     pub fn sample_emission_of(
         &self,
         geo: &Geometry,
