@@ -8,7 +8,7 @@
 
 use crate::geometry::shapes::intersect_sphere;
 use crate::geometry::{Geometry, Prim, Ray, SurfacePoint};
-use crate::sampling::{self, Distribution1D, Frame};
+use crate::sampling::{self, Distribution1D, Frame, ONE_MINUS_EPS};
 use crate::scene::{Material, Rgb};
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, PI};
@@ -392,9 +392,6 @@ impl Lights {
         (1.0 - TARGETED_SHARE) * cosine + tc.density(TARGETED_SHARE, w)
     }
 }
-
-/// The largest f32 below one.
-const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
 
 #[cfg(test)]
 mod tests {

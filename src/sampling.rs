@@ -40,6 +40,10 @@ pub fn sin_cos_quarter(x: f32) -> (f32, f32) {
     (sin, cos)
 }
 
+/// The largest f32 below one: where a uniform number rescaled from part of [0, 1) is
+/// clamped, so that it stays in [0, 1).
+pub const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
+
 /// Cosine-weighted direction about +z; density cos(theta) / pi.
 pub fn cosine_hemisphere(u: Vec2) -> Vec3 {
     let d = concentric_disk(u);

@@ -14,6 +14,7 @@
 use crate::geometry::SurfacePoint;
 use crate::light::{Lights, TargetCones};
 use crate::material::{Bsdf, BsdfSample, TransportMode};
+use crate::sampling::ONE_MINUS_EPS;
 use glam::{Vec2, Vec3};
 
 /// The share of guided bounces at a surface point that sees a target. Measured on
@@ -98,9 +99,6 @@ fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec
     let s = bsdf.sample(wo, u_lobe, u, TransportMode::Radiance)?;
     Some(BsdfSample { pdf: mix(cones, s.pdf, s.wi), ..s })
 }
-
-/// The largest f32 below one.
-const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
 
 #[cfg(test)]
 mod tests {
