@@ -183,6 +183,13 @@ impl Vertex {
         (w.dot(ng) >= 0.0) == (self.wo.dot(ng) >= 0.0)
     }
 
+    /// The BSDF that a path arriving here from `w` sees, or None when `w` is on this
+    /// vertex's own side (its BSDF then serves): from the other side, a path sees the
+    /// other side's coefficients and index ratio.
+    fn other_side_bsdf(&self, world: &World, w: Vec3) -> Option<Bsdf> {
+        (!self.on_own_side(w)).then(|| world.bsdf(&self.sp, w))
+    }
+
     /// For a connection leaving surface vertex `self` in unit direction `w`: f(wo, w)
     /// |cos| (the BSDF with the cosine that the transport equation pairs with it, see
     /// [`scattering_cosine`]), and the solid-angle densities with which the BSDF samples
@@ -195,8 +202,7 @@ impl Vertex {
         if f == Rgb::ZERO {
             return (f, 0.0, 0.0);
         }
-        // Arriving from `w` on the other side, the path sees the other side's BSDF.
-        let other = (!self.on_own_side(w)).then(|| world.bsdf(&self.sp, w));
+        let other = self.other_side_bsdf(world, w);
         let pdf_rev = other.map_or(pdf_rev, |b| b.pdf(w, self.wo));
         // The camera side samples by the guided mixture: forward on a camera subpath,
         // backward on a light subpath.
@@ -215,17 +221,15 @@ fn remap0(pdf: f32) -> f32 {
     if pdf != 0.0 { pdf } else { 1.0 }
 }
 
-/// Density (solid angle) with which the BSDF at surface vertex `v`, for a path
-/// arriving from `wp`, samples `wn`. The vertex's BSDF was made for its own subpath's
-/// arrival side; a path that arrives from the other side sees the other side's
-/// coefficients and index ratio.
+/// Density (solid angle) with which the BSDF at surface vertex `v` (`bsdf`, made for
+/// its own subpath's side), for a path arriving from `wp`, samples `wn`.
 fn bsdf_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
-    if v.on_own_side(wp) { bsdf.pdf(wp, wn) } else { world.bsdf(&v.sp, wp).pdf(wp, wn) }
+    v.other_side_bsdf(world, wp).as_ref().unwrap_or(bsdf).pdf(wp, wn)
 }
 
 /// Like [`bsdf_pdf`], for the camera side's guided sampling ([`CameraScatter`]).
 fn camera_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
-    let other = (!v.on_own_side(wp)).then(|| world.bsdf(&v.sp, wp));
+    let other = v.other_side_bsdf(world, wp);
     let b = other.as_ref().unwrap_or(bsdf);
     CameraScatter::new(&world.lights, &v.sp, b, wp, true).pdf(b, wp, wn)
 }
