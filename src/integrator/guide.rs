@@ -51,6 +51,13 @@ impl CameraScatter {
         matches!(self, CameraScatter::Guided(_))
     }
 
+    /// Whether [`CameraScatter::sample`] uses its `u_lobe`: not for an unguided
+    /// Lambertian BSDF, which has no choice to make (its caller may skip the number).
+    #[inline(always)]
+    pub fn uses_lobe_number(&self, bsdf: &Bsdf) -> bool {
+        self.is_guided() || !bsdf.is_lambertian()
+    }
+
     /// A direction for the path: `u_lobe` picks a guided direction or the BSDF's lobe,
     /// `u` places it. The sample's `pdf` is the mixture's density.
     #[inline(always)]
@@ -206,6 +213,19 @@ mod tests {
         // Every target wholly behind the surface.
         let behind = Lights { targets: vec![Target { center: -Vec3::Z, radius: 0.5 }], ..Lights::default() };
         assert!(!CameraScatter::new(&behind, &sp, &bsdf, wo, true).is_guided());
+        // Where no lobe number is used, none changes the sample (callers skip it).
+        let lambert = Bsdf::new(&material(0.7, 0.0, 1.0), &[], &sp, wo);
+        assert!(!CameraScatter::Unguided.uses_lobe_number(&lambert));
+        assert!(CameraScatter::Unguided.uses_lobe_number(&bsdf));
+        assert!(CameraScatter::new(&lights, &sp, &lambert, wo, true).uses_lobe_number(&lambert));
+        let mut rng = Rng::new(8, 8, 8);
+        for _ in 0..1000 {
+            let (u, v) = (rng.uniform(), rng.uniform2());
+            let a = CameraScatter::Unguided.sample(&lambert, wo, u, v).map(|s| (s.wi, s.pdf));
+            let b = CameraScatter::Unguided.sample(&lambert, wo, 0.0, v).map(|s| (s.wi, s.pdf));
+            assert_eq!(a.map(|x| x.0), b.map(|x| x.0));
+            assert_eq!(a.map(|x| x.1), b.map(|x| x.1));
+        }
         let plain = CameraScatter::Unguided;
         let mut rng = Rng::new(1, 1, 1);
         for _ in 0..1000 {

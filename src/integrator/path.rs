@@ -5,8 +5,7 @@
 use super::guide::CameraScatter;
 use super::{Integrator, SampleContext};
 use crate::geometry::{Ray, SurfacePoint};
-use crate::material::Bsdf;
-use crate::material::TransportMode;
+use crate::material::{Bsdf, TransportMode};
 use crate::sampling::power_heuristic;
 use crate::scene::Rgb;
 use crate::world::World;
@@ -102,8 +101,8 @@ pub fn trace(
                 }
             }
         }
-        // An unguided Lambertian bounce has no choice to make: its dimension is skipped.
-        let u_lobe = if scatter.is_guided() || !bsdf.is_lambertian() {
+        // A bounce without a choice to make skips its dimension.
+        let u_lobe = if scatter.uses_lobe_number(&bsdf) {
             ctx.rng.uniform()
         } else {
             ctx.rng.skip(1);
