@@ -154,6 +154,15 @@ impl World {
         }
     }
 
+    /// The world of `tests/data/<file>` at `width x height`, with at most `max_depth`
+    /// scattering events and no roulette (for the library's tests).
+    #[cfg(test)]
+    pub(crate) fn of_test_scene(file: &str, width: u32, height: u32, max_depth: u32) -> World {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(file);
+        let loaded = crate::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        World::new(&loaded, width, height, PathSettings { max_depth, russian_roulette: 0.0 })
+    }
+
     /// Radiance emitted at `sp` toward `w`.
     pub fn emitted(&self, sp: &SurfacePoint, w: Vec3) -> Rgb {
         self.lights.emitted(sp, w)

@@ -922,11 +922,7 @@ mod tests {
     #[test]
     fn weights_match_the_power_heuristic_over_the_whole_path() {
         use crate::sampler::Sampler;
-        let path =
-            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/cornell-spheres.ray"));
-        let loaded = crate::scene::load(path).unwrap_or_else(|e| panic!("{e}"));
-        let world =
-            World::new(&loaded, 32, 24, crate::world::PathSettings { max_depth: 6, russian_roulette: 0.0 });
+        let world = World::of_test_scene("cornell-spheres.ray", 32, 24, 6);
         let rates = StrategyRates::default();
         let (mut splats, mut counters) = (Vec::new(), super::super::Counters::default());
         let (mut checked, mut guided) = (0, 0);

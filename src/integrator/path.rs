@@ -139,11 +139,7 @@ mod tests {
     /// of the targets' cones.
     #[test]
     fn light_and_bounce_weights_sum_to_one() {
-        let path =
-            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/cornell-spheres.ray"));
-        let loaded = crate::scene::load(path).unwrap_or_else(|e| panic!("{e}"));
-        let world =
-            World::new(&loaded, 32, 24, crate::world::PathSettings { max_depth: 4, russian_roulette: 0.0 });
+        let world = World::of_test_scene("cornell-spheres.ray", 32, 24, 4);
         let mut rng = Rng::new(4, 2, 1);
         let (mut checked, mut in_cones) = (0, 0);
         for _ in 0..20_000 {
