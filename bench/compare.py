@@ -2,7 +2,7 @@
 
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
-           [--mitsuba-only] [--json OUT] [--keep DIR]
+           [--mitsuba-only] [--mitsuba-scalar] [--json OUT] [--keep DIR]
 
 Both renderers trace paths of at most 8 scattering events without russian roulette, so both
 converge to the same image as the reference; efficiency = 1 / (relMSE * seconds) then says
@@ -81,11 +81,11 @@ def mitsuba_env(tmp):
     return env
 
 
-def render_mitsuba(scene, spp, tmp):
+def render_mitsuba(scene, spp, tmp, variant='llvm_ad_rgb'):
     out = os.path.join(tmp, 'mitsuba.pfm')
     # --warmup renders once first, so "seconds" leaves out the JIT compilation.
     stdout = run([sys.executable, os.path.join(SHARED, 'tools', 'ray2mi.py'), scene, out,
-                  '--spp', str(spp), '--variant', 'llvm_ad_rgb', '--max-depth', str(MAX_DEPTH),
+                  '--spp', str(spp), '--variant', variant, '--max-depth', str(MAX_DEPTH),
                   '--rr-depth', '1000', '--warmup'], env=mitsuba_env(tmp))
     try:
         # Mitsuba logs warnings to stdout too, in colour codes that may end on the JSON
@@ -161,6 +161,8 @@ def main():
                     help='our integrators to try on SCENE (default: %s)' % DEFAULT_INTEGRATORS)
     ap.add_argument('--rayfile', default=os.path.join(ROOT, 'target', 'release', 'rayfile'))
     ap.add_argument('--mitsuba-only', action='store_true', help='skip our renderer')
+    ap.add_argument('--mitsuba-scalar', action='store_true',
+                    help="also render with Mitsuba's scalar_rgb variant (one path at a time, as ours)")
     ap.add_argument('--json', metavar='OUT', help='write the results as JSON')
     ap.add_argument('--keep', metavar='DIR', help='write each render to DIR/SCENE-RENDERER.pfm')
     args = ap.parse_args()
@@ -180,6 +182,8 @@ def main():
         for name in args.scenes:
             scene, ref = scene_path(name), read_pfm(ref_path(name))
             runs = [('mitsuba', render_mitsuba, (scene, args.spp, tmp))]
+            if args.mitsuba_scalar:
+                runs.append(('mitsuba/scalar', render_mitsuba, (scene, args.spp, tmp, 'scalar_rgb')))
             if not args.mitsuba_only:
                 runs += [('ours/' + i, render_ours, (args.rayfile, scene, args.spp, i, tmp))
                          for i in integrators.get(name, ['regular'])]
