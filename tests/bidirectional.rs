@@ -239,6 +239,16 @@ fn each_unweighted_strategy_converges_alone_on_a_glossy_scene_with_a_lens() {
 }
 
 #[test]
+fn each_unweighted_strategy_converges_alone_through_glossy_glass() {
+    // A broad glossy refraction lobe (exponent 10): light paths carry its adjoint, the
+    // lobe about the refraction of the other direction. Carrying the lobe itself made
+    // (s=2, t=2) 74% too bright here.
+    const GLOSSY_GLASS: &str = "#material 0 0 0 0 0 0 0  0 0 0  0 0 0 0 0 0 0  0 0 0 1 1 1 10  1 1.5 -1";
+    let loaded = floating_sphere("bd-unweighted-glossy-glass", GLOSSY_GLASS, false, "");
+    check_unweighted_strategies("glossy glass", &loaded);
+}
+
+#[test]
 fn strategy_images_sum_to_the_image() {
     let loaded = load("cornell-spheres.ray");
     let (img, images, spp) = render_strategies(&loaded, (48, 36), 1, 6, true, StrategyRates::default());

@@ -203,7 +203,7 @@ impl Vertex {
             return (f, 0.0, 0.0);
         }
         let other = self.other_side_bsdf(world, w);
-        let pdf_rev = other.map_or(pdf_rev, |b| b.pdf(w, self.wo));
+        let pdf_rev = other.map_or(pdf_rev, |b| b.pdf(w, self.wo, mode.reverse()));
         // The camera side samples by the guided mixture: forward on a camera subpath,
         // backward on a light subpath.
         let guided = |b: &Bsdf, arrival: Vec3| CameraScatter::new(&world.lights, &self.sp, b, arrival, true);
@@ -221,13 +221,13 @@ fn remap0(pdf: f32) -> f32 {
     if pdf != 0.0 { pdf } else { 1.0 }
 }
 
-/// Density (solid angle) with which the BSDF at surface vertex `v` (`bsdf`, made for
-/// its own subpath's side), for a path arriving from `wp`, samples `wn`.
-fn bsdf_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
-    v.other_side_bsdf(world, wp).as_ref().unwrap_or(bsdf).pdf(wp, wn)
+/// Density (solid angle) with which a light path at surface vertex `v`, arriving from
+/// `wp`, samples `wn` (`bsdf` is the vertex's BSDF, made for its own subpath's side).
+fn light_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
+    v.other_side_bsdf(world, wp).as_ref().unwrap_or(bsdf).pdf(wp, wn, TransportMode::Importance)
 }
 
-/// Like [`bsdf_pdf`], for the camera side's guided sampling ([`CameraScatter`]).
+/// Like [`light_pdf`], for a camera path and its guided sampling ([`CameraScatter`]).
 fn camera_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
     let other = v.other_side_bsdf(world, wp);
     let b = other.as_ref().unwrap_or(bsdf);
@@ -311,7 +311,7 @@ fn random_walk(
         } else {
             pdf_dir = s.pdf;
             match mode {
-                TransportMode::Radiance => bsdf_pdf(world, &path[n], &bsdf, s.wi, wo),
+                TransportMode::Radiance => light_pdf(world, &path[n], &bsdf, s.wi, wo),
                 TransportMode::Importance => camera_pdf(world, &path[n], &bsdf, s.wi, wo),
             }
         };
@@ -894,7 +894,7 @@ mod tests {
                 emission_pdf(&world.lights, &x[0], dir(x[0].p, x[1].p))
             } else {
                 let (arrival, toward) = (dir(x[j - 1].p, x[j - 2].p), dir(x[j - 1].p, x[j].p));
-                world.bsdf(&x[j - 1], arrival).pdf(arrival, toward)
+                world.bsdf(&x[j - 1], arrival).pdf(arrival, toward, TransportMode::Importance)
             };
             light.push(f64::from(pdf) * to_area(x[j - 1].p, j));
         }
@@ -921,11 +921,62 @@ mod tests {
     /// vertices.
     #[test]
     fn weights_match_the_power_heuristic_over_the_whole_path() {
-        use crate::sampler::Sampler;
         let world = World::of_test_scene("cornell-spheres.ray", 32, 24, 6);
+        // Count the paths where guiding changed some camera-side density.
+        let (weights, guided) = weights_along_paths(&world, |x, lens| {
+            let m = x.len();
+            (0..m.saturating_sub(1)).any(|j| {
+                let next = if j + 2 < m { x[j + 2].p } else { lens };
+                let arrival = (next - x[j + 1].p).normalize();
+                let bsdf = world.bsdf(&x[j + 1], arrival);
+                CameraScatter::new(&world.lights, &x[j + 1], &bsdf, arrival, true).is_guided()
+            })
+        });
+        for (deviation, what) in &weights {
+            assert!(*deviation <= 2e-3, "{what}");
+        }
+        let checked = weights.len();
+        assert!(checked > 1000 && guided > checked / 4, "{checked} weights checked, {guided} guided");
+    }
+
+    /// The same through glossy glass, whose refraction lobe light paths sample about
+    /// another axis than camera paths do, with other densities. The tracer's rays leave
+    /// from origins moved about 4e-5 off their surfaces, which the path rebuilt here
+    /// from its vertices does not know; on a Phong lobe of exponent n a direction that
+    /// much off moves a density by about n tan(alpha) 4e-5 / d, a few tenths of a
+    /// percent on short segments. So nearly every weight must match as closely as on
+    /// the other scene, and all within 3%. Densities of the wrong transport mode are
+    /// off by factors (with glossy refraction sampled one way in both modes, weights
+    /// of 1e-4 stood against 0.3).
+    #[test]
+    fn weights_match_the_power_heuristic_through_glossy_glass() {
+        let world = World::of_test_scene("glossy-glass.ray", 32, 24, 6);
+        // Count the paths that cross the glass.
+        let (weights, crossing) = weights_along_paths(&world, |x, _| {
+            x.windows(2).any(|w| world.material(&w[0]).kt > 0.0 && (w[1].p - w[0].p).dot(w[0].ng) < 0.0)
+        });
+        let close = weights.iter().filter(|(deviation, _)| *deviation <= 2e-3).count();
+        for (deviation, what) in &weights {
+            assert!(*deviation <= 3e-2, "{what}");
+        }
+        let checked = weights.len();
+        assert!(close as f64 >= 0.99 * checked as f64, "{close} of {checked} weights within 2e-3");
+        assert!(checked > 1000 && crossing > checked / 10, "{checked} weights checked, {crossing} crossing");
+    }
+
+    /// The weight of every strategy of 1000 samples' subpaths of `world` against the
+    /// power heuristic, as [`weights_match_the_power_heuristic_over_the_whole_path`]
+    /// says: for each, the deviation |w - w_ph| / max(w_ph, 0.05) and a description;
+    /// also for how many of their paths (x_0 on a light .. x_{m-1}, and the lens point)
+    /// `count` held.
+    fn weights_along_paths(
+        world: &World,
+        count: impl Fn(&[SurfacePoint], Vec3) -> bool,
+    ) -> (Vec<(f64, String)>, usize) {
+        use crate::sampler::Sampler;
         let rates = StrategyRates::default();
         let (mut splats, mut counters) = (Vec::new(), super::super::Counters::default());
-        let (mut checked, mut guided) = (0, 0);
+        let (mut checked, mut counted) = (Vec::new(), 0);
         for sample in 0..1000u64 {
             let mut rng = Sampler::new(5, sample % 768, sample);
             let film = Vec2::new(rng.uniform() * 32.0, rng.uniform() * 24.0);
@@ -933,8 +984,8 @@ mod tests {
             let mut ctx = SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut counters };
             let (mut camera, mut light) = (Vec::new(), Vec::new());
             let u_emit = (ctx.rng.uniform(), ctx.rng.uniform2(), ctx.rng.uniform2());
-            camera_subpath(&world, ray, &mut camera, &mut ctx);
-            light_subpath(&world, u_emit, &mut light, &mut ctx);
+            camera_subpath(world, ray, &mut camera, &mut ctx);
+            light_subpath(world, u_emit, &mut light, &mut ctx);
             mis_tails(&mut camera, &rates, TransportMode::Radiance);
             mis_tails(&mut light, &rates, TransportMode::Importance);
             for t in 1..=camera.len() {
@@ -943,7 +994,7 @@ mod tests {
                         continue;
                     }
                     let numbers = ctx.rng.clone();
-                    let Some(conn) = connect(&world, &camera, &light, s, t, &mut ctx) else { continue };
+                    let Some(conn) = connect(world, &camera, &light, s, t, &mut ctx) else { continue };
                     if conn.value == Rgb::ZERO
                         || camera[..t].iter().any(|v| v.delta)
                         || light[..s.min(light.len())].iter().any(|v| v.delta)
@@ -966,7 +1017,7 @@ mod tests {
                         camera[0].p()
                     };
                     x.extend(camera[1..t].iter().rev().map(|v| v.sp));
-                    let (lp, cp) = path_densities(&world, &x, lens);
+                    let (lp, cp) = path_densities(world, &x, lens);
                     let m = x.len();
                     let density = |i: usize| {
                         let p: f64 = lp[..i].iter().product::<f64>() * cp[i..].iter().product::<f64>();
@@ -975,22 +1026,15 @@ mod tests {
                     let sum: f64 = (0..=m).filter(|&i| !(i == 1 && m == 1)).map(|i| density(i).powi(2)).sum();
                     let want = density(s).powi(2) / sum;
                     let w = f64::from(mis_weight(&rates, &camera, &light, s, t, &conn.rev, conn.qs_fwd));
-                    assert!(
-                        (w - want).abs() <= 2e-3 * want.max(0.05),
-                        "sample {sample}, ({s}, {t}): weight {w}, power heuristic {want}"
-                    );
-                    checked += 1;
-                    // Count the paths where guiding changed some camera-side density.
-                    guided += usize::from((0..m.saturating_sub(1)).any(|j| {
-                        let next = if j + 2 < m { x[j + 2].p } else { lens };
-                        let arrival = (next - x[j + 1].p).normalize();
-                        let bsdf = world.bsdf(&x[j + 1], arrival);
-                        CameraScatter::new(&world.lights, &x[j + 1], &bsdf, arrival, true).is_guided()
-                    }));
+                    checked.push((
+                        (w - want).abs() / want.max(0.05),
+                        format!("sample {sample}, ({s}, {t}): weight {w}, power heuristic {want}"),
+                    ));
+                    counted += usize::from(count(&x, lens));
                 }
             }
         }
-        assert!(checked > 1000 && guided > checked / 4, "{checked} weights checked, {guided} guided");
+        (checked, counted)
     }
 
     #[test]

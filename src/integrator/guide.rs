@@ -72,7 +72,7 @@ impl CameraScatter {
     /// than through a delta lobe.
     #[inline(always)]
     pub fn pdf(&self, bsdf: &Bsdf, wo: Vec3, wi: Vec3) -> f32 {
-        self.mix(bsdf.pdf(wo, wi), wi)
+        self.mix(bsdf.pdf(wo, wi, TransportMode::Radiance), wi)
     }
 
     /// The mixture's density for a direction whose BSDF density is `bsdf_pdf`.
@@ -95,7 +95,7 @@ fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec
     if u_lobe < GUIDED_SHARE {
         let wi = cones.sample(u);
         let f = bsdf.eval(wo, wi, TransportMode::Radiance);
-        let pdf = mix(cones, bsdf.pdf(wo, wi), wi);
+        let pdf = mix(cones, bsdf.pdf(wo, wi, TransportMode::Radiance), wi);
         if f == crate::scene::Rgb::ZERO || !(pdf > 0.0) {
             return None;
         }
@@ -157,7 +157,7 @@ mod tests {
         for _ in 0..n {
             let w = uniform_sphere(rng.uniform2());
             mix += guided.pdf(&bsdf, wo, w) as f64;
-            plain += bsdf.pdf(wo, w) as f64;
+            plain += bsdf.pdf(wo, w, TransportMode::Radiance) as f64;
         }
         let scale = 4.0 * std::f64::consts::PI / n as f64;
         let (mix, plain) = (mix * scale, plain * scale);

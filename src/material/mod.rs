@@ -33,6 +33,16 @@ pub enum TransportMode {
     Importance,
 }
 
+impl TransportMode {
+    /// The mode of the paths that go the other way.
+    pub fn reverse(self) -> TransportMode {
+        match self {
+            TransportMode::Radiance => TransportMode::Importance,
+            TransportMode::Importance => TransportMode::Radiance,
+        }
+    }
+}
+
 /// A sampled direction.
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfSample {
@@ -198,6 +208,51 @@ impl Bsdf {
         }
     }
 
+    /// The refraction of local `li` (below the surface) back to this side: the axis of
+    /// the glossy refraction lobe of the other side's BSDF for a path arriving from
+    /// `li`; None where that side reflects `li` totally.
+    fn refract_back(&self, li: Vec3) -> Option<Vec3> {
+        fresnel::refract(Vec3::new(li.x, li.y, -li.z), 1.0 / self.eta).map(|t| Vec3::new(t.x, t.y, -t.z))
+    }
+
+    /// The probability that sampling the glossy dielectric lobe for a path arriving from
+    /// local `lo` reflects, and the refracted direction of `lo` (None: total internal
+    /// reflection). For radiance it is the Fresnel reflectance of `lo`, the lobe's own
+    /// split. The adjoint BSDF that importance carries splits by the reflectance of the
+    /// other direction, and transmits even where `lo` is totally reflected, so its
+    /// choice stays inside [0.1, 0.9]: both halves keep bounded weights.
+    fn glossy_reflect_share(&self, lo: Vec3, mode: TransportMode) -> (f32, Option<Vec3>) {
+        let (fr, t) = self.dielectric(lo);
+        match mode {
+            TransportMode::Radiance => (fr, t),
+            TransportMode::Importance => (fr.clamp(0.1, 0.9), t),
+        }
+    }
+
+    /// The glossy refraction lobe's value for local `lo` above and `li` below the
+    /// surface, per unit of `trans_specular`. Radiance: (1 - F(lo)) Phong(li . T(lo)) /
+    /// eta^2, with T the refraction. The Phong lobe about the refracted direction is not
+    /// reciprocal, so importance carries the adjoint, the other side's radiance BSDF with
+    /// the directions swapped: (1 - F'(li)) Phong(lo . T'(li)) eta^2, with F', T' and
+    /// 1 / eta that side's reflectance, refraction and index ratio.
+    fn glossy_transmission(&self, lo: Vec3, li: Vec3, mode: TransportMode) -> f32 {
+        match mode {
+            TransportMode::Radiance => match self.dielectric(lo) {
+                (fr, Some(t)) => {
+                    (1.0 - fr) * phong(li.dot(t), self.trans_exponent) * self.transmit_scale(mode)
+                }
+                (_, None) => 0.0,
+            },
+            TransportMode::Importance => match self.refract_back(li) {
+                Some(t) => {
+                    let fr = fresnel::dielectric(-li.z, 1.0 / self.eta);
+                    (1.0 - fr) * phong(lo.dot(t), self.trans_exponent) * (self.eta * self.eta)
+                }
+                None => 0.0,
+            },
+        }
+    }
+
     /// The non-delta part of f(wo, wi) (world directions), without the cosine.
     pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb {
         let reflect = wi.dot(self.ng) > 0.0;
@@ -217,7 +272,11 @@ impl Bsdf {
                 f += self.specular * phong(cos_a, self.exponent);
             }
             if self.trans_exponent < DELTA_EXPONENT && self.prob[3] > 0.0 {
-                let (fr, _) = self.dielectric(lo);
+                // Importance carries the adjoint f(wi, wo): the reflectance is that of wi.
+                let fr = match mode {
+                    TransportMode::Radiance => self.dielectric(lo).0,
+                    TransportMode::Importance => fresnel::dielectric(li.z, self.eta),
+                };
                 f += self.trans_specular * (fr * phong(cos_a, self.trans_exponent));
             }
             f
@@ -227,19 +286,16 @@ impl Bsdf {
             }
             let mut f = self.trans_diffuse * FRAC_1_PI;
             if self.trans_exponent < DELTA_EXPONENT && self.prob[3] > 0.0 {
-                let (fr, t) = self.dielectric(lo);
-                if let Some(t) = t {
-                    f += self.trans_specular
-                        * ((1.0 - fr) * phong(li.dot(t), self.trans_exponent) * self.transmit_scale(mode));
-                }
+                f += self.trans_specular * self.glossy_transmission(lo, li, mode);
             }
             f
         }
     }
 
     /// [`Bsdf::eval`] toward `wi` together with the densities of sampling `wi` from `wo`
-    /// and `wo` from `wi` (both [`Bsdf::pdf`], as this side's BSDF gives them), as a
-    /// connection between two subpaths needs them; a Lambertian BSDF shares the work.
+    /// in `mode` and `wo` from `wi` in the reverse mode (both [`Bsdf::pdf`], as this
+    /// side's BSDF gives them), as a connection between two subpaths needs them; a
+    /// Lambertian BSDF shares the work.
     pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32, f32) {
         if self.is_lambertian() {
             let cos_i = wi.dot(self.frame.n);
@@ -250,11 +306,12 @@ impl Bsdf {
             let pdf_rev = if wo.dot(self.ng) > 0.0 && cos_o > 0.0 { cos_o * FRAC_1_PI } else { 0.0 };
             return (self.diffuse * FRAC_1_PI, cos_i * FRAC_1_PI, pdf_rev);
         }
-        (self.eval(wo, wi, mode), self.pdf(wo, wi), self.pdf(wi, wo))
+        (self.eval(wo, wi, mode), self.pdf(wo, wi, mode), self.pdf(wi, wo, mode.reverse()))
     }
 
-    /// Density with which [`Bsdf::sample`] picks `wi` through a non-delta lobe.
-    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+    /// Density with which [`Bsdf::sample`] in `mode` picks `wi` through a non-delta lobe.
+    /// Only the glossy refraction lobe samples differently per mode.
+    pub fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
         let reflect = wi.dot(self.ng) > 0.0;
         let li = self.local(wi);
         if self.is_lambertian() {
@@ -277,7 +334,7 @@ impl Bsdf {
                 p += self.prob[1] * sampling::phong_lobe_pdf(cos_a, self.exponent);
             }
             if glossy_t {
-                let (fr, _) = self.dielectric(lo);
+                let (fr, _) = self.glossy_reflect_share(lo, mode);
                 p += self.prob[3] * fr * sampling::phong_lobe_pdf(cos_a, self.trans_exponent);
             }
             p
@@ -287,10 +344,20 @@ impl Bsdf {
             }
             let mut p = self.prob[2] * -li.z * FRAC_1_PI;
             if glossy_t {
-                let (fr, t) = self.dielectric(lo);
-                if let Some(t) = t {
-                    p += self.prob[3] * (1.0 - fr) * sampling::phong_lobe_pdf(li.dot(t), self.trans_exponent);
-                }
+                let (fr, t) = self.glossy_reflect_share(lo, mode);
+                let lobe = match mode {
+                    TransportMode::Radiance => {
+                        t.map_or(0.0, |t| sampling::phong_lobe_pdf(li.dot(t), self.trans_exponent))
+                    }
+                    // The lobe about `lo`, in the directions t above the surface that
+                    // refract to `li`: times the solid-angle ratio of the refraction,
+                    // d omega_t / d omega_i = eta^2 |cos_i| / cos_t.
+                    TransportMode::Importance => self.refract_back(li).map_or(0.0, |t| {
+                        sampling::phong_lobe_pdf(lo.dot(t), self.trans_exponent) * self.eta * self.eta * -li.z
+                            / t.z
+                    }),
+                };
+                p += self.prob[3] * (1.0 - fr) * lobe;
             }
             p
         }
@@ -331,8 +398,16 @@ impl Bsdf {
         }
         // The Fresnel term picks reflection or refraction of the dielectric lobe (only
         // computed when that lobe was chosen).
-        let (fr, t) = if lobe == 3 { self.dielectric(lo) } else { (1.0, None) };
-        let choose_reflect = t.is_none() || x / self.prob[3] < fr;
+        let glossy_t = self.trans_exponent < DELTA_EXPONENT;
+        let (fr, t) = match lobe {
+            3 if glossy_t => self.glossy_reflect_share(lo, mode),
+            3 => self.dielectric(lo),
+            _ => (1.0, None),
+        };
+        // The adjoint's glossy refraction (importance) transmits even where `lo` is
+        // totally reflected.
+        let can_transmit = t.is_some() || (glossy_t && mode == TransportMode::Importance);
+        let choose_reflect = !can_transmit || x / self.prob[3] < fr;
         // A lobe's sample on the wrong side of the surface fails: `pdf` counts each lobe
         // only on its own side, so the density of the samples made is exactly `pdf`.
         let non_delta = |li: Vec3| -> Option<BsdfSample> {
@@ -341,7 +416,7 @@ impl Bsdf {
             if reflect_lobe != (li.z > 0.0) || reflect_lobe != (wi.dot(self.ng) > 0.0) {
                 return None;
             }
-            let pdf = self.pdf(wo, wi);
+            let pdf = self.pdf(wo, wi, mode);
             if pdf <= 0.0 {
                 return None;
             }
@@ -377,14 +452,32 @@ impl Bsdf {
                 non_delta(Vec3::new(l.x, l.y, -l.z))
             }
             _ => {
-                let axis = if choose_reflect { fresnel::reflect(lo) } else { t.expect("refraction exists") };
-                if self.trans_exponent >= DELTA_EXPONENT {
-                    let (share, scale) =
-                        if choose_reflect { (fr, 1.0) } else { (1.0 - fr, self.transmit_scale(mode)) };
-                    let p = self.prob[3] * share;
-                    delta(axis, self.trans_specular * (p * scale), p)
-                } else {
-                    non_delta(Frame::new(axis).to_world(sampling::phong_lobe(u, self.trans_exponent)))
+                let lobe_about =
+                    |axis: Vec3| Frame::new(axis).to_world(sampling::phong_lobe(u, self.trans_exponent));
+                if choose_reflect {
+                    let axis = fresnel::reflect(lo);
+                    if glossy_t {
+                        return non_delta(lobe_about(axis));
+                    }
+                    let p = self.prob[3] * fr;
+                    return delta(axis, self.trans_specular * p, p);
+                }
+                match (glossy_t, mode) {
+                    (false, _) => {
+                        let p = self.prob[3] * (1.0 - fr);
+                        let axis = t.expect("refraction exists");
+                        delta(axis, self.trans_specular * (p * self.transmit_scale(mode)), p)
+                    }
+                    (true, TransportMode::Radiance) => non_delta(lobe_about(t.expect("refraction exists"))),
+                    // The adjoint's lobe is about `lo` in the directions above that
+                    // refract to `wi`: sample one of those and refract it.
+                    (true, TransportMode::Importance) => {
+                        let above = lobe_about(lo);
+                        if above.z <= 0.0 {
+                            return None;
+                        }
+                        non_delta(fresnel::refract(above, self.eta)?)
+                    }
                 }
             }
         }

@@ -36,7 +36,7 @@ fn integrate(b: &Bsdf, wo: Vec3, mode: TransportMode, n: usize) -> (f64, f64) {
     for _ in 0..n {
         let wi = uniform_sphere(rng.uniform2());
         f_sum += (b.eval(wo, wi, mode).x * wi.z.abs()) as f64;
-        p_sum += b.pdf(wo, wi) as f64;
+        p_sum += b.pdf(wo, wi, mode) as f64;
     }
     let scale = 4.0 * std::f64::consts::PI / n as f64;
     (f_sum * scale, p_sum * scale)
@@ -56,7 +56,7 @@ fn sampled(b: &Bsdf, wo: Vec3, mode: TransportMode, n: usize) -> (f64, f64, f64)
                 made += 1;
                 // The sample's value and density are the BSDF's own.
                 let f = b.eval(wo, s.wi, mode).x;
-                let p = b.pdf(wo, s.wi);
+                let p = b.pdf(wo, s.wi, mode);
                 assert!((f - s.f.x).abs() <= 1e-4 * f.max(1.0), "f {f} vs {}", s.f.x);
                 assert!((p - s.pdf).abs() <= 1e-4 * p.max(1.0), "pdf {p} vs {}", s.pdf);
             }
@@ -155,4 +155,34 @@ fn internal_side_uses_internal_coefficients() {
     let b = Bsdf::new(&m, &[], &point(), below);
     let f = b.eval(below, Vec3::new(0.0, 0.6, -0.8), TransportMode::Radiance);
     assert!((f - Rgb::new(0.1, 0.2, 0.3) / PI).length() < 1e-6);
+}
+
+/// Light paths carry the adjoint BSDF: f*(wo, wi) = f(wi, wo), with f(wi, wo) the BSDF
+/// of the side `wi` lies on. Checked for every lobe over random pairs of directions,
+/// glossy refraction included (whose Phong lobe about the refracted direction is not
+/// reciprocal, so that importance evaluates the other side's lobe).
+#[test]
+fn importance_carries_the_adjoint_bsdf() {
+    let cases = [
+        material(0.3, 0.5, 20.0, 0.0, 0.0, 0.0, 0.0),
+        material(0.1, 0.2, 5.0, 0.8, 0.2, 0.7, 30.0),
+        material(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 8.0),
+        material(0.0, 0.0, 0.0, 1.0, 0.3, 0.7, 200.0),
+    ];
+    let mut rng = Rng::new(8, 9, 10);
+    for (k, m) in cases.iter().enumerate() {
+        let mut transmitted = 0;
+        for _ in 0..20_000 {
+            let (wo, wi) = (uniform_sphere(rng.uniform2()), uniform_sphere(rng.uniform2()));
+            let light_side = Bsdf::new(m, &[], &point(), wo).eval(wo, wi, TransportMode::Importance);
+            let camera_side = Bsdf::new(m, &[], &point(), wi).eval(wi, wo, TransportMode::Radiance);
+            let tol = 1e-4 * camera_side.x.max(light_side.x).max(1e-3);
+            assert!(
+                (light_side - camera_side).abs().max_element() <= tol,
+                "case {k}, wo {wo}, wi {wi}: importance {light_side} vs radiance reversed {camera_side}"
+            );
+            transmitted += usize::from(wo.z * wi.z < 0.0 && camera_side.x > 0.0);
+        }
+        assert!(m.kt == 0.0 || transmitted > 1000, "case {k}: {transmitted} transmitting pairs");
+    }
 }
