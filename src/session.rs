@@ -11,7 +11,7 @@ use crate::integrator::bdpt::{Bidirectional, StrategyImages};
 use crate::integrator::depository::{Depositories, Layout};
 use crate::integrator::path::{CausticLookup, PathTracer};
 use crate::interrupt::StopFlag;
-use crate::passes::{Schedule, Subset};
+use crate::passes::{SampleSet, Schedule, Subset};
 use crate::render::{Accumulator, progress_bar, render_samples};
 use crate::scene::{DepositorySettings, IntegratorKind, LoadedScene, check_image_memory};
 use crate::world::{PathSettings, World};
@@ -223,6 +223,11 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
     if opts.strategy_images.is_some() && integrator != IntegratorKind::Bidirectional {
         return Err(RenderError::Settings("--strategy-images needs the bidirectional integrator".into()));
     }
+    if opts.strategy_images.is_some() && (opts.checkpoint.is_some() || opts.subset != Subset::ALL) {
+        return Err(RenderError::Settings(
+            "--strategy-images cannot be combined with --checkpoint or --passes: strategy images are not kept with the sums".into(),
+        ));
+    }
     Ok(Plan { width, height, path, integrator, spp })
 }
 
@@ -309,28 +314,115 @@ fn check_depository_memory(
     Ok(())
 }
 
+/// What a render holds between its passes: the sums of the passes completed, and the
+/// time and passes that a checkpoint recorded of earlier runs.
+struct Progress {
+    acc: Accumulator,
+    light: LightPassStats,
+    deps: Option<Depositories>,
+    /// Passes completed, by this run and the runs it resumed.
+    done: usize,
+    /// Rendering time of the runs it resumed.
+    earlier_seconds: f64,
+    /// Whether passes were completed since the last checkpoint was saved.
+    unsaved: bool,
+}
+
+/// Counts a run resumed with, so that its statistics count only its own work.
+#[derive(Clone, Copy)]
+struct Resumed {
+    passes: usize,
+    spp: u64,
+    rays: u64,
+    light: LightPassStats,
+}
+
+impl Progress {
+    /// Nothing rendered yet: an empty film, and empty depositories if the integrator has them.
+    fn new(world: &World, plan: &Plan, light: Option<(DepositorySettings, DepositMode)>) -> Progress {
+        Progress {
+            acc: Accumulator::new(plan.width, plan.height),
+            light: LightPassStats::default(),
+            deps: light.map(|(d, _)| Depositories::new(Layout::new(&world.geometry, d.width, d.height))),
+            done: 0,
+            earlier_seconds: 0.0,
+            unsaved: false,
+        }
+    }
+
+    /// Takes over the state saved in `ck`, if it exists and was saved for this render.
+    fn resume(
+        &mut self,
+        ck: &CheckpointOptions,
+        fingerprint: &Fingerprint,
+        subset: Subset,
+        schedule: &Schedule,
+    ) -> Result<(), RenderError> {
+        let Some(saved) = crate::checkpoint::resume(&ck.path, fingerprint, subset, schedule)
+            .map_err(RenderError::Settings)?
+        else {
+            return Ok(());
+        };
+        self.acc = saved.acc;
+        self.light = saved.light;
+        self.done = saved.passes_done as usize;
+        self.earlier_seconds = saved.seconds;
+        if let (Some(deps), Some(sd)) = (self.deps.as_mut(), saved.deps) {
+            deps.flux = sd.flux.into_iter().collect();
+            deps.paths = sd.paths;
+        }
+        Ok(())
+    }
+
+    fn resumed(&self) -> Resumed {
+        Resumed { passes: self.done, spp: self.acc.samples, rays: self.acc.counters.rays, light: self.light }
+    }
+
+    fn save(
+        &mut self,
+        ck: &CheckpointOptions,
+        fingerprint: &Fingerprint,
+        subset: Subset,
+        seconds: f64,
+    ) -> Result<(), RenderError> {
+        save_checkpoint(
+            ck,
+            fingerprint,
+            subset,
+            self.done,
+            seconds,
+            &self.acc,
+            self.light,
+            self.deps.as_ref(),
+        )?;
+        self.unsaved = false;
+        Ok(())
+    }
+}
+
+/// The scene's world at the plan's resolution, with the sample count of the options.
+fn world_of(loaded: &LoadedScene, opts: &RenderOptions, plan: &Plan) -> World {
+    let mut world = World::new(loaded, plan.width, plan.height, plan.path);
+    if let Some(n) = opts.samples_per_cell {
+        world.settings.samples_per_cell = n;
+    }
+    world
+}
+
 fn render_planned(
     loaded: &LoadedScene,
     opts: &RenderOptions,
     plan: &Plan,
     threads: usize,
 ) -> Result<Rendered, RenderError> {
-    let mut scene_settings = loaded.scene.settings.clone();
-    if let Some(n) = opts.samples_per_cell {
-        scene_settings.samples_per_cell = n;
-    }
     let t0 = Instant::now();
-    let mut world = World::new(loaded, plan.width, plan.height, plan.path);
-    world.settings = scene_settings;
+    let world = world_of(loaded, opts, plan);
     let bvh_seconds = t0.elapsed().as_secs_f64();
     let light = light_pass_of(plan.integrator);
     if let Some((d, mode)) = light {
         check_depository_memory(&world, &d, mode)?;
     }
     let t1 = Instant::now();
-    let tiles =
-        plan.width.div_ceil(crate::render::TILE) as u64 * plan.height.div_ceil(crate::render::TILE) as u64;
-    let name = plan.integrator.name();
     // Each pass renders its samples and, for the depository integrators, first traces
     // its share of the light paths, so any prefix of passes is a valid image.
     let schedule = Schedule::new(plan.spp, light.map(|(d, _)| d.rays_per_light));
@@ -344,164 +436,55 @@ fn render_planned(
         opts.seed,
         schedule.len() as u32,
     );
-    if opts.strategy_images.is_some() && (opts.checkpoint.is_some() || opts.subset != Subset::ALL) {
-        return Err(RenderError::Settings(
-            "--strategy-images cannot be combined with --checkpoint or --passes: strategy images are not kept with the sums".into(),
-        ));
+    let mut progress = Progress::new(&world, plan, light);
+    if let Some(ck) = &opts.checkpoint {
+        progress.resume(ck, &fingerprint, opts.subset, &schedule)?;
     }
-    let mut acc = Accumulator::new(plan.width, plan.height);
-    let mut light_stats = LightPassStats::default();
-    let mut deps = light.map(|(d, _)| Depositories::new(Layout::new(&world.geometry, d.width, d.height)));
-    let mut done = 0usize;
-    let mut earlier_seconds = 0.0;
-    if let Some(ck) = &opts.checkpoint
-        && let Some(saved) = crate::checkpoint::resume(&ck.path, &fingerprint, opts.subset, &schedule)
-            .map_err(RenderError::Settings)?
-    {
-        acc = saved.acc;
-        light_stats = saved.light;
-        done = saved.passes_done as usize;
-        earlier_seconds = saved.seconds;
-        if let (Some(deps), Some(sd)) = (deps.as_mut(), saved.deps) {
-            deps.flux = sd.flux.into_iter().collect();
-            deps.paths = sd.paths;
-        }
-    }
-    let (resumed, resumed_spp, resumed_rays, resumed_light) =
-        (done, acc.samples, acc.counters.rays, light_stats);
-    let work: u64 = schedule.passes[done..]
-        .iter()
-        .map(|p| {
-            let cam = if opts.subset.samples_in(p.samples.clone()).is_empty() { 0 } else { tiles };
-            cam + if light.is_some() { light_jobs_in(&world, &p.light) } else { 0 }
-        })
-        .sum();
-    let bar = progress_bar(work, "render", opts.progress);
+    let resumed = progress.resumed();
     let strategies = opts
         .strategy_images
         .as_ref()
         .map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
-    let mut budget = opts.time_limit.map(PassTimer::new);
-    let mut last_save = Instant::now();
-    let mut unsaved = false;
-    let mut stop = StopReason::Complete;
-    let pixels = plan.width as u64 * plan.height as u64;
-    while done < schedule.len() {
-        let pass = &schedule.passes[done];
-        let set = opts.subset.samples_in(pass.samples.clone());
-        // The light of this pass may already be in the depositories: a checkpoint
-        // saved after a light pass whose camera pass was interrupted.
-        let light_todo = match &deps {
-            Some(d) if d.paths < pass.light.end => pass.light.clone(),
-            _ => 0..0,
-        };
-        let light_count = (light_todo.end - light_todo.start) * world.lights.lights.len() as u64;
-        if opts.stop.requested() {
-            stop = StopReason::Interrupted;
-            break;
-        }
-        if let Some(b) = &budget
-            && done > resumed
-            && !b.fits(light_count, set.len() * pixels)
-        {
-            stop = StopReason::TimeLimit;
-            break;
-        }
-        let t_pass = Instant::now();
-        if let (Some(deps), Some((_, mode))) = (deps.as_mut(), light)
-            && !light_todo.is_empty()
-        {
-            let layout = &deps.layout;
-            let Some((flux, st)) =
-                light_paths(&world, layout, mode, opts.seed, light_todo.clone(), &bar, &opts.stop)
-            else {
-                stop = StopReason::Interrupted;
-                break;
-            };
-            deps.add_pass(flux, light_todo.end);
-            light_stats += st;
-            unsaved = true;
-        }
-        let t_light = t_pass.elapsed().as_secs_f64();
-        let caustics = deps.as_ref().map(|deps| CausticMaps { deps, world: &world });
-        // Strategy images of this pass alone, added to the totals only when it completes,
-        // so that an interrupted pass leaves them out like it leaves out the image.
-        let pass_strategies =
-            strategies.as_ref().map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
-        let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &deps) {
-            (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
-            (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
-            (IntegratorKind::BackAndReg(_), Some(_)) => {
-                Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
-            }
-            (IntegratorKind::Bidirectional, _) => {
-                Box::new(Bidirectional { strategies: pass_strategies.clone(), ..Default::default() })
-            }
-            _ => return Err(RenderError::Settings(format!("the {name} integrator is not available yet"))),
-        };
-        if !set.is_empty()
-            && !render_samples(&world, integrator.as_ref(), opts.seed, &set, &mut acc, &bar, &opts.stop)
-        {
-            stop = StopReason::Interrupted;
-            break;
-        }
-        if let (Some(total), Some(pass)) = (&strategies, &pass_strategies) {
-            total.merge(pass);
-        }
-        if let Some(b) = budget.as_mut() {
-            let t_camera = t_pass.elapsed().as_secs_f64() - t_light;
-            b.record(light_count, t_light, set.len() * pixels, t_camera);
-        }
-        done += 1;
-        unsaved = true;
-        if let Some(ck) = &opts.checkpoint
-            && last_save.elapsed() >= ck.interval
-            && done < schedule.len()
-        {
-            let seconds = earlier_seconds + t1.elapsed().as_secs_f64();
-            save_checkpoint(ck, &fingerprint, opts.subset, done, seconds, &acc, light_stats, deps.as_ref())?;
-            last_save = Instant::now();
-            unsaved = false;
-        }
-    }
-    bar.finish_and_clear();
+    let passes =
+        Passes { world: &world, opts, plan, schedule: &schedule, fingerprint: &fingerprint, light, t1 };
+    let stop = passes.run(&mut progress, strategies.as_ref())?;
     let render_seconds = t1.elapsed().as_secs_f64();
     // Whatever ended the render, the checkpoint gets the passes completed so far; a
     // finished render keeps a complete checkpoint, so that running the command again
     // writes the image without rendering anything.
     if let Some(ck) = &opts.checkpoint
-        && unsaved
+        && progress.unsaved
     {
-        let seconds = earlier_seconds + render_seconds;
-        save_checkpoint(ck, &fingerprint, opts.subset, done, seconds, &acc, light_stats, deps.as_ref())?;
+        progress.save(ck, &fingerprint, opts.subset, progress.earlier_seconds + render_seconds)?;
     }
-    if let (Some(dir), Some(deps)) = (&opts.dump_depositories, &deps) {
+    if let (Some(dir), Some(deps)) = (&opts.dump_depositories, &progress.deps) {
         dump_depositories(deps, world.geometry.prims.len(), dir)?;
     }
     if let (Some(dir), Some(images)) = (&opts.strategy_images, &strategies) {
-        images.write(dir, acc.samples).map_err(RenderError::Settings)?;
+        images.write(dir, progress.acc.samples).map_err(RenderError::Settings)?;
     }
-    let run_spp = acc.samples - resumed_spp;
+    let (acc, light_stats) = (progress.acc, progress.light);
+    let pixels = plan.width as u64 * plan.height as u64;
     let stats = RenderStats {
         bvh_seconds,
         render_seconds,
         samples_per_pixel: acc.samples,
-        samples: run_spp * pixels,
-        rays: acc.counters.rays - resumed_rays + light_stats.rays - resumed_light.rays,
-        light_paths: light_stats.paths - resumed_light.paths,
-        deposits: light_stats.deposits - resumed_light.deposits,
+        samples: (acc.samples - resumed.spp) * pixels,
+        rays: acc.counters.rays - resumed.rays + light_stats.rays - resumed.light.rays,
+        light_paths: light_stats.paths - resumed.light.paths,
+        deposits: light_stats.deposits - resumed.light.deposits,
         dropped: acc.counters.dropped,
         width: plan.width,
         height: plan.height,
-        integrator: name,
+        integrator: plan.integrator.name(),
         max_depth: plan.path.max_depth,
         russian_roulette: plan.path.russian_roulette,
         seed: opts.seed,
         threads,
-        passes_done: done as u32,
+        passes_done: progress.done as u32,
         passes: schedule.len() as u32,
-        resumed_passes: resumed as u32,
-        resumed_samples_per_pixel: resumed_spp,
+        resumed_passes: resumed.passes as u32,
+        resumed_samples_per_pixel: resumed.spp,
         target_samples_per_pixel: schedule.samples_before(schedule.len(), opts.subset),
         stop,
     };
@@ -510,9 +493,150 @@ fn render_planned(
         stats,
         fingerprint,
         subset: opts.subset,
-        seconds: earlier_seconds + render_seconds,
+        seconds: progress.earlier_seconds + render_seconds,
         light: light_stats,
     })
+}
+
+/// The pass loop of one render.
+struct Passes<'a> {
+    world: &'a World,
+    opts: &'a RenderOptions,
+    plan: &'a Plan,
+    schedule: &'a Schedule,
+    fingerprint: &'a Fingerprint,
+    light: Option<(DepositorySettings, DepositMode)>,
+    /// When rendering started (after the world was built).
+    t1: Instant,
+}
+
+impl Passes<'_> {
+    /// Renders the passes `progress` has not done yet, saving checkpoints as asked,
+    /// until all are done, the time limit leaves no room for the next, or a stop is
+    /// requested. A pass in progress when the render stops is discarded.
+    fn run(
+        &self,
+        progress: &mut Progress,
+        strategies: Option<&std::sync::Arc<StrategyImages>>,
+    ) -> Result<StopReason, RenderError> {
+        let (world, opts, plan) = (self.world, self.opts, self.plan);
+        let tiles = plan.width.div_ceil(crate::render::TILE) as u64
+            * plan.height.div_ceil(crate::render::TILE) as u64;
+        let work: u64 = self.schedule.passes[progress.done..]
+            .iter()
+            .map(|p| {
+                let cam = if opts.subset.samples_in(p.samples.clone()).is_empty() { 0 } else { tiles };
+                cam + if self.light.is_some() { light_jobs_in(world, &p.light) } else { 0 }
+            })
+            .sum();
+        let bar = progress_bar(work, "render", opts.progress);
+        let stop = self.run_with(progress, strategies, &bar);
+        bar.finish_and_clear();
+        stop
+    }
+
+    fn run_with(
+        &self,
+        progress: &mut Progress,
+        strategies: Option<&std::sync::Arc<StrategyImages>>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<StopReason, RenderError> {
+        let (world, opts, plan) = (self.world, self.opts, self.plan);
+        let resumed = progress.done;
+        let mut budget = opts.time_limit.map(PassTimer::new);
+        let mut last_save = Instant::now();
+        let pixels = plan.width as u64 * plan.height as u64;
+        while progress.done < self.schedule.len() {
+            let pass = &self.schedule.passes[progress.done];
+            let set = opts.subset.samples_in(pass.samples.clone());
+            // The light of this pass may already be in the depositories: a checkpoint
+            // saved after a light pass whose camera pass was interrupted.
+            let light_todo = match &progress.deps {
+                Some(d) if d.paths < pass.light.end => pass.light.clone(),
+                _ => 0..0,
+            };
+            let light_count = (light_todo.end - light_todo.start) * world.lights.lights.len() as u64;
+            if opts.stop.requested() {
+                return Ok(StopReason::Interrupted);
+            }
+            if let Some(b) = &budget
+                && progress.done > resumed
+                && !b.fits(light_count, set.len() * pixels)
+            {
+                return Ok(StopReason::TimeLimit);
+            }
+            let t_pass = Instant::now();
+            if let (Some(deps), Some((_, mode))) = (progress.deps.as_mut(), self.light)
+                && !light_todo.is_empty()
+            {
+                let Some((flux, st)) =
+                    light_paths(world, &deps.layout, mode, opts.seed, light_todo.clone(), bar, &opts.stop)
+                else {
+                    return Ok(StopReason::Interrupted);
+                };
+                deps.add_pass(flux, light_todo.end);
+                progress.light += st;
+                progress.unsaved = true;
+            }
+            let t_light = t_pass.elapsed().as_secs_f64();
+            // Strategy images of this pass alone, added to the totals only when it
+            // completes, so that an interrupted pass leaves them out like it leaves out
+            // the image.
+            let pass_strategies =
+                strategies.map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
+            if !set.is_empty() && !self.camera_pass(progress, &set, pass_strategies.clone(), bar)? {
+                return Ok(StopReason::Interrupted);
+            }
+            if let (Some(total), Some(pass)) = (strategies, &pass_strategies) {
+                total.merge(pass);
+            }
+            if let Some(b) = budget.as_mut() {
+                let t_camera = t_pass.elapsed().as_secs_f64() - t_light;
+                b.record(light_count, t_light, set.len() * pixels, t_camera);
+            }
+            progress.done += 1;
+            progress.unsaved = true;
+            if let Some(ck) = &opts.checkpoint
+                && last_save.elapsed() >= ck.interval
+                && progress.done < self.schedule.len()
+            {
+                let seconds = progress.earlier_seconds + self.t1.elapsed().as_secs_f64();
+                progress.save(ck, self.fingerprint, opts.subset, seconds)?;
+                last_save = Instant::now();
+            }
+        }
+        Ok(StopReason::Complete)
+    }
+
+    /// Renders the camera samples `set` of one pass into `progress`'s film, with the
+    /// integrator of the plan (and the depositories of its light passes); false when a
+    /// stop was requested.
+    fn camera_pass(
+        &self,
+        progress: &mut Progress,
+        set: &SampleSet,
+        strategies: Option<std::sync::Arc<StrategyImages>>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<bool, RenderError> {
+        let (world, plan) = (self.world, self.plan);
+        let caustics = progress.deps.as_ref().map(|deps| CausticMaps { deps, world });
+        let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &progress.deps) {
+            (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
+            (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
+            (IntegratorKind::BackAndReg(_), Some(_)) => {
+                Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
+            }
+            (IntegratorKind::Bidirectional, _) => {
+                Box::new(Bidirectional { strategies, ..Default::default() })
+            }
+            _ => {
+                let name = plan.integrator.name();
+                return Err(RenderError::Settings(format!("the {name} integrator is not available yet")));
+            }
+        };
+        let opts = self.opts;
+        Ok(render_samples(world, integrator.as_ref(), opts.seed, set, &mut progress.acc, bar, &opts.stop))
+    }
 }
 
 /// Writes a checkpoint of the render's state.

@@ -212,7 +212,9 @@ impl Bsdf {
     /// the glossy refraction lobe of the other side's BSDF for a path arriving from
     /// `li`; None where that side reflects `li` totally.
     fn refract_back(&self, li: Vec3) -> Option<Vec3> {
-        fresnel::refract(Vec3::new(li.x, li.y, -li.z), 1.0 / self.eta).map(|t| Vec3::new(t.x, t.y, -t.z))
+        let t = fresnel::refract(Vec3::new(li.x, li.y, -li.z), 1.0 / self.eta)?;
+        // At the critical angle the refraction grazes; its density ratio would divide by 0.
+        (t.z < 0.0).then(|| Vec3::new(t.x, t.y, -t.z))
     }
 
     /// The probability that sampling the glossy dielectric lobe for a path arriving from
