@@ -12,6 +12,11 @@
 //! exponent of at least [`DELTA_EXPONENT`] makes the lobe a perfect (delta) mirror or
 //! refraction. All directions point away from the surface; `wo` is the direction the
 //! path came from, `wi` the one it goes to.
+//!
+//! Light paths ([`TransportMode::Importance`]) carry the adjoint f*(wo, wi) = f(wi, wo),
+//! f being the BSDF of the side `wi` lies on. Every lobe but the glossy refraction
+//! (and the reflectance of its reflection half) is symmetric, so f* is f itself there;
+//! the glossy refraction lobe is evaluated and sampled per mode.
 
 pub mod fresnel;
 pub mod texture;
