@@ -87,17 +87,25 @@ fn phong_lobe_integrates_to_its_albedo_at_normal_incidence() {
     }
 }
 
+/// Materials mixing the lobes: glossy reflection on a diffuse base, diffuse
+/// transmission, glossy refraction among other lobes, and glossy glass with a broad
+/// lobe and a narrower one (still broad enough for the uniform sampling of
+/// [`integrate`] to meet the tolerances).
+fn mixtures() -> [Material; 5] {
+    [
+        material(0.3, 0.5, 20.0, 0.0, 0.0, 0.0, 0.0),
+        material(0.2, 0.2, 5.0, 0.5, 0.4, 0.0, 0.0),
+        material(0.1, 0.2, 5.0, 0.8, 0.2, 0.7, 30.0),
+        material(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 8.0),
+        material(0.0, 0.0, 0.0, 1.0, 0.3, 0.7, 40.0),
+    ]
+}
+
 #[test]
 fn every_mixture_samples_what_it_evaluates() {
     // Oblique incidence: lobes are cut by the horizon, so albedos fall below their
     // weights, but sampling and evaluation must still agree.
-    let cases = [
-        material(0.3, 0.5, 20.0, 0.0, 0.0, 0.0, 0.0),
-        material(0.2, 0.2, 5.0, 0.5, 0.4, 0.0, 0.0),
-        material(0.1, 0.0, 0.0, 0.8, 0.2, 0.7, 30.0),
-        material(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 8.0),
-    ];
-    for (k, m) in cases.iter().enumerate() {
+    for (k, m) in mixtures().iter().enumerate() {
         for theta in [0.0f32, 0.7, 1.3] {
             for mode in [TransportMode::Radiance, TransportMode::Importance] {
                 for outside in [true, false] {
@@ -163,14 +171,8 @@ fn internal_side_uses_internal_coefficients() {
 /// reciprocal, so that importance evaluates the other side's lobe).
 #[test]
 fn importance_carries_the_adjoint_bsdf() {
-    let cases = [
-        material(0.3, 0.5, 20.0, 0.0, 0.0, 0.0, 0.0),
-        material(0.1, 0.2, 5.0, 0.8, 0.2, 0.7, 30.0),
-        material(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 8.0),
-        material(0.0, 0.0, 0.0, 1.0, 0.3, 0.7, 200.0),
-    ];
     let mut rng = Rng::new(8, 9, 10);
-    for (k, m) in cases.iter().enumerate() {
+    for (k, m) in mixtures().iter().enumerate() {
         let mut transmitted = 0;
         for _ in 0..20_000 {
             let (wo, wi) = (uniform_sphere(rng.uniform2()), uniform_sphere(rng.uniform2()));
