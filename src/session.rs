@@ -374,10 +374,12 @@ impl Progress {
         Ok(())
     }
 
+    /// The counts this run starts from.
     fn resumed(&self) -> Resumed {
         Resumed { passes: self.done, spp: self.acc.samples, rays: self.acc.counters.rays, light: self.light }
     }
 
+    /// Writes a checkpoint of this state, `seconds` of rendering in all.
     fn save(
         &mut self,
         ck: &CheckpointOptions,
@@ -385,16 +387,18 @@ impl Progress {
         subset: Subset,
         seconds: f64,
     ) -> Result<(), RenderError> {
-        save_checkpoint(
-            ck,
+        View {
+            kind: Kind::Checkpoint,
             fingerprint,
             subset,
-            self.done,
+            passes_done: self.done as u32,
             seconds,
-            &self.acc,
-            self.light,
-            self.deps.as_ref(),
-        )?;
+            acc: &self.acc,
+            light: self.light,
+            deps: self.deps.as_ref().map(|d| (d.paths, &d.flux)),
+        }
+        .save(&ck.path)
+        .map_err(RenderError::Settings)?;
         self.unsaved = false;
         Ok(())
     }
@@ -637,32 +641,6 @@ impl Passes<'_> {
         let opts = self.opts;
         Ok(render_samples(world, integrator.as_ref(), opts.seed, set, &mut progress.acc, bar, &opts.stop))
     }
-}
-
-/// Writes a checkpoint of the render's state.
-#[allow(clippy::too_many_arguments)]
-fn save_checkpoint(
-    ck: &CheckpointOptions,
-    fingerprint: &Fingerprint,
-    subset: Subset,
-    passes_done: usize,
-    seconds: f64,
-    acc: &Accumulator,
-    light: LightPassStats,
-    deps: Option<&Depositories>,
-) -> Result<(), RenderError> {
-    View {
-        kind: Kind::Checkpoint,
-        fingerprint,
-        subset,
-        passes_done: passes_done as u32,
-        seconds,
-        acc,
-        light,
-        deps: deps.map(|d| (d.paths, &d.flux)),
-    }
-    .save(&ck.path)
-    .map_err(RenderError::Settings)
 }
 
 /// Predicts the time of the next pass from the passes so far, for a time limit.
