@@ -150,8 +150,9 @@ pub struct Lights {
     pub choice: Distribution1D,
     /// Light index of each shape, or `u32::MAX`.
     pub of_prim: Vec<u32>,
-    /// Bounding spheres of the shapes with a mirror or refraction that do not emit (the
-    /// first [`MAX_TARGETS`] are used).
+    /// Bounding spheres of the shapes with a mirror or refraction that do not emit: one
+    /// per shape, or one about them all when there are more than [`MAX_TARGETS`] (of a
+    /// list set by hand, only the first [`MAX_TARGETS`] are used).
     pub targets: Vec<Target>,
 }
 

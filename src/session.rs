@@ -539,6 +539,7 @@ impl Passes<'_> {
         stop
     }
 
+    /// The loop of [`Passes::run`], which clears `bar` however it ends.
     fn run_with(
         &self,
         progress: &mut Progress,

@@ -246,7 +246,9 @@ impl Bsdf {
         match mode {
             TransportMode::Radiance => match self.dielectric(lo) {
                 (fr, Some(t)) => {
-                    (1.0 - fr) * phong(li.dot(t), self.trans_exponent) * self.transmit_scale(mode)
+                    (1.0 - fr)
+                        * phong(li.dot(t), self.trans_exponent)
+                        * self.transmit_scale(TransportMode::Radiance)
                 }
                 (_, None) => 0.0,
             },
