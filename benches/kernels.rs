@@ -3,10 +3,11 @@
 //! resolution and threads. Run with `cargo bench --bench kernels`.
 
 use glam::{Vec2, Vec3};
+use rayfile::base::Rgb;
 use rayfile::geometry::{Bvh, Geometry, Prim, Ray, SurfacePoint};
 use rayfile::material::{Bsdf, TransportMode};
 use rayfile::sampler::Rng;
-use rayfile::scene::{Material, Rgb, SideCoefficients};
+use rayfile::scene::{Material, SideCoefficients};
 use std::time::Instant;
 
 /// A sphere tessellated into about `n` triangles (a latitude-longitude grid).
@@ -173,7 +174,7 @@ fn render_time(text: &str, threads: usize) -> (f64, f64) {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("scene.ray");
     std::fs::write(&path, text).expect("write scene");
-    let loaded = rayfile::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let loaded = rayfile::world::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let opts = rayfile::session::RenderOptions {
         threads: Some(threads),
         max_depth: Some(8),

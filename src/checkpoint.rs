@@ -30,13 +30,15 @@
 //! Sums are varints because most of an i128's bits are zero: files are about a third of
 //! the raw size.
 
+use crate::base::hash::fnv1a;
 use crate::film::Film;
 use crate::integrator::Counters;
 use crate::integrator::backward::LightPassStats;
 use crate::integrator::depository::FluxMap;
 use crate::passes::Subset;
 use crate::render::Accumulator;
-use crate::scene::{IntegratorKind, LoadedScene};
+use crate::scene::IntegratorKind;
+use crate::world::LoadedScene;
 use std::path::Path;
 
 /// First bytes of every checkpoint and part file.
@@ -50,16 +52,6 @@ pub const PART_EXTENSION: &str = "rfpart";
 
 /// Bytes before the fingerprint: magic, version, kind, length.
 const PREAMBLE: usize = 8 + 4 + 1 + 8;
-
-/// FNV-1a, 64 bits: a fast, well-known hash to recognise files (not a defence against
-/// deliberate collisions, which nothing here needs).
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
 
 /// Which kind of file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -135,12 +127,13 @@ impl Fingerprint {
         seed: u64,
         passes: u32,
     ) -> Fingerprint {
-        let s = &loaded.scene.settings;
+        let s = &loaded.file.scene.settings;
         let textures = loaded
+            .file
             .scene
             .textures
             .iter()
-            .zip(loaded.textures.iter())
+            .zip(loaded.assets.textures.iter())
             .map(|(t, tex)| (t.name.clone(), tex.file_hash))
             .collect();
         let name = integrator.name();
@@ -148,7 +141,7 @@ impl Fingerprint {
             integrator.depositories().map_or((0, 0, 0), |d| (d.width, d.height, d.rays_per_light));
         Fingerprint {
             renderer: env!("CARGO_PKG_VERSION").to_string(),
-            scene_hash: fnv1a(loaded.source.as_bytes()),
+            scene_hash: fnv1a(loaded.file.source.as_bytes()),
             textures,
             width,
             height,

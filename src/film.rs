@@ -1,6 +1,7 @@
 //! The film: per-pixel sums of samples, and the image files it is written to.
 
-use crate::scene::Rgb;
+use crate::base::Rgb;
+use crate::base::color::linear_to_srgb;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -123,12 +124,6 @@ impl Format {
             )),
         }
     }
-}
-
-/// Linear to sRGB-encoded, in [0, 1].
-pub fn linear_to_srgb(c: f32) -> f32 {
-    let c = if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) };
-    if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
 }
 
 impl Image {

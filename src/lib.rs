@@ -8,6 +8,7 @@
 // `!(a > b)` is how this code says "not greater, or NaN": deliberate, not a slip.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod base;
 pub mod camera;
 pub mod checkpoint;
 pub mod film;

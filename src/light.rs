@@ -6,10 +6,11 @@
 //! a mirror or refraction ([`Lights::sample_targeted_direction`]): the caustics those
 //! shapes cast can be found only from the light side.
 
+use crate::base::Rgb;
 use crate::geometry::shapes::intersect_sphere;
 use crate::geometry::{Geometry, Prim, Ray, SurfacePoint};
 use crate::sampling::{self, Distribution1D, Frame, ONE_MINUS_EPS};
-use crate::scene::{Material, Rgb};
+use crate::scene::Material;
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, PI};
 

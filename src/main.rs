@@ -157,18 +157,18 @@ fn main() -> ExitCode {
     }
 }
 
-fn load(path: &Path) -> Result<(scene::LoadedScene, f64), String> {
+fn load(path: &Path) -> Result<(rayfile::world::LoadedScene, f64), String> {
     let t = Instant::now();
-    let loaded = scene::load(path).map_err(|e| e.to_string())?;
+    let loaded = rayfile::world::load(path).map_err(|e| e.to_string())?;
     Ok((loaded, t.elapsed().as_secs_f64()))
 }
 
 fn check(path: &Path) -> Result<(), String> {
     let (loaded, _) = load(path)?;
-    for w in loaded.rendered_warnings() {
+    for w in loaded.file.rendered_warnings() {
         eprintln!("{w}");
     }
-    let s = &loaded.scene;
+    let s = &loaded.file.scene;
     let st = &s.settings;
     let integrator = match st.integrator {
         scene::IntegratorKind::Regular => "regular path tracing".to_string(),
@@ -270,7 +270,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, String> {
     }
     let (loaded, parse_seconds) = load(&args.scene)?;
     if !args.quiet {
-        for w in loaded.rendered_warnings() {
+        for w in loaded.file.rendered_warnings() {
             eprintln!("{w}");
         }
     }

@@ -2,12 +2,12 @@
 //! progress and counters. Every sample's random stream derives from (seed, pixel,
 //! sample index), and the film sums exactly, so any thread count gives the same image.
 
+use crate::base::Rgb;
 use crate::film::{Film, add_fixed};
 use crate::integrator::{Counters, Integrator, SampleContext};
 use crate::interrupt::StopFlag;
 use crate::passes::SampleSet;
 use crate::sampler::{PixelSeeds, Sampler};
-use crate::scene::Rgb;
 use crate::world::World;
 use glam::Vec2;
 use indicatif::{ProgressBar, ProgressStyle};

@@ -1,15 +1,8 @@
 //! Deterministic random numbers: every pixel sample has its own stream, derived from
 //! (seed, pixel, sample index), so images do not depend on thread scheduling.
 
+use crate::base::hash::mix64;
 use glam::Vec2;
-
-/// SplitMix64's finaliser: a strong 64-bit mix.
-#[inline]
-pub fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
 
 /// A PCG32 generator (O'Neill 2014): small state, good statistics, fast.
 #[derive(Clone, Debug)]

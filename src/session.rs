@@ -13,7 +13,8 @@ use crate::integrator::path::{CausticLookup, PathTracer};
 use crate::interrupt::StopFlag;
 use crate::passes::{SampleSet, Schedule, Subset};
 use crate::render::{Accumulator, progress_bar, render_samples};
-use crate::scene::{DepositorySettings, IntegratorKind, LoadedScene, check_image_memory};
+use crate::scene::{DepositorySettings, IntegratorKind, check_image_memory};
+use crate::world::LoadedScene;
 use crate::world::{PathSettings, World};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -187,7 +188,7 @@ pub struct Plan {
 
 /// Checks the options against the scene and works out what will be rendered.
 pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderError> {
-    let s = &loaded.scene.settings;
+    let s = &loaded.file.scene.settings;
     let (width, height) = opts.resolution.unwrap_or((s.width, s.height));
     if width == 0 || height == 0 {
         return Err(RenderError::Settings("the resolution must be at least 1 x 1".into()));
@@ -300,15 +301,15 @@ fn check_depository_memory(
     mode: DepositMode,
 ) -> Result<(), RenderError> {
     let need = memory_bound(world, d, mode);
-    let have = crate::scene::parser::available_memory() as u128;
+    let have = crate::base::memory::available_memory() as u128;
     if need > have {
         return Err(RenderError::Settings(format!(
             "depositories of {} x {} texels with {} rays per light may need {} of memory, but only {} is available; use fewer texels or rays",
             d.width,
             d.height,
             d.rays_per_light,
-            crate::scene::human_bytes(need),
-            crate::scene::human_bytes(have)
+            crate::base::memory::human_bytes(need),
+            crate::base::memory::human_bytes(have)
         )));
     }
     Ok(())

@@ -8,8 +8,8 @@ use rayfile::film::Image;
 use rayfile::integrator::bdpt::{Bidirectional, StrategyImages, StrategyRates};
 use rayfile::metrics::{mean, rel_mse};
 use rayfile::render::{Accumulator, progress_bar, render_pass};
-use rayfile::scene::LoadedScene;
 use rayfile::session::{IntegratorChoice, RenderOptions};
+use rayfile::world::LoadedScene;
 use rayfile::world::{PathSettings, World};
 use std::sync::Arc;
 

@@ -105,7 +105,7 @@ fn plane_under_sphere_light() {
         &loaded,
         &RenderOptions { samples_per_cell: Some(2), max_depth: Some(1), ..Default::default() },
     );
-    let cam = rayfile::camera::Camera::new(&loaded.scene.camera, None, 48, 36);
+    let cam = rayfile::camera::Camera::new(&loaded.file.scene.camera, None, 48, 36);
     let centre = glam::Vec3::new(0.0, h, 0.0);
     let (mut checked, mut sum, mut sum_sq) = (0, 0.0, 0.0);
     for y in 0..36 {

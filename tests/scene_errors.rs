@@ -585,7 +585,7 @@ fn write(path: &Path, bytes: impl AsRef<[u8]>) {
 }
 
 fn load_error(path: &Path) -> String {
-    match scene::load(path) {
+    match rayfile::world::load(path) {
         Ok(_) => panic!("loaded a bad scene {}", path.display()),
         Err(e) => e.to_string(),
     }
@@ -636,10 +636,10 @@ fn texture_paths_are_relative_to_the_scene_file() {
     let scene = dir.join("scenes/scene.ray");
     write(&scene, format!("{CAM}#texture ../maps/grid.png\n{}{SPHERE}", material_with(26, "0")));
     // The tests run in the package folder, which has no `../maps`.
-    let loaded = scene::load(&scene).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(loaded.textures.len(), 1);
-    assert_eq!(loaded.scene.textures[0].name, "../maps/grid.png");
-    assert_eq!(loaded.scene.textures[0].path, dir.join("scenes/../maps/grid.png"));
+    let loaded = rayfile::world::load(&scene).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.assets.textures.len(), 1);
+    assert_eq!(loaded.file.scene.textures[0].name, "../maps/grid.png");
+    assert_eq!(loaded.file.scene.textures[0].path, dir.join("scenes/../maps/grid.png"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -885,14 +885,14 @@ fn shared_scenes_parse() {
     for (name, materials, shapes, lights, textures) in
         [("cornell.ray", 4, 14, 2, 0), ("cornell-spheres.ray", 6, 14, 2, 0), ("textured.ray", 5, 14, 2, 1)]
     {
-        let loaded = scene::load(&data(name)).unwrap_or_else(|e| panic!("{e}"));
-        let s = &loaded.scene;
+        let loaded = rayfile::world::load(&data(name)).unwrap_or_else(|e| panic!("{e}"));
+        let s = &loaded.file.scene;
         assert_eq!(s.materials.len(), materials, "{name}");
         assert_eq!(s.shapes.len(), shapes, "{name}");
         assert_eq!(s.light_count(), lights, "{name}");
         assert_eq!(s.textures.len(), textures, "{name}");
-        assert_eq!(loaded.textures.len(), textures, "{name}");
-        assert!(s.warnings.is_empty(), "{name}: {:?}", loaded.rendered_warnings());
+        assert_eq!(loaded.assets.textures.len(), textures, "{name}");
+        assert!(s.warnings.is_empty(), "{name}: {:?}", loaded.file.rendered_warnings());
         let st = &s.settings;
         assert_eq!((st.width, st.height, st.strata_x, st.strata_y), (320, 240, 4, 4), "{name}");
         assert_eq!(st.russian_roulette, Some(0.1), "{name}");

@@ -8,11 +8,10 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use rayfile::scene::LoadedScene;
-use rayfile::scene::{DepositorySettings, IntegratorKind};
+use rayfile::scene::{DepositorySettings, IntegratorKind, SceneFile};
+use rayfile::world::{Assets, LoadedScene};
 use rayfile::session::{RenderOptions, render};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
@@ -21,8 +20,8 @@ fuzz_target!(|data: &[u8]| {
     // measure the machine's speed and memory.
     scene.settings.strata_x = scene.settings.strata_x.min(2);
     scene.settings.strata_y = scene.settings.strata_y.min(2);
-    let mut loaded =
-        LoadedScene { path: PathBuf::from("fuzz.ray"), source: text.to_string(), scene, textures: Arc::from(vec![]) };
+    let file = SceneFile { path: PathBuf::from("fuzz.ray"), source: text.to_string(), scene };
+    let mut loaded = LoadedScene { file, assets: Assets::default() };
     let depositories = DepositorySettings { width: 4, height: 4, rays_per_light: 64 };
     for integrator in [
         IntegratorKind::Regular,
@@ -30,7 +29,7 @@ fuzz_target!(|data: &[u8]| {
         IntegratorKind::Backward(depositories),
         IntegratorKind::BackAndReg(depositories),
     ] {
-        loaded.scene.settings.integrator = integrator;
+        loaded.file.scene.settings.integrator = integrator;
         let opts = RenderOptions {
             samples_per_cell: Some(1),
             resolution: Some((6, 4)),

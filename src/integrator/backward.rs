@@ -13,11 +13,12 @@
 use super::depository::{Depositories, FluxMap, Layout, add_flux, key};
 use super::path::CausticLookup;
 use super::{Integrator, SampleContext};
+use crate::base::Rgb;
 use crate::geometry::{Ray, SurfacePoint};
 use crate::interrupt::StopFlag;
 use crate::material::{TransportMode, scattering_cosine};
 use crate::sampler::Rng;
-use crate::scene::{DepositorySettings, Rgb};
+use crate::scene::DepositorySettings;
 use crate::world::World;
 use glam::{Vec2, Vec3};
 use indicatif::ProgressBar;

@@ -34,11 +34,11 @@
 
 use super::guide::CameraScatter;
 use super::{Integrator, SampleContext, Splat};
+use crate::base::Rgb;
 use crate::film::{Film, Image};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::light::Lights;
 use crate::material::{Bsdf, TransportMode, scattering_cosine};
-use crate::scene::Rgb;
 use crate::world::World;
 use glam::{Vec2, Vec3};
 use std::cell::RefCell;

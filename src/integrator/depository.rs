@@ -16,9 +16,9 @@
 //! was gathered over. Storage is sparse (only texels that received light exist), so
 //! memory follows the light paths, not w x h times the number of shapes.
 
+use crate::base::Rgb;
 use crate::geometry::shapes::{box_face, box_face_area, box_face_uv};
 use crate::geometry::{Geometry, Prim, SurfacePoint};
-use crate::scene::Rgb;
 use glam::Vec3;
 use std::collections::HashMap;
 use std::f32::consts::PI;
@@ -175,7 +175,7 @@ impl Hasher for KeyHasher {
         }
     }
     fn write_u64(&mut self, k: u64) {
-        self.0 = crate::sampler::mix64(k);
+        self.0 = crate::base::hash::mix64(k);
     }
 }
 

@@ -96,7 +96,7 @@ fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec
         let wi = cones.sample(u);
         let f = bsdf.eval(wo, wi, TransportMode::Radiance);
         let pdf = mix(cones, bsdf.pdf(wo, wi, TransportMode::Radiance), wi);
-        if f == crate::scene::Rgb::ZERO || !(pdf > 0.0) {
+        if f == crate::base::Rgb::ZERO || !(pdf > 0.0) {
             return None;
         }
         let transmitted = wi.dot(bsdf.geometric_normal()) < 0.0;
@@ -110,10 +110,11 @@ fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::base::Rgb;
     use crate::light::Target;
     use crate::sampler::Rng;
     use crate::sampling::uniform_sphere;
-    use crate::scene::{Material, Rgb, SideCoefficients};
+    use crate::scene::{Material, SideCoefficients};
 
     fn material(diffuse: f32, specular: f32, exponent: f32) -> Material {
         let side =

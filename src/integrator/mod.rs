@@ -7,9 +7,9 @@ pub mod depository;
 pub mod guide;
 pub mod path;
 
+use crate::base::Rgb;
 use crate::geometry::Ray;
 use crate::sampler::Sampler;
-use crate::scene::Rgb;
 use crate::world::World;
 use glam::Vec2;
 

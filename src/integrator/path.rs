@@ -4,10 +4,10 @@
 
 use super::guide::CameraScatter;
 use super::{Integrator, SampleContext};
+use crate::base::Rgb;
 use crate::geometry::{Ray, SurfacePoint};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampling::power_heuristic;
-use crate::scene::Rgb;
 use crate::world::World;
 use glam::Vec3;
 

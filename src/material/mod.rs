@@ -21,9 +21,11 @@
 pub mod fresnel;
 pub mod texture;
 
+use crate::base::Rgb;
+use crate::base::color::average;
 use crate::geometry::SurfacePoint;
 use crate::sampling::{self, Frame};
-use crate::scene::{DELTA_EXPONENT, Material, Rgb};
+use crate::scene::{DELTA_EXPONENT, Material};
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, PI};
 use texture::Texture;
@@ -80,10 +82,6 @@ pub struct Bsdf {
     eta: f32,
     /// Lobe selection probabilities: diffuse, specular, diffuse transmission, dielectric.
     prob: [f32; 4],
-}
-
-fn average(c: Rgb) -> f32 {
-    (c.x + c.y + c.z) / 3.0
 }
 
 fn phong(cos_a: f32, n: f32) -> f32 {

@@ -1,6 +1,8 @@
 //! Image textures: decoded once to linear RGB, looked up bilinearly with wrap-around.
 
-use crate::scene::Rgb;
+use crate::base::Rgb;
+use crate::base::color::srgb_to_linear;
+use crate::base::hash::fnv1a;
 use std::path::Path;
 
 /// A texture in linear RGB, rows stored top to bottom.
@@ -13,17 +15,12 @@ pub struct Texture {
     pub file_hash: u64,
 }
 
-/// The sRGB transfer function, inverted.
-pub fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
-}
-
 impl Texture {
     /// Decodes an image file (PNG, JPEG, BMP, TGA, PPM) and converts sRGB to linear.
     pub fn load(path: &Path) -> Result<Texture, String> {
         // Read once: the bytes are both decoded and hashed.
         let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
-        let file_hash = crate::checkpoint::fnv1a(&bytes);
+        let file_hash = fnv1a(&bytes);
         let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
             .with_guessed_format()
             .map_err(|e| e.to_string())?;

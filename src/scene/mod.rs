@@ -7,34 +7,36 @@ pub mod parser;
 
 pub use diagnostics::{Diagnostic, SceneError, Severity, Span};
 pub use model::*;
-pub use parser::{check_image_memory, human_bytes, parse};
+pub use parser::{check_image_memory, parse};
 
-use crate::material::texture::Texture;
 use std::path::{Path, PathBuf};
 
-/// A scene read from a file, with its textures decoded.
+/// A scene file, read, parsed and validated. The files it names (textures) are not
+/// opened here: building the world loads them.
 #[derive(Debug)]
-pub struct LoadedScene {
+pub struct SceneFile {
     /// The file as given.
     pub path: PathBuf,
     /// Its text (for printing warnings).
     pub source: String,
     /// The validated model.
     pub scene: Scene,
-    /// Decoded textures, indexed like `scene.textures` (shared with the render's world
-    /// rather than copied).
-    pub textures: std::sync::Arc<[Texture]>,
 }
 
-impl LoadedScene {
+impl SceneFile {
     /// The warnings, each formatted with file, line, column and caret.
     pub fn rendered_warnings(&self) -> Vec<String> {
         self.scene.warnings.iter().map(|w| w.render(&self.path, &self.source)).collect()
     }
+
+    /// An error at `span` of this file, with its text to point into.
+    pub fn error(&self, diagnostics: Vec<Diagnostic>) -> SceneError {
+        SceneError { file: self.path.clone(), source: self.source.clone(), diagnostics }
+    }
 }
 
-/// Reads, parses and validates a scene file and decodes its textures.
-pub fn load(path: &Path) -> Result<LoadedScene, SceneError> {
+/// Reads, parses and validates a scene file.
+pub fn load(path: &Path) -> Result<SceneFile, SceneError> {
     let bytes = std::fs::read(path).map_err(|e| SceneError {
         file: path.to_path_buf(),
         source: String::new(),
@@ -44,27 +46,12 @@ pub fn load(path: &Path) -> Result<LoadedScene, SceneError> {
         )],
     })?;
     let (source, scene) = parse_bytes(path, bytes)?;
-    let fail = |source: String, diagnostics| SceneError { file: path.to_path_buf(), source, diagnostics };
-    let mut textures = Vec::with_capacity(scene.textures.len());
-    let mut errors = Vec::new();
-    for t in &scene.textures {
-        match Texture::load(&t.path) {
-            Ok(tex) => textures.push(tex),
-            Err(e) => errors.push(Diagnostic::error(
-                t.span,
-                format!("cannot load texture `{}` (resolved to `{}`): {e}", t.name, t.path.display()),
-            )),
-        }
-    }
-    if !errors.is_empty() {
-        return Err(fail(source, errors));
-    }
-    Ok(LoadedScene { path: path.to_path_buf(), source, scene, textures: textures.into() })
+    Ok(SceneFile { path: path.to_path_buf(), source, scene })
 }
 
 /// Checks that a scene file's bytes are UTF-8 text, then parses and validates them.
 /// `path` names the file in messages, and texture names are relative to its folder;
-/// the textures themselves are not opened (that is [`load`]'s work).
+/// the textures themselves are not opened (building the world does that).
 ///
 /// Returns the text with the scene, or the errors with the text they point into.
 pub fn parse_bytes(path: &Path, bytes: Vec<u8>) -> Result<(String, Scene), SceneError> {

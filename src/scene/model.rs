@@ -7,8 +7,7 @@ use super::diagnostics::{Diagnostic, Span};
 use glam::Vec3;
 use std::path::PathBuf;
 
-/// Linear RGB colour, one f32 per channel.
-pub type Rgb = Vec3;
+pub use crate::base::Rgb;
 
 /// Exponents at or above this value are perfect (delta) mirrors or refractions.
 pub const DELTA_EXPONENT: f32 = 10000.0;

@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use rayfile::film::Image;
-use rayfile::scene::{self, LoadedScene};
 use rayfile::session::{self, RenderOptions};
+use rayfile::world::{self, LoadedScene};
 use std::path::{Path, PathBuf};
 
 /// The folder of the test data (scenes, textures, references).
@@ -21,14 +21,14 @@ pub fn temp_dir(tag: &str) -> PathBuf {
 
 /// Loads a scene of the test data.
 pub fn load(name: &str) -> LoadedScene {
-    scene::load(&data(name)).unwrap_or_else(|e| panic!("{e}"))
+    world::load(&data(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Loads a scene written as text (textures relative to `dir`).
 pub fn load_text(dir: &Path, text: &str) -> LoadedScene {
     let path = dir.join("scene.ray");
     std::fs::write(&path, text).expect("write scene");
-    scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    world::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Renders with the given options.

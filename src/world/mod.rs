@@ -1,12 +1,17 @@
 //! The scene as the integrators query it: geometry with its hierarchy, materials,
 //! textures, lights and camera, with the queries every integrator shares.
 
+mod assets;
+
+pub use assets::{Assets, LoadedScene, load};
+
+use crate::base::Rgb;
 use crate::camera::Camera;
 use crate::geometry::{Bvh, Geometry, Ray, SurfacePoint, offset_origin};
 use crate::light::Lights;
 use crate::material::Bsdf;
 use crate::material::texture::Texture;
-use crate::scene::{LoadedScene, Material, Rgb, Settings};
+use crate::scene::{Material, Settings};
 use glam::Vec3;
 
 /// How paths end.
@@ -72,7 +77,7 @@ pub struct World {
 impl World {
     /// Builds the world of a loaded scene at `width x height`.
     pub fn new(loaded: &LoadedScene, width: u32, height: u32, path: PathSettings) -> World {
-        let scene = &loaded.scene;
+        let scene = &loaded.file.scene;
         let geometry = Geometry::new(scene);
         let bvh = Bvh::build(&geometry);
         let lights = Lights::new(&geometry, &scene.materials);
@@ -89,7 +94,7 @@ impl World {
             geometry,
             bvh,
             materials: scene.materials.clone(),
-            textures: loaded.textures.clone(),
+            textures: loaded.assets.textures.clone(),
             lights,
             camera,
             settings: scene.settings.clone(),
@@ -159,7 +164,7 @@ impl World {
     #[cfg(test)]
     pub(crate) fn of_test_scene(file: &str, width: u32, height: u32, max_depth: u32) -> World {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(file);
-        let loaded = crate::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let loaded = load(&path).unwrap_or_else(|e| panic!("{e}"));
         World::new(&loaded, width, height, PathSettings { max_depth, russian_roulette: 0.0 })
     }
 
