@@ -37,7 +37,7 @@ use crate::integrator::backward::LightPassStats;
 use crate::integrator::depository::FluxMap;
 use crate::passes::Subset;
 use crate::render::Accumulator;
-use crate::scene::IntegratorKind;
+use crate::scene::{DepositorySettings, IntegratorKind};
 use crate::world::LoadedScene;
 use std::path::Path;
 
@@ -124,6 +124,7 @@ impl Fingerprint {
         samples_per_cell: u32,
         path: crate::world::PathSettings,
         integrator: IntegratorKind,
+        depositories: Option<DepositorySettings>,
         seed: u64,
         passes: u32,
     ) -> Fingerprint {
@@ -137,8 +138,7 @@ impl Fingerprint {
             .map(|(t, tex)| (t.name.clone(), tex.file_hash))
             .collect();
         let name = integrator.name();
-        let depositories =
-            integrator.depositories().map_or((0, 0, 0), |d| (d.width, d.height, d.rays_per_light));
+        let depositories = depositories.map_or((0, 0, 0), |d| (d.width, d.height, d.rays_per_light));
         Fingerprint {
             renderer: env!("CARGO_PKG_VERSION").to_string(),
             scene_hash: fnv1a(loaded.file.source.as_bytes()),

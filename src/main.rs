@@ -5,9 +5,7 @@ use rayfile::checkpoint::PART_EXTENSION;
 use rayfile::interrupt::StopFlag;
 use rayfile::passes::Subset;
 use rayfile::scene;
-use rayfile::session::{
-    self, CheckpointOptions, IntegratorChoice, RenderOptions, RenderStats, StopReason, TimeLimit,
-};
+use rayfile::session::{self, CheckpointOptions, RenderOptions, RenderStats, StopReason, TimeLimit};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -60,7 +58,7 @@ struct RenderArgs {
     no_russian: bool,
     /// Use this integrator instead of the scene's: regular, backward, backandreg, bidirectional.
     #[arg(long)]
-    integrator: Option<IntegratorChoice>,
+    integrator: Option<scene::IntegratorKind>,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -170,16 +168,16 @@ fn check(path: &Path) -> Result<(), String> {
     }
     let s = &loaded.file.scene;
     let st = &s.settings;
-    let integrator = match st.integrator {
-        scene::IntegratorKind::Regular => "regular path tracing".to_string(),
-        scene::IntegratorKind::Backward(d) => {
+    let integrator = match (st.integrator, st.depositories.unwrap_or(scene::DepositorySettings::DEFAULT)) {
+        (scene::IntegratorKind::Regular, _) => "regular path tracing".to_string(),
+        (scene::IntegratorKind::Backward, d) => {
             format!("backward ({} x {} depositories, {} rays per light)", d.width, d.height, d.rays_per_light)
         }
-        scene::IntegratorKind::BackAndReg(d) => format!(
+        (scene::IntegratorKind::BackAndReg, d) => format!(
             "backward and regular ({} x {} depositories, {} rays per light)",
             d.width, d.height, d.rays_per_light
         ),
-        scene::IntegratorKind::Bidirectional => "bidirectional path tracing".to_string(),
+        (scene::IntegratorKind::Bidirectional, _) => "bidirectional path tracing".to_string(),
     };
     println!("{}: valid", path.display());
     println!("  resolution   {} x {}", st.width, st.height);

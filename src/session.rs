@@ -31,7 +31,7 @@ pub struct RenderOptions {
     /// Ignore the scene's `#russian`.
     pub no_russian: bool,
     /// Replaces the integrator the scene chooses.
-    pub integrator: Option<IntegratorChoice>,
+    pub integrator: Option<IntegratorKind>,
     /// Seed of every random stream.
     pub seed: u64,
     /// Worker threads (None: all cores).
@@ -88,32 +88,6 @@ pub enum StopReason {
     TimeLimit,
     /// A stop was requested (Ctrl-C, SIGTERM).
     Interrupted,
-}
-
-/// An integrator named on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum IntegratorChoice {
-    /// Forward path tracing.
-    Regular,
-    /// `#backward`.
-    Backward,
-    /// `#backandreg`.
-    BackAndReg,
-    /// `#bidirectional`.
-    Bidirectional,
-}
-
-impl std::str::FromStr for IntegratorChoice {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "regular" => Ok(Self::Regular),
-            "backward" => Ok(Self::Backward),
-            "backandreg" => Ok(Self::BackAndReg),
-            "bidirectional" => Ok(Self::Bidirectional),
-            _ => Err(format!("unknown integrator `{s}`: use regular, backward, backandreg or bidirectional")),
-        }
-    }
 }
 
 /// Times and counts of a finished render.
@@ -180,8 +154,10 @@ pub struct Plan {
     pub height: u32,
     /// Depth and roulette.
     pub path: PathSettings,
-    /// The integrator, with its depository settings if any.
+    /// The integrator.
     pub integrator: IntegratorKind,
+    /// Its depositories' settings, if it fills depositories.
+    pub depositories: Option<DepositorySettings>,
     /// Samples per pixel.
     pub spp: u64,
 }
@@ -204,23 +180,9 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
         return Err(RenderError::Settings("--samples must be at least 1".into()));
     }
     let spp = n as u64 * s.strata_x as u64 * s.strata_y as u64;
-    let integrator = match opts.integrator {
-        None => s.integrator,
-        Some(IntegratorChoice::Regular) => IntegratorKind::Regular,
-        Some(IntegratorChoice::Bidirectional) => IntegratorKind::Bidirectional,
-        Some(c) => {
-            let d = s.integrator.depositories().unwrap_or(DepositorySettings {
-                width: 128,
-                height: 128,
-                rays_per_light: 1_000_000,
-            });
-            if c == IntegratorChoice::Backward {
-                IntegratorKind::Backward(d)
-            } else {
-                IntegratorKind::BackAndReg(d)
-            }
-        }
-    };
+    let integrator = opts.integrator.unwrap_or(s.integrator);
+    let depositories =
+        integrator.uses_depositories().then(|| s.depositories.unwrap_or(DepositorySettings::DEFAULT));
     if opts.strategy_images.is_some() && integrator != IntegratorKind::Bidirectional {
         return Err(RenderError::Settings("--strategy-images needs the bidirectional integrator".into()));
     }
@@ -229,7 +191,7 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
             "--strategy-images cannot be combined with --checkpoint or --passes: strategy images are not kept with the sums".into(),
         ));
     }
-    Ok(Plan { width, height, path, integrator, spp })
+    Ok(Plan { width, height, path, integrator, depositories, spp })
 }
 
 /// Renders a loaded scene; returns the image and statistics.
@@ -286,12 +248,13 @@ pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendere
 }
 
 /// The light pass a depository integrator needs: its settings and what it deposits.
-fn light_pass_of(kind: IntegratorKind) -> Option<(DepositorySettings, DepositMode)> {
-    match kind {
-        IntegratorKind::Backward(d) => Some((d, DepositMode::All)),
-        IntegratorKind::BackAndReg(d) => Some((d, DepositMode::Caustic)),
-        _ => None,
-    }
+fn light_pass_of(plan: &Plan) -> Option<(DepositorySettings, DepositMode)> {
+    let mode = match plan.integrator {
+        IntegratorKind::Backward => DepositMode::All,
+        IntegratorKind::BackAndReg => DepositMode::Caustic,
+        _ => return None,
+    };
+    plan.depositories.map(|d| (d, mode))
 }
 
 /// Refuses, before any work, depositories that may not fit in this machine's memory.
@@ -423,7 +386,7 @@ fn render_planned(
     let t0 = Instant::now();
     let world = world_of(loaded, opts, plan);
     let bvh_seconds = t0.elapsed().as_secs_f64();
-    let light = light_pass_of(plan.integrator);
+    let light = light_pass_of(plan);
     if let Some((d, mode)) = light {
         check_depository_memory(&world, &d, mode)?;
     }
@@ -438,6 +401,7 @@ fn render_planned(
         world.settings.samples_per_cell,
         plan.path,
         plan.integrator,
+        plan.depositories,
         opts.seed,
         schedule.len() as u32,
     );
@@ -628,8 +592,8 @@ impl Passes<'_> {
         let caustics = progress.deps.as_ref().map(|deps| CausticMaps { deps, world });
         let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &progress.deps) {
             (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
-            (IntegratorKind::Backward(_), Some(deps)) => Box::new(BackwardCamera { deps }),
-            (IntegratorKind::BackAndReg(_), Some(_)) => {
+            (IntegratorKind::Backward, Some(deps)) => Box::new(BackwardCamera { deps }),
+            (IntegratorKind::BackAndReg, Some(_)) => {
                 Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
             }
             (IntegratorKind::Bidirectional, _) => {

@@ -8,7 +8,8 @@ use rayfile::film::Image;
 use rayfile::integrator::bdpt::{Bidirectional, StrategyImages, StrategyRates};
 use rayfile::metrics::{mean, rel_mse};
 use rayfile::render::{Accumulator, progress_bar, render_pass};
-use rayfile::session::{IntegratorChoice, RenderOptions};
+use rayfile::scene::IntegratorKind;
+use rayfile::session::RenderOptions;
 use rayfile::world::LoadedScene;
 use rayfile::world::{PathSettings, World};
 use std::sync::Arc;
@@ -16,7 +17,7 @@ use std::sync::Arc;
 /// Test renders are small: the means agree at any resolution.
 const SMALL: (u32, u32) = (80, 60);
 
-fn opts(integrator: IntegratorChoice, samples_per_cell: u32) -> RenderOptions {
+fn opts(integrator: IntegratorKind, samples_per_cell: u32) -> RenderOptions {
     RenderOptions {
         samples_per_cell: Some(samples_per_cell),
         resolution: Some(SMALL),
@@ -35,8 +36,8 @@ fn cornell_with(tag: &str, extra: &str) -> LoadedScene {
 /// sample counts give both the same camera rays, so what those see directly (the same
 /// estimate in both) adds no noise to the comparison.
 fn check_agreement(name: &str, loaded: &LoadedScene, samples_per_cell: u32, tol: f64) {
-    let reg = render(loaded, &opts(IntegratorChoice::Regular, samples_per_cell));
-    let bd = render(loaded, &opts(IntegratorChoice::Bidirectional, samples_per_cell));
+    let reg = render(loaded, &opts(IntegratorKind::Regular, samples_per_cell));
+    let bd = render(loaded, &opts(IntegratorKind::Bidirectional, samples_per_cell));
     let (m_reg, m_bd) = (mean(&reg), mean(&bd));
     println!("{name}: regular {m_reg:.5}, bidirectional {m_bd:.5} ({:+.2}%)", (m_bd / m_reg - 1.0) * 100.0);
     assert!((m_bd / m_reg - 1.0).abs() < tol, "{name}: bidirectional {m_bd} vs regular {m_reg}");
@@ -128,7 +129,7 @@ fn agrees_with_regular_with_every_strategy_in_every_sample() {
     // must give the same image.
     let loaded = load("cornell-spheres.ray");
     let (img, _, _) = render_strategies(&loaded, SMALL, 2, 16, true, StrategyRates::ALL);
-    let o = RenderOptions { max_depth: Some(16), no_russian: true, ..opts(IntegratorChoice::Regular, 2) };
+    let o = RenderOptions { max_depth: Some(16), no_russian: true, ..opts(IntegratorKind::Regular, 2) };
     let reg = render(&loaded, &o);
     let (m_reg, m_bd) = (mean(&reg), mean(&img));
     println!("all strategies: regular {m_reg:.5}, bidirectional {m_bd:.5}");
@@ -193,7 +194,7 @@ fn regular_mean_at_depth(loaded: &LoadedScene, size: (u32, u32), samples_per_cel
                 resolution: Some(size),
                 max_depth: Some(d),
                 no_russian: true,
-                integrator: Some(IntegratorChoice::Regular),
+                integrator: Some(IntegratorKind::Regular),
                 ..Default::default()
             },
         ))
@@ -266,7 +267,7 @@ fn strategy_images_sum_to_the_image() {
         resolution: Some((32, 24)),
         samples_per_cell: Some(1),
         max_depth: Some(3),
-        integrator: Some(IntegratorChoice::Bidirectional),
+        integrator: Some(IntegratorKind::Bidirectional),
         strategy_images: Some(dir.clone()),
         ..Default::default()
     };
@@ -281,7 +282,7 @@ fn strategy_images_sum_to_the_image() {
     }
     assert!((sum / mean(&img) - 1.0).abs() < 1e-4, "files sum to {sum}, the image is {}", mean(&img));
     // Other integrators have no strategies to show.
-    let o = RenderOptions { integrator: Some(IntegratorChoice::Regular), ..o };
+    let o = RenderOptions { integrator: Some(IntegratorKind::Regular), ..o };
     assert!(rayfile::session::render(&loaded, &o).is_err());
 }
 
@@ -296,7 +297,7 @@ fn any_thread_count_gives_the_same_bytes() {
             let o = RenderOptions {
                 resolution: Some((48, 36)),
                 samples_per_cell: Some(1),
-                integrator: Some(IntegratorChoice::Bidirectional),
+                integrator: Some(IntegratorKind::Bidirectional),
                 threads: Some(threads),
                 strategy_images: Some(dir.clone()),
                 ..Default::default()
@@ -333,8 +334,8 @@ fn is_closer_to_the_reference_than_regular_at_equal_samples_with_caustics() {
     let loaded = load("cornell-spheres.ray");
     let r = half_size(&reference("cornell-spheres.pfm"));
     let half = |i| RenderOptions { resolution: Some((r.width, r.height)), ..opts(i, 1) };
-    let reg = render(&loaded, &half(IntegratorChoice::Regular));
-    let bd = render(&loaded, &half(IntegratorChoice::Bidirectional));
+    let reg = render(&loaded, &half(IntegratorKind::Regular));
+    let bd = render(&loaded, &half(IntegratorKind::Bidirectional));
     let (e_reg, e_bd) = (rel_mse(&reg, &r), rel_mse(&bd, &r));
     println!("relMSE at 16 spp: regular {e_reg:.4e}, bidirectional {e_bd:.4e}");
     assert!(e_bd < 0.5 * e_reg, "bidirectional {e_bd} vs regular {e_reg}");

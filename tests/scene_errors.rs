@@ -741,7 +741,8 @@ fn backward_and_backandreg_together_later_wins() {
     let src = format!("#backward 4 4 100\n{CAM}{MAT}{SPHERE}#backandreg 8 2 50\n");
     let s = ok(&src);
     assert!(
-        matches!(s.settings.integrator, IntegratorKind::BackAndReg(d) if (d.width, d.height, d.rays_per_light) == (8, 2, 50))
+        s.settings.integrator == IntegratorKind::BackAndReg
+            && s.settings.depositories.map(|d| (d.width, d.height, d.rays_per_light)) == Some((8, 2, 50))
     );
     assert_eq!(
         warnings(&src),
@@ -848,7 +849,9 @@ fn every_setting_is_read() {
     assert_eq!(st.integrator, IntegratorKind::Bidirectional);
     let s = ok(&format!("#backward 16 8 1000000\n{CAM}"));
     assert!(
-        matches!(s.settings.integrator, IntegratorKind::Backward(d) if (d.width, d.height, d.rays_per_light) == (16, 8, 1_000_000))
+        s.settings.integrator == IntegratorKind::Backward
+            && s.settings.depositories.map(|d| (d.width, d.height, d.rays_per_light))
+                == Some((16, 8, 1_000_000))
     );
 }
 

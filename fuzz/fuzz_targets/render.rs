@@ -23,13 +23,9 @@ fuzz_target!(|data: &[u8]| {
     let file = SceneFile { path: PathBuf::from("fuzz.ray"), source: text.to_string(), scene };
     let mut loaded = LoadedScene { file, assets: Assets::default() };
     let depositories = DepositorySettings { width: 4, height: 4, rays_per_light: 64 };
-    for integrator in [
-        IntegratorKind::Regular,
-        IntegratorKind::Bidirectional,
-        IntegratorKind::Backward(depositories),
-        IntegratorKind::BackAndReg(depositories),
-    ] {
+    for integrator in IntegratorKind::ALL {
         loaded.file.scene.settings.integrator = integrator;
+        loaded.file.scene.settings.depositories = Some(depositories);
         let opts = RenderOptions {
             samples_per_cell: Some(1),
             resolution: Some((6, 4)),

@@ -1,5 +1,6 @@
 //! The scene language: lexer, parser, validated model and diagnostics.
 
+pub mod commands;
 pub mod diagnostics;
 pub mod lexer;
 pub mod model;

@@ -12,36 +12,56 @@ pub use crate::base::Rgb;
 /// Exponents at or above this value are perfect (delta) mirrors or refractions.
 pub const DELTA_EXPONENT: f32 = 10000.0;
 
-/// Which light-transport algorithm renders the scene.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The light-transport algorithms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IntegratorKind {
     /// Forward path tracing with next-event estimation (the default).
     Regular,
     /// `#backward w h r`: light tracing into per-shape depositories.
-    Backward(DepositorySettings),
+    Backward,
     /// `#backandreg w h r`: caustic depositories plus regular path tracing.
-    BackAndReg(DepositorySettings),
+    BackAndReg,
     /// `#bidirectional`.
     Bidirectional,
 }
 
 impl IntegratorKind {
+    /// Every integrator.
+    pub const ALL: [IntegratorKind; 4] = [
+        IntegratorKind::Regular,
+        IntegratorKind::Backward,
+        IntegratorKind::BackAndReg,
+        IntegratorKind::Bidirectional,
+    ];
+
     /// The integrator's name, as `--integrator` and `--stats` spell it.
     pub fn name(self) -> &'static str {
         match self {
             IntegratorKind::Regular => "regular",
-            IntegratorKind::Backward(_) => "backward",
-            IntegratorKind::BackAndReg(_) => "backandreg",
+            IntegratorKind::Backward => "backward",
+            IntegratorKind::BackAndReg => "backandreg",
             IntegratorKind::Bidirectional => "bidirectional",
         }
     }
 
-    /// The depository settings of `#backward` and `#backandreg`.
-    pub fn depositories(self) -> Option<DepositorySettings> {
-        match self {
-            IntegratorKind::Backward(d) | IntegratorKind::BackAndReg(d) => Some(d),
-            _ => None,
-        }
+    /// Whether it fills depositories in light passes (`#backward`, `#backandreg`).
+    pub fn uses_depositories(self) -> bool {
+        matches!(self, IntegratorKind::Backward | IntegratorKind::BackAndReg)
+    }
+}
+
+/// A name that is not an integrator's.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown integrator `{0}`: use regular, backward, backandreg or bidirectional")]
+pub struct UnknownIntegrator(pub String);
+
+impl std::str::FromStr for IntegratorKind {
+    type Err = UnknownIntegrator;
+    fn from_str(s: &str) -> Result<Self, UnknownIntegrator> {
+        IntegratorKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownIntegrator(s.to_string()))
     }
 }
 
@@ -54,6 +74,13 @@ pub struct DepositorySettings {
     pub height: u32,
     /// Light paths shot from each light.
     pub rays_per_light: u64,
+}
+
+impl DepositorySettings {
+    /// What a depository integrator chosen on the command line uses when the scene
+    /// gives no `#backward` or `#backandreg`.
+    pub const DEFAULT: DepositorySettings =
+        DepositorySettings { width: 128, height: 128, rays_per_light: 1_000_000 };
 }
 
 /// The thin lens of `#depthoffield fl aper`.
@@ -84,6 +111,8 @@ pub struct Settings {
     pub height: u32,
     /// The integrator that the settings choose.
     pub integrator: IntegratorKind,
+    /// The numbers of the last `#backward` or `#backandreg`.
+    pub depositories: Option<DepositorySettings>,
 }
 
 impl Default for Settings {
@@ -97,6 +126,7 @@ impl Default for Settings {
             width: 320,
             height: 240,
             integrator: IntegratorKind::Regular,
+            depositories: None,
         }
     }
 }

@@ -6,6 +6,7 @@
 //! After an error in a command the rest of that command is skipped and checking goes on
 //! with the next one, so that one run reports many errors.
 
+use super::commands::Command;
 use super::diagnostics::{Diagnostic, Span};
 use super::lexer::{Lexer, Token};
 use super::model::*;
@@ -20,126 +21,8 @@ const MAX_ERRORS: usize = 20;
 /// generated scene with a million degenerate triangles stays readable (and small).
 const MAX_SIMILAR_WARNINGS: usize = 10;
 
-/// Every command of the format and the number of arguments it takes.
-pub const COMMANDS: &[(&str, usize)] = &[
-    ("#N", 1),
-    ("#SW", 1),
-    ("#SH", 1),
-    ("#depthoffield", 2),
-    ("#russian", 1),
-    ("#resolution", 2),
-    ("#backward", 3),
-    ("#bidirectional", 0),
-    ("#backandreg", 3),
-    ("#texture", 1),
-    ("#material", 27),
-    ("#camera", 10),
-    ("#shape_box", 7),
-    ("#shape_sphere", 5),
-    ("#shape_spherelight", 5),
-    ("#vertex", 8),
-    ("#shape_triangle", 5),
-    ("#shape_trianglelight", 5),
-    ("#translate", 4),
-];
-
 /// How messages name vertices.
 const VERTEX: (&str, &str) = ("vertex", "vertices");
-
-/// Names of the 27 numbers of `#material`, in order.
-const MATERIAL_FIELDS: [&str; 27] = [
-    "sdr", "sdg", "sdb", "ssr", "ssg", "ssb", "sn", "er", "eg", "eb", "idr", "idg", "idb", "isr", "isg",
-    "isb", "in", "rdr", "rdg", "rdb", "rsr", "rsg", "rsb", "rn", "kt", "ir", "texid",
-];
-
-/// The commands, in the order of [`COMMANDS`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Cmd {
-    N,
-    Sw,
-    Sh,
-    DepthOfField,
-    Russian,
-    Resolution,
-    Backward,
-    Bidirectional,
-    BackAndReg,
-    Texture,
-    Material,
-    Camera,
-    ShapeBox,
-    ShapeSphere,
-    ShapeSphereLight,
-    Vertex,
-    ShapeTriangle,
-    ShapeTriangleLight,
-    Translate,
-}
-
-const CMD_COUNT: usize = 19;
-
-impl Cmd {
-    fn lookup(text: &str) -> Option<Cmd> {
-        Some(match text {
-            "#N" => Cmd::N,
-            "#SW" => Cmd::Sw,
-            "#SH" => Cmd::Sh,
-            "#depthoffield" => Cmd::DepthOfField,
-            "#russian" => Cmd::Russian,
-            "#resolution" => Cmd::Resolution,
-            "#backward" => Cmd::Backward,
-            "#bidirectional" => Cmd::Bidirectional,
-            "#backandreg" => Cmd::BackAndReg,
-            "#texture" => Cmd::Texture,
-            "#material" => Cmd::Material,
-            "#camera" => Cmd::Camera,
-            "#shape_box" => Cmd::ShapeBox,
-            "#shape_sphere" => Cmd::ShapeSphere,
-            "#shape_spherelight" => Cmd::ShapeSphereLight,
-            "#vertex" => Cmd::Vertex,
-            "#shape_triangle" => Cmd::ShapeTriangle,
-            "#shape_trianglelight" => Cmd::ShapeTriangleLight,
-            "#translate" => Cmd::Translate,
-            _ => return None,
-        })
-    }
-
-    fn name(self) -> &'static str {
-        COMMANDS[self as usize].0
-    }
-
-    /// The names of the command's arguments, as the syntax text calls them.
-    fn fields(self) -> &'static [&'static str] {
-        match self {
-            Cmd::N => &["n"],
-            Cmd::Sw => &["w"],
-            Cmd::Sh => &["h"],
-            Cmd::DepthOfField => &["fl", "aper"],
-            Cmd::Russian => &["p"],
-            Cmd::Resolution => &["w", "h"],
-            Cmd::Backward | Cmd::BackAndReg => &["w", "h", "r"],
-            Cmd::Bidirectional => &[],
-            Cmd::Texture => &["filename"],
-            Cmd::Material => &MATERIAL_FIELDS,
-            Cmd::Camera => &["x", "y", "z", "tx", "ty", "tz", "ux", "uy", "uz", "ha"],
-            Cmd::ShapeBox => &["m", "cx", "cy", "cz", "lx", "ly", "lz"],
-            Cmd::ShapeSphere | Cmd::ShapeSphereLight => &["m", "cx", "cy", "cz", "r"],
-            Cmd::Vertex => &["px", "py", "pz", "nx", "ny", "nz", "tu", "tv"],
-            Cmd::ShapeTriangle | Cmd::ShapeTriangleLight => &["m", "v0", "v1", "v2", "in"],
-            Cmd::Translate => &["s", "dx", "dy", "dz"],
-        }
-    }
-
-    /// `#vertex px py pz nx ny nz tu tv`, for messages about missing arguments.
-    fn usage(self) -> String {
-        let mut s = self.name().to_string();
-        for f in self.fields() {
-            s.push(' ');
-            s.push_str(f);
-        }
-        s
-    }
-}
 
 /// Kinds of warnings that are counted so that the long runs can be summed up.
 #[derive(Clone, Copy)]
@@ -193,7 +76,7 @@ struct Parser<'a> {
     vertices: Vec<Vertex>,
     shapes: Vec<Shape>,
     /// Last place each setting was given, for "given twice" warnings.
-    seen: [Option<Span>; CMD_COUNT],
+    seen: [Option<Span>; Command::COUNT],
     bidirectional: Option<Span>,
     depository: Option<Span>,
     resolution_span: Option<Span>,
@@ -228,7 +111,7 @@ impl<'a> Parser<'a> {
             camera_seen: false,
             vertices: Vec::new(),
             shapes: Vec::new(),
-            seen: [None; CMD_COUNT],
+            seen: [None; Command::COUNT],
             bidirectional: None,
             depository: None,
             resolution_span: None,
@@ -268,7 +151,7 @@ impl<'a> Parser<'a> {
                 self.stopped = true;
                 return;
             }
-            let Some(cmd) = Cmd::lookup(tok.text) else {
+            let Some(cmd) = Command::lookup(tok.text) else {
                 let msg = if tok.text.starts_with('#') {
                     format!("unknown command `{}`", tok.text)
                 } else {
@@ -294,12 +177,12 @@ impl<'a> Parser<'a> {
     /// After a declaration failed, stands in for it, so that the numbering of later
     /// items stays as the user wrote it and references to them raise no echo errors.
     /// The scene is refused anyway, so the stand-in's values never matter.
-    fn placeholder(&mut self, cmd: Cmd, before: [usize; 4], span: Span) {
+    fn placeholder(&mut self, cmd: Command, before: [usize; 4], span: Span) {
         match cmd {
-            Cmd::Texture if self.textures.len() == before[0] => {
+            Command::Texture if self.textures.len() == before[0] => {
                 self.textures.push(TextureDecl { name: String::new(), path: Default::default(), span })
             }
-            Cmd::Material if self.materials.len() == before[1] => {
+            Command::Material if self.materials.len() == before[1] => {
                 let side = SideCoefficients { diffuse: Vec3::ZERO, specular: Vec3::ZERO, exponent: 0.0 };
                 self.materials.push(Material {
                     surface: side,
@@ -315,14 +198,14 @@ impl<'a> Parser<'a> {
                 self.material_spans.push(span);
                 self.material_used.push(true);
             }
-            Cmd::Vertex if self.vertices.len() == before[2] => {
+            Command::Vertex if self.vertices.len() == before[2] => {
                 self.vertices.push(Vertex { position: Vec3::ZERO, normal: Vec3::Z, uv: [0.0; 2] })
             }
-            Cmd::ShapeBox
-            | Cmd::ShapeSphere
-            | Cmd::ShapeSphereLight
-            | Cmd::ShapeTriangle
-            | Cmd::ShapeTriangleLight
+            Command::ShapeBox
+            | Command::ShapeSphere
+            | Command::ShapeSphereLight
+            | Command::ShapeTriangle
+            | Command::ShapeTriangleLight
                 if self.shapes.len() == before[3] =>
             {
                 let kind = ShapeKind::Sphere { center: Vec3::ZERO, radius: 1.0 };
@@ -358,7 +241,7 @@ impl<'a> Parser<'a> {
     }
 
     /// The next argument token of `cmd`, or an error if the command is cut short.
-    fn arg(&mut self, cmd: Cmd, field: &str) -> Result<Token<'a>, Abort> {
+    fn arg(&mut self, cmd: Command, field: &str) -> Result<Token<'a>, Abort> {
         // Take the token first and put a command back: one move on the hot path.
         let next = match self.peeked.take() {
             Some(t) => Some(t),
@@ -398,7 +281,7 @@ impl<'a> Parser<'a> {
     }
 
     /// Any number, `inf` and overflowing ones included (but not NaN), as an f64.
-    fn raw_number(&mut self, cmd: Cmd, field: &str) -> Result<(f64, Token<'a>), Abort> {
+    fn raw_number(&mut self, cmd: Command, field: &str) -> Result<(f64, Token<'a>), Abort> {
         let tok = self.arg(cmd, field)?;
         match parse_decimal(tok.text) {
             Some(v) if v.is_nan() => {
@@ -424,7 +307,7 @@ impl<'a> Parser<'a> {
     }
 
     /// A finite number that fits an f32.
-    fn number(&mut self, cmd: Cmd, field: &str) -> Result<Num<'a>, Abort> {
+    fn number(&mut self, cmd: Command, field: &str) -> Result<Num<'a>, Abort> {
         let (v, tok) = self.raw_number(cmd, field)?;
         if v.is_infinite() {
             self.error(
@@ -450,7 +333,7 @@ impl<'a> Parser<'a> {
 
     /// A Phong exponent: a number >= 0, where `inf` (or anything too large for an f32)
     /// means a perfect mirror or refraction.
-    fn exponent(&mut self, cmd: Cmd, field: &str) -> Result<f32, Abort> {
+    fn exponent(&mut self, cmd: Command, field: &str) -> Result<f32, Abort> {
         let (v, tok) = self.raw_number(cmd, field)?;
         if v < 0.0 {
             self.error(
@@ -467,7 +350,7 @@ impl<'a> Parser<'a> {
     }
 
     /// An integer: digits with an optional sign, no decimal point or exponent.
-    fn integer(&mut self, cmd: Cmd, field: &str) -> Result<(i64, Span), Abort> {
+    fn integer(&mut self, cmd: Command, field: &str) -> Result<(i64, Span), Abort> {
         let tok = self.arg(cmd, field)?;
         match parse_integer(tok.text) {
             Ok(v) => Ok((v, tok.span)),
@@ -495,7 +378,7 @@ impl<'a> Parser<'a> {
     }
 
     /// A count that must be > 0 and at most `max`.
-    fn count(&mut self, cmd: Cmd, field: &str, max: u64) -> Result<u64, Abort> {
+    fn count(&mut self, cmd: Command, field: &str, max: u64) -> Result<u64, Abort> {
         let (v, span) = self.integer(cmd, field)?;
         if v <= 0 {
             self.error(span, format!("`{field}` of {} must be greater than 0, found {v}", cmd.name()));
@@ -509,7 +392,7 @@ impl<'a> Parser<'a> {
     }
 
     /// An index into a list of `len` items declared before.
-    fn index(&mut self, cmd: Cmd, field: &str, what: (&str, &str), len: usize) -> Result<u32, Abort> {
+    fn index(&mut self, cmd: Command, field: &str, what: (&str, &str), len: usize) -> Result<u32, Abort> {
         let (what, plural) = what;
         let (v, span) = self.integer(cmd, field)?;
         if v < 0 || v as u64 >= len as u64 {
@@ -526,7 +409,7 @@ impl<'a> Parser<'a> {
     }
 
     /// Three numbers, with their tokens (so that a check can point at the bad one).
-    fn vec3(&mut self, cmd: Cmd, fields: [&str; 3]) -> Result<(Vec3, [Token<'a>; 3]), Abort> {
+    fn vec3(&mut self, cmd: Command, fields: [&str; 3]) -> Result<(Vec3, [Token<'a>; 3]), Abort> {
         let (x, tx) = self.number(cmd, fields[0])?;
         let (y, ty) = self.number(cmd, fields[1])?;
         let (z, tz) = self.number(cmd, fields[2])?;
@@ -534,7 +417,7 @@ impl<'a> Parser<'a> {
     }
 
     /// Records a setting; warns when it was given before.
-    fn setting(&mut self, cmd: Cmd, span: Span) {
+    fn setting(&mut self, cmd: Command, span: Span) {
         if let Some(first) = self.seen[cmd as usize].replace(span) {
             self.warn(Warn::Twice, span, || {
                 format!("{} is given twice (before on line {}); the later one wins", cmd.name(), first.line)
@@ -542,18 +425,77 @@ impl<'a> Parser<'a> {
         }
     }
 
-    fn command(&mut self, cmd: Cmd, span: Span) -> Result<(), Abort> {
+    fn command(&mut self, cmd: Command, span: Span) -> Result<(), Abort> {
         match cmd {
-            Cmd::N | Cmd::Sw | Cmd::Sh => {
+            Command::N
+            | Command::Sw
+            | Command::Sh
+            | Command::DepthOfField
+            | Command::Russian
+            | Command::Resolution => self.image_setting(cmd, span),
+            Command::Backward | Command::BackAndReg => self.depositories(cmd, span),
+            Command::Bidirectional => {
+                if let Some(d) = self.depository {
+                    self.error(
+                        span,
+                        format!(
+                            "#bidirectional cannot be combined with #backward or #backandreg (line {})",
+                            d.line
+                        ),
+                    );
+                }
+                self.setting(cmd, span);
+                self.bidirectional = Some(span);
+                self.settings.integrator = IntegratorKind::Bidirectional;
+                Ok(())
+            }
+            Command::Texture => {
+                let t = self.arg(cmd, "filename")?;
+                self.textures.push(TextureDecl {
+                    name: t.text.to_string(),
+                    path: self.scene_dir.join(t.text),
+                    span: t.span,
+                });
+                Ok(())
+            }
+            Command::Material => self.material(span),
+            Command::Camera => self.camera(span),
+            Command::ShapeBox => self.shape_box(span),
+            Command::ShapeSphere | Command::ShapeSphereLight => self.sphere(cmd, span),
+            Command::Vertex => {
+                let (position, _) = self.vec3(cmd, ["px", "py", "pz"])?;
+                let (normal, _) = self.vec3(cmd, ["nx", "ny", "nz"])?;
+                let (u, _) = self.number(cmd, "tu")?;
+                let (v, _) = self.number(cmd, "tv")?;
+                self.vertices.push(Vertex { position, normal, uv: [u, v] });
+                Ok(())
+            }
+            Command::ShapeTriangle | Command::ShapeTriangleLight => self.triangle(cmd, span),
+            Command::Translate => {
+                let n = self.shapes.len();
+                let s = self.index(cmd, "s", ("shape", "shapes"), n)?;
+                let (d, _) = self.vec3(cmd, ["dx", "dy", "dz"])?;
+                if let Some(shape) = self.shapes.get_mut(s as usize) {
+                    shape.translation += d;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The settings of the image: sampling, lens, roulette and resolution.
+    fn image_setting(&mut self, cmd: Command, span: Span) -> Result<(), Abort> {
+        match cmd {
+            Command::N | Command::Sw | Command::Sh => {
                 let v = self.count(cmd, cmd.fields()[0], 1 << 20)? as u32;
                 self.setting(cmd, span);
                 match cmd {
-                    Cmd::N => self.settings.samples_per_cell = v,
-                    Cmd::Sw => self.settings.strata_x = v,
+                    Command::N => self.settings.samples_per_cell = v,
+                    Command::Sw => self.settings.strata_x = v,
                     _ => self.settings.strata_y = v,
                 }
             }
-            Cmd::DepthOfField => {
+            Command::DepthOfField => {
                 let (fl, ft) = self.number(cmd, "fl")?;
                 let (aper, at) = self.number(cmd, "aper")?;
                 if fl <= 0.0 {
@@ -571,7 +513,7 @@ impl<'a> Parser<'a> {
                 self.setting(cmd, span);
                 self.settings.depth_of_field = Some(DepthOfField { focal_distance: fl, f_number: aper });
             }
-            Cmd::Russian => {
+            Command::Russian => {
                 let (p, pt) = self.number(cmd, "p")?;
                 if !(0.0..1.0).contains(&p) {
                     self.error(
@@ -582,7 +524,7 @@ impl<'a> Parser<'a> {
                 self.setting(cmd, span);
                 self.settings.russian_roulette = Some(p);
             }
-            Cmd::Resolution => {
+            _ => {
                 let w = self.count(cmd, "w", u32::MAX as u64)? as u32;
                 let h = self.count(cmd, "h", u32::MAX as u64)? as u32;
                 self.setting(cmd, span);
@@ -590,109 +532,67 @@ impl<'a> Parser<'a> {
                 self.settings.height = h;
                 self.resolution_span = Some(span);
             }
-            Cmd::Backward | Cmd::BackAndReg => {
-                let width = self.count(cmd, "w", 1 << 16)? as u32;
-                let height = self.count(cmd, "h", 1 << 16)? as u32;
-                let rays_per_light = self.count(cmd, "r", 1 << 48)?;
-                if let Some(b) = self.bidirectional {
-                    self.error(
-                        span,
-                        format!("{} cannot be combined with #bidirectional (line {})", cmd.name(), b.line),
-                    );
-                }
-                // #backward and #backandreg are one setting: which depositories to fill.
-                if let Some(first) = self.depository {
-                    let name = cmd.name();
-                    self.warn(Warn::Twice, span, || {
-                        format!(
-                            "{name} replaces the depository setting of line {}; the later one wins",
-                            first.line
-                        )
-                    });
-                }
-                self.depository = Some(span);
-                let d = DepositorySettings { width, height, rays_per_light };
-                self.settings.integrator = if cmd == Cmd::Backward {
-                    IntegratorKind::Backward(d)
-                } else {
-                    IntegratorKind::BackAndReg(d)
-                };
-            }
-            Cmd::Bidirectional => {
-                if let Some(d) = self.depository {
-                    self.error(
-                        span,
-                        format!(
-                            "#bidirectional cannot be combined with #backward or #backandreg (line {})",
-                            d.line
-                        ),
-                    );
-                }
-                self.setting(cmd, span);
-                self.bidirectional = Some(span);
-                self.settings.integrator = IntegratorKind::Bidirectional;
-            }
-            Cmd::Texture => {
-                let t = self.arg(cmd, "filename")?;
-                self.textures.push(TextureDecl {
-                    name: t.text.to_string(),
-                    path: self.scene_dir.join(t.text),
-                    span: t.span,
-                });
-            }
-            Cmd::Material => self.material(span)?,
-            Cmd::Camera => self.camera(span)?,
-            Cmd::ShapeBox => {
-                let material = self.material_ref(cmd)?;
-                let (center, _) = self.vec3(cmd, ["cx", "cy", "cz"])?;
-                let fields = ["lx", "ly", "lz"];
-                let (size, st) = self.vec3(cmd, fields)?;
-                if let Some(i) = (0..3).find(|&i| !(size[i] > 0.0)) {
-                    self.error(
-                        st[i].span,
-                        format!(
-                            "the size `{}` of #shape_box must be > 0 (a box has a positive size on every axis), found `{}`",
-                            fields[i], st[i].text
-                        ),
-                    );
-                }
-                self.push_shape(material, ShapeKind::Box { center, size }, false, span);
-            }
-            Cmd::ShapeSphere | Cmd::ShapeSphereLight => {
-                let material = self.material_ref(cmd)?;
-                let (center, _) = self.vec3(cmd, ["cx", "cy", "cz"])?;
-                let (radius, rt) = self.number(cmd, "r")?;
-                if !(radius > 0.0) {
-                    self.error(
-                        rt.span,
-                        format!("the radius `r` of {} must be > 0, found `{}`", cmd.name(), rt.text),
-                    );
-                }
-                let light = cmd == Cmd::ShapeSphereLight;
-                self.push_shape(material, ShapeKind::Sphere { center, radius }, light, span);
-            }
-            Cmd::Vertex => {
-                let (position, _) = self.vec3(cmd, ["px", "py", "pz"])?;
-                let (normal, _) = self.vec3(cmd, ["nx", "ny", "nz"])?;
-                let (u, _) = self.number(cmd, "tu")?;
-                let (v, _) = self.number(cmd, "tv")?;
-                self.vertices.push(Vertex { position, normal, uv: [u, v] });
-            }
-            Cmd::ShapeTriangle | Cmd::ShapeTriangleLight => self.triangle(cmd, span)?,
-            Cmd::Translate => {
-                let n = self.shapes.len();
-                let s = self.index(cmd, "s", ("shape", "shapes"), n)?;
-                let (d, _) = self.vec3(cmd, ["dx", "dy", "dz"])?;
-                if let Some(shape) = self.shapes.get_mut(s as usize) {
-                    shape.translation += d;
-                }
-            }
         }
         Ok(())
     }
 
+    /// `#backward` and `#backandreg`: one setting, which depositories to fill.
+    fn depositories(&mut self, cmd: Command, span: Span) -> Result<(), Abort> {
+        let width = self.count(cmd, "w", 1 << 16)? as u32;
+        let height = self.count(cmd, "h", 1 << 16)? as u32;
+        let rays_per_light = self.count(cmd, "r", 1 << 48)?;
+        if let Some(b) = self.bidirectional {
+            self.error(
+                span,
+                format!("{} cannot be combined with #bidirectional (line {})", cmd.name(), b.line),
+            );
+        }
+        if let Some(first) = self.depository {
+            let name = cmd.name();
+            self.warn(Warn::Twice, span, || {
+                format!("{name} replaces the depository setting of line {}; the later one wins", first.line)
+            });
+        }
+        self.depository = Some(span);
+        self.settings.depositories = Some(DepositorySettings { width, height, rays_per_light });
+        self.settings.integrator =
+            if cmd == Command::Backward { IntegratorKind::Backward } else { IntegratorKind::BackAndReg };
+        Ok(())
+    }
+
+    fn shape_box(&mut self, span: Span) -> Result<(), Abort> {
+        let cmd = Command::ShapeBox;
+        let material = self.material_ref(cmd)?;
+        let (center, _) = self.vec3(cmd, ["cx", "cy", "cz"])?;
+        let fields = ["lx", "ly", "lz"];
+        let (size, st) = self.vec3(cmd, fields)?;
+        if let Some(i) = (0..3).find(|&i| !(size[i] > 0.0)) {
+            self.error(
+                st[i].span,
+                format!(
+                    "the size `{}` of #shape_box must be > 0 (a box has a positive size on every axis), found `{}`",
+                    fields[i], st[i].text
+                ),
+            );
+        }
+        self.push_shape(material, ShapeKind::Box { center, size }, false, span);
+        Ok(())
+    }
+
+    fn sphere(&mut self, cmd: Command, span: Span) -> Result<(), Abort> {
+        let material = self.material_ref(cmd)?;
+        let (center, _) = self.vec3(cmd, ["cx", "cy", "cz"])?;
+        let (radius, rt) = self.number(cmd, "r")?;
+        if !(radius > 0.0) {
+            self.error(rt.span, format!("the radius `r` of {} must be > 0, found `{}`", cmd.name(), rt.text));
+        }
+        let light = cmd == Command::ShapeSphereLight;
+        self.push_shape(material, ShapeKind::Sphere { center, radius }, light, span);
+        Ok(())
+    }
+
     fn camera(&mut self, span: Span) -> Result<(), Abort> {
-        let cmd = Cmd::Camera;
+        let cmd = Command::Camera;
         self.camera_seen = true;
         let (position, _) = self.vec3(cmd, ["x", "y", "z"])?;
         let (towards, tt) = self.vec3(cmd, ["tx", "ty", "tz"])?;
@@ -735,7 +635,7 @@ impl<'a> Parser<'a> {
         Ok(())
     }
 
-    fn triangle(&mut self, cmd: Cmd, span: Span) -> Result<(), Abort> {
+    fn triangle(&mut self, cmd: Command, span: Span) -> Result<(), Abort> {
         let material = self.material_ref(cmd)?;
         let n = self.vertices.len();
         let v0 = self.index(cmd, "v0", VERTEX, n)?;
@@ -762,12 +662,12 @@ impl<'a> Parser<'a> {
                 ),
             );
         }
-        let light = cmd == Cmd::ShapeTriangleLight;
+        let light = cmd == Command::ShapeTriangleLight;
         self.push_shape(material, ShapeKind::Triangle { vertices, interpolate_normals }, light, span);
         Ok(())
     }
 
-    fn material_ref(&mut self, cmd: Cmd) -> Result<u32, Abort> {
+    fn material_ref(&mut self, cmd: Command) -> Result<u32, Abort> {
         let m = self.index(cmd, "m", ("material", "materials"), self.materials.len())?;
         if let Some(used) = self.material_used.get_mut(m as usize) {
             *used = true;
@@ -780,9 +680,9 @@ impl<'a> Parser<'a> {
     }
 
     fn material(&mut self, span: Span) -> Result<(), Abort> {
-        let cmd = Cmd::Material;
+        let cmd = Command::Material;
         let mut v = [0.0f32; 26];
-        for (i, field) in MATERIAL_FIELDS[..26].iter().enumerate() {
+        for (i, field) in Command::Material.fields()[..26].iter().enumerate() {
             if matches!(*field, "sn" | "in" | "rn") {
                 v[i] = self.exponent(cmd, field)?;
                 continue;
@@ -861,7 +761,10 @@ impl<'a> Parser<'a> {
             let end = self.end;
             self.error(
                 end,
-                format!("the scene has no #camera; exactly one is required (usage: {})", Cmd::Camera.usage()),
+                format!(
+                    "the scene has no #camera; exactly one is required (usage: {})",
+                    Command::Camera.usage()
+                ),
             );
         }
         if let Some(span) = self.resolution_span
@@ -1006,16 +909,6 @@ pub fn check_image_memory(width: u32, height: u32) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn command_table_matches_the_dispatch() {
-        for (i, &(name, arity)) in COMMANDS.iter().enumerate() {
-            let cmd = Cmd::lookup(name);
-            assert_eq!(cmd.map(|c| c as usize), Some(i), "{name}");
-            assert_eq!(cmd.map(|c| c.fields().len()), Some(arity), "{name}");
-        }
-        assert_eq!(COMMANDS.len(), CMD_COUNT);
-    }
 
     #[test]
     fn fast_decimals_agree_with_the_general_parser() {
