@@ -25,4 +25,5 @@ pub mod sampler;
 pub mod sampling;
 pub mod scene;
 pub mod session;
+pub mod targets;
 pub mod world;

@@ -73,6 +73,19 @@ pub fn uniform_cone(u: Vec2, one_minus_cos: f32) -> Vec3 {
     Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
 }
 
+/// The cone a sphere subtends from `p`: the cosine of its half-angle and 1 minus that
+/// cosine (its solid angle over 2 pi), or None when `p` is inside (or on) the sphere.
+pub fn sphere_cone(center: Vec3, radius: f32, p: Vec3) -> Option<(f32, f32)> {
+    let d2 = (center - p).length_squared();
+    if !(d2 > radius * radius * 1.0001) {
+        return None;
+    }
+    let sin2 = radius * radius / d2;
+    let cos_max = (1.0 - sin2).max(0.0).sqrt();
+    // 1 - cos_max written as sin^2 / (1 + cos_max), which keeps precision for far spheres.
+    Some((cos_max, sin2 / (1.0 + cos_max)))
+}
+
 /// An orthonormal basis with `n` as its third axis (Duff et al. 2017).
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {

@@ -525,7 +525,7 @@ impl Passes<'_> {
                 Some(d) if d.paths < pass.light.end => pass.light.clone(),
                 _ => 0..0,
             };
-            let light_count = (light_todo.end - light_todo.start) * world.lights.lights.len() as u64;
+            let light_count = (light_todo.end - light_todo.start) * world.lights.len() as u64;
             if opts.stop.requested() {
                 return Ok(StopReason::Interrupted);
             }

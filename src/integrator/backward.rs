@@ -16,6 +16,7 @@ use super::{Integrator, SampleContext};
 use crate::base::Rgb;
 use crate::geometry::{Ray, SurfacePoint};
 use crate::interrupt::StopFlag;
+use crate::light::cosine_emission;
 use crate::material::{TransportMode, scattering_cosine};
 use crate::sampler::Rng;
 use crate::scene::DepositorySettings;
@@ -70,7 +71,7 @@ pub fn memory_bound(world: &World, d: &DepositorySettings, mode: DepositMode) ->
         DepositMode::All if rr > 0.0 => (1.0 / rr as f64).min(world.path.max_depth as f64),
         DepositMode::All => world.path.max_depth as f64,
     };
-    let deposits = (d.rays_per_light as f64 * world.lights.lights.len() as f64 * per_path) as u128;
+    let deposits = (d.rays_per_light as f64 * world.lights.len() as f64 * per_path) as u128;
     texels.min(deposits) * 64
 }
 
@@ -110,7 +111,7 @@ pub fn light_paths(
     let mut flux = FluxMap::default();
     let mut stats = LightPassStats::default();
     let jobs: Vec<(usize, u64)> =
-        (0..world.lights.lights.len()).flat_map(|l| (0..pass_jobs(&paths)).map(move |j| (l, j))).collect();
+        (0..world.lights.len()).flat_map(|l| (0..pass_jobs(&paths)).map(move |j| (l, j))).collect();
     // Jobs run in parallel in batches; their deposits are merged in job order, so the
     // f64 sums are the same for any number of threads.
     let batch = 4 * rayon::current_num_threads().max(1);
@@ -153,7 +154,7 @@ pub fn light_jobs(world: &World, d: &DepositorySettings) -> u64 {
 
 /// Number of jobs of the light paths `paths` of every light (for progress bars).
 pub fn light_jobs_in(world: &World, paths: &Range<u64>) -> u64 {
-    world.lights.lights.len() as u64 * pass_jobs(paths)
+    world.lights.len() as u64 * pass_jobs(paths)
 }
 
 /// The j-th light path of light `l`, in the pass of paths `pass`.
@@ -183,14 +184,15 @@ fn trace_light_path(
         radical_inverse_2(j) + shift.y,
     );
     let u_pos = Vec2::new(u_pos.x.fract(), u_pos.y.fract()).min(Vec2::splat(1.0 - f32::EPSILON));
-    let e = world.lights.sample_emission_of(&world.geometry, l, 1.0, u_pos, rng.uniform2());
+    let o = world.lights.origin_on(&world.geometry, l, 1.0, u_pos);
+    let (dir, pdf_dir) = cosine_emission(o.point.ng, rng.uniform2());
     st.paths += 1;
-    let cos = e.dir.dot(e.point.ng).abs();
-    if e.pdf_area <= 0.0 || e.pdf_dir <= 0.0 {
+    let cos = dir.dot(o.point.ng).abs();
+    if o.pdf_area <= 0.0 || pdf_dir <= 0.0 {
         return;
     }
-    let mut beta = e.radiance * (cos / (e.pdf_area * e.pdf_dir));
-    let mut ray = world.spawn(&e.point, e.dir);
+    let mut beta = o.radiance * (cos / (o.pdf_area * pdf_dir));
+    let mut ray = world.spawn(&o.point, dir);
     let max_depth = world.path.max_depth;
     let mut delta_chain = 0u32;
     // Scattering events so far; a deposit after k of them is light of depth k + 1.

@@ -6,7 +6,7 @@
 //! scattering events. The strategies:
 //!
 //! - s = 0: the camera subpath hits an emitter by itself (z_{t-1} is on a light);
-//! - s = 1: z_{t-1} is joined to a light point chosen afresh by [`Lights::sample`]
+//! - s = 1: z_{t-1} is joined to a light point chosen afresh by [`crate::light::Lights::sample`]
 //!   (next-event estimation), not to y_0;
 //! - t = 1: y_{s-1} is joined to a lens point chosen afresh, and the value lands on the
 //!   image where that ray crosses it: a splat;
@@ -22,7 +22,7 @@
 //! Strategies that need a light subpath cost several times more than the others and
 //! are not used in every sample ([`StrategyRates`]); the weights account for it. Light
 //! subpaths leave their emitter toward shapes with a mirror or refraction more often
-//! than a cosine would ([`Lights::sample_targeted_direction`]): the caustics those
+//! than a cosine would ([`crate::targets::Targets::sample_emission_direction`]): the caustics those
 //! cast are what the light side is for. Camera subpaths are guided toward the same
 //! shapes ([`CameraScatter`]), and every density of the camera side's sampling in the
 //! MIS weights is the guided mixture's.
@@ -37,7 +37,6 @@ use super::{Integrator, SampleContext, Splat};
 use crate::base::Rgb;
 use crate::film::{Film, Image};
 use crate::geometry::{Ray, SurfacePoint};
-use crate::light::Lights;
 use crate::material::{Bsdf, TransportMode, scattering_cosine};
 use crate::world::World;
 use glam::{Vec2, Vec3};
@@ -90,7 +89,7 @@ impl Default for StrategyRates {
     /// Measured on the glass and mirror spheres of `cornell-spheres.ray`: the error
     /// times the render time is about half that of [`StrategyRates::ALL`]. Around it
     /// the optimum is flat. With light paths sent toward the spheres (see
-    /// [`Lights::sample_targeted_direction`]), light paths at 0.25 or 0.3 do 2% to 5%
+    /// [`crate::targets::Targets::sample_emission_direction`]), light paths at 0.25 or 0.3 do 2% to 5%
     /// worse, joins at 0.15 or 0.4 (with light paths at 0.25) about the same.
     fn default() -> Self {
         StrategyRates { light_path: 0.2, connect: 0.25 }
@@ -206,7 +205,7 @@ impl Vertex {
         let pdf_rev = other.map_or(pdf_rev, |b| b.pdf(w, self.wo, mode.reverse()));
         // The camera side samples by the guided mixture: forward on a camera subpath,
         // backward on a light subpath.
-        let guided = |b: &Bsdf, arrival: Vec3| CameraScatter::new(&world.lights, &self.sp, b, arrival, true);
+        let guided = |b: &Bsdf, arrival: Vec3| CameraScatter::new(&world.targets, &self.sp, b, arrival, true);
         match mode {
             TransportMode::Radiance => (f, guided(bsdf, self.wo).mix(pdf_fwd, w), pdf_rev),
             TransportMode::Importance => {
@@ -231,22 +230,13 @@ fn light_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 
 fn camera_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
     let other = v.other_side_bsdf(world, wp);
     let b = other.as_ref().unwrap_or(bsdf);
-    CameraScatter::new(&world.lights, &v.sp, b, wp, true).pdf(b, wp, wn)
+    CameraScatter::new(&world.targets, &v.sp, b, wp, true).pdf(b, wp, wn)
 }
 
 /// Solid-angle density with which a light path leaves emitter point `sp` in unit
-/// direction `w` (see [`Lights::sample_targeted_direction`]).
-fn emission_pdf(lights: &Lights, sp: &SurfacePoint, w: Vec3) -> f32 {
-    lights.targeted_direction_pdf(sp.p, sp.ng, w)
-}
-
-/// Area density with which a light path starts at emitter point `sp`: the choice of
-/// its light by power, then a uniform point on it.
-fn light_origin_pdf(lights: &Lights, sp: &SurfacePoint) -> f32 {
-    match lights.of_prim.get(sp.prim as usize) {
-        Some(&li) if li != u32::MAX => lights.choice.pmf(li as usize) / lights.lights[li as usize].area,
-        _ => 0.0,
-    }
+/// direction `w` (see [`crate::targets::Targets::sample_emission_direction`]).
+fn emission_pdf(world: &World, sp: &SurfacePoint, w: Vec3) -> f32 {
+    world.targets.emission_direction_pdf(sp.p, sp.ng, w)
 }
 
 /// Continues a subpath whose last vertex is `path.last()` along `ray`, whose direction
@@ -297,7 +287,7 @@ fn random_walk(
         let (u_lobe, u_dir) = (ctx.rng.uniform(), ctx.rng.uniform2());
         let sample = match mode {
             TransportMode::Radiance => {
-                CameraScatter::new(&world.lights, &sp, &bsdf, wo, true).sample(&bsdf, wo, u_lobe, u_dir)
+                CameraScatter::new(&world.targets, &sp, &bsdf, wo, true).sample(&bsdf, wo, u_lobe, u_dir)
             }
             TransportMode::Importance => bsdf.sample(wo, u_lobe, u_dir, mode),
         };
@@ -337,17 +327,18 @@ fn camera_subpath(world: &World, ray: Ray, path: &mut Vec<Vertex>, ctx: &mut Sam
 /// `u` picks the light, the point on it and the direction.
 fn light_subpath(world: &World, u: (f32, Vec2, Vec2), path: &mut Vec<Vertex>, ctx: &mut SampleContext) {
     let (u_choice, u_pos, u_dir) = u;
-    let Some(e) = world.lights.sample_targeted_emission(&world.geometry, u_choice, u_pos, u_dir) else {
+    let Some(o) = world.lights.sample_origin(&world.geometry, u_choice, u_pos) else {
         return;
     };
-    path.push(Vertex::endpoint(Kind::Light, e.point, e.radiance, e.pdf_area));
-    let cos = e.dir.dot(e.point.ng);
-    if !(e.pdf_dir > 0.0 && cos > 0.0) {
+    let (dir, pdf_dir) = world.targets.sample_emission_direction(o.point.p, o.point.ng, u_dir);
+    path.push(Vertex::endpoint(Kind::Light, o.point, o.radiance, o.pdf_area));
+    let cos = dir.dot(o.point.ng);
+    if !(pdf_dir > 0.0 && cos > 0.0) {
         return;
     }
-    let beta = e.radiance * (cos / (e.pdf_area * e.pdf_dir));
-    let ray = world.spawn(&e.point, e.dir);
-    random_walk(world, ray, beta, e.pdf_dir, TransportMode::Importance, path, ctx);
+    let beta = o.radiance * (cos / (o.pdf_area * pdf_dir));
+    let ray = world.spawn(&o.point, dir);
+    random_walk(world, ray, beta, pdf_dir, TransportMode::Importance, path, ctx);
 }
 
 /// The reverse area densities of the four vertices next to a connection, which depend
@@ -502,8 +493,8 @@ fn connect(
             return None;
         }
         let rev = Reverse {
-            pt: light_origin_pdf(&world.lights, &pt.sp),
-            pt_minus: emission_pdf(&world.lights, &pt.sp, pt.wo) * pt.to_prev_area,
+            pt: world.lights.origin_pdf(&pt.sp),
+            pt_minus: emission_pdf(world, &pt.sp, pt.wo) * pt.to_prev_area,
             ..Reverse::default()
         };
         return Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, raster: None, shadow: None });
@@ -557,7 +548,7 @@ fn connect(
         let rev = Reverse {
             // The light would have sent its path to z_{t-1}, which z_{t-1} would have
             // continued to z_{t-2}; z_{t-1} would have sampled the light point.
-            pt: emission_pdf(&world.lights, &ls.point, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
+            pt: emission_pdf(world, &ls.point, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
             pt_minus: pdf_back * pt.to_prev_area,
             qs: pdf_w * (ls.point.ng.dot(ls.wi).abs() / d2),
             qs_minus: 0.0,
@@ -565,7 +556,7 @@ fn connect(
         return Some(Connection {
             value: l,
             rev,
-            qs_fwd: light_origin_pdf(&world.lights, &ls.point),
+            qs_fwd: world.lights.origin_pdf(&ls.point),
             raster: None,
             shadow: world.shadow_ray(&pt.sp, &ls.point),
         });
@@ -888,10 +879,10 @@ mod tests {
             f64::from(x[j].ng.dot(d.normalize()).abs() / d.length_squared())
         };
         let dir = |a: Vec3, b: Vec3| (b - a).normalize();
-        let mut light = vec![f64::from(light_origin_pdf(&world.lights, &x[0]))];
+        let mut light = vec![f64::from(world.lights.origin_pdf(&x[0]))];
         for j in 1..m {
             let pdf = if j == 1 {
-                emission_pdf(&world.lights, &x[0], dir(x[0].p, x[1].p))
+                emission_pdf(world, &x[0], dir(x[0].p, x[1].p))
             } else {
                 let (arrival, toward) = (dir(x[j - 1].p, x[j - 2].p), dir(x[j - 1].p, x[j].p));
                 world.bsdf(&x[j - 1], arrival).pdf(arrival, toward, TransportMode::Importance)
@@ -906,7 +897,8 @@ mod tests {
                 let next = if j + 2 < m { x[j + 2].p } else { lens };
                 let (arrival, toward) = (dir(x[j + 1].p, next), dir(x[j + 1].p, x[j].p));
                 let bsdf = world.bsdf(&x[j + 1], arrival);
-                CameraScatter::new(&world.lights, &x[j + 1], &bsdf, arrival, true).pdf(&bsdf, arrival, toward)
+                CameraScatter::new(&world.targets, &x[j + 1], &bsdf, arrival, true)
+                    .pdf(&bsdf, arrival, toward)
             };
             let from = if j + 1 < m { x[j + 1].p } else { lens };
             camera[j] = f64::from(pdf) * to_area(from, j);
@@ -929,7 +921,7 @@ mod tests {
                 let next = if j + 2 < m { x[j + 2].p } else { lens };
                 let arrival = (next - x[j + 1].p).normalize();
                 let bsdf = world.bsdf(&x[j + 1], arrival);
-                CameraScatter::new(&world.lights, &x[j + 1], &bsdf, arrival, true).is_guided()
+                CameraScatter::new(&world.targets, &x[j + 1], &bsdf, arrival, true).is_guided()
             })
         });
         for (deviation, what) in &weights {

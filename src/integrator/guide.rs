@@ -1,6 +1,6 @@
 //! How camera paths leave a surface: by the BSDF's own sampling, mixed with directions
 //! toward the shapes that have a mirror or a refraction (the light's targets, see
-//! [`Lights::target_cones`]).
+//! [`Targets::cones`]).
 //!
 //! A caustic seen on a diffuse surface (light -> glass or mirror -> diffuse -> camera)
 //! is found from the camera side only when the bounce at the diffuse point happens to
@@ -12,9 +12,9 @@
 //! have no density to mix.
 
 use crate::geometry::SurfacePoint;
-use crate::light::{Lights, TargetCones};
 use crate::material::{Bsdf, BsdfSample, TransportMode};
 use crate::sampling::ONE_MINUS_EPS;
+use crate::targets::{TargetCones, Targets};
 use glam::{Vec2, Vec3};
 
 /// The share of guided bounces at a surface point that sees a target. Measured on
@@ -37,12 +37,12 @@ impl CameraScatter {
     /// The sampling at `sp` of `bsdf`, the BSDF for a path arriving from `wo`: guided
     /// when `guided` is set, the BSDF has no delta lobe and a target is in view.
     #[inline(always)]
-    pub fn new(lights: &Lights, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3, guided: bool) -> CameraScatter {
-        if !guided || lights.targets.is_empty() || bsdf.has_delta_lobe() {
+    pub fn new(targets: &Targets, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3, guided: bool) -> CameraScatter {
+        if !guided || targets.is_empty() || bsdf.has_delta_lobe() {
             return CameraScatter::Unguided;
         }
         let n = if wo.dot(sp.ng) >= 0.0 { sp.ng } else { -sp.ng };
-        let cones = lights.target_cones(sp.p, n);
+        let cones = targets.cones(sp.p, n);
         if cones.is_empty() { CameraScatter::Unguided } else { CameraScatter::Guided(cones) }
     }
 
@@ -111,10 +111,10 @@ fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec
 mod tests {
     use super::*;
     use crate::base::Rgb;
-    use crate::light::Target;
     use crate::sampler::Rng;
     use crate::sampling::uniform_sphere;
     use crate::scene::{Material, SideCoefficients};
+    use crate::targets::Target;
 
     fn material(diffuse: f32, specular: f32, exponent: f32) -> Material {
         let side =
@@ -134,7 +134,7 @@ mod tests {
 
     /// A surface point at the origin facing +z, with a glossy-and-diffuse BSDF (no delta
     /// lobe), seen from `wo`; two overlapping targets and one half behind the surface.
-    fn setup() -> (Lights, SurfacePoint, Bsdf, Vec3) {
+    fn setup() -> (Targets, SurfacePoint, Bsdf, Vec3) {
         let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
         let wo = Vec3::new(0.6, 0.0, 0.8);
         let targets = vec![
@@ -142,15 +142,15 @@ mod tests {
             Target { center: Vec3::new(0.5, 0.3, 1.1), radius: 0.25 },
             Target { center: Vec3::new(-1.0, 0.5, 0.0), radius: 0.4 },
         ];
-        (Lights { targets, ..Lights::default() }, sp, Bsdf::new(&material(0.5, 0.3, 20.0), &[], &sp, wo), wo)
+        (Targets { spheres: targets }, sp, Bsdf::new(&material(0.5, 0.3, 20.0), &[], &sp, wo), wo)
     }
 
     /// The mixture's density integrates to the probability that a direction is made
     /// (the BSDF's own integral, mixed with the cones' one).
     #[test]
     fn guided_density_integrates_to_the_bsdf_share_plus_the_cones() {
-        let (lights, sp, bsdf, wo) = setup();
-        let guided = CameraScatter::new(&lights, &sp, &bsdf, wo, true);
+        let (targets, sp, bsdf, wo) = setup();
+        let guided = CameraScatter::new(&targets, &sp, &bsdf, wo, true);
         assert!(guided.is_guided(), "targets in view guide the bounce");
         let mut rng = Rng::new(3, 1, 4);
         let n = 2_000_000;
@@ -171,8 +171,8 @@ mod tests {
     /// mixture's and the BSDF's.
     #[test]
     fn guided_samples_follow_the_mixture_density() {
-        let (lights, sp, bsdf, wo) = setup();
-        let guided = CameraScatter::new(&lights, &sp, &bsdf, wo, true);
+        let (targets, sp, bsdf, wo) = setup();
+        let guided = CameraScatter::new(&targets, &sp, &bsdf, wo, true);
         let g = |w: Vec3| 1.0 + 4.0 * (w.x + w.y).max(0.0) as f64 + if w.z > 0.9 { 3.0 } else { 0.0 };
         let mut rng = Rng::new(2, 7, 1);
         let n = 1_000_000;
@@ -204,21 +204,21 @@ mod tests {
     /// for none: the BSDF's own sampling, number for number.
     #[test]
     fn unguided_cases_are_the_bsdf_itself() {
-        let (lights, sp, bsdf, wo) = setup();
-        let none = Lights::default();
+        let (targets, sp, bsdf, wo) = setup();
+        let none = Targets::default();
         let mirror = Bsdf::new(&material(0.2, 0.7, 1e9), &[], &sp, wo);
         assert!(mirror.has_delta_lobe() && !bsdf.has_delta_lobe());
         assert!(!CameraScatter::new(&none, &sp, &bsdf, wo, true).is_guided());
-        assert!(!CameraScatter::new(&lights, &sp, &bsdf, wo, false).is_guided());
-        assert!(!CameraScatter::new(&lights, &sp, &mirror, wo, true).is_guided());
+        assert!(!CameraScatter::new(&targets, &sp, &bsdf, wo, false).is_guided());
+        assert!(!CameraScatter::new(&targets, &sp, &mirror, wo, true).is_guided());
         // Every target wholly behind the surface.
-        let behind = Lights { targets: vec![Target { center: -Vec3::Z, radius: 0.5 }], ..Lights::default() };
+        let behind = Targets { spheres: vec![Target { center: -Vec3::Z, radius: 0.5 }] };
         assert!(!CameraScatter::new(&behind, &sp, &bsdf, wo, true).is_guided());
         // Where no lobe number is used, none changes the sample (callers skip it).
         let lambert = Bsdf::new(&material(0.7, 0.0, 1.0), &[], &sp, wo);
         assert!(!CameraScatter::Unguided.uses_lobe_number(&lambert));
         assert!(CameraScatter::Unguided.uses_lobe_number(&bsdf));
-        assert!(CameraScatter::new(&lights, &sp, &lambert, wo, true).uses_lobe_number(&lambert));
+        assert!(CameraScatter::new(&targets, &sp, &lambert, wo, true).uses_lobe_number(&lambert));
         let mut rng = Rng::new(8, 8, 8);
         for _ in 0..1000 {
             let (u, v) = (rng.uniform(), rng.uniform2());

@@ -63,7 +63,7 @@ pub fn trace(
     let mut prev_pdf = 0.0f32;
     let mut bounces = 0u32;
     // Depositories hold the caustics that guided bounces would find.
-    let guided = caustics.is_none() && !world.lights.targets.is_empty();
+    let guided = caustics.is_none() && !world.targets.is_empty();
     loop {
         ctx.counters.rays += 1;
         let Some(sp) = world.intersect(&ray) else { break };
@@ -84,7 +84,7 @@ pub fn trace(
             break;
         }
         let n = bsdf.normal();
-        let scatter = CameraScatter::new(&world.lights, &sp, &bsdf, wo, guided);
+        let scatter = CameraScatter::new(&world.targets, &sp, &bsdf, wo, guided);
         if !bsdf.is_delta_only() {
             if let Some(c) = caustics {
                 l += beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * c.irradiance(&sp, wo);
@@ -148,7 +148,7 @@ mod tests {
             let Some(sp) = world.intersect(&ray) else { continue };
             let wo = -ray.d;
             let bsdf = world.bsdf(&sp, wo);
-            let scatter = CameraScatter::new(&world.lights, &sp, &bsdf, wo, true);
+            let scatter = CameraScatter::new(&world.targets, &sp, &bsdf, wo, true);
             if !scatter.is_guided() {
                 continue;
             }

@@ -12,6 +12,7 @@ use crate::light::Lights;
 use crate::material::Bsdf;
 use crate::material::texture::Texture;
 use crate::scene::{Material, Settings};
+use crate::targets::Targets;
 use glam::Vec3;
 
 /// How paths end.
@@ -64,6 +65,9 @@ pub struct World {
     pub textures: std::sync::Arc<[Texture]>,
     /// Emitters.
     pub lights: Lights,
+    /// The shapes with a mirror or refraction, which light paths and camera bounces
+    /// are sent toward.
+    pub targets: Targets,
     /// The camera at the output resolution.
     pub camera: Camera,
     /// Scene settings (sampling, integrator).
@@ -81,6 +85,7 @@ impl World {
         let geometry = Geometry::new(scene);
         let bvh = Bvh::build(&geometry);
         let lights = Lights::new(&geometry, &scene.materials);
+        let targets = Targets::new(&geometry, &scene.materials);
         let camera = Camera::new(&scene.camera, scene.settings.depth_of_field, width, height);
         let unplaced = scene
             .materials
@@ -96,6 +101,7 @@ impl World {
             materials: scene.materials.clone(),
             textures: loaded.assets.textures.clone(),
             lights,
+            targets,
             camera,
             settings: scene.settings.clone(),
             path,
