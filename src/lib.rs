@@ -10,6 +10,7 @@
 
 pub mod camera;
 pub mod checkpoint;
+pub mod display;
 pub mod film;
 pub mod geometry;
 pub mod integrator;

@@ -1,0 +1,385 @@
+//! The tev client against a fake viewer on 127.0.0.1: what it receives decodes to the
+//! image sent, big images arrive in several packets, and a viewer that is missing, goes
+//! away or stops reading costs the render one warning and no more.
+//!
+//! The decoder here is written from the protocol, apart from the encoder it checks.
+
+use rayfile::display::{Display, DisplayError, DisplaySink, MAX_FLOATS_PER_PACKET};
+use std::io::{ErrorKind, Read};
+use std::net::{TcpListener, TcpStream};
+use std::thread::{self, JoinHandle};
+use std::time::{Duration, Instant};
+
+#[derive(Debug)]
+struct Create {
+    grab_focus: bool,
+    name: String,
+    width: i32,
+    height: i32,
+    channels: Vec<String>,
+}
+
+#[derive(Debug)]
+struct Update {
+    name: String,
+    channels: Vec<String>,
+    x: i32,
+    y: i32,
+    width: i32,
+    height: i32,
+    offsets: Vec<i64>,
+    strides: Vec<i64>,
+    values: Vec<f32>,
+}
+
+#[derive(Debug)]
+enum Packet {
+    Create(Create),
+    Update(Update),
+}
+
+/// Reads one packet's fields in order.
+struct Fields<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Fields<'_> {
+    fn take(&mut self, n: usize) -> &[u8] {
+        assert!(self.at + n <= self.bytes.len(), "a field runs past the end of the packet");
+        let out = &self.bytes[self.at..self.at + n];
+        self.at += n;
+        out
+    }
+    fn u8(&mut self) -> u8 {
+        self.take(1)[0]
+    }
+    fn i32(&mut self) -> i32 {
+        i32::from_le_bytes(self.take(4).try_into().expect("4 bytes"))
+    }
+    fn i64(&mut self) -> i64 {
+        i64::from_le_bytes(self.take(8).try_into().expect("8 bytes"))
+    }
+    fn f32(&mut self) -> f32 {
+        f32::from_le_bytes(self.take(4).try_into().expect("4 bytes"))
+    }
+    fn string(&mut self) -> String {
+        let rest = &self.bytes[self.at..];
+        let end = rest.iter().position(|&b| b == 0).expect("a string ends with a NUL");
+        let s = String::from_utf8(rest[..end].to_vec()).expect("UTF-8");
+        self.at += end + 1;
+        s
+    }
+    fn strings(&mut self, n: i32) -> Vec<String> {
+        (0..n).map(|_| self.string()).collect()
+    }
+}
+
+/// Decodes a whole packet, length field included, and checks that nothing is left over.
+fn decode(bytes: &[u8]) -> Packet {
+    let mut f = Fields { bytes, at: 0 };
+    assert_eq!(f.i32() as usize, bytes.len(), "the length counts the whole packet");
+    let packet = match f.u8() {
+        4 => {
+            let grab_focus = f.u8() == 1;
+            let name = f.string();
+            let (width, height) = (f.i32(), f.i32());
+            let n = f.i32();
+            Packet::Create(Create { grab_focus, name, width, height, channels: f.strings(n) })
+        }
+        6 => {
+            assert_eq!(f.u8(), 0, "updates do not grab focus");
+            let name = f.string();
+            let n = f.i32();
+            let channels = f.strings(n);
+            let (x, y, width, height) = (f.i32(), f.i32(), f.i32(), f.i32());
+            let offsets: Vec<i64> = (0..n).map(|_| f.i64()).collect();
+            let strides: Vec<i64> = (0..n).map(|_| f.i64()).collect();
+            let pixels = i64::from(width) * i64::from(height);
+            let count =
+                (0..n as usize).map(|c| offsets[c] + (pixels - 1) * strides[c] + 1).max().unwrap_or(0);
+            let values = (0..count).map(|_| f.f32()).collect();
+            Packet::Update(Update { name, channels, x, y, width, height, offsets, strides, values })
+        }
+        t => panic!("unexpected packet type {t}"),
+    };
+    assert_eq!(f.at, bytes.len(), "bytes left over in the packet");
+    packet
+}
+
+/// Reads length-prefixed packets until the client closes the connection.
+fn read_packets(stream: &mut TcpStream) -> Vec<Packet> {
+    stream.set_read_timeout(Some(Duration::from_secs(20))).expect("read timeout");
+    let mut packets = Vec::new();
+    loop {
+        let mut len = [0u8; 4];
+        match stream.read_exact(&mut len) {
+            Ok(()) => {}
+            Err(e) if e.kind() == ErrorKind::UnexpectedEof => return packets,
+            Err(e) => panic!("reading a packet length: {e}"),
+        }
+        let len = u32::from_le_bytes(len) as usize;
+        assert!(len > 5, "a packet of {len} bytes");
+        let mut bytes = vec![0u8; len];
+        bytes[..4].copy_from_slice(&(len as u32).to_le_bytes());
+        stream.read_exact(&mut bytes[4..]).expect("a whole packet");
+        packets.push(decode(&bytes));
+    }
+}
+
+/// A fake viewer that accepts `connections` connections one after the other and returns
+/// the packets of each.
+fn viewer(connections: usize) -> (String, JoinHandle<Vec<Vec<Packet>>>) {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("address").to_string();
+    let handle = thread::spawn(move || {
+        (0..connections)
+            .map(|_| {
+                let (mut stream, _) = listener.accept().expect("accept");
+                read_packets(&mut stream)
+            })
+            .collect()
+    });
+    (addr, handle)
+}
+
+fn names(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+/// Distinct values for each channel and pixel, varied by `seed`.
+fn planes(width: u32, height: u32, channels: usize, seed: f32) -> Vec<Vec<f32>> {
+    (0..channels)
+        .map(|c| (0..width * height).map(|i| seed + c as f32 * 1e7 + i as f32 * 0.5).collect())
+        .collect()
+}
+
+fn refs(planes: &[Vec<f32>]) -> Vec<&[f32]> {
+    planes.iter().map(Vec::as_slice).collect()
+}
+
+/// Checks the create packet and paints the updates that follow it into an image;
+/// returns the image (channels in the created order) and how often each pixel was sent.
+fn reassemble(
+    packets: &[Packet],
+    name: &str,
+    width: u32,
+    height: u32,
+    channels: &[String],
+) -> (Vec<Vec<f32>>, Vec<u32>) {
+    let Some(Packet::Create(create)) = packets.first() else { panic!("the first packet is no CreateImage") };
+    assert!(create.grab_focus);
+    assert_eq!(create.name, name);
+    assert_eq!((create.width, create.height), (width as i32, height as i32));
+    assert_eq!(create.channels, channels);
+    let pixels = (width * height) as usize;
+    let mut image = vec![vec![f32::NAN; pixels]; channels.len()];
+    let mut hits = vec![0u32; pixels];
+    for packet in &packets[1..] {
+        let Packet::Update(u) = packet else { panic!("a second CreateImage on one connection") };
+        assert_eq!(u.name, name);
+        assert!(
+            u.x >= 0 && u.y >= 0 && u.x + u.width <= width as i32 && u.y + u.height <= height as i32,
+            "{u:?}"
+        );
+        assert!(u.values.len() <= MAX_FLOATS_PER_PACKET, "a packet of {} values", u.values.len());
+        for i in 0..(u.width * u.height) as usize {
+            let (x, y) = (u.x as usize + i % u.width as usize, u.y as usize + i / u.width as usize);
+            let pixel = y * width as usize + x;
+            hits[pixel] += 1;
+            for (c, channel) in u.channels.iter().enumerate() {
+                let target = channels.iter().position(|n| n == channel).expect("a created channel");
+                image[target][pixel] = u.values[(u.offsets[c] + i as i64 * u.strides[c]) as usize];
+            }
+        }
+    }
+    (image, hits)
+}
+
+fn count_updates(packets: &[Packet]) -> usize {
+    packets.iter().filter(|p| matches!(p, Packet::Update(_))).count()
+}
+
+#[test]
+fn a_non_square_image_with_many_channels_arrives_whole() {
+    let (addr, viewer) = viewer(1);
+    let channels = names(&["R", "G", "B", "albedo.R", "normal.X", "depth.Z", "spp.Y"]);
+    let (w, h) = (7, 5);
+    let mut display = Display::connect(&addr, "scene.rf", w, h, &channels).expect("connects");
+    let first = planes(w, h, channels.len(), 0.0);
+    let second = planes(w, h, channels.len(), 1000.0);
+    display.update(&refs(&first)).expect("first update");
+    display.update(&refs(&second)).expect("second update");
+    drop(display);
+
+    let received = viewer.join().expect("viewer thread");
+    // One image created, then the whole image twice, the second over the first.
+    let (image, hits) = reassemble(&received[0], "scene.rf", w, h, &channels);
+    assert!(hits.iter().all(|&n| n == 2), "{hits:?}");
+    assert_eq!(image, second);
+}
+
+#[test]
+fn a_large_image_is_split_into_several_packets() {
+    let (addr, viewer) = viewer(1);
+    let channels = names(&["R", "G", "B", "depth.Z"]);
+    let (w, h) = (1100, 700);
+    let sent = planes(w, h, channels.len(), 0.25);
+    let mut display = Display::connect(&addr, "big", w, h, &channels).expect("connects");
+    display.update(&refs(&sent)).expect("update");
+    drop(display);
+
+    let received = viewer.join().expect("viewer thread");
+    let (image, hits) = reassemble(&received[0], "big", w, h, &channels);
+    // 3.08 million values need at least 3 packets of at most 2^20 values.
+    assert!(count_updates(&received[0]) >= 3, "{} update packets", count_updates(&received[0]));
+    assert!(hits.iter().all(|&n| n == 1));
+    assert_eq!(image, sent);
+}
+
+#[test]
+fn a_region_update_changes_only_that_region() {
+    let (addr, viewer) = viewer(1);
+    let channels = names(&["R", "G", "B", "normal.X"]);
+    let (w, h) = (9, 4);
+    let whole = planes(w, h, channels.len(), 0.0);
+    let patch = planes(3, 2, channels.len(), -500.0);
+    let mut display = Display::connect(&addr, "tiles", w, h, &channels).expect("connects");
+    display.update(&refs(&whole)).expect("whole image");
+    display.update_region(5, 1, 3, 2, &refs(&patch)).expect("region");
+    // A region outside the image is refused before anything is sent.
+    assert!(matches!(display.update_region(7, 0, 3, 1, &refs(&patch)), Err(DisplayError::Image(_))));
+    drop(display);
+
+    let received = viewer.join().expect("viewer thread");
+    let (image, hits) = reassemble(&received[0], "tiles", w, h, &channels);
+    let mut expected = whole.clone();
+    for (c, plane) in expected.iter_mut().enumerate() {
+        for y in 0..2 {
+            for x in 0..3 {
+                plane[((1 + y) * w + 5 + x) as usize] = patch[c][(y * 3 + x) as usize];
+            }
+        }
+    }
+    assert_eq!(image, expected);
+    assert_eq!(hits.iter().filter(|&&n| n == 2).count(), 6);
+}
+
+#[test]
+fn a_reconnect_creates_the_image_again() {
+    let (addr, viewer) = viewer(2);
+    let channels = names(&["R", "G", "B", "spp.Y"]);
+    let (w, h) = (6, 3);
+    let sent = planes(w, h, channels.len(), 3.0);
+    let mut display = Display::connect(&addr, "again", w, h, &channels).expect("connects");
+    display.update(&refs(&sent)).expect("first connection");
+    display.reconnect().expect("reconnects");
+    display.update(&refs(&sent)).expect("second connection");
+    drop(display);
+
+    let received = viewer.join().expect("viewer thread");
+    for packets in &received {
+        let (image, _) = reassemble(packets, "again", w, h, &channels);
+        assert_eq!(image, sent);
+    }
+}
+
+/// A port on 127.0.0.1 where nothing listens (the system gave it out a moment ago).
+fn dead_port() -> String {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let port = listener.local_addr().expect("address").port();
+    drop(listener);
+    port.to_string()
+}
+
+#[test]
+fn a_missing_viewer_fails_fast_and_warns_once() {
+    let port = dead_port();
+    let channels = names(&["R", "G", "B"]);
+    let start = Instant::now();
+    let error = Display::connect(&port, "none", 4, 4, &channels).expect_err("nothing listens");
+    assert!(start.elapsed() < Duration::from_secs(2), "took {:?}", start.elapsed());
+    assert!(matches!(error, DisplayError::Connect { .. }), "{error:?}");
+
+    let start = Instant::now();
+    let mut sink = DisplaySink::new(&port, "none", 4, 4, &channels);
+    let image = planes(4, 4, 3, 0.0);
+    for _ in 0..5 {
+        sink.show(&refs(&image));
+    }
+    assert!(start.elapsed() < Duration::from_secs(2), "took {:?}", start.elapsed());
+    assert!(!sink.is_active());
+    let warnings = sink.take_warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    let expected = format!(
+        "the display server at 127.0.0.1:{port} is not reachable (connection refused); rendering goes on without it"
+    );
+    assert_eq!(warnings[0], expected);
+    sink.show(&refs(&image));
+    assert!(sink.take_warnings().is_empty());
+}
+
+#[test]
+fn a_viewer_that_hangs_up_mid_render_costs_one_warning() {
+    // Rust programs ignore SIGPIPE, but a host that embeds the library may not: restore
+    // the default (which ends the process), so this test dies if a write raises it.
+    // SAFETY: installs the default disposition; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("address").to_string();
+    let hang_up = thread::spawn(move || {
+        let (mut stream, _) = listener.accept().expect("accept");
+        // Take part of the first packet, then go away with the rest unread.
+        let mut some = [0u8; 64];
+        let _ = stream.read(&mut some);
+    });
+
+    let channels = names(&["R", "G", "B", "albedo.R"]);
+    let (w, h) = (512, 512);
+    let image = planes(w, h, channels.len(), 0.0);
+    let mut sink = DisplaySink::new(&addr, "gone", w, h, &channels);
+    assert!(sink.is_active());
+    let start = Instant::now();
+    // The first writes may still land in the system's buffers; the failure shows on one
+    // of the next.
+    for _ in 0..100 {
+        sink.show(&refs(&image));
+        if !sink.is_active() {
+            break;
+        }
+        thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!sink.is_active(), "the sink never noticed the viewer leave");
+    assert!(start.elapsed() < Duration::from_secs(10), "took {:?}", start.elapsed());
+    for _ in 0..3 {
+        sink.show(&refs(&image));
+    }
+    let warnings = sink.take_warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].ends_with("; rendering goes on without it"), "{}", warnings[0]);
+    hang_up.join().expect("viewer thread");
+}
+
+#[test]
+fn a_viewer_that_stops_reading_times_out_with_one_warning() {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("address").to_string();
+    let channels = names(&["R", "G", "B", "depth.Z"]);
+    // 64 MiB of values: far more than the system buffers of a connection hold.
+    let (w, h) = (2048, 2048);
+    let image = planes(w, h, channels.len(), 0.0);
+    let mut sink = DisplaySink::new(&addr, "stuck", w, h, &channels);
+    // Accepted, never read.
+    let (_stuck, _) = listener.accept().expect("accept");
+    let start = Instant::now();
+    sink.show(&refs(&image));
+    let took = start.elapsed();
+    assert!(!sink.is_active());
+    // The system buffers fill in well under a second, then two seconds without progress.
+    assert!(took < Duration::from_secs(5), "took {took:?}");
+    let warnings = sink.take_warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].contains("(timed out)"), "{}", warnings[0]);
+}
