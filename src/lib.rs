@@ -11,6 +11,7 @@
 pub mod base;
 pub mod camera;
 pub mod checkpoint;
+pub mod display;
 pub mod film;
 pub mod geometry;
 pub mod integrator;
