@@ -4,6 +4,18 @@
 use crate::base::hash::mix64;
 use glam::Vec2;
 
+/// Where the steps of a path draw their numbers from: a camera sample's [`Sampler`]
+/// or a light path's [`Rng`].
+pub trait Random {
+    /// Uniform in [0, 1).
+    fn uniform(&mut self) -> f32;
+    /// A point uniform in [0, 1)^2.
+    fn uniform2(&mut self) -> Vec2;
+    /// Moves past one 1D request without using it, so that the requests after it get
+    /// the numbers they would have had.
+    fn skip_uniform(&mut self);
+}
+
 /// A PCG32 generator (O'Neill 2014): small state, good statistics, fast.
 #[derive(Clone, Debug)]
 pub struct Rng {
@@ -42,6 +54,24 @@ impl Rng {
     #[inline]
     pub fn uniform2(&mut self) -> Vec2 {
         Vec2::new(self.uniform(), self.uniform())
+    }
+}
+
+impl Random for Rng {
+    #[inline(always)]
+    fn uniform(&mut self) -> f32 {
+        Rng::uniform(self)
+    }
+
+    #[inline(always)]
+    fn uniform2(&mut self) -> Vec2 {
+        Rng::uniform2(self)
+    }
+
+    /// A stream serves its numbers in order: the one skipped is drawn and dropped.
+    #[inline(always)]
+    fn skip_uniform(&mut self) {
+        self.next_u32();
     }
 }
 
@@ -264,6 +294,23 @@ impl<'a> Sampler<'a> {
             }
             None => self.stream().uniform2(),
         }
+    }
+}
+
+impl Random for Sampler<'_> {
+    #[inline(always)]
+    fn uniform(&mut self) -> f32 {
+        Sampler::uniform(self)
+    }
+
+    #[inline(always)]
+    fn uniform2(&mut self) -> Vec2 {
+        Sampler::uniform2(self)
+    }
+
+    #[inline(always)]
+    fn skip_uniform(&mut self) {
+        self.skip(1);
     }
 }
 

@@ -5,11 +5,11 @@ use crate::checkpoint::{Fingerprint, Kind, View};
 use crate::film::Image;
 use crate::integrator::Integrator;
 use crate::integrator::backward::{
-    BackwardCamera, CausticMaps, DepositMode, LightPassStats, light_jobs_in, light_paths, memory_bound,
+    BackwardCamera, DepositMode, LightPassStats, light_jobs_in, light_paths, memory_bound,
 };
 use crate::integrator::bdpt::{Bidirectional, StrategyImages};
 use crate::integrator::depository::{Depositories, Layout};
-use crate::integrator::path::{CausticLookup, PathTracer};
+use crate::integrator::path::PathTracer;
 use crate::interrupt::StopFlag;
 use crate::passes::{SampleSet, Schedule, Subset};
 use crate::render::{Accumulator, progress_bar, render_samples};
@@ -589,12 +589,11 @@ impl Passes<'_> {
         bar: &indicatif::ProgressBar,
     ) -> Result<bool, RenderError> {
         let (world, plan) = (self.world, self.plan);
-        let caustics = progress.deps.as_ref().map(|deps| CausticMaps { deps, world });
         let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &progress.deps) {
             (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
             (IntegratorKind::Backward, Some(deps)) => Box::new(BackwardCamera { deps }),
             (IntegratorKind::BackAndReg, Some(_)) => {
-                Box::new(PathTracer { caustics: caustics.as_ref().map(|c| c as &dyn CausticLookup) })
+                Box::new(PathTracer { caustics: progress.deps.as_ref() })
             }
             (IntegratorKind::Bidirectional, _) => {
                 Box::new(Bidirectional { strategies, ..Default::default() })

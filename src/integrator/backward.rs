@@ -11,17 +11,18 @@
 //! those deposits account for (see [`super::path`]).
 
 use super::depository::{Depositories, FluxMap, Layout, add_flux, key};
-use super::path::CausticLookup;
-use super::{Integrator, SampleContext};
+use super::guide::CameraScatter;
+use super::walk::{self, PathState};
+use super::{Counters, Integrator, SampleContext};
 use crate::base::Rgb;
-use crate::geometry::{Ray, SurfacePoint};
+use crate::geometry::Ray;
 use crate::interrupt::StopFlag;
 use crate::light::cosine_emission;
-use crate::material::{TransportMode, scattering_cosine};
+use crate::material::TransportMode;
 use crate::sampler::Rng;
 use crate::scene::DepositorySettings;
 use crate::world::World;
-use glam::{Vec2, Vec3};
+use glam::Vec2;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -171,6 +172,41 @@ fn trace_light_path(
     st: &mut LightPassStats,
 ) {
     let mut rng = Rng::new(seed ^ 0x4c49_4748_5420_5041, l as u64, j);
+    st.paths += 1;
+    let Some(mut path) = emit(world, seed, l, j, pass, &mut rng) else { return };
+    let max_depth = world.path.max_depth;
+    let mut counters = Counters::default();
+    // Delta scatterings since the last non-delta one.
+    let mut delta_chain = 0u32;
+    // A deposit after k scattering events is light of depth k + 1.
+    while let Some(hit) = walk::find_surface(world, &path, &mut counters) {
+        let bsdf = walk::bsdf_at(world, &hit);
+        let non_delta = !bsdf.is_delta_only();
+        let deposit = match mode {
+            DepositMode::All => non_delta,
+            DepositMode::Caustic => non_delta && delta_chain > 0,
+        };
+        if deposit && path.depth < max_depth {
+            let (texel, _) = layout.texel(&world.geometry, &hit.sp);
+            out.push((key(hit.sp.prim, hit.wo.dot(hit.sp.ng) >= 0.0, texel), path.beta));
+            st.deposits += 1;
+        }
+        if (mode == DepositMode::Caustic && non_delta) || path.depth >= max_depth || bsdf.is_black() {
+            break;
+        }
+        let unguided = CameraScatter::Unguided;
+        let Some(s) = walk::sample_direction(&path, &hit, &bsdf, &unguided, &mut rng) else { break };
+        delta_chain = if s.delta { delta_chain + 1 } else { 0 };
+        if !walk::scatter_onward(world, &mut path, &hit, &s, &mut rng) {
+            break;
+        }
+    }
+    st.rays += counters.rays;
+}
+
+/// The start of the j-th light path of light `l`: a point on the light and a cosine
+/// direction, stratified over the pass; None when its density vanishes.
+fn emit(world: &World, seed: u64, l: usize, j: u64, pass: &Range<u64>, rng: &mut Rng) -> Option<PathState> {
     // Stratified emission: the point's first coordinate by the path's index within its
     // pass (so that every pass, and so every prefix of passes, covers the whole light),
     // its second by a radical inverse, both shifted by a random offset per light.
@@ -186,48 +222,12 @@ fn trace_light_path(
     let u_pos = Vec2::new(u_pos.x.fract(), u_pos.y.fract()).min(Vec2::splat(1.0 - f32::EPSILON));
     let o = world.lights.origin_on(&world.geometry, l, 1.0, u_pos);
     let (dir, pdf_dir) = cosine_emission(o.point.ng, rng.uniform2());
-    st.paths += 1;
     let cos = dir.dot(o.point.ng).abs();
     if o.pdf_area <= 0.0 || pdf_dir <= 0.0 {
-        return;
+        return None;
     }
-    let mut beta = o.radiance * (cos / (o.pdf_area * pdf_dir));
-    let mut ray = world.spawn(&o.point, dir);
-    let max_depth = world.path.max_depth;
-    let mut delta_chain = 0u32;
-    // Scattering events so far; a deposit after k of them is light of depth k + 1.
-    let mut k = 0u32;
-    loop {
-        st.rays += 1;
-        let Some(sp) = world.intersect(&ray) else { return };
-        let wo = -ray.d;
-        let bsdf = world.bsdf(&sp, wo);
-        let non_delta = !bsdf.is_delta_only();
-        if non_delta && k < max_depth {
-            let deposit = match mode {
-                DepositMode::All => true,
-                DepositMode::Caustic => delta_chain > 0,
-            };
-            if deposit {
-                let (texel, _) = layout.texel(&world.geometry, &sp);
-                out.push((key(sp.prim, wo.dot(sp.ng) >= 0.0, texel), beta));
-                st.deposits += 1;
-            }
-        }
-        if (mode == DepositMode::Caustic && non_delta) || k >= max_depth || bsdf.is_black() {
-            return;
-        }
-        let Some(s) = bsdf.sample(wo, rng.uniform(), rng.uniform2(), TransportMode::Importance) else {
-            return;
-        };
-        beta *= s.f * (scattering_cosine(&sp, wo, s.wi, TransportMode::Importance) / s.pdf);
-        delta_chain = if s.delta { delta_chain + 1 } else { 0 };
-        k += 1;
-        if !world.path.survives(&mut beta, || rng.uniform()) {
-            return;
-        }
-        ray = world.spawn(&sp, s.wi);
-    }
+    let beta = o.radiance * (cos / (o.pdf_area * pdf_dir));
+    Some(PathState::new(world.spawn(&o.point, dir), beta, pdf_dir, TransportMode::Importance))
 }
 
 /// Van der Corput's radical inverse in base 2.
@@ -242,53 +242,34 @@ pub struct BackwardCamera<'a> {
 }
 
 impl Integrator for BackwardCamera<'_> {
-    fn radiance(&self, world: &World, mut ray: Ray, ctx: &mut SampleContext) -> Rgb {
+    fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb {
+        let mut path = PathState::camera(ray);
         let mut l = Rgb::ZERO;
-        let mut beta = Rgb::ONE;
-        for bounce in 0..=world.path.max_depth {
-            ctx.counters.rays += 1;
-            let Some(sp) = world.intersect(&ray) else { break };
-            let wo = -ray.d;
-            l += beta * world.emitted(&sp, wo);
-            let bsdf = world.bsdf(&sp, wo);
+        while let Some(hit) = walk::find_surface(world, &path, ctx.counters) {
+            // Only delta bounces lead here, so the emission counts in full.
+            l += walk::emitted(world, &path, &hit);
+            let bsdf = walk::bsdf_at(world, &hit);
             if bsdf.is_black() {
                 break;
             }
             if !bsdf.is_delta_only() {
-                l += beta
-                    * bsdf.diffuse_reflectance()
-                    * std::f32::consts::FRAC_1_PI
-                    * self.deps.irradiance(&world.geometry, &sp, wo);
+                l += self.deps.reflected(&world.geometry, path.beta, &hit.sp, &bsdf, hit.wo);
             }
-            if bounce == world.path.max_depth {
+            if path.depth == world.path.max_depth {
                 break;
             }
             // Follow delta lobes only; a non-delta choice ends the path (its light is
-            // what the lookup above returned).
-            let Some(s) = bsdf.sample(wo, ctx.rng.uniform(), ctx.rng.uniform2(), TransportMode::Radiance)
-            else {
-                break;
-            };
-            if !s.delta {
-                break;
+            // what the lookup above returned). No roulette: a chain of mirrors and glass
+            // costs little, and ending it would only add noise.
+            let unguided = CameraScatter::Unguided;
+            match walk::sample_direction(&path, &hit, &bsdf, &unguided, ctx.rng) {
+                Some(s) if s.delta => {
+                    walk::take_scattering(&mut path, &hit, &s);
+                    walk::leave(world, &mut path, &hit, s.wi);
+                }
+                _ => break,
             }
-            beta *= s.f * (s.wi.dot(bsdf.normal()).abs() / s.pdf);
-            ray = world.spawn(&sp, s.wi);
         }
         l
-    }
-}
-
-/// Caustic irradiance for the regular tracer of `#backandreg`.
-pub struct CausticMaps<'a> {
-    /// Depositories filled in [`DepositMode::Caustic`].
-    pub deps: &'a Depositories,
-    /// The geometry they were filled over.
-    pub world: &'a World,
-}
-
-impl CausticLookup for CausticMaps<'_> {
-    fn irradiance(&self, sp: &SurfacePoint, wo: Vec3) -> Rgb {
-        self.deps.irradiance(&self.world.geometry, sp, wo)
     }
 }

@@ -33,6 +33,7 @@
 //! evaluates the same expressions for the same path, so the weights still sum to one.
 
 use super::guide::CameraScatter;
+use super::walk::{self, Hit, PathState};
 use super::{Integrator, SampleContext, Splat};
 use crate::base::Rgb;
 use crate::film::{Film, Image};
@@ -163,6 +164,28 @@ impl Vertex {
         }
     }
 
+    /// The vertex a subpath `path` makes at `hit`, after `prev`: its densities turned
+    /// from solid angle into area, forward at this vertex and reverse at `prev`.
+    fn surface(prev: &Vertex, hit: &Hit, bsdf: Bsdf, path: &PathState) -> Vertex {
+        let (sp, wo) = (hit.sp, hit.wo);
+        let d2 = (sp.p - prev.p()).length_squared();
+        let (to_here, to_prev) = if d2 > 0.0 {
+            let cos_prev = match prev.kind {
+                Kind::Camera => 1.0,
+                Kind::Light | Kind::Surface(_) => prev.sp.ng.dot(wo).abs(),
+            };
+            let inv_d2 = 1.0 / d2;
+            (sp.ng.dot(wo).abs() * inv_d2, cos_prev * inv_d2)
+        } else {
+            (0.0, 0.0)
+        };
+        let pdf_dir = if path.last.delta { 0.0 } else { path.last.pdf };
+        let mut v = Vertex::endpoint(Kind::Surface(bsdf), sp, path.beta, pdf_dir * to_here);
+        v.wo = wo;
+        v.to_prev_area = to_prev;
+        v
+    }
+
     fn p(&self) -> Vec3 {
         self.sp.p
     }
@@ -239,77 +262,46 @@ fn emission_pdf(world: &World, sp: &SurfacePoint, w: Vec3) -> f32 {
     world.targets.emission_direction_pdf(sp.p, sp.ng, w)
 }
 
-/// Continues a subpath whose last vertex is `path.last()` along `ray`, whose direction
-/// was sampled with solid-angle density `pdf_dir`. With D the maximum depth, a camera
-/// subpath (radiance) has at most D + 2 vertices: the lens, D scattering vertices and
-/// an emitter; a light subpath (importance) at most D + 1: the light and D scattering
-/// vertices, to be joined to the lens.
-fn random_walk(
-    world: &World,
-    mut ray: Ray,
-    mut beta: Rgb,
-    mut pdf_dir: f32,
-    mode: TransportMode,
-    path: &mut Vec<Vertex>,
-    ctx: &mut SampleContext,
-) {
+/// Continues a subpath whose last vertex is `vertices.last()` along `path`'s ray. With D
+/// the maximum depth, a camera subpath (radiance) has at most D + 2 vertices: the lens,
+/// D scattering vertices and an emitter; a light subpath (importance) at most D + 1: the
+/// light and D scattering vertices, to be joined to the lens.
+fn random_walk(world: &World, mut path: PathState, vertices: &mut Vec<Vertex>, ctx: &mut SampleContext) {
+    let mode = path.mode;
     let max_vertices = world.path.max_depth as usize
         + match mode {
             TransportMode::Radiance => 2,
             TransportMode::Importance => 1,
         };
-    while path.len() < max_vertices {
-        ctx.counters.rays += 1;
-        let Some(sp) = world.intersect(&ray) else { break };
-        let wo = -ray.d;
-        let bsdf = world.bsdf(&sp, wo);
-        let n = path.len();
-        // Solid angle to area, at this vertex (forward) and at its predecessor (reverse).
-        let prev = &path[n - 1];
-        let d2 = (sp.p - prev.p()).length_squared();
-        let (to_here, to_prev) = if d2 > 0.0 {
-            let cos_prev = match prev.kind {
-                Kind::Camera => 1.0,
-                Kind::Light | Kind::Surface(_) => prev.sp.ng.dot(wo).abs(),
-            };
-            let inv_d2 = 1.0 / d2;
-            (sp.ng.dot(wo).abs() * inv_d2, cos_prev * inv_d2)
-        } else {
-            (0.0, 0.0)
-        };
-        let mut v = Vertex::endpoint(Kind::Surface(bsdf), sp, beta, pdf_dir * to_here);
-        v.wo = wo;
-        v.to_prev_area = to_prev;
-        path.push(v);
-        if path.len() >= max_vertices || bsdf.is_black() {
+    while vertices.len() < max_vertices {
+        let Some(hit) = walk::find_surface(world, &path, ctx.counters) else { break };
+        let bsdf = walk::bsdf_at(world, &hit);
+        let n = vertices.len();
+        let v = Vertex::surface(&vertices[n - 1], &hit, bsdf, &path);
+        let to_prev = v.to_prev_area;
+        vertices.push(v);
+        if vertices.len() >= max_vertices || bsdf.is_black() {
             break;
         }
-        let (u_lobe, u_dir) = (ctx.rng.uniform(), ctx.rng.uniform2());
-        let sample = match mode {
-            TransportMode::Radiance => {
-                CameraScatter::new(&world.targets, &sp, &bsdf, wo, true).sample(&bsdf, wo, u_lobe, u_dir)
-            }
-            TransportMode::Importance => bsdf.sample(wo, u_lobe, u_dir, mode),
+        let scatter = match mode {
+            TransportMode::Radiance => CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, true),
+            TransportMode::Importance => CameraScatter::Unguided,
         };
-        let Some(s) = sample else { break };
-        beta *= s.f * (scattering_cosine(&sp, wo, s.wi, mode) / s.pdf);
+        let Some(s) = walk::sample_direction(&path, &hit, &bsdf, &scatter, ctx.rng) else { break };
         // The density of going back: the other side samples this vertex's predecessor.
         let pdf_rev = if s.delta {
-            path[n].delta = true;
-            pdf_dir = 0.0;
+            vertices[n].delta = true;
             0.0
         } else {
-            pdf_dir = s.pdf;
             match mode {
-                TransportMode::Radiance => light_pdf(world, &path[n], &bsdf, s.wi, wo),
-                TransportMode::Importance => camera_pdf(world, &path[n], &bsdf, s.wi, wo),
+                TransportMode::Radiance => light_pdf(world, &vertices[n], &bsdf, s.wi, hit.wo),
+                TransportMode::Importance => camera_pdf(world, &vertices[n], &bsdf, s.wi, hit.wo),
             }
         };
-        path[n - 1].pdf_rev = pdf_rev * to_prev;
-        if !world.path.survives(&mut beta, || ctx.rng.uniform()) {
+        vertices[n - 1].pdf_rev = pdf_rev * to_prev;
+        if !walk::scatter_onward(world, &mut path, &hit, &s, ctx.rng) {
             break;
         }
-        ray = world.spawn(&sp, s.wi);
     }
 }
 
@@ -320,7 +312,7 @@ fn camera_subpath(world: &World, ray: Ray, path: &mut Vec<Vertex>, ctx: &mut Sam
     let lens = SurfacePoint { p: ray.o, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX };
     path.push(Vertex::endpoint(Kind::Camera, lens, Rgb::ONE, cam.pdf_lens()));
     let pdf_dir = cam.pdf_direction_in_image(ray.d);
-    random_walk(world, ray, Rgb::ONE, pdf_dir, TransportMode::Radiance, path, ctx);
+    random_walk(world, PathState::new(ray, Rgb::ONE, pdf_dir, TransportMode::Radiance), path, ctx);
 }
 
 /// The light subpath: y_0 on a light chosen by power, then up to D surface vertices.
@@ -338,7 +330,7 @@ fn light_subpath(world: &World, u: (f32, Vec2, Vec2), path: &mut Vec<Vertex>, ct
     }
     let beta = o.radiance * (cos / (o.pdf_area * pdf_dir));
     let ray = world.spawn(&o.point, dir);
-    random_walk(world, ray, beta, pdf_dir, TransportMode::Importance, path, ctx);
+    random_walk(world, PathState::new(ray, beta, pdf_dir, TransportMode::Importance), path, ctx);
 }
 
 /// The reverse area densities of the four vertices next to a connection, which depend

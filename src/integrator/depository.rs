@@ -19,6 +19,7 @@
 use crate::base::Rgb;
 use crate::geometry::shapes::{box_face, box_face_area, box_face_uv};
 use crate::geometry::{Geometry, Prim, SurfacePoint};
+use crate::material::Bsdf;
 use glam::Vec3;
 use std::collections::HashMap;
 use std::f32::consts::PI;
@@ -234,6 +235,12 @@ impl Depositories {
     #[inline]
     fn scale(&self) -> f64 {
         if self.paths > 0 { 1.0 / self.paths as f64 } else { 0.0 }
+    }
+
+    /// The radiance that `bsdf`'s diffuse reflection at `sp` sends toward `wo` of the
+    /// irradiance stored there, (1 - kt) D / pi E, times a path's throughput `beta`.
+    pub fn reflected(&self, geo: &Geometry, beta: Rgb, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3) -> Rgb {
+        beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * self.irradiance(geo, sp, wo)
     }
 
     /// Irradiance at `sp` on the side that direction `w` points to: the texel's flux

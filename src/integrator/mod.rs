@@ -6,6 +6,7 @@ pub mod bdpt;
 pub mod depository;
 pub mod guide;
 pub mod path;
+pub mod walk;
 
 use crate::base::Rgb;
 use crate::geometry::Ray;
