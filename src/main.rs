@@ -5,7 +5,9 @@ use rayfile::checkpoint::PART_EXTENSION;
 use rayfile::interrupt::StopFlag;
 use rayfile::passes::Subset;
 use rayfile::scene;
-use rayfile::session::{self, CheckpointOptions, RenderOptions, RenderStats, StopReason, TimeLimit};
+use rayfile::session::{
+    self, CheckpointOptions, ProgressSink, RenderOptions, RenderStats, StopReason, TimeLimit,
+};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -280,7 +282,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, String> {
         integrator: args.integrator,
         seed: args.seed,
         threads: args.threads,
-        progress: !args.quiet,
+        progress: (!args.quiet).then(ProgressBar::on_stderr),
         dump_depositories: args.dump_depositories.clone(),
         strategy_images: args.strategy_images.clone(),
         time_limit: args.time_limit.map(|seconds| TimeLimit { start: started, seconds }),
@@ -391,6 +393,42 @@ fn merge(args: MergeArgs) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// The render's progress bar on stderr, drawn only when stderr is a terminal.
+#[derive(Debug)]
+struct ProgressBar(indicatif::ProgressBar);
+
+impl ProgressBar {
+    fn on_stderr() -> std::sync::Arc<dyn ProgressSink> {
+        use std::io::IsTerminal;
+        let bar = if std::io::stderr().is_terminal() {
+            let style = indicatif::ProgressStyle::with_template(
+                "{msg:>10} [{bar:40}] {percent:>3}% {elapsed_precise} ETA {eta_precise}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> ");
+            indicatif::ProgressBar::new(0).with_style(style).with_message("render")
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        std::sync::Arc::new(ProgressBar(bar))
+    }
+}
+
+impl ProgressSink for ProgressBar {
+    fn start(&self, units: u64) {
+        self.0.set_length(units);
+        self.0.reset();
+    }
+
+    fn advance(&self, units: u64) {
+        self.0.inc(units);
+    }
+
+    fn finish(&self) {
+        self.0.finish_and_clear();
+    }
 }
 
 /// Refuses, before any work, an output file whose folder does not exist.

@@ -1,28 +1,17 @@
-//! Drives an integrator over the image: tiles in parallel, samples in passes, with
-//! progress and counters. Every sample's random stream derives from (seed, pixel,
+//! Drives an integrator over the image: the scheduler of every pass ([`run_jobs`]),
+//! camera passes over tiles in parallel, with progress and counters. Every sample's random stream derives from (seed, pixel,
 //! sample index), and the film sums exactly, so any thread count gives the same image.
 
 use crate::base::Rgb;
 use crate::film::{Film, add_fixed};
 use crate::integrator::{Counters, Integrator, SampleContext};
-use crate::interrupt::StopFlag;
 use crate::passes::SampleSet;
 use crate::sampler::{PixelSeeds, Sampler};
 use crate::world::World;
 use glam::Vec2;
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// What one worker of a pass rendered: its pixels' sums (index, fixed-point sum), its
-/// splats (pixel index and value) sorted into bands of rows, and its counters.
-#[derive(Default)]
-struct WorkerResult {
-    sums: Vec<(usize, [i128; 3])>,
-    splats: Vec<Vec<(u32, Rgb)>>,
-    counters: Counters,
-}
 
 /// Splats are summed band by band: a band of the film fits a core's cache, where the
 /// whole film (48 bytes a pixel) would not, and splats land anywhere on the image.
@@ -76,95 +65,138 @@ pub fn film_position(world: &World, x: u32, y: u32, s: u64, rng: &mut Sampler) -
     Vec2::new(x as f32 + (cx + j.x) / st.strata_x as f32, y as f32 + (cy + j.y) / st.strata_y as f32)
 }
 
+/// What the render loop reports to whoever runs it, and asks of them: progress, and
+/// whether to stop. The core knows nothing of progress bars or signals.
+pub trait Monitor: Sync {
+    /// `units` more units of work (tiles of a camera pass, jobs of a light pass) are done.
+    fn advance(&self, units: u64);
+    /// Whether the work should stop; asked before every unit of work.
+    fn stop_requested(&self) -> bool;
+}
+
+/// A monitor that shows nothing and never asks to stop.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Unmonitored;
+
+impl Monitor for Unmonitored {
+    fn advance(&self, _: u64) {}
+    fn stop_requested(&self) -> bool {
+        false
+    }
+}
+
+/// The scheduler of every pass: runs `jobs` units of work on the worker threads,
+/// `window` at a time (each thread taking the next job as it finishes one), and hands
+/// each window's results to `consume` in job order, so that sums made in that order
+/// are the same for any number of threads. The window bounds the results held at once.
+///
+/// The monitor is asked before every job; once it asks to stop, the jobs not yet
+/// started are skipped, the window's results are dropped and false is returned (the
+/// caller discards what it consumed of the pass).
+pub fn run_jobs<R: Send>(
+    jobs: usize,
+    window: usize,
+    monitor: &dyn Monitor,
+    work: impl Fn(usize) -> R + Sync,
+    mut consume: impl FnMut(R),
+) -> bool {
+    let window = window.max(1);
+    let threads = rayon::current_num_threads().max(1);
+    for start in (0..jobs).step_by(window) {
+        let end = (start + window).min(jobs);
+        let next = AtomicUsize::new(start);
+        let done: Option<Vec<Vec<(usize, R)>>> = (0..threads.min(end - start))
+            .into_par_iter()
+            .map(|_| {
+                let mut out = Vec::new();
+                loop {
+                    let job = next.fetch_add(1, Ordering::Relaxed);
+                    if job >= end {
+                        return Some(out);
+                    }
+                    if monitor.stop_requested() {
+                        return None;
+                    }
+                    out.push((job, work(job)));
+                    monitor.advance(1);
+                }
+            })
+            .collect();
+        let Some(done) = done else { return false };
+        let mut results: Vec<(usize, R)> = done.into_iter().flatten().collect();
+        results.sort_unstable_by_key(|(job, _)| *job);
+        results.into_iter().for_each(|(_, r)| consume(r));
+    }
+    true
+}
+
+/// What one tile of a camera pass rendered: its pixels' sums (index, fixed-point sum),
+/// its splats (pixel index and value) sorted into bands of rows, and its counters.
+#[derive(Default)]
+struct TileResult {
+    sums: Vec<(usize, [i128; 3])>,
+    splats: Vec<Vec<(u32, Rgb)>>,
+    counters: Counters,
+}
+
 /// Renders samples `samples` (indices into each pixel's sequence) of every pixel and
-/// adds them to `acc`. `progress` advances by one per tile.
+/// adds them to `acc`.
 pub fn render_pass(
     world: &World,
     integrator: &dyn Integrator,
     seed: u64,
     samples: Range<u64>,
     acc: &mut Accumulator,
-    progress: &ProgressBar,
 ) {
-    render_samples(world, integrator, seed, &SampleSet::range(samples), acc, progress, &StopFlag::new());
+    render_samples(world, integrator, seed, &SampleSet::range(samples), acc, &Unmonitored);
 }
 
-/// Renders the samples `set` of every pixel and adds them to `acc`; `progress`
+/// Renders the samples `set` of every pixel and adds them to `acc`; the monitor
 /// advances by one per tile.
 ///
-/// `stop` is checked before each tile. Once it is set, the tiles not yet started are
-/// skipped, the pass is discarded (`acc` is left as it was) and false is returned: an
-/// image must hold the same samples in every pixel.
+/// Once the monitor asks to stop, the tiles not yet started are skipped, the pass is
+/// discarded (`acc` is left as it was) and false is returned: an image must hold the
+/// same samples in every pixel.
 pub fn render_samples(
     world: &World,
     integrator: &dyn Integrator,
     seed: u64,
     set: &SampleSet,
     acc: &mut Accumulator,
-    progress: &ProgressBar,
-    stop: &StopFlag,
+    monitor: &dyn Monitor,
 ) -> bool {
     let (w, h) = (world.camera.width, world.camera.height);
     let tiles_x = w.div_ceil(TILE);
     let tiles: Vec<(u32, u32)> =
         (0..h.div_ceil(TILE)).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-    // One worker per thread takes tiles in turn until none is left, and sums its
-    // pixels' samples in fixed point: integer sums make the order in which tiles finish
-    // irrelevant. Splats are sorted into bands of rows, to be summed in parallel.
+    // Pixels sum their samples in fixed point: integer sums make the order in which
+    // tiles finish irrelevant, so the whole pass is one window. Splats are sorted into
+    // bands of rows, to be summed in parallel.
     let band_rows = h.div_ceil(SPLAT_BANDS).max(1);
     let bands = h.div_ceil(band_rows) as usize;
-    let next = AtomicUsize::new(0);
-    let workers: Option<Vec<WorkerResult>> = (0..rayon::current_num_threads())
-        .into_par_iter()
-        .map(|_| {
-            let mut result = WorkerResult { splats: vec![Vec::new(); bands], ..WorkerResult::default() };
-            let mut splats = Vec::new();
-            while let Some(&(tx, ty)) = tiles.get(next.fetch_add(1, Ordering::Relaxed)) {
-                if stop.requested() {
-                    return None;
-                }
-                for y in ty * TILE..((ty + 1) * TILE).min(h) {
-                    for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                        let index = (y * w + x) as usize;
-                        let mut sum = [0i128; 3];
-                        let seeds = PixelSeeds::new(seed, index as u64);
-                        for s in set.iter() {
-                            let mut rng = Sampler::of_pixel(&seeds, s);
-                            let film = film_position(world, x, y, s, &mut rng);
-                            // A pinhole needs no lens point: skipping its dimension keeps
-                            // the later ones where they were.
-                            let u_lens = if world.camera.lens_radius > 0.0 {
-                                rng.uniform2()
-                            } else {
-                                rng.skip(1);
-                                Vec2::ZERO
-                            };
-                            let ray = world.camera.generate_ray(film, u_lens);
-                            let mut ctx = SampleContext {
-                                rng: &mut rng,
-                                splats: &mut splats,
-                                counters: &mut result.counters,
-                            };
-                            let v = integrator.radiance(world, ray, &mut ctx);
-                            if !add_fixed(&mut sum, v) {
-                                result.counters.dropped += 1;
-                            }
-                        }
-                        result.sums.push((index, sum));
-                    }
-                }
-                for s in splats.drain(..) {
-                    let (x, y) = (s.film.x as u32, s.film.y as u32);
-                    if x < w && y < h {
-                        result.splats[(y / band_rows) as usize].push((y * w + x, s.value));
-                    }
-                }
-                progress.inc(1);
+    let mut results = Vec::with_capacity(tiles.len());
+    let render_tile = |job: usize| {
+        let (tx, ty) = tiles[job];
+        let mut result = TileResult { splats: vec![Vec::new(); bands], ..TileResult::default() };
+        let mut splats = Vec::new();
+        for y in ty * TILE..((ty + 1) * TILE).min(h) {
+            for x in tx * TILE..((tx + 1) * TILE).min(w) {
+                let index = (y * w + x) as usize;
+                let sum = pixel_sum(world, integrator, seed, set, (x, y), &mut splats, &mut result.counters);
+                result.sums.push((index, sum));
             }
-            Some(result)
-        })
-        .collect();
-    let Some(workers) = workers else { return false };
+        }
+        for s in splats {
+            let (x, y) = (s.film.x as u32, s.film.y as u32);
+            if x < w && y < h {
+                result.splats[(y / band_rows) as usize].push((y * w + x, s.value));
+            }
+        }
+        result
+    };
+    if !run_jobs(tiles.len(), tiles.len(), monitor, render_tile, |r| results.push(r)) {
+        return false;
+    }
     let band_len = (band_rows * w) as usize;
     let dropped: u64 = acc
         .splats
@@ -173,7 +205,7 @@ pub fn render_samples(
         .enumerate()
         .map(|(band, pixels)| {
             let mut dropped = 0;
-            for &(index, v) in workers.iter().flat_map(|r| &r.splats[band]) {
+            for &(index, v) in results.iter().flat_map(|r| &r.splats[band]) {
                 if !add_fixed(&mut pixels[index as usize - band * band_len], v) {
                     dropped += 1;
                 }
@@ -182,7 +214,7 @@ pub fn render_samples(
         })
         .sum();
     acc.counters.dropped += dropped;
-    for result in workers {
+    for result in results {
         for (index, v) in result.sums {
             let px = &mut acc.film.sum[index];
             (0..3).for_each(|c| px[c] += v[c]);
@@ -193,20 +225,36 @@ pub fn render_samples(
     true
 }
 
-/// A progress bar on stderr when it is a terminal and `show` is set; hidden otherwise.
-pub fn progress_bar(len: u64, message: &str, show: bool) -> ProgressBar {
-    use std::io::IsTerminal;
-    if !show || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
+/// The fixed-point sum of the samples `set` of pixel (x, y); samples whose value is not
+/// finite are dropped and counted.
+fn pixel_sum(
+    world: &World,
+    integrator: &dyn Integrator,
+    seed: u64,
+    set: &SampleSet,
+    (x, y): (u32, u32),
+    splats: &mut Vec<crate::integrator::Splat>,
+    counters: &mut Counters,
+) -> [i128; 3] {
+    let mut sum = [0i128; 3];
+    let seeds = PixelSeeds::new(seed, (y * world.camera.width + x) as u64);
+    for s in set.iter() {
+        let mut rng = Sampler::of_pixel(&seeds, s);
+        let film = film_position(world, x, y, s, &mut rng);
+        // A pinhole needs no lens point: skipping its dimension keeps the later ones
+        // where they were.
+        let u_lens = if world.camera.lens_radius > 0.0 {
+            rng.uniform2()
+        } else {
+            rng.skip(1);
+            Vec2::ZERO
+        };
+        let ray = world.camera.generate_ray(film, u_lens);
+        let mut ctx = SampleContext { rng: &mut rng, splats, counters };
+        let v = integrator.radiance(world, ray, &mut ctx);
+        if !add_fixed(&mut sum, v) {
+            counters.dropped += 1;
+        }
     }
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg:>10} [{bar:40}] {percent:>3}% {elapsed_precise} ETA {eta_precise}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar.set_message(message.to_string());
-    bar
+    sum
 }

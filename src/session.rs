@@ -12,7 +12,7 @@ use crate::integrator::depository::{Depositories, Layout};
 use crate::integrator::path::PathTracer;
 use crate::interrupt::StopFlag;
 use crate::passes::{SampleSet, Schedule, Subset};
-use crate::render::{Accumulator, progress_bar, render_samples};
+use crate::render::{Accumulator, Monitor, render_samples};
 use crate::scene::{DepositorySettings, IntegratorKind, check_image_memory};
 use crate::world::LoadedScene;
 use crate::world::{PathSettings, World};
@@ -36,8 +36,8 @@ pub struct RenderOptions {
     pub seed: u64,
     /// Worker threads (None: all cores).
     pub threads: Option<usize>,
-    /// Show progress bars (when stderr is a terminal).
-    pub progress: bool,
+    /// Where to report progress (a progress bar), if anywhere.
+    pub progress: Option<std::sync::Arc<dyn ProgressSink>>,
     /// Write every shape's depository as an image into this folder.
     pub dump_depositories: Option<std::path::PathBuf>,
     /// Bidirectional only: write each strategy's weighted contribution into this
@@ -52,6 +52,36 @@ pub struct RenderOptions {
     pub checkpoint: Option<CheckpointOptions>,
     /// Render only this part of every pixel's samples.
     pub subset: Subset,
+}
+
+/// Where a render reports its progress: a progress bar, a log. It is told how many
+/// units of work lie ahead (tiles of camera passes, jobs of light passes), then each
+/// unit done, then that the render ended however it ended.
+pub trait ProgressSink: Send + Sync + std::fmt::Debug {
+    /// The render has `units` units of work ahead.
+    fn start(&self, units: u64);
+    /// `units` more are done.
+    fn advance(&self, units: u64);
+    /// The render ended (completed, stopped or failed).
+    fn finish(&self);
+}
+
+/// The monitor of one render's passes: its progress sink and its stop flag.
+struct PassMonitor<'a> {
+    progress: Option<&'a dyn ProgressSink>,
+    stop: &'a StopFlag,
+}
+
+impl Monitor for PassMonitor<'_> {
+    fn advance(&self, units: u64) {
+        if let Some(p) = self.progress {
+            p.advance(units);
+        }
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.requested()
+    }
 }
 
 /// A time budget: no pass starts that is predicted to end more than
@@ -498,18 +528,25 @@ impl Passes<'_> {
                 cam + if self.light.is_some() { light_jobs_in(world, &p.light) } else { 0 }
             })
             .sum();
-        let bar = progress_bar(work, "render", opts.progress);
-        let stop = self.run_with(progress, strategies, &bar);
-        bar.finish_and_clear();
+        let sink = opts.progress.as_deref();
+        if let Some(p) = sink {
+            p.start(work);
+        }
+        let monitor = PassMonitor { progress: sink, stop: &opts.stop };
+        let stop = self.run_with(progress, strategies, &monitor);
+        if let Some(p) = sink {
+            p.finish();
+        }
         stop
     }
 
-    /// The loop of [`Passes::run`], which clears `bar` however it ends.
+    /// The loop of [`Passes::run`], which tells the progress sink it ended however it
+    /// ends.
     fn run_with(
         &self,
         progress: &mut Progress,
         strategies: Option<&std::sync::Arc<StrategyImages>>,
-        bar: &indicatif::ProgressBar,
+        monitor: &PassMonitor,
     ) -> Result<StopReason, RenderError> {
         let (world, opts, plan) = (self.world, self.opts, self.plan);
         let resumed = progress.done;
@@ -540,7 +577,7 @@ impl Passes<'_> {
                 && !light_todo.is_empty()
             {
                 let Some((flux, st)) =
-                    light_paths(world, &deps.layout, mode, opts.seed, light_todo.clone(), bar, &opts.stop)
+                    light_paths(world, &deps.layout, mode, opts.seed, light_todo.clone(), monitor)
                 else {
                     return Ok(StopReason::Interrupted);
                 };
@@ -554,7 +591,7 @@ impl Passes<'_> {
             // the image.
             let pass_strategies =
                 strategies.map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
-            if !set.is_empty() && !self.camera_pass(progress, &set, pass_strategies.clone(), bar)? {
+            if !set.is_empty() && !self.camera_pass(progress, &set, pass_strategies.clone(), monitor)? {
                 return Ok(StopReason::Interrupted);
             }
             if let (Some(total), Some(pass)) = (strategies, &pass_strategies) {
@@ -586,7 +623,7 @@ impl Passes<'_> {
         progress: &mut Progress,
         set: &SampleSet,
         strategies: Option<std::sync::Arc<StrategyImages>>,
-        bar: &indicatif::ProgressBar,
+        monitor: &PassMonitor,
     ) -> Result<bool, RenderError> {
         let (world, plan) = (self.world, self.plan);
         let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &progress.deps) {
@@ -604,7 +641,7 @@ impl Passes<'_> {
             }
         };
         let opts = self.opts;
-        Ok(render_samples(world, integrator.as_ref(), opts.seed, set, &mut progress.acc, bar, &opts.stop))
+        Ok(render_samples(world, integrator.as_ref(), opts.seed, set, &mut progress.acc, monitor))
     }
 }
 

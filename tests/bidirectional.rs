@@ -7,7 +7,7 @@ use common::*;
 use rayfile::film::Image;
 use rayfile::integrator::bdpt::{Bidirectional, StrategyImages, StrategyRates};
 use rayfile::metrics::{mean, rel_mse};
-use rayfile::render::{Accumulator, progress_bar, render_pass};
+use rayfile::render::{Accumulator, render_pass};
 use rayfile::scene::IntegratorKind;
 use rayfile::session::RenderOptions;
 use rayfile::world::LoadedScene;
@@ -178,7 +178,7 @@ fn render_strategies(
     let images = Arc::new(StrategyImages::new(size.0, size.1));
     let integrator = Bidirectional { mis, rates, strategies: Some(images.clone()) };
     let mut acc = Accumulator::new(size.0, size.1);
-    render_pass(&world, &integrator, 7, 0..spp, &mut acc, &progress_bar(0, "", false));
+    render_pass(&world, &integrator, 7, 0..spp, &mut acc);
     (acc.image(), images, spp)
 }
 

@@ -16,15 +16,13 @@ use super::walk::{self, PathState};
 use super::{Counters, Integrator, SampleContext};
 use crate::base::Rgb;
 use crate::geometry::Ray;
-use crate::interrupt::StopFlag;
 use crate::light::cosine_emission;
 use crate::material::TransportMode;
+use crate::render::{Monitor, run_jobs};
 use crate::sampler::Rng;
 use crate::scene::DepositorySettings;
 use crate::world::World;
 use glam::Vec2;
-use indicatif::ProgressBar;
-use rayon::prelude::*;
 use std::ops::Range;
 
 /// Which light paths deposit.
@@ -76,81 +74,49 @@ pub fn memory_bound(world: &World, d: &DepositorySettings, mode: DepositMode) ->
     texels.min(deposits) * 64
 }
 
-/// The whole light pass at once: `d.rays_per_light` paths from each light, as one
-/// pass.
-pub fn light_pass(
-    world: &World,
-    d: &DepositorySettings,
-    mode: DepositMode,
-    seed: u64,
-    progress: &ProgressBar,
-) -> (Depositories, LightPassStats) {
-    let mut deps = Depositories::new(Layout::new(&world.geometry, d.width, d.height));
-    let r = d.rays_per_light;
-    let never = StopFlag::new();
-    let (flux, stats) = light_paths(world, &deps.layout, mode, seed, 0..r, progress, &never)
-        .unwrap_or_else(|| (FluxMap::default(), LightPassStats::default()));
-    deps.add_pass(flux, r);
-    (deps, stats)
-}
-
 /// One light pass: paths `paths` (indices among each light's paths) from every light,
 /// each carrying its light's full power (the depositories divide by the paths traced).
 ///
-/// Returns None, with nothing kept, when `stop` is set before the pass is done: the
-/// flag is checked before every job of 4096 paths, so a stop takes effect within a
-/// job's time.
+/// Jobs of 4096 paths run on the pass scheduler, their deposits merged in job order,
+/// so that the f64 sums are the same for any number of threads. Returns None, with
+/// nothing kept, when the monitor asks to stop before the pass is done (it is asked
+/// before every job).
 pub fn light_paths(
     world: &World,
     layout: &Layout,
     mode: DepositMode,
     seed: u64,
     paths: Range<u64>,
-    progress: &ProgressBar,
-    stop: &StopFlag,
+    monitor: &dyn Monitor,
 ) -> Option<(FluxMap, LightPassStats)> {
     let mut flux = FluxMap::default();
     let mut stats = LightPassStats::default();
-    let jobs: Vec<(usize, u64)> =
-        (0..world.lights.len()).flat_map(|l| (0..pass_jobs(&paths)).map(move |j| (l, j))).collect();
-    // Jobs run in parallel in batches; their deposits are merged in job order, so the
-    // f64 sums are the same for any number of threads.
-    let batch = 4 * rayon::current_num_threads().max(1);
-    for chunk in jobs.chunks(batch) {
-        let results: Option<Vec<JobResult>> = chunk
-            .par_iter()
-            .map(|&(l, job)| {
-                if stop.requested() {
-                    return None;
-                }
-                let mut out = Vec::new();
-                let mut st = LightPassStats::default();
-                let first = paths.start + job * JOB;
-                for j in first..(first + JOB).min(paths.end) {
-                    trace_light_path(world, layout, mode, seed, l, j, &paths, &mut out, &mut st);
-                }
-                progress.inc(1);
-                Some((out, st))
-            })
-            .collect();
-        for (deposits, st) in results? {
-            for (k, f) in deposits {
-                add_flux(&mut flux, k, f);
-            }
-            stats += st;
+    let per_light = pass_jobs(&paths);
+    let jobs = world.lights.len() * per_light as usize;
+    let trace_job = |index: usize| {
+        let (l, job) = (index / per_light as usize, index as u64 % per_light);
+        let mut out = Vec::new();
+        let mut st = LightPassStats::default();
+        let first = paths.start + job * JOB;
+        for j in first..(first + JOB).min(paths.end) {
+            trace_light_path(world, layout, mode, seed, l, j, &paths, &mut out, &mut st);
         }
-    }
-    Some((flux, stats))
+        (out, st)
+    };
+    // A few jobs per thread at a time bound the deposits held before they are merged.
+    let window = 4 * rayon::current_num_threads().max(1);
+    let done = run_jobs(jobs, window, monitor, trace_job, |(deposits, st): JobResult| {
+        for (k, f) in deposits {
+            add_flux(&mut flux, k, f);
+        }
+        stats += st;
+    });
+    done.then_some((flux, stats))
 }
 
 /// Jobs of one light's share of a pass.
 fn pass_jobs(paths: &Range<u64>) -> u64 {
     (paths.end.saturating_sub(paths.start)).div_ceil(JOB)
-}
-
-/// Number of jobs of a light pass (for progress bars).
-pub fn light_jobs(world: &World, d: &DepositorySettings) -> u64 {
-    light_jobs_in(world, &(0..d.rays_per_light))
 }
 
 /// Number of jobs of the light paths `paths` of every light (for progress bars).
