@@ -30,6 +30,7 @@
 //! Sums are varints because most of an i128's bits are zero: files are about a third of
 //! the raw size.
 
+use crate::base::fs::{FileError, write_atomically};
 use crate::base::hash::fnv1a;
 use crate::film::Film;
 use crate::integrator::Counters;
@@ -39,7 +40,7 @@ use crate::passes::Subset;
 use crate::render::Accumulator;
 use crate::scene::{DepositorySettings, IntegratorKind};
 use crate::world::LoadedScene;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// First bytes of every checkpoint and part file.
 pub const MAGIC: &[u8; 8] = b"RFSTATE\0";
@@ -77,6 +78,112 @@ impl Kind {
             Kind::Part => "part file",
         }
     }
+}
+
+/// What is wrong with the bytes of a checkpoint or part file; reads after the file's
+/// name ("`ck.rfck` is truncated: ...").
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FormatProblem {
+    /// Not a state file at all.
+    #[error("is not a rayfile checkpoint or part file (it does not start with RFSTATE)")]
+    NotAStateFile,
+    /// Too short for a header.
+    #[error("is truncated: {0} bytes, not even a header")]
+    NoHeader(usize),
+    /// Written by another version of the layout.
+    #[error("has format version {0}, but this rayfile reads version {FORMAT_VERSION} only")]
+    Version(u32),
+    /// Shorter than its header says.
+    #[error("is truncated: {len} of {expected} bytes (was it copied or written completely?)")]
+    Truncated {
+        /// Bytes in the file.
+        len: usize,
+        /// Bytes its header announces.
+        expected: u64,
+    },
+    /// Damaged contents.
+    #[error("is corrupt: {0}")]
+    Corrupt(Corruption),
+}
+
+/// What a damaged state file holds wrongly.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct Corruption(pub String);
+
+impl From<String> for Corruption {
+    fn from(s: String) -> Corruption {
+        Corruption(s)
+    }
+}
+
+/// Why a checkpoint or part file could not be read, written or resumed from.
+#[derive(Debug, thiserror::Error)]
+pub enum StateError {
+    /// Reading or writing failed.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// The file's bytes are not a valid state.
+    #[error("`{}` {problem}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: FormatProblem,
+    },
+    /// A checkpoint that cannot be read back.
+    #[error("cannot resume: checkpoint `{}` {problem}; delete it to start afresh", path.display())]
+    Unresumable {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What is wrong.
+        problem: FormatProblem,
+    },
+    /// A part file given as a checkpoint.
+    #[error(
+        "cannot resume from `{}`: it is a {}, not a checkpoint; give --checkpoint a file of its own",
+        path.display(),
+        kind.name()
+    )]
+    NotACheckpoint {
+        /// The file.
+        path: PathBuf,
+        /// What it is.
+        kind: Kind,
+    },
+    /// A checkpoint of another render.
+    #[error(
+        "cannot resume from `{}`: it was saved for a different render:\n  {}\ndelete it to start afresh, or choose another --checkpoint file",
+        path.display(),
+        differences.join("\n  ")
+    )]
+    OtherRender {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What differs, one line each.
+        differences: Vec<String>,
+    },
+    /// A checkpoint of another part of the samples.
+    #[error(
+        "cannot resume from `{}`: it holds part {saved} of the samples, but this render is part {wanted}",
+        path.display()
+    )]
+    OtherPart {
+        /// The checkpoint.
+        path: PathBuf,
+        /// Its part.
+        saved: Subset,
+        /// This render's part.
+        wanted: Subset,
+    },
+    /// A checkpoint whose state this render's schedule cannot have made.
+    #[error("cannot resume from `{}`: it is corrupt: {problem}", path.display())]
+    Inconsistent {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What does not fit.
+        problem: String,
+    },
 }
 
 /// Everything that affects the image of a render: if two renders have equal
@@ -247,7 +354,7 @@ impl Fingerprint {
         put_u32(w, self.passes);
     }
 
-    fn read(r: &mut Reader) -> Result<Fingerprint, String> {
+    fn read(r: &mut Reader) -> Result<Fingerprint, Corruption> {
         let renderer = r.string("renderer version")?;
         let scene_hash = r.u64("scene hash")?;
         let n = r.u32("texture count")? as usize;
@@ -382,63 +489,61 @@ impl View<'_> {
     }
 
     /// Writes the file atomically (a reader never sees half of it).
-    pub fn save(&self, path: &Path) -> Result<(), String> {
-        crate::film::write_atomically(path, &self.encode())
+    pub fn save(&self, path: &Path) -> Result<(), StateError> {
+        Ok(write_atomically(path, &self.encode())?)
     }
 }
 
 /// Reads a checkpoint or part file; every problem is an error naming the file.
-pub fn load(path: &Path) -> Result<Saved, String> {
-    let data = std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
-    decode(&data).map_err(|e| format!("`{}` {e}", path.display()))
+pub fn load(path: &Path) -> Result<Saved, StateError> {
+    let data = crate::base::fs::read(path)?;
+    decode(&data).map_err(|problem| StateError::Invalid { path: path.to_path_buf(), problem })
 }
 
 /// Parses a checkpoint or part file's bytes. Errors read after the file's name.
-pub fn decode(data: &[u8]) -> Result<Saved, String> {
+pub fn decode(data: &[u8]) -> Result<Saved, FormatProblem> {
+    use FormatProblem::Corrupt;
+    let corrupt = |what: String| Corrupt(Corruption(what));
     if data.len() < MAGIC.len() || &data[..MAGIC.len()] != MAGIC {
-        return Err("is not a rayfile checkpoint or part file (it does not start with RFSTATE)".into());
+        return Err(FormatProblem::NotAStateFile);
     }
     if data.len() < PREAMBLE {
-        return Err(format!("is truncated: {} bytes, not even a header", data.len()));
+        return Err(FormatProblem::NoHeader(data.len()));
     }
     let mut r = Reader { data, pos: MAGIC.len() };
-    let version = r.u32("version")?;
+    let version = r.u32("version").map_err(Corrupt)?;
     if version != FORMAT_VERSION {
-        return Err(format!(
-            "has format version {version}, but this rayfile reads version {FORMAT_VERSION} only"
-        ));
+        return Err(FormatProblem::Version(version));
     }
-    let kind = match r.u8("kind")? {
+    let kind = match r.u8("kind").map_err(Corrupt)? {
         1 => Kind::Checkpoint,
         2 => Kind::Part,
-        k => return Err(format!("is corrupt: unknown kind {k}")),
+        k => return Err(corrupt(format!("unknown kind {k}"))),
     };
-    let len = r.u64("length")?;
+    let len = r.u64("length").map_err(Corrupt)?;
     if (data.len() as u64) < len {
-        return Err(format!(
-            "is truncated: {} of {len} bytes (was it copied or written completely?)",
-            data.len()
-        ));
+        return Err(FormatProblem::Truncated { len: data.len(), expected: len });
     }
     if data.len() as u64 != len {
-        return Err(format!("is corrupt: {} bytes, but its header says {len}", data.len()));
+        return Err(corrupt(format!("{} bytes, but its header says {len}", data.len())));
     }
     let body = data.len() - 8;
-    let stored = u64::from_le_bytes(data[body..].try_into().map_err(|_| "is corrupt: no checksum")?);
-    if fnv1a(&data[..body]) != stored {
-        return Err("is corrupt: its checksum does not match its contents".into());
+    let mut sum = [0u8; 8];
+    sum.copy_from_slice(&data[body..]);
+    if fnv1a(&data[..body]) != u64::from_le_bytes(sum) {
+        return Err(corrupt("its checksum does not match its contents".into()));
     }
     let mut r = Reader { data: &data[..body], pos: PREAMBLE };
-    let parse = |r: &mut Reader| -> Result<Saved, String> {
+    let parse = |r: &mut Reader| -> Result<Saved, Corruption> {
         let fingerprint = Fingerprint::read(r)?;
         let subset = Subset { index: r.u32("part index")?, count: r.u32("part count")? };
         if subset.count == 0 || subset.index >= subset.count {
-            return Err(format!("part {subset} does not exist"));
+            return Err(format!("part {subset} does not exist").into());
         }
         let passes_done = r.u32("passes done")?;
         let passes = r.u32("passes")?;
         if passes != fingerprint.passes || passes_done > passes {
-            return Err(format!("{passes_done} of {passes} passes done"));
+            return Err(format!("{passes_done} of {passes} passes done").into());
         }
         let seconds = f64::from_bits(r.u64("seconds")?);
         let samples = r.u64("samples")?;
@@ -455,7 +560,7 @@ pub fn decode(data: &[u8]) -> Result<Saved, String> {
             1 => {
                 let paths = r.u64("depository paths")?;
                 let n = r.u64("depository size")?;
-                let n = usize::try_from(n).map_err(|_| "depository size overflows".to_string())?;
+                let n = usize::try_from(n).map_err(|_| Corruption("depository size overflows".into()))?;
                 r.need(n.saturating_mul(32), "depositories")?;
                 let mut flux = Vec::with_capacity(n);
                 for _ in 0..n {
@@ -465,15 +570,15 @@ pub fn decode(data: &[u8]) -> Result<Saved, String> {
                 }
                 Some(SavedDepositories { paths, flux })
             }
-            f => return Err(format!("unknown depository flag {f}")),
+            f => return Err(format!("unknown depository flag {f}").into()),
         };
         if r.pos != r.data.len() {
-            return Err(format!("{} bytes left over after the data", r.data.len() - r.pos));
+            return Err(format!("{} bytes left over after the data", r.data.len() - r.pos).into());
         }
         let acc = Accumulator { film, splats, samples, counters };
         Ok(Saved { kind, fingerprint, subset, passes_done, seconds, acc, light, deps })
     };
-    parse(&mut r).map_err(|e| format!("is corrupt: {e}"))
+    parse(&mut r).map_err(Corrupt)
 }
 
 /// Reads the checkpoint at `path` to resume a render with this fingerprint and part:
@@ -484,43 +589,36 @@ pub fn resume(
     fingerprint: &Fingerprint,
     subset: Subset,
     schedule: &crate::passes::Schedule,
-) -> Result<Option<Saved>, String> {
+) -> Result<Option<Saved>, StateError> {
     match std::fs::metadata(path) {
         Ok(_) => {}
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(format!("cannot read checkpoint `{}`: {e}", path.display())),
+        Err(e) => return Err(FileError::new("read checkpoint", path, e).into()),
+    }
+    let path_buf = path.to_path_buf();
+    let saved = match load(path) {
+        Ok(saved) => saved,
+        Err(StateError::Invalid { path, problem }) => return Err(StateError::Unresumable { path, problem }),
+        Err(e) => return Err(e),
+    };
+    if saved.kind != Kind::Checkpoint {
+        return Err(StateError::NotACheckpoint { path: path_buf, kind: saved.kind });
     }
     let shown = format!("`{}`", path.display());
-    let saved =
-        load(path).map_err(|e| format!("cannot resume: checkpoint {e}; delete it to start afresh"))?;
-    if saved.kind != Kind::Checkpoint {
-        return Err(format!(
-            "cannot resume from {shown}: it is a {}, not a checkpoint; give --checkpoint a file of its own",
-            saved.kind.name()
-        ));
-    }
-    let diffs = fingerprint.differences("this render", &saved.fingerprint, &shown);
-    if !diffs.is_empty() {
-        return Err(format!(
-            "cannot resume from {shown}: it was saved for a different render:\n  {}\ndelete it to start afresh, or choose another --checkpoint file",
-            diffs.join("\n  ")
-        ));
+    let differences = fingerprint.differences("this render", &saved.fingerprint, &shown);
+    if !differences.is_empty() {
+        return Err(StateError::OtherRender { path: path_buf, differences });
     }
     if saved.subset != subset {
-        return Err(format!(
-            "cannot resume from {shown}: it holds part {} of the samples, but this render is part {subset}",
-            saved.subset
-        ));
+        return Err(StateError::OtherPart { path: path_buf, saved: saved.subset, wanted: subset });
     }
     // The state must be one that this schedule produces: the samples of the passes
     // done, and the light of those passes (or of one more, whose camera pass was cut).
     let done = saved.passes_done as usize;
     let expect = schedule.samples_before(done, subset);
     if saved.acc.samples != expect {
-        return Err(format!(
-            "cannot resume from {shown}: it is corrupt: {} samples per pixel after {done} passes, not {expect}",
-            saved.acc.samples
-        ));
+        let problem = format!("{} samples per pixel after {done} passes, not {expect}", saved.acc.samples);
+        return Err(StateError::Inconsistent { path: path_buf, problem });
     }
     let light_ends = |k: usize| if k == 0 { 0 } else { schedule.passes[k - 1].light.end };
     let uses_light = fingerprint.depositories.2 > 0;
@@ -532,9 +630,8 @@ pub fn resume(
         }
     };
     if !light_ok {
-        return Err(format!(
-            "cannot resume from {shown}: it is corrupt: its depositories do not match {done} passes"
-        ));
+        let problem = format!("its depositories do not match {done} passes");
+        return Err(StateError::Inconsistent { path: path_buf, problem });
     }
     Ok(Some(saved))
 }
@@ -581,43 +678,43 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn need(&self, n: usize, what: &str) -> Result<(), String> {
+    fn need(&self, n: usize, what: &str) -> Result<(), Corruption> {
         if self.data.len() - self.pos < n {
-            Err(format!("it ends at byte {} while reading the {what}", self.data.len()))
+            Err(format!("it ends at byte {} while reading the {what}", self.data.len()).into())
         } else {
             Ok(())
         }
     }
 
-    fn bytes(&mut self, n: usize, what: &str) -> Result<&[u8], String> {
+    fn bytes(&mut self, n: usize, what: &str) -> Result<&[u8], Corruption> {
         self.need(n, what)?;
         let b = &self.data[self.pos..self.pos + n];
         self.pos += n;
         Ok(b)
     }
 
-    fn u8(&mut self, what: &str) -> Result<u8, String> {
+    fn u8(&mut self, what: &str) -> Result<u8, Corruption> {
         Ok(self.bytes(1, what)?[0])
     }
 
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
+    fn u32(&mut self, what: &str) -> Result<u32, Corruption> {
         let b = self.bytes(4, what)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
 
-    fn u64(&mut self, what: &str) -> Result<u64, String> {
+    fn u64(&mut self, what: &str) -> Result<u64, Corruption> {
         let mut a = [0u8; 8];
         a.copy_from_slice(self.bytes(8, what)?);
         Ok(u64::from_le_bytes(a))
     }
 
-    fn string(&mut self, what: &str) -> Result<String, String> {
+    fn string(&mut self, what: &str) -> Result<String, Corruption> {
         let n = self.u32(what)? as usize;
         let b = self.bytes(n, what)?;
-        String::from_utf8(b.to_vec()).map_err(|_| format!("the {what} is not UTF-8"))
+        String::from_utf8(b.to_vec()).map_err(|_| format!("the {what} is not UTF-8").into())
     }
 
-    fn i128(&mut self, what: &str) -> Result<i128, String> {
+    fn i128(&mut self, what: &str) -> Result<i128, Corruption> {
         let mut z: u128 = 0;
         // 19 groups of 7 bits hold 128 bits; a longer run is corruption.
         for i in 0..19 {
@@ -627,13 +724,15 @@ impl Reader<'_> {
                 return Ok(((z >> 1) as i128) ^ -((z & 1) as i128));
             }
         }
-        Err(format!("a {what} value is too long"))
+        Err(format!("a {what} value is too long").into())
     }
 
-    fn film(&mut self, what: &str, size: (u32, u32)) -> Result<Film, String> {
+    fn film(&mut self, what: &str, size: (u32, u32)) -> Result<Film, Corruption> {
         let (w, h) = (self.u32(what)?, self.u32(what)?);
         if (w, h) != size {
-            return Err(format!("the {what} is {w} x {h}, but the resolution is {} x {}", size.0, size.1));
+            return Err(
+                format!("the {what} is {w} x {h}, but the resolution is {} x {}", size.0, size.1).into()
+            );
         }
         let n = (w as usize).checked_mul(h as usize).ok_or_else(|| format!("the {what} size overflows"))?;
         // Every sum takes at least one byte: refuse a size the file cannot hold before
@@ -720,13 +819,16 @@ mod tests {
         for n in 0..bytes.len() {
             assert!(decode(&bytes[..n]).is_err(), "a file cut at {n} bytes was accepted");
         }
-        assert!(decode(&bytes[..bytes.len() - 1]).unwrap_err().contains("truncated"));
+        let cut = decode(&bytes[..bytes.len() - 1]).unwrap_err();
+        assert!(matches!(cut, FormatProblem::Truncated { .. }), "{cut}");
+        assert!(cut.to_string().contains("truncated"));
         for i in 0..bytes.len() {
             let mut b = bytes.clone();
             b[i] ^= 0x10;
             assert!(decode(&b).is_err(), "a flipped bit at byte {i} was accepted");
         }
-        assert!(decode(b"hello").unwrap_err().contains("not a rayfile"));
+        assert_eq!(decode(b"hello").unwrap_err(), FormatProblem::NotAStateFile);
+        assert!(FormatProblem::NotAStateFile.to_string().contains("not a rayfile"));
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use crate::base::Rgb;
 use crate::base::color::linear_to_srgb;
-use std::io::Write;
+use crate::base::fs::{FileError, write_atomically};
 use std::path::{Path, PathBuf};
 
 /// Fixed-point scale of film sums: values are stored as integers times 2^-32.
@@ -98,6 +98,38 @@ pub struct Image {
     pub pixels: Vec<[f32; 3]>,
 }
 
+/// Why an image could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    /// The file name's extension names no format this program writes.
+    #[error("cannot write `{}`: unknown image format {extension}; use .png, .exr or .pfm", path.display())]
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+        /// Its extension as shown, e.g. "`.jpg`" or "(no extension)".
+        extension: String,
+    },
+    /// The encoder refused the image.
+    #[error("cannot encode the image as {format}: {message}")]
+    Encode {
+        /// The format's name.
+        format: &'static str,
+        /// What the encoder said.
+        message: String,
+    },
+    /// Reading or writing the file failed.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// A file that is not a PFM image.
+    #[error("`{}` is not a valid PFM file: {reason}", path.display())]
+    NotPfm {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+}
+
 /// Image file formats, chosen by extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
@@ -111,17 +143,25 @@ pub enum Format {
 
 impl Format {
     /// The format of a path's extension.
-    pub fn from_path(path: &Path) -> Result<Format, String> {
+    pub fn from_path(path: &Path) -> Result<Format, ImageError> {
         let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
         match ext.as_deref() {
             Some("png") => Ok(Format::Png),
             Some("exr") => Ok(Format::Exr),
             Some("pfm") => Ok(Format::Pfm),
-            other => Err(format!(
-                "cannot write `{}`: unknown image format {}; use .png, .exr or .pfm",
-                path.display(),
-                other.map_or("(no extension)".to_string(), |e| format!("`.{e}`"))
-            )),
+            other => Err(ImageError::UnknownFormat {
+                path: path.to_path_buf(),
+                extension: other.map_or("(no extension)".to_string(), |e| format!("`.{e}`")),
+            }),
+        }
+    }
+
+    /// The format's name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Png => "PNG",
+            Format::Exr => "EXR",
+            Format::Pfm => "PFM",
         }
     }
 }
@@ -134,7 +174,9 @@ impl Image {
     }
 
     /// Encodes the image in `format`.
-    pub fn encode(&self, format: Format) -> Result<Vec<u8>, String> {
+    pub fn encode(&self, format: Format) -> Result<Vec<u8>, ImageError> {
+        let fail =
+            |e: &dyn std::fmt::Display| ImageError::Encode { format: format.name(), message: e.to_string() };
         match format {
             Format::Png => {
                 let mut bytes = Vec::new();
@@ -147,9 +189,9 @@ impl Image {
                     .iter()
                     .flat_map(|p| p.map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8))
                     .collect();
-                let mut w = enc.write_header().map_err(|e| e.to_string())?;
-                w.write_image_data(&data).map_err(|e| e.to_string())?;
-                w.finish().map_err(|e| e.to_string())?;
+                let mut w = enc.write_header().map_err(|e| fail(&e))?;
+                w.write_image_data(&data).map_err(|e| fail(&e))?;
+                w.finish().map_err(|e| fail(&e))?;
                 Ok(bytes)
             }
             Format::Pfm => {
@@ -173,27 +215,27 @@ impl Image {
                 });
                 let image = exr::prelude::Image::from_channels((w, h), channels);
                 let mut cursor = std::io::Cursor::new(Vec::new());
-                image.write().to_buffered(&mut cursor).map_err(|e| e.to_string())?;
+                image.write().to_buffered(&mut cursor).map_err(|e| fail(&e))?;
                 Ok(cursor.into_inner())
             }
         }
     }
 
     /// Writes the image atomically: to a temporary file beside `path`, then renamed.
-    pub fn write(&self, path: &Path) -> Result<(), String> {
+    pub fn write(&self, path: &Path) -> Result<(), ImageError> {
         let format = Format::from_path(path)?;
         let bytes = self.encode(format)?;
-        write_atomically(path, &bytes)
+        Ok(write_atomically(path, &bytes)?)
     }
 
     /// Reads a PFM file (as written by [`Image::write`] or other renderers).
-    pub fn read_pfm(path: &Path) -> Result<Image, String> {
-        let data = std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
-        parse_pfm(&data).map_err(|e| format!("`{}` is not a valid PFM file: {e}", path.display()))
+    pub fn read_pfm(path: &Path) -> Result<Image, ImageError> {
+        let data = crate::base::fs::read(path)?;
+        parse_pfm(&data).map_err(|reason| ImageError::NotPfm { path: path.to_path_buf(), reason })
     }
 }
 
-fn parse_pfm(data: &[u8]) -> Result<Image, String> {
+fn parse_pfm(data: &[u8]) -> Result<Image, &'static str> {
     let mut fields = Vec::new();
     let mut pos = 0;
     while fields.len() < 4 {
@@ -205,7 +247,7 @@ fn parse_pfm(data: &[u8]) -> Result<Image, String> {
             pos += 1;
         }
         if start == pos {
-            return Err("truncated header".into());
+            return Err("truncated header");
         }
         fields.push(std::str::from_utf8(&data[start..pos]).map_err(|_| "bad header")?.to_string());
     }
@@ -213,7 +255,7 @@ fn parse_pfm(data: &[u8]) -> Result<Image, String> {
     let channels = match fields[0].as_str() {
         "PF" => 3,
         "Pf" => 1,
-        _ => return Err("missing PF magic".into()),
+        _ => return Err("missing PF magic"),
     };
     let w: usize = fields[1].parse().map_err(|_| "bad width")?;
     let h: usize = fields[2].parse().map_err(|_| "bad height")?;
@@ -235,24 +277,6 @@ fn parse_pfm(data: &[u8]) -> Result<Image, String> {
         }
     }
     Ok(Image { width: w as u32, height: h as u32, pixels })
-}
-
-/// Writes `bytes` to a temporary file in `path`'s folder, then renames it over `path`,
-/// so that a reader never sees a half-written file.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| format!("`{}` is not a file name", path.display()))?;
-    let tmp: PathBuf = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot write `{}`: {e}", path.display())
-    })
 }
 
 #[cfg(test)]
@@ -284,6 +308,6 @@ mod tests {
     fn unknown_extension_is_refused() {
         assert!(Format::from_path(Path::new("x.jpg")).is_err());
         assert!(Format::from_path(Path::new("x")).is_err());
-        assert_eq!(Format::from_path(Path::new("x.EXR")), Ok(Format::Exr));
+        assert_eq!(Format::from_path(Path::new("x.EXR")).ok(), Some(Format::Exr));
     }
 }

@@ -4,6 +4,17 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
+/// A signal handler that could not be installed.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot install the handler of signal {signal}: {source}")]
+pub struct SignalError {
+    /// The signal's number.
+    pub signal: i32,
+    /// What the system said.
+    #[source]
+    pub source: std::io::Error,
+}
+
 /// A request to stop, shared between the signal handlers and the render.
 ///
 /// Clones share one flag. The default flag is never set unless [`StopFlag::request`]
@@ -47,14 +58,14 @@ impl StopFlag {
 
     /// Makes SIGINT (Ctrl-C) and SIGTERM set this flag. A second such signal ends the
     /// process at once, without writing anything: the user asked twice.
-    pub fn install_signal_handlers(&self) -> Result<(), String> {
+    pub fn install_signal_handlers(&self) -> Result<(), SignalError> {
         use signal_hook::consts::{SIGINT, SIGTERM};
         use signal_hook::flag;
         for sig in [SIGINT, SIGTERM] {
             let status = 128 + sig;
             // The handlers run in the order registered: the conditional exit looks at the
             // flag before this signal sets it, so only a second signal exits.
-            let fail = |e: std::io::Error| format!("cannot install the handler of signal {sig}: {e}");
+            let fail = |source| SignalError { signal: sig, source };
             flag::register_conditional_shutdown(sig, status, Arc::clone(&self.flag)).map_err(fail)?;
             flag::register_usize(sig, Arc::clone(&self.signal), sig as usize).map_err(fail)?;
             flag::register(sig, Arc::clone(&self.flag)).map_err(fail)?;

@@ -1,13 +1,17 @@
 //! The `rayfile` command line: check a scene, render it.
 
 use clap::{Parser, Subcommand};
-use rayfile::checkpoint::PART_EXTENSION;
-use rayfile::interrupt::StopFlag;
+use rayfile::base::fs::{FileError, write_atomically};
+use rayfile::checkpoint::{PART_EXTENSION, StateError};
+use rayfile::film::{Format, Image, ImageError};
+use rayfile::interrupt::{SignalError, StopFlag};
+use rayfile::merge::MergeError;
 use rayfile::passes::Subset;
-use rayfile::scene;
+use rayfile::scene::{self, IntegratorKind, SceneError};
 use rayfile::session::{
-    self, CheckpointOptions, ProgressSink, RenderOptions, RenderStats, StopReason, TimeLimit,
+    self, CheckpointOptions, ProgressSink, RenderError, RenderOptions, RenderStats, StopReason, TimeLimit,
 };
+use rayfile::world::LoadedScene;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -60,7 +64,7 @@ struct RenderArgs {
     no_russian: bool,
     /// Use this integrator instead of the scene's: regular, backward, backandreg, bidirectional.
     #[arg(long)]
-    integrator: Option<scene::IntegratorKind>,
+    integrator: Option<IntegratorKind>,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -115,27 +119,67 @@ struct MergeArgs {
     quiet: bool,
 }
 
-fn parse_seconds(s: &str) -> Result<f64, String> {
+/// Why a command failed: each prints as the message the user sees.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    /// The scene (or a file it names) is invalid.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The render could not be done.
+    #[error("{}: error: {source}", scene.display())]
+    Render {
+        /// The scene file.
+        scene: PathBuf,
+        /// Why.
+        source: RenderError,
+    },
+    /// An image could not be read or written.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// A part file could not be written.
+    #[error(transparent)]
+    State(#[from] StateError),
+    /// Parts could not be merged.
+    #[error(transparent)]
+    Merge(#[from] MergeError),
+    /// A file could not be written.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// Ctrl-C could not be caught.
+    #[error(transparent)]
+    Signal(#[from] SignalError),
+    /// The arguments ask for what cannot be done; nothing was started.
+    #[error("{0}")]
+    Refused(String),
+}
+
+/// An argument that does not parse.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadArgument(String);
+
+fn parse_seconds(s: &str) -> Result<f64, BadArgument> {
     match parse_seconds_or_zero(s)? {
         t if t > 0.0 => Ok(t),
-        _ => Err("the time must be greater than 0".into()),
+        _ => Err(BadArgument("the time must be greater than 0".into())),
     }
 }
 
-fn parse_seconds_or_zero(s: &str) -> Result<f64, String> {
-    let t: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
+fn parse_seconds_or_zero(s: &str) -> Result<f64, BadArgument> {
+    let t: f64 = s.trim().parse().map_err(|_| BadArgument(format!("`{s}` is not a number of seconds")))?;
     if !(0.0..=1e9).contains(&t) {
-        return Err(format!("`{s}` is not a usable number of seconds"));
+        return Err(BadArgument(format!("`{s}` is not a usable number of seconds")));
     }
     Ok(t)
 }
 
-fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or("expected WxH, e.g. 640x480")?;
-    let w: u32 = w.trim().parse().map_err(|_| format!("bad width `{w}`"))?;
-    let h: u32 = h.trim().parse().map_err(|_| format!("bad height `{h}`"))?;
+fn parse_resolution(s: &str) -> Result<(u32, u32), BadArgument> {
+    let bad = |m: String| BadArgument(m);
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| bad("expected WxH, e.g. 640x480".into()))?;
+    let w: u32 = w.trim().parse().map_err(|_| bad(format!("bad width `{w}`")))?;
+    let h: u32 = h.trim().parse().map_err(|_| bad(format!("bad height `{h}`")))?;
     if w == 0 || h == 0 {
-        return Err("width and height must be greater than 0".into());
+        return Err(bad("width and height must be greater than 0".into()));
     }
     Ok((w, h))
 }
@@ -150,20 +194,20 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => code,
-        Err(msg) => {
-            eprintln!("{msg}");
+        Err(e) => {
+            eprintln!("{e}");
             ExitCode::FAILURE
         }
     }
 }
 
-fn load(path: &Path) -> Result<(rayfile::world::LoadedScene, f64), String> {
+fn load(path: &Path) -> Result<(LoadedScene, f64), CliError> {
     let t = Instant::now();
-    let loaded = rayfile::world::load(path).map_err(|e| e.to_string())?;
+    let loaded = rayfile::world::load(path)?;
     Ok((loaded, t.elapsed().as_secs_f64()))
 }
 
-fn check(path: &Path) -> Result<(), String> {
+fn check(path: &Path) -> Result<(), CliError> {
     let (loaded, _) = load(path)?;
     for w in loaded.file.rendered_warnings() {
         eprintln!("{w}");
@@ -171,15 +215,15 @@ fn check(path: &Path) -> Result<(), String> {
     let s = &loaded.file.scene;
     let st = &s.settings;
     let integrator = match (st.integrator, st.depositories.unwrap_or(scene::DepositorySettings::DEFAULT)) {
-        (scene::IntegratorKind::Regular, _) => "regular path tracing".to_string(),
-        (scene::IntegratorKind::Backward, d) => {
+        (IntegratorKind::Regular, _) => "regular path tracing".to_string(),
+        (IntegratorKind::Backward, d) => {
             format!("backward ({} x {} depositories, {} rays per light)", d.width, d.height, d.rays_per_light)
         }
-        (scene::IntegratorKind::BackAndReg, d) => format!(
+        (IntegratorKind::BackAndReg, d) => format!(
             "backward and regular ({} x {} depositories, {} rays per light)",
             d.width, d.height, d.rays_per_light
         ),
-        (scene::IntegratorKind::Bidirectional, _) => "bidirectional path tracing".to_string(),
+        (IntegratorKind::Bidirectional, _) => "bidirectional path tracing".to_string(),
     };
     println!("{}: valid", path.display());
     println!("  resolution   {} x {}", st.width, st.height);
@@ -212,69 +256,67 @@ fn check(path: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn compare(image: &Path, reference: &Path) -> Result<(), String> {
-    let a = rayfile::film::Image::read_pfm(image)?;
-    let b = rayfile::film::Image::read_pfm(reference)?;
+fn compare(image: &Path, reference: &Path) -> Result<(), CliError> {
+    let a = Image::read_pfm(image)?;
+    let b = Image::read_pfm(reference)?;
     if (a.width, a.height) != (b.width, b.height) {
-        return Err(format!(
+        return Err(CliError::Refused(format!(
             "the images differ in size: {} x {} and {} x {}",
             a.width, a.height, b.width, b.height
-        ));
+        )));
     }
     println!("{}", rayfile::metrics::summary(&a, &b));
     Ok(())
 }
 
-fn render(args: RenderArgs) -> Result<ExitCode, String> {
-    let started = Instant::now();
-    // Installed first, so that Ctrl-C while the scene loads also stops cleanly.
-    let stop = StopFlag::new();
-    stop.install_signal_handlers()?;
-    let is_part = |p: &Path| p.extension().and_then(|e| e.to_str()) == Some(PART_EXTENSION);
-    let output = match &args.output {
-        Some(o) => o.clone(),
-        None => {
-            let stem = args.scene.file_stem().ok_or("the scene path has no file name")?;
-            match args.passes {
-                Some(p) => PathBuf::from(format!(
-                    "{}-part{}of{}.{PART_EXTENSION}",
-                    stem.to_string_lossy(),
-                    p.index,
-                    p.count
-                )),
-                None => PathBuf::from(stem).with_extension("png"),
-            }
+fn is_part(p: &Path) -> bool {
+    p.extension().and_then(|e| e.to_str()) == Some(PART_EXTENSION)
+}
+
+/// The file a render writes: `-o`, or the scene's name as a PNG (a part file with
+/// `--passes`).
+fn output_path(args: &RenderArgs) -> Result<PathBuf, CliError> {
+    if let Some(o) = &args.output {
+        return Ok(o.clone());
+    }
+    let stem =
+        args.scene.file_stem().ok_or_else(|| CliError::Refused("the scene path has no file name".into()))?;
+    Ok(match args.passes {
+        Some(p) => {
+            PathBuf::from(format!("{}-part{}of{}.{PART_EXTENSION}", stem.to_string_lossy(), p.index, p.count))
         }
-    };
-    // Refuse a bad output name before any work.
-    let part_output = is_part(&output);
+        None => PathBuf::from(stem).with_extension("png"),
+    })
+}
+
+/// Refuses, before any work, outputs that could not be written.
+fn check_outputs(args: &RenderArgs, output: &Path) -> Result<(), CliError> {
+    let part_output = is_part(output);
     if args.passes.is_some() && !part_output {
-        return Err(format!(
+        return Err(CliError::Refused(format!(
             "cannot write `{}`: --passes writes a part file (sums to merge, not an image); give -o NAME.{PART_EXTENSION}",
             output.display()
-        ));
+        )));
     }
     if !part_output {
-        rayfile::film::Format::from_path(&output)?;
+        Format::from_path(output)?;
     }
-    for file in std::iter::once(&output).chain(&args.stats).chain(&args.checkpoint) {
+    for file in std::iter::once(output).chain(args.stats.as_deref()).chain(args.checkpoint.as_deref()) {
         check_folder(file)?;
     }
     if let Some(ck) = &args.checkpoint
-        && (ck == &output || is_part(ck))
+        && (ck == output || is_part(ck))
     {
-        return Err(format!(
+        return Err(CliError::Refused(format!(
             "`{}` cannot be the checkpoint: give --checkpoint a file of its own (e.g. NAME.rfck)",
             ck.display()
-        ));
+        )));
     }
-    let (loaded, parse_seconds) = load(&args.scene)?;
-    if !args.quiet {
-        for w in loaded.file.rendered_warnings() {
-            eprintln!("{w}");
-        }
-    }
-    let opts = RenderOptions {
+    Ok(())
+}
+
+fn render_options(args: &RenderArgs, started: Instant, stop: &StopFlag) -> RenderOptions {
+    RenderOptions {
         samples_per_cell: args.samples,
         resolution: args.resolution,
         max_depth: args.max_depth,
@@ -292,26 +334,49 @@ fn render(args: RenderArgs) -> Result<ExitCode, String> {
             interval: std::time::Duration::from_secs_f64(args.checkpoint_interval),
         }),
         subset: args.passes.unwrap_or_default(),
-    };
-    let rendered =
-        session::render_sums(&loaded, &opts).map_err(|e| format!("{}: error: {e}", args.scene.display()))?;
+    }
+}
+
+fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
+    let started = Instant::now();
+    // Installed first, so that Ctrl-C while the scene loads also stops cleanly.
+    let stop = StopFlag::new();
+    stop.install_signal_handlers()?;
+    let output = output_path(&args)?;
+    check_outputs(&args, &output)?;
+    let (loaded, parse_seconds) = load(&args.scene)?;
+    if !args.quiet {
+        for w in loaded.file.rendered_warnings() {
+            eprintln!("{w}");
+        }
+    }
+    let opts = render_options(&args, started, &stop);
+    let rendered = session::render_sums(&loaded, &opts)
+        .map_err(|source| CliError::Render { scene: args.scene.clone(), source })?;
     let stats = &rendered.stats;
     let interrupted = stats.stop == StopReason::Interrupted;
     if interrupted && stats.passes_done == 0 {
         eprintln!("interrupted before the first pass was finished: nothing was written");
         return Ok(ExitCode::from(stop.exit_status()));
     }
-    if part_output {
+    if is_part(&output) {
         rendered.write_part(&output)?;
     } else {
         rendered.acc.image().write(&output)?;
     }
     if let Some(p) = &args.stats {
-        rayfile::film::write_atomically(p, stats_json(stats, parse_seconds).as_bytes())?;
+        write_atomically(p, stats.to_json(parse_seconds).as_bytes())?;
     }
     if stats.dropped > 0 {
         eprintln!("warning: {} samples were NaN or infinite and were dropped", stats.dropped);
     }
+    report(&args, &output, stats);
+    Ok(if interrupted { ExitCode::from(stop.exit_status()) } else { ExitCode::SUCCESS })
+}
+
+/// What the render did, on stderr: a summary line unless `--quiet`, and why it stopped
+/// early if it did.
+fn report(args: &RenderArgs, output: &Path, stats: &RenderStats) {
     let ck_note = match &args.checkpoint {
         Some(ck) => format!("; the checkpoint `{}` holds them: run the same command to go on", ck.display()),
         None => String::new(),
@@ -355,7 +420,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, String> {
             );
         }
     }
-    if interrupted {
+    if stats.stop == StopReason::Interrupted {
         eprintln!(
             "interrupted: wrote `{}` with the {} of {} passes completed ({} of {} spp){ck_note}",
             output.display(),
@@ -364,16 +429,14 @@ fn render(args: RenderArgs) -> Result<ExitCode, String> {
             stats.samples_per_pixel,
             stats.target_samples_per_pixel
         );
-        return Ok(ExitCode::from(stop.exit_status()));
     }
-    Ok(ExitCode::SUCCESS)
 }
 
-fn merge(args: MergeArgs) -> Result<(), String> {
-    rayfile::film::Format::from_path(&args.output)?;
+fn merge(args: MergeArgs) -> Result<(), CliError> {
+    Format::from_path(&args.output)?;
     let m = rayfile::merge::merge_parts(&args.parts)?;
     if args.require_all && !m.warnings.is_empty() {
-        return Err(format!("not merged (--require-all): {}", m.warnings.join("; ")));
+        return Err(CliError::Refused(format!("not merged (--require-all): {}", m.warnings.join("; "))));
     }
     for w in &m.warnings {
         eprintln!("warning: {w}");
@@ -432,51 +495,15 @@ impl ProgressSink for ProgressBar {
 }
 
 /// Refuses, before any work, an output file whose folder does not exist.
-fn check_folder(file: &Path) -> Result<(), String> {
+fn check_folder(file: &Path) -> Result<(), CliError> {
     let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if dir.is_dir() {
         Ok(())
     } else {
-        Err(format!("cannot write `{}`: the folder `{}` does not exist", file.display(), dir.display()))
+        Err(CliError::Refused(format!(
+            "cannot write `{}`: the folder `{}` does not exist",
+            file.display(),
+            dir.display()
+        )))
     }
-}
-
-fn stats_json(s: &RenderStats, parse_seconds: f64) -> String {
-    let fields = [
-        ("parse_seconds", format!("{parse_seconds:.6}")),
-        ("bvh_seconds", format!("{:.6}", s.bvh_seconds)),
-        ("render_seconds", format!("{:.6}", s.render_seconds)),
-        ("samples_per_pixel", s.samples_per_pixel.to_string()),
-        ("samples", s.samples.to_string()),
-        ("rays", s.rays.to_string()),
-        ("light_paths", s.light_paths.to_string()),
-        ("deposits", s.deposits.to_string()),
-        ("dropped_samples", s.dropped.to_string()),
-        ("target_samples_per_pixel", s.target_samples_per_pixel.to_string()),
-        ("resumed_samples_per_pixel", s.resumed_samples_per_pixel.to_string()),
-        ("passes_done", s.passes_done.to_string()),
-        ("passes", s.passes.to_string()),
-        (
-            "stop_reason",
-            match s.stop {
-                StopReason::Complete => "\"complete\"",
-                StopReason::TimeLimit => "\"time limit\"",
-                StopReason::Interrupted => "\"interrupted\"",
-            }
-            .to_string(),
-        ),
-    ];
-    let settings = [
-        ("width", s.width.to_string()),
-        ("height", s.height.to_string()),
-        ("integrator", format!("\"{}\"", s.integrator)),
-        ("max_depth", s.max_depth.to_string()),
-        ("russian_roulette", s.russian_roulette.to_string()),
-        ("seed", s.seed.to_string()),
-        ("threads", s.threads.to_string()),
-    ];
-    let join = |f: &[(&str, String)], indent: &str| {
-        f.iter().map(|(k, v)| format!("{indent}\"{k}\": {v}")).collect::<Vec<_>>().join(",\n")
-    };
-    format!("{{\n{},\n  \"settings\": {{\n{}\n  }}\n}}\n", join(&fields, "  "), join(&settings, "    "))
 }

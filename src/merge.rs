@@ -5,7 +5,8 @@
 //! order gives the very sums, and the very image, that one render of all the samples
 //! gives.
 
-use crate::checkpoint::{self, Fingerprint, Kind};
+use crate::checkpoint::{self, Fingerprint, Kind, PART_EXTENSION, StateError};
+use crate::passes::Subset;
 use crate::render::Accumulator;
 use std::path::{Path, PathBuf};
 
@@ -23,22 +24,85 @@ pub struct Merged {
     pub warnings: Vec<String>,
 }
 
+/// Why parts could not be merged.
+#[derive(Debug, thiserror::Error)]
+pub enum MergeError {
+    /// No file was given.
+    #[error("merge needs at least one part file")]
+    NoParts,
+    /// A file could not be read.
+    #[error(transparent)]
+    State(#[from] StateError),
+    /// A checkpoint among the parts.
+    #[error(
+        "`{}` is a {}, not a part file (parts are written by `rayfile render --passes I/N -o FILE.{PART_EXTENSION}`)",
+        path.display(),
+        kind.name()
+    )]
+    NotAPart {
+        /// The file.
+        path: PathBuf,
+        /// What it is.
+        kind: Kind,
+    },
+    /// Parts of two renders.
+    #[error(
+        "`{}` and `{}` are parts of different renders:\n  {}",
+        first.display(),
+        other.display(),
+        differences.join("\n  ")
+    )]
+    OtherRender {
+        /// The first part given.
+        first: PathBuf,
+        /// The part that differs from it.
+        other: PathBuf,
+        /// What differs, one line each.
+        differences: Vec<String>,
+    },
+    /// Parts of two splits.
+    #[error(
+        "`{}` is part {subset} but `{}` is part {first_subset}: parts of different splits cannot be merged",
+        other.display(),
+        first.display()
+    )]
+    OtherSplit {
+        /// The first part given.
+        first: PathBuf,
+        /// Its part.
+        first_subset: Subset,
+        /// The part of another split.
+        other: PathBuf,
+        /// Its part.
+        subset: Subset,
+    },
+    /// The same part twice.
+    #[error(
+        "`{}` and `{}` both hold part {subset}: they overlap (the same samples would count twice)",
+        first.display(),
+        second.display()
+    )]
+    Overlap {
+        /// One file.
+        first: PathBuf,
+        /// The other.
+        second: PathBuf,
+        /// The part both hold.
+        subset: Subset,
+    },
+}
+
 /// Reads and adds the part files `paths`. Refuses files that are not parts, parts of
 /// different renders or splits, and overlapping parts, naming the files; missing and
 /// incomplete parts only give warnings, since the sum is still a valid image.
-pub fn merge_parts(paths: &[PathBuf]) -> Result<Merged, String> {
-    let first_path = paths.first().ok_or("merge needs at least one part file")?;
+pub fn merge_parts(paths: &[PathBuf]) -> Result<Merged, MergeError> {
+    let first_path = paths.first().ok_or(MergeError::NoParts)?;
     let mut merged: Option<(Merged, Vec<Option<PathBuf>>)> = None;
     let mut first_subset = crate::passes::Subset::ALL;
     for path in paths {
         let part = checkpoint::load(path)?;
         if part.kind != Kind::Part {
-            return Err(format!(
-                "`{}` is a {}, not a part file (parts are written by `rayfile render --passes I/N -o FILE.{}`)",
-                path.display(),
-                part.kind.name(),
-                checkpoint::PART_EXTENSION
-            ));
+            return Err(MergeError::NotAPart { path: path.clone(), kind: part.kind });
         }
         let Some((m, seen)) = merged.as_mut() else {
             let mut seen = vec![None; part.subset.count as usize];
@@ -62,35 +126,33 @@ pub fn merge_parts(paths: &[PathBuf]) -> Result<Merged, String> {
             ));
             continue;
         };
-        let diffs = part.fingerprint.differences(
+        let differences = part.fingerprint.differences(
             &format!("`{}`", path.display()),
             &m.fingerprint,
             &format!("`{}`", first_path.display()),
         );
-        if !diffs.is_empty() {
-            return Err(format!(
-                "`{}` and `{}` are parts of different renders:\n  {}",
-                first_path.display(),
-                path.display(),
-                diffs.join("\n  ")
-            ));
+        if !differences.is_empty() {
+            return Err(MergeError::OtherRender {
+                first: first_path.clone(),
+                other: path.clone(),
+                differences,
+            });
         }
         if part.subset.count != m.count {
-            return Err(format!(
-                "`{}` is part {} but `{}` is part {first_subset}: parts of different splits cannot be merged",
-                path.display(),
-                part.subset,
-                first_path.display(),
-            ));
+            return Err(MergeError::OtherSplit {
+                first: first_path.clone(),
+                first_subset,
+                other: path.clone(),
+                subset: part.subset,
+            });
         }
         let slot = &mut seen[part.subset.index as usize];
         if let Some(other) = slot {
-            return Err(format!(
-                "`{}` and `{}` both hold part {}: they overlap (the same samples would count twice)",
-                other.display(),
-                path.display(),
-                part.subset
-            ));
+            return Err(MergeError::Overlap {
+                first: other.clone(),
+                second: path.clone(),
+                subset: part.subset,
+            });
         }
         *slot = Some(path.clone());
         if !part.complete() {
@@ -98,7 +160,7 @@ pub fn merge_parts(paths: &[PathBuf]) -> Result<Merged, String> {
         }
         add(&mut m.acc, &part.acc);
     }
-    let (mut m, seen) = merged.ok_or("merge needs at least one part file")?;
+    let (mut m, seen) = merged.ok_or(MergeError::NoParts)?;
     let missing: Vec<String> = seen
         .iter()
         .enumerate()

@@ -107,21 +107,27 @@ impl std::fmt::Display for Subset {
     }
 }
 
+/// A part written other than `I/N` with 0 <= I < N.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadSubset(String);
+
 impl std::str::FromStr for Subset {
-    type Err = String;
+    type Err = BadSubset;
     /// Parses `i/n` (parts are numbered from 0).
-    fn from_str(s: &str) -> Result<Subset, String> {
-        let (i, n) = s.split_once('/').ok_or_else(|| format!("expected I/N (e.g. 0/4), not `{s}`"))?;
-        let index: u32 = i.trim().parse().map_err(|_| format!("bad part number `{i}` in `{s}`"))?;
-        let count: u32 = n.trim().parse().map_err(|_| format!("bad part count `{n}` in `{s}`"))?;
+    fn from_str(s: &str) -> Result<Subset, BadSubset> {
+        let bad = |msg: String| BadSubset(msg);
+        let (i, n) = s.split_once('/').ok_or_else(|| bad(format!("expected I/N (e.g. 0/4), not `{s}`")))?;
+        let index: u32 = i.trim().parse().map_err(|_| bad(format!("bad part number `{i}` in `{s}`")))?;
+        let count: u32 = n.trim().parse().map_err(|_| bad(format!("bad part count `{n}` in `{s}`")))?;
         if count == 0 {
-            return Err(format!("`{s}`: the part count must be at least 1"));
+            return Err(bad(format!("`{s}`: the part count must be at least 1")));
         }
         if index >= count {
-            return Err(format!(
-                "`{s}`: parts are numbered from 0, so the part number must be 0 to {}",
-                count - 1
-            ));
+            let last = count - 1;
+            return Err(bad(format!(
+                "`{s}`: parts are numbered from 0, so the part number must be 0 to {last}"
+            )));
         }
         Ok(Subset { index, count })
     }
@@ -216,7 +222,7 @@ mod tests {
     #[test]
     fn part_numbers_parse_and_are_checked() {
         assert_eq!("2/4".parse::<Subset>(), Ok(Subset { index: 2, count: 4 }));
-        assert!("4/4".parse::<Subset>().unwrap_err().contains("0 to 3"));
+        assert!("4/4".parse::<Subset>().unwrap_err().to_string().contains("0 to 3"));
         assert!("1/0".parse::<Subset>().is_err());
         assert!("x".parse::<Subset>().is_err());
     }

@@ -1,8 +1,10 @@
 //! One render from start to end: options, the integrator the scene chooses, passes,
 //! timing and statistics. The command line and the tests both go through here.
 
-use crate::checkpoint::{Fingerprint, Kind, View};
-use crate::film::Image;
+use crate::base::fs::FileError;
+use crate::base::memory::MemoryShortage;
+use crate::checkpoint::{Fingerprint, Kind, StateError, View};
+use crate::film::{Image, ImageError};
 use crate::integrator::Integrator;
 use crate::integrator::backward::{
     BackwardCamera, DepositMode, LightPassStats, light_jobs_in, light_paths, memory_bound,
@@ -168,12 +170,70 @@ pub struct RenderStats {
     pub stop: StopReason,
 }
 
-/// Why a render could not be done (the scene was valid).
+impl RenderStats {
+    /// The statistics as JSON, with the parse time measured by the caller.
+    pub fn to_json(&self, parse_seconds: f64) -> String {
+        let stop = match self.stop {
+            StopReason::Complete => "complete",
+            StopReason::TimeLimit => "time limit",
+            StopReason::Interrupted => "interrupted",
+        };
+        let fields = [
+            ("parse_seconds", format!("{parse_seconds:.6}")),
+            ("bvh_seconds", format!("{:.6}", self.bvh_seconds)),
+            ("render_seconds", format!("{:.6}", self.render_seconds)),
+            ("samples_per_pixel", self.samples_per_pixel.to_string()),
+            ("samples", self.samples.to_string()),
+            ("rays", self.rays.to_string()),
+            ("light_paths", self.light_paths.to_string()),
+            ("deposits", self.deposits.to_string()),
+            ("dropped_samples", self.dropped.to_string()),
+            ("target_samples_per_pixel", self.target_samples_per_pixel.to_string()),
+            ("resumed_samples_per_pixel", self.resumed_samples_per_pixel.to_string()),
+            ("passes_done", self.passes_done.to_string()),
+            ("passes", self.passes.to_string()),
+            ("stop_reason", format!("\"{stop}\"")),
+        ];
+        let settings = [
+            ("width", self.width.to_string()),
+            ("height", self.height.to_string()),
+            ("integrator", format!("\"{}\"", self.integrator)),
+            ("max_depth", self.max_depth.to_string()),
+            ("russian_roulette", self.russian_roulette.to_string()),
+            ("seed", self.seed.to_string()),
+            ("threads", self.threads.to_string()),
+        ];
+        let join = |f: &[(&str, String)], indent: &str| {
+            f.iter().map(|(k, v)| format!("{indent}\"{k}\": {v}")).collect::<Vec<_>>().join(",\n")
+        };
+        format!("{{\n{},\n  \"settings\": {{\n{}\n  }}\n}}\n", join(&fields, "  "), join(&settings, "    "))
+    }
+}
+
+/// Why a render could not be done.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
-    /// The settings ask for more than this machine has, or combine badly.
+    /// The options combine badly, or ask for what cannot be.
     #[error("{0}")]
     Settings(String),
+    /// The render would need more memory than this machine has.
+    #[error(transparent)]
+    Memory(#[from] MemoryShortage),
+    /// A checkpoint could not be resumed from or saved.
+    #[error(transparent)]
+    State(#[from] StateError),
+    /// An image (the depositories', the strategies') could not be written.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// A file could not be read or written.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// The worker threads could not be started.
+    #[error("cannot start worker threads: {0}")]
+    Threads(#[from] rayon::ThreadPoolBuildError),
+    /// The integrator was asked for a pass its state does not allow (a bug).
+    #[error("the {0} integrator has no depositories to render from")]
+    NoDepositories(&'static str),
 }
 
 /// The effective settings and integrator of a render, checked before any work.
@@ -199,7 +259,7 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
     if width == 0 || height == 0 {
         return Err(RenderError::Settings("the resolution must be at least 1 x 1".into()));
     }
-    check_image_memory(width, height).map_err(RenderError::Settings)?;
+    check_image_memory(width, height)?;
     let mut settings = s.clone();
     if opts.no_russian {
         settings.russian_roulette = None;
@@ -248,7 +308,7 @@ pub struct Rendered {
 
 impl Rendered {
     /// Writes the sums as a part file, for `rayfile merge`.
-    pub fn write_part(&self, path: &std::path::Path) -> Result<(), String> {
+    pub fn write_part(&self, path: &std::path::Path) -> Result<(), StateError> {
         View {
             kind: Kind::Part,
             fingerprint: &self.fingerprint,
@@ -272,7 +332,7 @@ pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendere
         if let Some(t) = opts.threads {
             b = b.num_threads(t.max(1));
         }
-        b.build().map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))?
+        b.build()?
     };
     pool.install(|| render_planned(loaded, opts, &plan, pool.current_num_threads()))
 }
@@ -293,19 +353,11 @@ fn check_depository_memory(
     d: &DepositorySettings,
     mode: DepositMode,
 ) -> Result<(), RenderError> {
-    let need = memory_bound(world, d, mode);
-    let have = crate::base::memory::available_memory() as u128;
-    if need > have {
-        return Err(RenderError::Settings(format!(
-            "depositories of {} x {} texels with {} rays per light may need {} of memory, but only {} is available; use fewer texels or rays",
-            d.width,
-            d.height,
-            d.rays_per_light,
-            crate::base::memory::human_bytes(need),
-            crate::base::memory::human_bytes(have)
-        )));
-    }
-    Ok(())
+    let what = || {
+        format!("depositories of {} x {} texels with {} rays per light", d.width, d.height, d.rays_per_light)
+    };
+    let shortage = MemoryShortage::estimated("", "; use fewer texels or rays");
+    Ok(shortage.check(what, memory_bound(world, d, mode))?)
 }
 
 /// What a render holds between its passes: the sums of the passes completed, and the
@@ -352,9 +404,7 @@ impl Progress {
         subset: Subset,
         schedule: &Schedule,
     ) -> Result<(), RenderError> {
-        let Some(saved) = crate::checkpoint::resume(&ck.path, fingerprint, subset, schedule)
-            .map_err(RenderError::Settings)?
-        else {
+        let Some(saved) = crate::checkpoint::resume(&ck.path, fingerprint, subset, schedule)? else {
             return Ok(());
         };
         self.acc = saved.acc;
@@ -391,8 +441,7 @@ impl Progress {
             light: self.light,
             deps: self.deps.as_ref().map(|d| (d.paths, &d.flux)),
         }
-        .save(&ck.path)
-        .map_err(RenderError::Settings)?;
+        .save(&ck.path)?;
         self.unsaved = false;
         Ok(())
     }
@@ -460,7 +509,7 @@ fn render_planned(
         dump_depositories(deps, world.geometry.prims.len(), dir)?;
     }
     if let (Some(dir), Some(images)) = (&opts.strategy_images, &strategies) {
-        images.write(dir, progress.acc.samples).map_err(RenderError::Settings)?;
+        images.write(dir, progress.acc.samples)?;
     }
     let (acc, light_stats) = (progress.acc, progress.light);
     let pixels = plan.width as u64 * plan.height as u64;
@@ -635,10 +684,7 @@ impl Passes<'_> {
             (IntegratorKind::Bidirectional, _) => {
                 Box::new(Bidirectional { strategies, ..Default::default() })
             }
-            _ => {
-                let name = plan.integrator.name();
-                return Err(RenderError::Settings(format!("the {name} integrator is not available yet")));
-            }
+            _ => return Err(RenderError::NoDepositories(plan.integrator.name())),
         };
         let opts = self.opts;
         Ok(render_samples(world, integrator.as_ref(), opts.seed, set, &mut progress.acc, monitor))
@@ -682,12 +728,11 @@ impl PassTimer {
 /// Writes each shape's depository (irradiance per texel, linear PFM) into `dir`:
 /// `shape{i}-outside.pfm` and `shape{i}-inside.pfm`, for the sides that received light.
 fn dump_depositories(deps: &Depositories, shapes: usize, dir: &std::path::Path) -> Result<(), RenderError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| RenderError::Settings(format!("cannot create `{}`: {e}", dir.display())))?;
+    crate::base::fs::create_dir_all(dir)?;
     for i in 0..shapes {
         for (outside, side) in [(true, "outside"), (false, "inside")] {
             if let Some(img) = deps.image(i, outside) {
-                img.write(&dir.join(format!("shape{i}-{side}.pfm"))).map_err(RenderError::Settings)?;
+                img.write(&dir.join(format!("shape{i}-{side}.pfm")))?;
             }
         }
     }

@@ -1,7 +1,8 @@
-//! The vocabulary every layer shares: colour, hashing and memory figures. Nothing
+//! The vocabulary every layer shares: colour, hashing, memory figures and files. Nothing
 //! here imports the rest of the crate, so any module may use it.
 
 pub mod color;
+pub mod fs;
 pub mod hash;
 pub mod memory;
 

@@ -36,7 +36,7 @@ use super::guide::CameraScatter;
 use super::walk::{self, Hit, PathState};
 use super::{Integrator, SampleContext, Splat};
 use crate::base::Rgb;
-use crate::film::{Film, Image};
+use crate::film::{Film, Image, ImageError};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::material::{Bsdf, TransportMode, scattering_cosine};
 use crate::world::World;
@@ -773,8 +773,8 @@ impl StrategyImages {
 
     /// Writes every strategy that contributed as `dir/s<S>_t<T>.pfm` (and the longer
     /// paths as `dir/deeper.pfm`), after `spp` samples per pixel.
-    pub fn write(&self, dir: &Path, spp: u64) -> Result<(), String> {
-        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create `{}`: {e}", dir.display()))?;
+    pub fn write(&self, dir: &Path, spp: u64) -> Result<(), ImageError> {
+        crate::base::fs::create_dir_all(dir)?;
         let films = self.films.lock().unwrap_or_else(|e| e.into_inner());
         for (bucket, film) in films.iter() {
             film.image(spp as f64).write(&dir.join(bucket.file_name()))?;

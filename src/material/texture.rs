@@ -5,6 +5,17 @@ use crate::base::color::srgb_to_linear;
 use crate::base::hash::fnv1a;
 use std::path::Path;
 
+/// Why a texture file could not be used (the caller names the file).
+#[derive(Debug, thiserror::Error)]
+pub enum TextureError {
+    /// It could not be read.
+    #[error("{0}")]
+    Read(#[from] std::io::Error),
+    /// It is not an image this program decodes.
+    #[error("{0}")]
+    Decode(#[from] image::ImageError),
+}
+
 /// A texture in linear RGB, rows stored top to bottom.
 #[derive(Clone, Debug)]
 pub struct Texture {
@@ -17,18 +28,16 @@ pub struct Texture {
 
 impl Texture {
     /// Decodes an image file (PNG, JPEG, BMP, TGA, PPM) and converts sRGB to linear.
-    pub fn load(path: &Path) -> Result<Texture, String> {
+    pub fn load(path: &Path) -> Result<Texture, TextureError> {
         // Read once: the bytes are both decoded and hashed.
-        let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+        let bytes = std::fs::read(path)?;
         let file_hash = fnv1a(&bytes);
-        let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
-            .with_guessed_format()
-            .map_err(|e| e.to_string())?;
+        let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format()?;
         // A hostile header must not make us allocate gigabytes.
         let mut limits = image::Limits::default();
         limits.max_alloc = Some(1 << 30);
         decoder.limits(limits);
-        let img = decoder.decode().map_err(|e| e.to_string())?.to_rgb8();
+        let img = decoder.decode()?.to_rgb8();
         let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
         let texels = img
             .pixels()

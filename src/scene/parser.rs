@@ -10,7 +10,7 @@ use super::commands::Command;
 use super::diagnostics::{Diagnostic, Span};
 use super::lexer::{Lexer, Token};
 use super::model::*;
-use crate::base::memory::{available_memory, human_bytes};
+use crate::base::memory::MemoryShortage;
 use glam::Vec3;
 use std::path::Path;
 
@@ -768,9 +768,9 @@ impl<'a> Parser<'a> {
             );
         }
         if let Some(span) = self.resolution_span
-            && let Err(msg) = check_image_memory(self.settings.width, self.settings.height)
+            && let Err(shortage) = check_image_memory(self.settings.width, self.settings.height)
         {
-            self.error(span, msg);
+            self.error(span, shortage.to_string());
         }
         let camera = self.camera.map(|(c, _)| c);
         let Some(camera) = camera.filter(|_| self.errors.is_empty()) else {
@@ -893,17 +893,9 @@ pub fn image_bytes(width: u32, height: u32) -> u128 {
 }
 
 /// Refuses a resolution whose film would not fit in this machine's memory.
-pub fn check_image_memory(width: u32, height: u32) -> Result<(), String> {
-    let need = image_bytes(width, height);
-    let have = available_memory();
-    if need > have as u128 {
-        return Err(format!(
-            "a {width} x {height} image needs {} of memory to render, but only {} is available",
-            human_bytes(need),
-            human_bytes(have as u128)
-        ));
-    }
-    Ok(())
+pub fn check_image_memory(width: u32, height: u32) -> Result<(), MemoryShortage> {
+    let what = || format!("a {width} x {height} image");
+    MemoryShortage::exact(" to render", "").check(what, image_bytes(width, height))
 }
 
 #[cfg(test)]
