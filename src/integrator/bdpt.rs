@@ -478,49 +478,10 @@ fn connect(
     ctx: &mut SampleContext,
 ) -> Option<Connection> {
     if s == 0 {
-        // The camera subpath ends on an emitter by itself.
-        let pt = &camera[t - 1];
-        let le = world.emitted(&pt.sp, pt.wo);
-        if le == Rgb::ZERO {
-            return None;
-        }
-        let rev = Reverse {
-            pt: world.lights.origin_pdf(&pt.sp),
-            pt_minus: emission_pdf(world, &pt.sp, pt.wo) * pt.to_prev_area,
-            ..Reverse::default()
-        };
-        return Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, raster: None, shadow: None });
+        return connect_emitter(world, &camera[t - 1]);
     }
     if t == 1 {
-        // Join y_{s-1} (s >= 2: a surface) to a lens point; the value lands where that
-        // ray meets the image.
-        let qs = &light[s - 1];
-        if !qs.connectible() {
-            return None;
-        }
-        let ls = world.camera.sample_lens_toward(qs.p(), ctx.rng.uniform2())?;
-        let (f, _, pdf_back) = qs.scatter(world, ls.wi, TransportMode::Importance);
-        let l = qs.beta * f * (ls.importance / ls.pdf);
-        if l == Rgb::ZERO {
-            return None;
-        }
-        // The lens would sample y_{s-1} through its image.
-        let to_qs = qs.sp.ng.dot(ls.wi).abs() / (ls.dist * ls.dist);
-        let rev = Reverse {
-            qs: world.camera.pdf_direction_in_image(-ls.wi) * to_qs,
-            qs_minus: pdf_back * qs.to_prev_area,
-            ..Reverse::default()
-        };
-        let cam = &world.camera;
-        let lens =
-            SurfacePoint { p: ls.lens, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX };
-        return Some(Connection {
-            value: l,
-            rev,
-            qs_fwd: qs.pdf_fwd,
-            raster: Some(ls.raster),
-            shadow: world.shadow_ray(&qs.sp, &lens),
-        });
+        return connect_lens(world, &light[s - 1], ctx);
     }
     // t >= 2: z_{t-1} is a surface.
     let pt = &camera[t - 1];
@@ -528,33 +489,84 @@ fn connect(
         return None;
     }
     if s == 1 {
-        // Next-event estimation: join z_{t-1} to a fresh point on a light.
-        let (u_light, u_pos) = (ctx.rng.uniform(), ctx.rng.uniform2());
-        let ls = world.lights.sample(&world.geometry, pt.p(), u_light, u_pos)?;
-        let (f, pdf_w, pdf_back) = pt.scatter(world, ls.wi, TransportMode::Radiance);
-        let l = pt.beta * f * ls.radiance / ls.pdf;
-        if l == Rgb::ZERO {
-            return None;
-        }
-        let d2 = ls.dist * ls.dist;
-        let rev = Reverse {
-            // The light would have sent its path to z_{t-1}, which z_{t-1} would have
-            // continued to z_{t-2}; z_{t-1} would have sampled the light point.
-            pt: emission_pdf(world, &ls.point, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
-            pt_minus: pdf_back * pt.to_prev_area,
-            qs: pdf_w * (ls.point.ng.dot(ls.wi).abs() / d2),
-            qs_minus: 0.0,
-        };
-        return Some(Connection {
-            value: l,
-            rev,
-            qs_fwd: world.lights.origin_pdf(&ls.point),
-            raster: None,
-            shadow: world.shadow_ray(&pt.sp, &ls.point),
-        });
+        return connect_light(world, pt, ctx);
     }
-    // Join y_{s-1} and z_{t-1} (s >= 2: a surface) by a shadow ray.
-    let qs = &light[s - 1];
+    connect_inner(world, &light[s - 1], pt)
+}
+
+/// s = 0: the camera subpath ends on an emitter by itself.
+fn connect_emitter(world: &World, pt: &Vertex) -> Option<Connection> {
+    let le = world.emitted(&pt.sp, pt.wo);
+    if le == Rgb::ZERO {
+        return None;
+    }
+    let rev = Reverse {
+        pt: world.lights.origin_pdf(&pt.sp),
+        pt_minus: emission_pdf(world, &pt.sp, pt.wo) * pt.to_prev_area,
+        ..Reverse::default()
+    };
+    Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, raster: None, shadow: None })
+}
+
+/// t = 1: y_{s-1} (s >= 2, a surface) joined to a lens point; the value lands where
+/// that ray meets the image.
+fn connect_lens(world: &World, qs: &Vertex, ctx: &mut SampleContext) -> Option<Connection> {
+    if !qs.connectible() {
+        return None;
+    }
+    let ls = world.camera.sample_lens_toward(qs.p(), ctx.rng.uniform2())?;
+    let (f, _, pdf_back) = qs.scatter(world, ls.wi, TransportMode::Importance);
+    let l = qs.beta * f * (ls.importance / ls.pdf);
+    if l == Rgb::ZERO {
+        return None;
+    }
+    // The lens would sample y_{s-1} through its image.
+    let to_qs = qs.sp.ng.dot(ls.wi).abs() / (ls.dist * ls.dist);
+    let rev = Reverse {
+        qs: world.camera.pdf_direction_in_image(-ls.wi) * to_qs,
+        qs_minus: pdf_back * qs.to_prev_area,
+        ..Reverse::default()
+    };
+    let cam = &world.camera;
+    let lens = SurfacePoint { p: ls.lens, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX };
+    Some(Connection {
+        value: l,
+        rev,
+        qs_fwd: qs.pdf_fwd,
+        raster: Some(ls.raster),
+        shadow: world.shadow_ray(&qs.sp, &lens),
+    })
+}
+
+/// s = 1, next-event estimation: z_{t-1} joined to a fresh point on a light.
+fn connect_light(world: &World, pt: &Vertex, ctx: &mut SampleContext) -> Option<Connection> {
+    let (u_light, u_pos) = (ctx.rng.uniform(), ctx.rng.uniform2());
+    let ls = world.lights.sample(&world.geometry, pt.p(), u_light, u_pos)?;
+    let (f, pdf_w, pdf_back) = pt.scatter(world, ls.wi, TransportMode::Radiance);
+    let l = pt.beta * f * ls.radiance / ls.pdf;
+    if l == Rgb::ZERO {
+        return None;
+    }
+    let d2 = ls.dist * ls.dist;
+    let rev = Reverse {
+        // The light would have sent its path to z_{t-1}, which z_{t-1} would have
+        // continued to z_{t-2}; z_{t-1} would have sampled the light point.
+        pt: emission_pdf(world, &ls.point, -ls.wi) * (pt.sp.ng.dot(ls.wi).abs() / d2),
+        pt_minus: pdf_back * pt.to_prev_area,
+        qs: pdf_w * (ls.point.ng.dot(ls.wi).abs() / d2),
+        qs_minus: 0.0,
+    };
+    Some(Connection {
+        value: l,
+        rev,
+        qs_fwd: world.lights.origin_pdf(&ls.point),
+        raster: None,
+        shadow: world.shadow_ray(&pt.sp, &ls.point),
+    })
+}
+
+/// s >= 2, t >= 2: y_{s-1} and z_{t-1} joined by a shadow ray.
+fn connect_inner(world: &World, qs: &Vertex, pt: &Vertex) -> Option<Connection> {
     if !qs.connectible() {
         return None;
     }

@@ -403,91 +403,109 @@ impl Bsdf {
         if self.prob[lobe] == 0.0 {
             return None;
         }
-        // The Fresnel term picks reflection or refraction of the dielectric lobe (only
-        // computed when that lobe was chosen).
-        let glossy_t = self.trans_exponent < DELTA_EXPONENT;
-        let (fr, t) = match lobe {
-            3 if glossy_t => self.glossy_reflect_share(lo, mode),
-            3 => self.dielectric(lo),
-            _ => (1.0, None),
-        };
-        // The adjoint's glossy refraction (importance) transmits even where `lo` is
-        // totally reflected.
-        let can_transmit = t.is_some() || (glossy_t && mode == TransportMode::Importance);
-        let choose_reflect = !can_transmit || x / self.prob[3] < fr;
-        // A lobe's sample on the wrong side of the surface fails: `pdf` counts each lobe
-        // only on its own side, so the density of the samples made is exactly `pdf`.
-        let non_delta = |li: Vec3| -> Option<BsdfSample> {
-            let wi = self.frame.to_world(li);
-            let reflect_lobe = lobe <= 1 || (lobe == 3 && choose_reflect);
-            if reflect_lobe != (li.z > 0.0) || reflect_lobe != (wi.dot(self.ng) > 0.0) {
-                return None;
-            }
-            let pdf = self.pdf(wo, wi, mode);
-            if pdf <= 0.0 {
-                return None;
-            }
-            Some(BsdfSample {
-                wi,
-                f: self.eval(wo, wi, mode),
-                pdf,
-                delta: false,
-                transmitted: wi.dot(self.ng) < 0.0,
-            })
-        };
-        let delta = |li: Vec3, weight: Rgb, pdf: f32| -> Option<BsdfSample> {
-            let wi = self.frame.to_world(li);
-            let transmitted = li.z < 0.0;
-            // A shading normal can bend a delta direction to the wrong geometric side.
-            if transmitted != (wi.dot(self.ng) < 0.0) || li.z == 0.0 || pdf <= 0.0 {
-                return None;
-            }
-            Some(BsdfSample { wi, f: weight / li.z.abs(), pdf, delta: true, transmitted })
-        };
         match lobe {
-            0 => non_delta(sampling::cosine_hemisphere(u)),
+            0 => self.non_delta_sample(wo, sampling::cosine_hemisphere(u), true, mode),
             1 => {
                 let r = fresnel::reflect(lo);
                 if self.exponent >= DELTA_EXPONENT {
-                    delta(r, self.specular * self.prob[1], self.prob[1])
+                    self.delta_sample(r, self.specular * self.prob[1], self.prob[1])
                 } else {
-                    non_delta(Frame::new(r).to_world(sampling::phong_lobe(u, self.exponent)))
+                    let li = Frame::new(r).to_world(sampling::phong_lobe(u, self.exponent));
+                    self.non_delta_sample(wo, li, true, mode)
                 }
             }
             2 => {
                 let l = sampling::cosine_hemisphere(u);
-                non_delta(Vec3::new(l.x, l.y, -l.z))
+                self.non_delta_sample(wo, Vec3::new(l.x, l.y, -l.z), false, mode)
             }
-            _ => {
-                let lobe_about =
-                    |axis: Vec3| Frame::new(axis).to_world(sampling::phong_lobe(u, self.trans_exponent));
-                if choose_reflect {
-                    let axis = fresnel::reflect(lo);
-                    if glossy_t {
-                        return non_delta(lobe_about(axis));
-                    }
-                    let p = self.prob[3] * fr;
-                    return delta(axis, self.trans_specular * p, p);
-                }
-                match (glossy_t, mode) {
-                    (false, _) => {
-                        let p = self.prob[3] * (1.0 - fr);
-                        let axis = t.expect("refraction exists");
-                        delta(axis, self.trans_specular * (p * self.transmit_scale(mode)), p)
-                    }
-                    (true, TransportMode::Radiance) => non_delta(lobe_about(t.expect("refraction exists"))),
-                    // The adjoint's lobe is about `lo` in the directions above that
-                    // refract to `wi`: sample one of those and refract it.
-                    (true, TransportMode::Importance) => {
-                        let above = lobe_about(lo);
-                        if above.z <= 0.0 {
-                            return None;
-                        }
-                        non_delta(fresnel::refract(above, self.eta)?)
-                    }
-                }
-            }
+            _ => self.sample_dielectric(wo, lo, x / self.prob[3], u, mode),
         }
+    }
+
+    /// Samples the dielectric lobe: `u_split` (uniform in [0, 1)) chooses reflection or
+    /// refraction by the Fresnel term (computed only here), `u` the direction.
+    fn sample_dielectric(
+        &self,
+        wo: Vec3,
+        lo: Vec3,
+        u_split: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
+        let glossy_t = self.trans_exponent < DELTA_EXPONENT;
+        let (fr, t) = if glossy_t { self.glossy_reflect_share(lo, mode) } else { self.dielectric(lo) };
+        // The adjoint's glossy refraction (importance) transmits even where `lo` is
+        // totally reflected.
+        let can_transmit = t.is_some() || (glossy_t && mode == TransportMode::Importance);
+        let choose_reflect = !can_transmit || u_split < fr;
+        let lobe_about = |axis: Vec3| Frame::new(axis).to_world(sampling::phong_lobe(u, self.trans_exponent));
+        if choose_reflect {
+            let axis = fresnel::reflect(lo);
+            if glossy_t {
+                return self.non_delta_sample(wo, lobe_about(axis), true, mode);
+            }
+            let p = self.prob[3] * fr;
+            return self.delta_sample(axis, self.trans_specular * p, p);
+        }
+        match (glossy_t, mode, t) {
+            (false, _, Some(axis)) => {
+                let p = self.prob[3] * (1.0 - fr);
+                self.delta_sample(axis, self.trans_specular * (p * self.transmit_scale(mode)), p)
+            }
+            (true, TransportMode::Radiance, Some(axis)) => {
+                self.non_delta_sample(wo, lobe_about(axis), false, mode)
+            }
+            // The adjoint's lobe is about `lo` in the directions above that refract to
+            // `wi`: sample one of those and refract it.
+            (true, TransportMode::Importance, _) => {
+                let above = lobe_about(lo);
+                if above.z <= 0.0 {
+                    return None;
+                }
+                self.non_delta_sample(wo, fresnel::refract(above, self.eta)?, false, mode)
+            }
+            // Refraction was chosen only where it exists.
+            _ => None,
+        }
+    }
+
+    /// A sampled non-delta direction `li` (local) of a lobe that reflects or not. A
+    /// lobe's sample on the wrong side of the surface fails: `pdf` counts each lobe only
+    /// on its own side, so the density of the samples made is exactly `pdf`.
+    fn non_delta_sample(
+        &self,
+        wo: Vec3,
+        li: Vec3,
+        reflect_lobe: bool,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
+        let wi = self.frame.to_world(li);
+        if reflect_lobe != (li.z > 0.0) || reflect_lobe != (wi.dot(self.ng) > 0.0) {
+            return None;
+        }
+        let pdf = self.pdf(wo, wi, mode);
+        if pdf <= 0.0 {
+            return None;
+        }
+        Some(BsdfSample {
+            wi,
+            f: self.eval(wo, wi, mode),
+            pdf,
+            delta: false,
+            transmitted: wi.dot(self.ng) < 0.0,
+        })
+    }
+
+    /// A delta direction `li` (local) of a lobe of weight `weight` chosen with
+    /// probability `pdf`.
+    fn delta_sample(&self, li: Vec3, weight: Rgb, pdf: f32) -> Option<BsdfSample> {
+        let wi = self.frame.to_world(li);
+        let transmitted = li.z < 0.0;
+        // A shading normal can bend a delta direction to the wrong geometric side.
+        if transmitted != (wi.dot(self.ng) < 0.0) || li.z == 0.0 || pdf <= 0.0 {
+            return None;
+        }
+        Some(BsdfSample { wi, f: weight / li.z.abs(), pdf, delta: true, transmitted })
     }
 }
 
