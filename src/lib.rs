@@ -17,6 +17,7 @@ pub mod interrupt;
 pub mod light;
 pub mod material;
 pub mod merge;
+pub mod mesh;
 pub mod metrics;
 pub mod passes;
 pub mod render;
