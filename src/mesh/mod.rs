@@ -26,6 +26,25 @@
 //!   says so: there is no right answer for those, and a fan keeps every corner.
 //!
 //! Every triangle keeps the polygon's winding, so front faces stay front faces.
+//!
+//! # Why readers of our own
+//!
+//! The crates `tobj` 4.0.5 (OBJ) and `ply-rs-bw` 4.0.1 (PLY) were timed on the grid of
+//! the `parse` benchmark (1,000,000 triangles, 501,501 vertices), read from memory, one
+//! process per reader, best of three on a shared two-core machine:
+//!
+//! | file                                   | this module | the crate |
+//! | -------------------------------------- | ----------- | --------- |
+//! | binary little-endian PLY (19 MB)       | 0.020 s     | 0.45 s    |
+//! | OBJ, positions only (34 MB)            | 0.165 s     | 0.37 s    |
+//! | OBJ, `v/vt/vn` corners (89 MB)         | 0.43 s      | 0.61 s    |
+//!
+//! Speed aside, `tobj` reports a bad number or index without its line
+//! (`PositionParseError`, `FaceVertexOutOfBounds`), and `ply-rs-bw` returns a map of
+//! named values per element (a hash map each) that would still need converting, its
+//! indices checking and its polygons splitting. Readers of our own give messages that
+//! say where the problem is, check everything on the way, and keep allocations within
+//! what the file's size could hold.
 
 mod obj;
 mod ply;
