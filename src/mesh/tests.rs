@@ -1046,3 +1046,25 @@ fn load_picks_the_reader_by_extension() {
     assert!(e.to_string().ends_with("sphere.Obj: line 1, column 1: `v` takes 3 numbers (x y z), then optionally w, then optionally r g b, found 2 numbers"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn fuzz_seeds_are_valid_files() {
+    // The fuzz targets start from these; a seed that no longer reads would leave the
+    // fuzzer exploring error paths only.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
+    let mut seen = 0;
+    for kind in ["obj", "ply"] {
+        let Ok(dir) = std::fs::read_dir(root.join(kind)) else { continue };
+        for entry in dir.flatten() {
+            let path = entry.path();
+            if !path.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("seed-")) {
+                continue;
+            }
+            let m = load(&path).unwrap_or_else(|e| panic!("{e}"));
+            check_invariants(&m);
+            assert!(!m.triangles.is_empty(), "{}", path.display());
+            seen += 1;
+        }
+    }
+    assert!(seen >= 8, "found {seen} seeds");
+}

@@ -1,0 +1,26 @@
+//! Feeds arbitrary bytes to the PLY reader: no input may make it panic or allocate out
+//! of proportion to its size, and every mesh it returns must be consistent (indices in
+//! range, attributes absent or one per vertex, coordinates finite).
+
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    match rayfile::mesh::read_ply(data) {
+        Ok(mesh) => check(&mesh),
+        Err(e) => {
+            let _ = e.to_string();
+        }
+    }
+});
+
+fn check(m: &rayfile::mesh::MeshData) {
+    let n = m.positions.len();
+    assert!(m.normals.is_empty() || m.normals.len() == n);
+    assert!(m.uvs.is_empty() || m.uvs.len() == n);
+    assert!(m.triangles.iter().flatten().all(|&i| (i as usize) < n));
+    assert!(m.positions.iter().all(|p| p.is_finite()));
+    assert!(m.normals.iter().all(|p| p.is_finite()));
+    assert!(m.uvs.iter().all(|p| p.is_finite()));
+}
