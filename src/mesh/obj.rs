@@ -149,7 +149,7 @@ struct Reader<'a> {
     triangulator: Triangulator,
     /// Scratch for one polygon's corner positions and its triangles.
     polygon: Vec<Vec3>,
-    pieces_tris: Vec<[u32; 3]>,
+    split_triangles: Vec<[u32; 3]>,
     /// The joined text of a statement continued over lines, and its pieces.
     joined: Vec<u8>,
     pieces: Vec<Piece>,
@@ -175,7 +175,7 @@ impl<'a> Reader<'a> {
             notes: Notes::default(),
             triangulator: Triangulator::default(),
             polygon: Vec::new(),
-            pieces_tris: Vec::new(),
+            split_triangles: Vec::new(),
             joined: Vec::new(),
             pieces: Vec::new(),
         }
@@ -348,9 +348,9 @@ impl<'a> Reader<'a> {
         }
         self.polygon.clear();
         self.polygon.extend(self.corners[first..].iter().map(|c| self.positions[c[0] as usize]));
-        self.pieces_tris.clear();
-        let split = self.triangulator.split(&self.polygon, &mut self.pieces_tris);
-        self.triangles.extend(self.pieces_tris.iter().map(|t| t.map(|i| first32 + i)));
+        self.split_triangles.clear();
+        let split = self.triangulator.split(&self.polygon, &mut self.split_triangles);
+        self.triangles.extend(self.split_triangles.iter().map(|t| t.map(|i| first32 + i)));
         if let Some((key, words)) = split.note() {
             let (file, offset) = (self.file, at(keyword));
             self.notes.once(key, b"", || format!("{words}; first at line {}.", line_of(file, offset)));

@@ -16,12 +16,15 @@
 //!
 //! # Speed and memory
 //!
-//! Binary files of the usual layouts (a vertex of 32-bit floats only, faces as a
-//! `uchar` count and `int` or `uint` indices, little-endian) take a path that reads
-//! fixed-size records straight from the bytes; every other layout goes through the
-//! general path, property by property. No count from the header is trusted with an
-//! allocation before checking that the bytes after the header could hold that many
-//! elements, so a ten-byte file cannot ask for gigabytes.
+//! Binary vertices without lists are read as fixed-size records straight from the
+//! bytes, and when the positions, normals and texture coordinates are little-endian
+//! `float`s (the usual layout) without any conversion; binary faces of one list with a
+//! `uchar` count and `int` or `uint` indices, little-endian, have a loop of their own.
+//! Every other layout goes through the general path, property by property.
+//!
+//! A count from the header reserves memory only up to what the bytes after the header
+//! could hold, so a ten-byte file that claims four billion vertices asks for almost
+//! nothing, and is refused, naming the element where its data runs out.
 
 use super::triangulate::Triangulator;
 use super::{MeshData, Notes, shown};
