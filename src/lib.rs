@@ -26,6 +26,7 @@ pub mod render;
 pub mod sampler;
 pub mod sampling;
 pub mod scene;
+pub mod schedule;
 pub mod session;
 pub mod targets;
 pub mod world;

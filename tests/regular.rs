@@ -1,4 +1,5 @@
-//! The regular path tracer against the Mitsuba 3 references and against closed forms.
+//! The regular path tracer against the Mitsuba 3 references and against closed forms
+//! (the furnaces, which every integrator renders, are in `analytic.rs`).
 
 mod common;
 
@@ -49,41 +50,6 @@ fn depth_limited_renders_match_depth_8_references() {
         println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
         assert!((mean(&img) / mean(&r) - 1.0).abs() < 0.02, "{scene}");
         assert!(block_rel_error(&img, &r, 8, 1e-3) < 0.04, "{scene}");
-    }
-}
-
-/// Camera inside a closed box whose walls emit 1 and reflect albedo a: with paths of at
-/// most D bounces every pixel is (1 - a^(D+1)) / (1 - a), and 1 / (1 - a) with roulette.
-#[test]
-fn white_furnace() {
-    let dir = temp_dir("furnace");
-    let a = 0.6f32;
-    for (depth, russian) in [(Some(0), None), (Some(1), None), (Some(5), None), (None, Some(0.3))] {
-        let mut text = String::from("#resolution 16 12\n#camera 0.1 -0.2 0.3  1 0.3 0.2  0 1 0  0.8\n");
-        if let Some(p) = russian {
-            text += &format!("#russian {p}\n");
-        }
-        text += &diffuse_material([a; 3], [1.0; 3]);
-        text += &inward_cube(1.0, 0, 0);
-        let img = render(
-            &load_text(&dir, &text),
-            &RenderOptions { samples_per_cell: Some(256), max_depth: depth, ..Default::default() },
-        );
-        let expect = match depth {
-            Some(d) => (1.0 - a.powi(d as i32 + 1)) / (1.0 - a),
-            None => 1.0 / (1.0 - a),
-        } as f64;
-        let m = mean(&img);
-        assert!((m / expect - 1.0).abs() < 0.01, "depth {depth:?}: {m} vs {expect}");
-        // Roulette adds noise; without it every pixel is close.
-        if russian.is_none() {
-            for p in &img.pixels {
-                assert!(
-                    (p[0] as f64 / expect - 1.0).abs() < 0.08,
-                    "depth {depth:?}: pixel {p:?} vs {expect}"
-                );
-            }
-        }
     }
 }
 
@@ -148,27 +114,6 @@ fn plane_under_sphere_light() {
     let (mean_ratio, rms) = (sum / checked as f64, (sum_sq / checked as f64).sqrt());
     assert!((mean_ratio - 1.0).abs() < 0.005, "mean ratio {mean_ratio}");
     assert!(rms < 0.02, "rms deviation {rms}");
-}
-
-/// A closed glass sphere inside a uniformly emitting white enclosure is invisible:
-/// every path carries radiance 1.
-#[test]
-fn glass_sphere_in_furnace_is_invisible() {
-    let dir = temp_dir("glass");
-    let mut text = String::from("#resolution 24 18\n#camera 0 0 1.8  0 0 -1  0 1 0  0.5\n");
-    text += &diffuse_material([0.0; 3], [1.0; 3]);
-    text += "#material 0 0 0 0 0 0 0  0 0 0  0 0 0 0 0 0 0  0 0 0 1 1 1 inf  1 1.5 -1\n";
-    text += &inward_cube(2.0, 0, 0);
-    text += "#shape_sphere 1 0 0 0 0.8\n";
-    let img = render(
-        &load_text(&dir, &text),
-        &RenderOptions { samples_per_cell: Some(64), max_depth: Some(64), ..Default::default() },
-    );
-    for p in &img.pixels {
-        for c in p {
-            assert!((c - 1.0).abs() < 2e-3, "pixel {p:?}");
-        }
-    }
 }
 
 #[test]

@@ -449,6 +449,43 @@ fn words(line: &[u8]) -> impl Iterator<Item = &[u8]> {
     line.split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty())
 }
 
+/// An `element NAME COUNT` line of the header, its words after `element` in `rest`.
+fn element_line(rest: &[&[u8]], number: usize, whole: impl Fn() -> String) -> Result<Element, PlyError> {
+    let err = |problem| PlyError::Header { line: number, problem };
+    let [name, count] = rest else {
+        return Err(err(HeaderProblem::Malformed { expected: "`element NAME COUNT`", found: whole() }));
+    };
+    let name = shown(name);
+    let parsed = std::str::from_utf8(count).ok().and_then(|c| c.parse::<u64>().ok());
+    let Some(count) = parsed.filter(|_| count.iter().all(u8::is_ascii_digit)) else {
+        return Err(err(HeaderProblem::BadCount { element: name, found: shown(count) }));
+    };
+    Ok(Element { name, count, properties: Vec::new(), line: number })
+}
+
+/// A `property` line of the header, its words after `property` in `rest`.
+fn property_line(rest: &[&[u8]], number: usize, whole: impl Fn() -> String) -> Result<Property, PlyError> {
+    let err = |problem| PlyError::Header { line: number, problem };
+    let ty =
+        |name: &[u8]| Ty::parse(name).ok_or_else(|| err(HeaderProblem::UnknownType { found: shown(name) }));
+    match rest {
+        [b"list", count, item, name] => {
+            let (count, item, name) = (ty(count)?, ty(item)?, shown(name));
+            if !count.is_integer() {
+                return Err(err(HeaderProblem::ListCountNotInteger { property: name, ty: count.name() }));
+            }
+            Ok(Property { name, kind: Kind::List { count, item }, line: number })
+        }
+        [t, name] if *t != b"list" => {
+            Ok(Property { name: shown(name), kind: Kind::Scalar(ty(t)?), line: number })
+        }
+        _ => {
+            let expected = "`property TYPE NAME` or `property list COUNT_TYPE ITEM_TYPE NAME`";
+            Err(err(HeaderProblem::Malformed { expected, found: whole() }))
+        }
+    }
+}
+
 impl Header {
     fn read(file: &[u8]) -> Result<Header, PlyError> {
         let mut pos = 0;
@@ -499,49 +536,15 @@ impl Header {
                     });
                 }
                 Some(b"element") => {
-                    let (Some(name), Some(count), None) = (w.next(), w.next(), w.next()) else {
-                        let expected = "`element NAME COUNT`";
-                        return Err(err(number, HeaderProblem::Malformed { expected, found: whole() }));
-                    };
-                    let name = shown(name);
-                    let parsed = std::str::from_utf8(count).ok().and_then(|c| c.parse::<u64>().ok());
-                    let Some(count) = parsed.filter(|_| count.iter().all(u8::is_ascii_digit)) else {
-                        return Err(err(
-                            number,
-                            HeaderProblem::BadCount { element: name, found: shown(count) },
-                        ));
-                    };
-                    elements.push(Element { name, count, properties: Vec::new(), line: number });
+                    let rest: Vec<&[u8]> = w.collect();
+                    elements.push(element_line(&rest, number, whole)?);
                 }
                 Some(b"property") => {
                     let Some(element) = elements.last_mut() else {
                         return Err(err(number, HeaderProblem::PropertyOutsideElement));
                     };
-                    let ty = |name: &[u8]| {
-                        Ty::parse(name)
-                            .ok_or_else(|| err(number, HeaderProblem::UnknownType { found: shown(name) }))
-                    };
                     let rest: Vec<&[u8]> = w.collect();
-                    let property = match rest.as_slice() {
-                        [b"list", count, item, name] => {
-                            let (count, item, name) = (ty(count)?, ty(item)?, shown(name));
-                            if !count.is_integer() {
-                                let problem =
-                                    HeaderProblem::ListCountNotInteger { property: name, ty: count.name() };
-                                return Err(err(number, problem));
-                            }
-                            Property { name, kind: Kind::List { count, item }, line: number }
-                        }
-                        [t, name] if *t != b"list" => {
-                            Property { name: shown(name), kind: Kind::Scalar(ty(t)?), line: number }
-                        }
-                        _ => {
-                            let expected =
-                                "`property TYPE NAME` or `property list COUNT_TYPE ITEM_TYPE NAME`";
-                            return Err(err(number, HeaderProblem::Malformed { expected, found: whole() }));
-                        }
-                    };
-                    element.properties.push(property);
+                    element.properties.push(property_line(&rest, number, whole)?);
                 }
                 Some(_) => return Err(err(number, HeaderProblem::UnknownLine { found: whole() })),
             }

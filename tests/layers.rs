@@ -1,0 +1,243 @@
+//! The source's shape, checked: each layer names only the layers below it, the modules
+//! import one another without a circle, and no function grows past 100 lines.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// The modules of the lower layers, and the higher modules none of them may name: the
+/// scene language, geometry, materials, sampling, the sampler, film, camera, lights
+/// and their targets know nothing of how paths are traced, images scheduled or renders
+/// run.
+const LOWER: &[&str] = &[
+    "base", "scene", "mesh", "geometry", "material", "sampling", "sampler", "film", "camera", "light",
+    "targets",
+];
+const HIGHER: &[&str] =
+    &["integrator", "render", "session", "checkpoint", "passes", "merge", "world", "interrupt", "display"];
+
+/// Every `.rs` file under `dir`.
+fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
+    let entries = std::fs::read_dir(dir).unwrap_or_else(|e| panic!("cannot list {}: {e}", dir.display()));
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            sources(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+/// The crate's files, each with its top-level module (`lib` and `main` for the roots).
+fn files() -> Vec<(String, PathBuf, String)> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut paths = Vec::new();
+    sources(&src, &mut paths);
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|p| {
+            let rel = p.strip_prefix(&src).unwrap_or(&p);
+            let first = rel.components().next().map(|c| c.as_os_str().to_string_lossy().into_owned());
+            let module = first.unwrap_or_default().trim_end_matches(".rs").to_string();
+            let text =
+                std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("cannot read {}: {e}", p.display()));
+            (module, p, text)
+        })
+        .collect()
+}
+
+/// The top-level modules a file names as `crate::name`.
+fn named_modules(text: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    for (i, _) in text.match_indices("crate::") {
+        // `rayfile_crate::` or similar would not be this crate.
+        let before = text[..i].chars().next_back();
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+            continue;
+        }
+        let name: String = text[i + 7..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+        if !name.is_empty() {
+            out.insert(name);
+        }
+    }
+    out
+}
+
+#[test]
+fn lower_layers_name_no_higher_module() {
+    let mut offences = Vec::new();
+    for (module, path, text) in files() {
+        if !LOWER.contains(&module.as_str()) {
+            continue;
+        }
+        for name in named_modules(&text) {
+            let higher = HIGHER.contains(&name.as_str());
+            // The vocabulary layer names nothing of the crate but itself.
+            let outside_base = module == "base" && name != "base";
+            if higher || outside_base {
+                offences.push(format!("{} names crate::{name}", path.display()));
+            }
+        }
+    }
+    assert!(offences.is_empty(), "{}", offences.join("\n"));
+}
+
+#[test]
+fn modules_import_one_another_without_a_circle() {
+    let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (module, _, text) in files() {
+        let edges = graph.entry(module.clone()).or_default();
+        edges.extend(named_modules(&text).into_iter().filter(|n| *n != module));
+    }
+    // Depth-first search; a module met again while on the current path closes a circle.
+    fn visit(
+        m: &str,
+        graph: &BTreeMap<String, BTreeSet<String>>,
+        done: &mut BTreeSet<String>,
+        path: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(at) = path.iter().position(|p| p == m) {
+            let mut circle = path[at..].to_vec();
+            circle.push(m.to_string());
+            return Some(circle);
+        }
+        if done.contains(m) {
+            return None;
+        }
+        path.push(m.to_string());
+        for next in graph.get(m).into_iter().flatten() {
+            if let Some(c) = visit(next, graph, done, path) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.insert(m.to_string());
+        None
+    }
+    let mut done = BTreeSet::new();
+    for m in graph.keys() {
+        if let Some(circle) = visit(m, &graph, &mut done, &mut Vec::new()) {
+            panic!("modules import one another in a circle: {}", circle.join(" -> "));
+        }
+    }
+}
+
+/// The length in lines of every function of `text` (its name and first line), from its
+/// `fn` line to the line of its closing brace. Braces in strings, characters and
+/// comments are not counted.
+fn function_lengths(text: &str) -> Vec<(usize, String, usize)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let code: Vec<String> = lines.iter().map(|l| strip_literals(l)).collect();
+    let mut out = Vec::new();
+    for (i, line) in code.iter().enumerate() {
+        let Some(name) = fn_name(line) else { continue };
+        let mut depth = 0i64;
+        let mut opened = false;
+        for (j, l) in code.iter().enumerate().skip(i) {
+            for c in l.chars() {
+                match c {
+                    '{' => {
+                        depth += 1;
+                        opened = true;
+                    }
+                    '}' => depth -= 1,
+                    _ => {}
+                }
+            }
+            if !opened && l.trim_end().ends_with(';') {
+                break; // a declaration without a body
+            }
+            if opened && depth <= 0 {
+                out.push((j - i + 1, name.clone(), i + 1));
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// The name of the function a line starts, if it starts one.
+fn fn_name(line: &str) -> Option<String> {
+    let mut words = line.split_whitespace().peekable();
+    while let Some(w) = words.next() {
+        match w {
+            "pub" | "pub(crate)" | "pub(super)" | "const" | "unsafe" | "async" | "extern" => continue,
+            w if w.starts_with("pub(") => continue,
+            "fn" => {
+                let name: String =
+                    words.next()?.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+                return (!name.is_empty()).then_some(name);
+            }
+            _ => return None,
+        }
+    }
+    None
+}
+
+/// The line without its comment and with strings and character literals emptied.
+fn strip_literals(line: &str) -> String {
+    let mut out = String::new();
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '/' if chars.peek() == Some(&'/') => break,
+            '"' => {
+                while let Some(d) = chars.next() {
+                    match d {
+                        '\\' => {
+                            chars.next();
+                        }
+                        '"' => break,
+                        _ => {}
+                    }
+                }
+            }
+            // A character literal ('{', '\''); a lifetime ('a) has no closing quote
+            // within three characters.
+            '\'' => {
+                let rest: String = chars.clone().take(3).collect();
+                if let Some(escaped) = rest.strip_prefix('\\') {
+                    if let Some(end) = escaped.find('\'') {
+                        (0..end + 2).for_each(|_| {
+                            chars.next();
+                        });
+                    }
+                } else if rest.chars().nth(1) == Some('\'') {
+                    chars.next();
+                    chars.next();
+                }
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[test]
+fn no_function_is_longer_than_100_lines() {
+    let mut long = Vec::new();
+    for (_, path, text) in files() {
+        for (len, name, line) in function_lengths(&text) {
+            if len >= 100 {
+                long.push(format!("{}:{line}: {name} has {len} lines", path.display()));
+            }
+        }
+    }
+    assert!(long.is_empty(), "{}", long.join("\n"));
+}
+
+#[test]
+fn the_checks_see_what_they_look_for() {
+    // A test of the tests: they must find what they are meant to refuse.
+    assert_eq!(
+        named_modules("use crate::world::World;\nlet x = crate::render::TILE; rayfile_crate::x"),
+        ["render", "world"].map(String::from).into_iter().collect()
+    );
+    let long = format!("fn f() {{\n{}}}\n", "    let s = \"}\";\n".repeat(120));
+    assert_eq!(function_lengths(&long), vec![(122, "f".to_string(), 1)]);
+    assert_eq!(
+        function_lengths("pub(crate) fn g(c: char) -> bool {\n    c == '{'\n}\n"),
+        vec![(3, "g".into(), 1)]
+    );
+}
