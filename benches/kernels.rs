@@ -123,7 +123,7 @@ fn bsdf_sampling() {
         ior: 1.5,
         texture: None,
     };
-    let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
+    let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0, tri: 0 };
     let wo = Vec3::new(0.3, 0.2, 0.93).normalize();
     for (name, m) in [
         ("lambert", mat(0.8, 0.0, 0.0, 0.0, 0.0, 0.0)),

@@ -194,8 +194,9 @@ pub struct Fingerprint {
     pub renderer: String,
     /// FNV-1a of the scene file's bytes.
     pub scene_hash: u64,
-    /// Each texture's name as written and FNV-1a of its file's bytes.
-    pub textures: Vec<(String, u64)>,
+    /// Each file the scene names (textures, then meshes), as `texture NAME` or
+    /// `mesh NAME` with the name as written, and FNV-1a of its bytes.
+    pub files: Vec<(String, u64)>,
     /// Image size.
     pub width: u32,
     /// Image size.
@@ -221,8 +222,8 @@ pub struct Fingerprint {
 }
 
 impl Fingerprint {
-    /// The fingerprint of a render of `loaded` with these effective settings (textures
-    /// by the hashes taken when they were loaded).
+    /// The fingerprint of a render of `loaded` with these effective settings (the
+    /// scene's files by the hashes taken when they were loaded).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         loaded: &LoadedScene,
@@ -236,20 +237,21 @@ impl Fingerprint {
         passes: u32,
     ) -> Fingerprint {
         let s = &loaded.file.scene.settings;
-        let textures = loaded
-            .file
-            .scene
+        let (scene, assets) = (&loaded.file.scene, &loaded.assets);
+        let textures = scene
             .textures
             .iter()
-            .zip(loaded.assets.textures.iter())
-            .map(|(t, tex)| (t.name.clone(), tex.file_hash))
-            .collect();
+            .zip(assets.textures.iter())
+            .map(|(t, tex)| (format!("texture {}", t.name), tex.file_hash));
+        let meshes =
+            scene.meshes.iter().zip(&assets.mesh_hashes).map(|(m, &h)| (format!("mesh {}", m.name), h));
+        let files = textures.chain(meshes).collect();
         let name = integrator.name();
         let depositories = depositories.map_or((0, 0, 0), |d| (d.width, d.height, d.rays_per_light));
         Fingerprint {
             renderer: env!("CARGO_PKG_VERSION").to_string(),
             scene_hash: fnv1a(loaded.file.source.as_bytes()),
-            textures,
+            files,
             width,
             height,
             samples_per_cell,
@@ -264,15 +266,15 @@ impl Fingerprint {
         }
     }
 
-    /// Each field as (name, value) for messages; textures one by one.
+    /// Each field as (name, value) for messages; the scene's files one by one.
     fn fields(&self) -> Vec<(String, String)> {
         let mut f = vec![
             ("renderer version".to_string(), self.renderer.clone()),
             ("scene file".to_string(), format!("{:016x}", self.scene_hash)),
-            ("number of textures".to_string(), self.textures.len().to_string()),
+            ("number of files the scene names".to_string(), self.files.len().to_string()),
         ];
-        for (i, (name, hash)) in self.textures.iter().enumerate() {
-            f.push((format!("texture {i}"), format!("`{name}` with hash {hash:016x}")));
+        for (i, (name, hash)) in self.files.iter().enumerate() {
+            f.push((format!("file {i}"), format!("{name} with hash {hash:016x}")));
         }
         let (dw, dh, dr) = self.depositories;
         f.extend([
@@ -333,8 +335,8 @@ impl Fingerprint {
     fn write(&self, w: &mut Vec<u8>) {
         put_str(w, &self.renderer);
         put_u64(w, self.scene_hash);
-        put_u32(w, self.textures.len() as u32);
-        for (name, hash) in &self.textures {
+        put_u32(w, self.files.len() as u32);
+        for (name, hash) in &self.files {
             put_str(w, name);
             put_u64(w, *hash);
         }
@@ -357,18 +359,18 @@ impl Fingerprint {
     fn read(r: &mut Reader) -> Result<Fingerprint, Corruption> {
         let renderer = r.string("renderer version")?;
         let scene_hash = r.u64("scene hash")?;
-        let n = r.u32("texture count")? as usize;
-        // Each texture takes at least 12 bytes: refuse counts the file cannot hold
-        // before allocating for them.
-        r.need(n.saturating_mul(12), "textures")?;
-        let mut textures = Vec::with_capacity(n);
+        let n = r.u32("file count")? as usize;
+        // Each file takes at least 12 bytes: refuse counts the file cannot hold before
+        // allocating for them.
+        r.need(n.saturating_mul(12), "files")?;
+        let mut files = Vec::with_capacity(n);
         for _ in 0..n {
-            textures.push((r.string("texture name")?, r.u64("texture hash")?));
+            files.push((r.string("file name")?, r.u64("file hash")?));
         }
         Ok(Fingerprint {
             renderer,
             scene_hash,
-            textures,
+            files,
             width: r.u32("width")?,
             height: r.u32("height")?,
             samples_per_cell: r.u32("samples per cell")?,
@@ -754,7 +756,7 @@ mod tests {
         Fingerprint {
             renderer: "0.1.0".into(),
             scene_hash: 42,
-            textures: vec![("grid.png".into(), 7)],
+            files: vec![("texture grid.png".into(), 7)],
             width: 3,
             height: 2,
             samples_per_cell: 4,
@@ -836,18 +838,18 @@ mod tests {
         let a = fingerprint();
         let mut b = a.clone();
         b.seed = 6;
-        b.textures[0].1 = 8;
+        b.files[0].1 = 8;
         let d = a.differences("this render", &b, "`ck`");
         assert_eq!(d.len(), 2, "{d:?}");
-        assert!(d[0].starts_with("texture 0: `grid.png` with hash 0000000000000008 in `ck`"), "{d:?}");
+        assert!(d[0].starts_with("file 0: texture grid.png with hash 0000000000000008 in `ck`"), "{d:?}");
         assert!(d[1].contains("seed: 6 in `ck`, 5 in this render"), "{d:?}");
         let mut c = a.clone();
-        c.textures.clear();
+        c.files.clear();
         c.scene_hash = 1;
         c.width = 4;
         let d = a.differences("this render", &c, "`ck`");
         assert!(d.iter().any(|l| l.contains("scene file")), "{d:?}");
-        assert!(d.iter().any(|l| l.starts_with("number of textures")), "{d:?}");
+        assert!(d.iter().any(|l| l.starts_with("number of files")), "{d:?}");
         assert!(d.iter().any(|l| l.starts_with("resolution: 4x2")), "{d:?}");
         assert!(a.differences("a", &a.clone(), "b").is_empty());
     }

@@ -135,6 +135,7 @@ impl Lights {
                     ns: n,
                     uv: geo.uv(i, || crate::geometry::shapes::sphere_uv(n)),
                     prim: light.prim,
+                    tri: 0,
                 };
                 let w = q - p;
                 let dist = w.length();

@@ -209,7 +209,7 @@ fn load(path: &Path) -> Result<(LoadedScene, f64), CliError> {
 
 fn check(path: &Path) -> Result<(), CliError> {
     let (loaded, _) = load(path)?;
-    for w in loaded.file.rendered_warnings() {
+    for w in loaded.rendered_warnings() {
         eprintln!("{w}");
     }
     let s = &loaded.file.scene;
@@ -245,15 +245,32 @@ fn check(path: &Path) -> Result<(), CliError> {
     println!("  textures     {}", s.textures.len());
     println!("  vertices     {}", s.vertices.len());
     println!("  shapes       {}", s.shapes.len());
+    if !s.meshes.is_empty() {
+        println!("  meshes       {}", s.meshes.len());
+    }
     println!("  lights       {}", s.light_count());
-    match s.bounds() {
-        Some((lo, hi)) => {
-            println!("  bounds       ({}, {}, {}) to ({}, {}, {})", lo.x, lo.y, lo.z, hi.x, hi.y, hi.z)
-        }
+    let mesh_bounds = |k: u32| loaded.assets.meshes.get(k as usize).and_then(|m| m.bounds());
+    match s.bounds(&mesh_bounds) {
+        Some((lo, hi)) => println!("  bounds       {}", show_box(lo, hi)),
         None => println!("  bounds       (empty scene)"),
     }
-    println!("  warnings     {}", s.warnings.len());
+    for (decl, mesh) in s.meshes.iter().zip(&loaded.assets.meshes) {
+        let bounds = mesh.bounds().map_or("no triangles".to_string(), |(lo, hi)| show_box(lo, hi));
+        println!(
+            "  mesh         `{}`: {} triangles, {} vertices, {} degenerate, {bounds}",
+            decl.name,
+            mesh.triangles.len(),
+            mesh.positions.len(),
+            mesh.degenerate_count()
+        );
+    }
+    println!("  warnings     {}", s.warnings.len() + loaded.assets.warnings.len());
     Ok(())
+}
+
+/// `(x, y, z) to (x, y, z)`.
+fn show_box(lo: glam::Vec3, hi: glam::Vec3) -> String {
+    format!("({}, {}, {}) to ({}, {}, {})", lo.x, lo.y, lo.z, hi.x, hi.y, hi.z)
 }
 
 fn compare(image: &Path, reference: &Path) -> Result<(), CliError> {
@@ -346,7 +363,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
     check_outputs(&args, &output)?;
     let (loaded, parse_seconds) = load(&args.scene)?;
     if !args.quiet {
-        for w in loaded.file.rendered_warnings() {
+        for w in loaded.rendered_warnings() {
             eprintln!("{w}");
         }
     }

@@ -128,6 +128,10 @@ pub enum StopReason {
 pub struct RenderStats {
     /// Building geometry, hierarchy and lights.
     pub bvh_seconds: f64,
+    /// Triangles in the scene (meshes' included).
+    pub triangles: u64,
+    /// Bytes of the shapes and their hierarchy.
+    pub geometry_bytes: u64,
     /// Light passes and camera passes.
     pub render_seconds: f64,
     /// Samples per pixel.
@@ -182,6 +186,12 @@ impl RenderStats {
         let fields = [
             ("parse_seconds", format!("{parse_seconds:.6}")),
             ("bvh_seconds", format!("{:.6}", self.bvh_seconds)),
+            ("triangles", self.triangles.to_string()),
+            ("geometry_bytes", self.geometry_bytes.to_string()),
+            (
+                "bytes_per_triangle",
+                format!("{:.1}", self.geometry_bytes as f64 / self.triangles.max(1) as f64),
+            ),
             ("render_seconds", format!("{:.6}", self.render_seconds)),
             ("samples_per_pixel", self.samples_per_pixel.to_string()),
             ("samples", self.samples.to_string()),
@@ -516,6 +526,8 @@ fn render_planned(
     let pixels = plan.width as u64 * plan.height as u64;
     let stats = RenderStats {
         bvh_seconds,
+        triangles: (0..world.geometry.prims.len()).map(|i| world.geometry.triangle_count(i) as u64).sum(),
+        geometry_bytes: (world.geometry.memory_bytes() + world.bvh.memory_bytes()) as u64,
         render_seconds,
         samples_per_pixel: acc.samples,
         samples: (acc.samples - resumed.spp) * pixels,

@@ -225,7 +225,7 @@ mod tests {
              #shape_sphere 0 0 3 0 0.2\n{shapes}"
         );
         let scene = crate::scene::parse(&text, std::path::Path::new(".")).expect("a valid scene");
-        let geo = Geometry::new(&scene);
+        let geo = Geometry::new(&scene, &[]);
         Targets::new(&geo, &scene.materials).spheres
     }
 

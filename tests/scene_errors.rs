@@ -902,7 +902,7 @@ fn shared_scenes_parse() {
         // Not set in the files: the defaults.
         assert_eq!(st.depth_of_field, None, "{name}");
         assert_eq!(st.integrator, IntegratorKind::Regular, "{name}");
-        let (lo, hi) = s.bounds().unwrap_or_else(|| panic!("{name}: no bounds"));
+        let (lo, hi) = s.bounds(&|_| None).unwrap_or_else(|| panic!("{name}: no bounds"));
         assert_eq!((lo, hi), (glam::Vec3::splat(-1.0), glam::Vec3::splat(1.0)), "{name}");
     }
 }

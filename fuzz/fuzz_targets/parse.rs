@@ -16,7 +16,7 @@ fuzz_target!(|data: &[u8]| {
                 for w in &scene.warnings {
                     let _ = w.render(file, text);
                 }
-                let _ = scene.bounds();
+                let _ = scene.bounds(&|_| None);
                 let _ = scene.light_count();
                 let _ = scene.settings.samples_per_pixel();
                 for m in &scene.materials {

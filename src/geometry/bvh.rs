@@ -221,24 +221,23 @@ pub struct Bvh {
     other_ids: Vec<u32>,
 }
 
+/// One primitive of the build: a shape, or one triangle of a mesh.
 #[derive(Clone, Copy)]
 struct Ref {
     bounds: Aabb,
     centroid: Vec3,
+    /// Shape number.
     index: u32,
+    /// Triangle of a mesh (0 for other shapes).
+    tri: u32,
 }
 
 impl Bvh {
-    /// Builds the hierarchy over all shapes of `geo`.
+    /// Builds the hierarchy over all shapes of `geo`, each triangle of a mesh on its
+    /// own, in shape order (so that a mesh and the same triangles as shapes give the
+    /// same tree).
     pub fn build(geo: &Geometry) -> Bvh {
-        use rayon::prelude::*;
-        let mut refs: Vec<Ref> = (0..geo.prims.len())
-            .into_par_iter()
-            .map(|i| {
-                let bounds = geo.bounds(i);
-                Ref { bounds, centroid: bounds.center(), index: i as u32 }
-            })
-            .collect();
+        let mut refs = primitives(geo);
         if refs.is_empty() {
             return Bvh::default();
         }
@@ -251,12 +250,13 @@ impl Bvh {
         let mut make_leaf = |first: u32, count: u32| {
             let shapes = &refs[first as usize..(first + count) as usize];
             let (first_packet, first_other) = (packets.len() as u32, others.len() as u32);
-            let mut triangles = [([Vec3::ZERO; 3], 0u32); LANES];
+            let mut triangles = [([Vec3::ZERO; 3], 0u32, 0u32); LANES];
             let mut n = 0;
             for r in shapes {
                 match geo.prims[r.index as usize] {
-                    Prim::Triangle(p) => {
-                        triangles[n] = (p, r.index);
+                    Prim::Triangle(_) | Prim::Mesh(_) => {
+                        let p = geo.triangle_corners(r.index as usize, r.tri).unwrap_or([Vec3::NAN; 3]);
+                        triangles[n] = (p, r.index, r.tri);
                         n += 1;
                         if n == LANES {
                             packets.push(TrianglePacket::new(&triangles));
@@ -293,6 +293,16 @@ impl Bvh {
         self.wide.len()
     }
 
+    /// Bytes the hierarchy holds: nodes, leaves, triangle packets and other shapes.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.wide.capacity() * size_of::<WideNode>()
+            + self.leaves.capacity() * size_of::<Leaf>()
+            + self.packets.capacity() * size_of::<TrianglePacket>()
+            + self.others.capacity() * size_of::<Other>()
+            + self.other_ids.capacity() * 4
+    }
+
     /// The nearest hit along the ray, if any.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
@@ -302,13 +312,13 @@ impl Bvh {
             let mut found = false;
             for pk in &self.packets[leaf.packets()] {
                 if let Some((lane, t, b)) = intersect_packet(pk, ray, pre, t_max) {
-                    best = Some(Hit { t, prim: pk.prim[lane], b });
+                    best = Some(Hit { t, prim: pk.prim[lane], tri: pk.tri[lane], b });
                     (t_max, found) = (t, true);
                 }
             }
             for k in leaf.others() {
                 if let Some(t) = intersect_other(&self.others[k], &Ray { t_max, ..*ray }, pre) {
-                    best = Some(Hit { t, prim: self.other_ids[k], b: glam::Vec2::ZERO });
+                    best = Some(Hit { t, prim: self.other_ids[k], tri: 0, b: glam::Vec2::ZERO });
                     (t_max, found) = (t, true);
                 }
             }
@@ -389,6 +399,32 @@ impl Bvh {
             }
         }
     }
+}
+
+/// The build's primitives: every shape, meshes as their triangles, in shape order.
+fn primitives(geo: &Geometry) -> Vec<Ref> {
+    use rayon::prelude::*;
+    let of_shape = |i: usize| -> Vec<Ref> {
+        let index = i as u32;
+        match geo.prims[i] {
+            Prim::Mesh(m) => {
+                let mesh = &geo.meshes[m as usize];
+                (0..mesh.len())
+                    .map(|k| {
+                        let p = mesh.corners(k);
+                        let bounds = Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) };
+                        Ref { bounds, centroid: bounds.center(), index, tri: k as u32 }
+                    })
+                    .collect()
+            }
+            _ => {
+                let bounds = geo.bounds(i);
+                vec![Ref { bounds, centroid: bounds.center(), index, tri: 0 }]
+            }
+        }
+    };
+    // Shapes in parallel, each mesh's triangles in order within it.
+    (0..geo.prims.len()).into_par_iter().flat_map_iter(of_shape).collect()
 }
 
 /// A leaf's shape other than a triangle (triangles come in packets).

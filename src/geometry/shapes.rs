@@ -1,10 +1,13 @@
 //! Triangles, spheres and boxes in world space: intersection, surface points, area
 //! sampling and surface parameterization.
 
+use super::mesh::{MeshShape, triangle_area};
 use super::ray::{Aabb, Ray};
+use crate::mesh::MeshData;
 use crate::scene::{Scene, ShapeKind};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
+use std::sync::Arc;
 
 /// One shape's geometry, after translation.
 #[derive(Clone, Copy, Debug)]
@@ -20,6 +23,8 @@ pub enum Prim {
     },
     /// An axis-aligned box.
     Box(Aabb),
+    /// A triangle mesh: index into [`Geometry::meshes`].
+    Mesh(u32),
 }
 
 /// What a triangle needs for shading: optional vertex normals and texture coordinates.
@@ -47,6 +52,8 @@ pub struct Hit {
     pub t: f32,
     /// Shape index (as in the scene file).
     pub prim: u32,
+    /// The triangle of a mesh (0 for other shapes).
+    pub tri: u32,
     /// Barycentric weights of corners 1 and 2 (triangles only).
     pub b: Vec2,
 }
@@ -64,6 +71,8 @@ pub struct SurfacePoint {
     pub uv: Vec2,
     /// Shape index.
     pub prim: u32,
+    /// The triangle of a mesh (0 for other shapes).
+    pub tri: u32,
 }
 
 /// Per-ray constants of the watertight triangle test (Woop, Benthin and Wald 2013).
@@ -142,20 +151,25 @@ pub struct TrianglePacket {
     pub p: [[[f32; LANES]; 3]; 3],
     /// Shape number of each lane (`u32::MAX` for unused lanes).
     pub prim: [u32; LANES],
+    /// Triangle of each lane within its mesh (0 for a triangle shape).
+    pub tri: [u32; LANES],
 }
 
 impl TrianglePacket {
-    /// A packet of the given triangles (at most [`LANES`]), with their shape numbers.
-    pub fn new(triangles: &[([Vec3; 3], u32)]) -> TrianglePacket {
+    /// A packet of the given triangles (at most [`LANES`]), with their shape and
+    /// triangle numbers.
+    pub fn new(triangles: &[([Vec3; 3], u32, u32)]) -> TrianglePacket {
         debug_assert!(triangles.len() <= LANES);
-        let mut pk = TrianglePacket { p: [[[f32::NAN; LANES]; 3]; 3], prim: [u32::MAX; LANES] };
-        for (lane, (corners, prim)) in triangles.iter().enumerate() {
+        let mut pk =
+            TrianglePacket { p: [[[f32::NAN; LANES]; 3]; 3], prim: [u32::MAX; LANES], tri: [0; LANES] };
+        for (lane, (corners, prim, tri)) in triangles.iter().enumerate() {
             for (c, corner) in corners.iter().enumerate() {
                 for axis in 0..3 {
                     pk.p[c][axis][lane] = corner[axis];
                 }
             }
             pk.prim[lane] = *prim;
+            pk.tri[lane] = *tri;
         }
         pk
     }
@@ -351,6 +365,8 @@ pub struct Geometry {
     /// Whether each shape's material has a texture: surface points of the others skip
     /// their texture coordinates (a sphere's cost two inverse trigonometric functions).
     pub textured: Vec<bool>,
+    /// The meshes that [`Prim::Mesh`] shapes refer to.
+    pub meshes: Vec<MeshShape>,
 }
 
 impl Geometry {
@@ -363,12 +379,15 @@ impl Geometry {
                 _ => TriangleShading { normals: None, uv: [Vec2::ZERO; 3], face_normal: Vec3::ZERO },
             })
             .collect();
-        Geometry { material: vec![0; prims.len()], textured: vec![false; prims.len()], prims, shading }
+        let n = prims.len();
+        Geometry { material: vec![0; n], textured: vec![false; n], prims, shading, meshes: Vec::new() }
     }
 
-    /// World-space geometry of every shape in `scene`.
-    pub fn new(scene: &Scene) -> Geometry {
+    /// World-space geometry of every shape in `scene`, with `meshes` the loaded data of
+    /// its mesh files (by index of `scene.meshes`).
+    pub fn new(scene: &Scene, meshes: &[Arc<MeshData>]) -> Geometry {
         let n = scene.shapes.len();
+        let mut mesh_shapes = Vec::new();
         let mut prims = Vec::with_capacity(n);
         let mut material = Vec::with_capacity(n);
         let mut shading = Vec::with_capacity(n);
@@ -389,13 +408,49 @@ impl Geometry {
                     sh = TriangleShading::new(&p, normals, v.map(|v| Vec2::from(v.uv)));
                     Prim::Triangle(p)
                 }
+                ShapeKind::Mesh { mesh, .. } => {
+                    let data = meshes.get(mesh as usize).cloned().unwrap_or_default();
+                    let emits = scene.materials.get(s.material as usize).is_some_and(|m| m.is_emissive());
+                    mesh_shapes.push(MeshShape::new(data, t, emits));
+                    Prim::Mesh(mesh_shapes.len() as u32 - 1)
+                }
             };
             prims.push(prim);
             material.push(s.material);
             shading.push(sh);
             textured.push(scene.materials.get(s.material as usize).is_some_and(|m| m.texture.is_some()));
         }
-        Geometry { prims, material, shading, textured }
+        Geometry { prims, material, shading, textured, meshes: mesh_shapes }
+    }
+
+    /// The corners of triangle `tri` of shape `i` (a triangle shape or a mesh).
+    #[inline(always)]
+    pub fn triangle_corners(&self, i: usize, tri: u32) -> Option<[Vec3; 3]> {
+        match &self.prims[i] {
+            Prim::Triangle(p) => Some(*p),
+            Prim::Mesh(m) => Some(self.meshes[*m as usize].corners(tri as usize)),
+            _ => None,
+        }
+    }
+
+    /// Bytes the shapes hold (meshes included).
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.prims.capacity() * size_of::<Prim>()
+            + self.material.capacity() * 4
+            + self.shading.capacity() * size_of::<TriangleShading>()
+            + self.textured.capacity()
+            + self.meshes.iter().map(MeshShape::memory_bytes).sum::<usize>()
+    }
+
+    /// Number of triangles of shape `i`: 1 for a triangle, its count for a mesh, 0
+    /// for a sphere or box.
+    pub fn triangle_count(&self, i: usize) -> usize {
+        match &self.prims[i] {
+            Prim::Triangle(_) => 1,
+            Prim::Mesh(m) => self.meshes[*m as usize].len(),
+            _ => 0,
+        }
     }
 
     /// Texture coordinates of a point of shape `i`, if its material reads them (zero
@@ -411,6 +466,7 @@ impl Geometry {
             Prim::Triangle(p) => Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) },
             Prim::Sphere { center, radius } => Aabb { min: center - radius, max: center + radius },
             Prim::Box(b) => b,
+            Prim::Mesh(m) => self.meshes[m as usize].bounds,
         }
     }
 
@@ -418,11 +474,24 @@ impl Geometry {
     #[inline]
     pub fn intersect(&self, i: u32, ray: &Ray, pre: &RayPre) -> Option<Hit> {
         match &self.prims[i as usize] {
-            Prim::Triangle(p) => intersect_triangle(p, ray, pre).map(|(t, b)| Hit { t, prim: i, b }),
+            Prim::Triangle(p) => intersect_triangle(p, ray, pre).map(|(t, b)| Hit { t, prim: i, tri: 0, b }),
             Prim::Sphere { center, radius } => {
-                intersect_sphere(*center, *radius, ray).map(|t| Hit { t, prim: i, b: Vec2::ZERO })
+                intersect_sphere(*center, *radius, ray).map(|t| Hit { t, prim: i, tri: 0, b: Vec2::ZERO })
             }
-            Prim::Box(b) => intersect_box(b, ray, pre.inv_d).map(|t| Hit { t, prim: i, b: Vec2::ZERO }),
+            Prim::Box(b) => {
+                intersect_box(b, ray, pre.inv_d).map(|t| Hit { t, prim: i, tri: 0, b: Vec2::ZERO })
+            }
+            Prim::Mesh(m) => {
+                let mesh = &self.meshes[*m as usize];
+                let mut best: Option<Hit> = None;
+                for k in 0..mesh.len() {
+                    let r = Ray { t_max: best.map_or(ray.t_max, |h| h.t), ..*ray };
+                    if let Some((t, b)) = intersect_triangle(&mesh.corners(k), &r, pre) {
+                        best = Some(Hit { t, prim: i, tri: k as u32, b });
+                    }
+                }
+                best
+            }
         }
     }
 
@@ -442,26 +511,61 @@ impl Geometry {
                     ns: d,
                     uv: self.uv(i, || sphere_uv(d)),
                     prim: hit.prim,
+                    tri: 0,
                 }
             }
             &Prim::Box(b) => {
                 let p = ray.at(hit.t).clamp(b.min, b.max);
                 let f = box_face(&b, p);
                 let n = box_face_normal(f);
-                SurfacePoint { p, ng: n, ns: n, uv: self.uv(i, || box_face_uv(&b, f, p)), prim: hit.prim }
+                SurfacePoint {
+                    p,
+                    ng: n,
+                    ns: n,
+                    uv: self.uv(i, || box_face_uv(&b, f, p)),
+                    prim: hit.prim,
+                    tri: 0,
+                }
             }
+            &Prim::Mesh(m) => self.mesh_point(i, &self.meshes[m as usize], hit.tri, hit.b),
         }
     }
 
-    /// The point of triangle `i` at barycentrics `b` (weights of corners 1 and 2).
+    /// The point of triangle shape `i` at barycentrics `b` (weights of corners 1 and 2).
     #[inline(always)]
     pub fn triangle_point(&self, i: usize, p: &[Vec3; 3], b: Vec2) -> SurfacePoint {
+        let sh = &self.shading[i];
+        self.shade_triangle(i, 0, p, sh.face_normal, sh.normals, || sh.uv, b)
+    }
+
+    /// The point of triangle `tri` of mesh shape `i` at barycentrics `b`.
+    #[inline(always)]
+    pub fn mesh_point(&self, i: usize, mesh: &MeshShape, tri: u32, b: Vec2) -> SurfacePoint {
+        let k = tri as usize;
+        let p = mesh.corners(k);
+        let face_normal = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        self.shade_triangle(i, tri, &p, face_normal, mesh.normals(k), || mesh.uvs(k), b)
+    }
+
+    /// A point of a triangle with corners `p`, unit plane normal `face_normal`, vertex
+    /// normals to interpolate (if any) and corner texture coordinates.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn shade_triangle(
+        &self,
+        i: usize,
+        tri: u32,
+        p: &[Vec3; 3],
+        face_normal: Vec3,
+        normals: Option<[Vec3; 3]>,
+        uvs: impl FnOnce() -> [Vec2; 3],
+        b: Vec2,
+    ) -> SurfacePoint {
         let b0 = 1.0 - b.x - b.y;
         let pos = p[0] * b0 + p[1] * b.x + p[2] * b.y;
-        let sh = &self.shading[i];
-        let mut ng = sh.face_normal;
+        let mut ng = face_normal;
         let mut ns = ng;
-        if let Some(n) = sh.normals {
+        if let Some(n) = normals {
             let ni = (n[0] * b0 + n[1] * b.x + n[2] * b.y).normalize_or_zero();
             if ni != Vec3::ZERO {
                 ns = ni;
@@ -471,16 +575,20 @@ impl Geometry {
                 }
             }
         }
-        let uv = self.uv(i, || sh.uv[0] * b0 + sh.uv[1] * b.x + sh.uv[2] * b.y);
-        SurfacePoint { p: pos, ng, ns, uv, prim: i as u32 }
+        let uv = self.uv(i, || {
+            let t = uvs();
+            t[0] * b0 + t[1] * b.x + t[2] * b.y
+        });
+        SurfacePoint { p: pos, ng, ns, uv, prim: i as u32, tri }
     }
 
     /// Surface area of shape `i`.
     pub fn area(&self, i: usize) -> f32 {
         match self.prims[i] {
-            Prim::Triangle(p) => 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
+            Prim::Triangle(p) => triangle_area(&p),
             Prim::Sphere { radius, .. } => 4.0 * PI * radius * radius,
             Prim::Box(b) => 2.0 * b.half_area(),
+            Prim::Mesh(m) => self.meshes[m as usize].area,
         }
     }
 
@@ -502,6 +610,7 @@ impl Geometry {
                     ns: d,
                     uv: self.uv(i, || sphere_uv(d)),
                     prim: i as u32,
+                    tri: 0,
                 }
             }
             &Prim::Box(b) => {
@@ -520,7 +629,31 @@ impl Geometry {
                 let uu = (x / areas[f]).clamp(0.0, 1.0 - f32::EPSILON);
                 let p = box_face_point(&b, f, Vec2::new(uu, u.y));
                 let n = box_face_normal(f);
-                SurfacePoint { p, ng: n, ns: n, uv: self.uv(i, || box_face_uv(&b, f, p)), prim: i as u32 }
+                SurfacePoint {
+                    p,
+                    ng: n,
+                    ns: n,
+                    uv: self.uv(i, || box_face_uv(&b, f, p)),
+                    prim: i as u32,
+                    tri: 0,
+                }
+            }
+            &Prim::Mesh(m) => {
+                let mesh = &self.meshes[m as usize];
+                // Pick a triangle by area, then a uniform point on it.
+                let Some((k, ux)) = mesh.pick_by_area(u.x) else {
+                    let p = mesh.bounds.center();
+                    return SurfacePoint {
+                        p,
+                        ng: Vec3::Z,
+                        ns: Vec3::Z,
+                        uv: Vec2::ZERO,
+                        prim: i as u32,
+                        tri: 0,
+                    };
+                };
+                let su = ux.sqrt();
+                self.mesh_point(i, mesh, k as u32, Vec2::new(su * (1.0 - u.y), su * u.y))
             }
         }
     }
@@ -582,15 +715,15 @@ mod packet_tests {
         let mut p3 = || Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
         let mut hits = 0;
         for _ in 0..2000 {
-            let tris: Vec<([Vec3; 3], u32)> =
-                (0..LANES as u32 - 2).map(|k| ([p3(), p3(), p3()], k + 10)).collect();
+            let tris: Vec<([Vec3; 3], u32, u32)> =
+                (0..LANES as u32 - 2).map(|k| ([p3(), p3(), p3()], k + 10, k)).collect();
             let pk = TrianglePacket::new(&tris);
             let o = p3() * 2.0;
             let d = (p3() - o).normalize_or(Vec3::X);
             let ray = Ray::new(o, d);
             let pre = RayPre::new(&ray);
             let mut best: Option<(usize, f32, Vec2)> = None;
-            for (lane, (t, _)) in tris.iter().enumerate() {
+            for (lane, (t, _, _)) in tris.iter().enumerate() {
                 let r = Ray { t_max: best.map_or(f32::INFINITY, |b| b.1), ..ray };
                 if let Some((t, b)) = intersect_triangle(t, &r, &pre) {
                     best = Some((lane, t, b));

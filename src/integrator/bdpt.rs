@@ -309,7 +309,8 @@ fn random_walk(world: &World, mut path: PathState, vertices: &mut Vec<Vertex>, c
 /// vertices (the last one may be an emitter seen after D scattering events).
 fn camera_subpath(world: &World, ray: Ray, path: &mut Vec<Vertex>, ctx: &mut SampleContext) {
     let cam = &world.camera;
-    let lens = SurfacePoint { p: ray.o, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX };
+    let lens =
+        SurfacePoint { p: ray.o, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX, tri: 0 };
     path.push(Vertex::endpoint(Kind::Camera, lens, Rgb::ONE, cam.pdf_lens()));
     let pdf_dir = cam.pdf_direction_in_image(ray.d);
     random_walk(world, PathState::new(ray, Rgb::ONE, pdf_dir, TransportMode::Radiance), path, ctx);
@@ -528,7 +529,8 @@ fn connect_lens(world: &World, qs: &Vertex, ctx: &mut SampleContext) -> Option<C
         ..Reverse::default()
     };
     let cam = &world.camera;
-    let lens = SurfacePoint { p: ls.lens, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX };
+    let lens =
+        SurfacePoint { p: ls.lens, ng: cam.forward, ns: cam.forward, uv: Vec2::ZERO, prim: u32::MAX, tri: 0 };
     Some(Connection {
         value: l,
         rev,
@@ -859,7 +861,7 @@ mod tests {
     }
 
     fn subpath(rng: &mut Rng, kind: Kind, len: usize) -> Vec<Vertex> {
-        let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
+        let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0, tri: 0 };
         (0..len)
             .map(|i| {
                 let mut v =

@@ -9,7 +9,10 @@
 //!   triangle with constant Jacobian: all texels have area A / (w h), none is wasted;
 //! - boxes: the w h texels are shared among the six faces in proportion to their areas,
 //!   each face's grid as close to square texels as whole numbers allow; a face's texels
-//!   have area A_face / (w_face h_face).
+//!   have area A_face / (w_face h_face);
+//! - meshes: the w h texels are shared among the triangles in proportion to their
+//!   areas (at least one each), each triangle's grid laid over it by the triangles'
+//!   warp above.
 //!
 //! Lookups are nearest-texel: each texel belongs to one face of one shape, so no light
 //! leaks across edges, and the flux a texel received is divided by exactly the area it
@@ -17,8 +20,9 @@
 //! memory follows the light paths, not w x h times the number of shapes.
 
 use crate::base::Rgb;
+use crate::geometry::mesh::triangle_area;
 use crate::geometry::shapes::{box_face, box_face_area, box_face_uv};
-use crate::geometry::{Geometry, Prim, SurfacePoint};
+use crate::geometry::{Geometry, MeshShape, Prim, SurfacePoint};
 use crate::material::Bsdf;
 use glam::Vec3;
 use std::collections::HashMap;
@@ -32,6 +36,20 @@ enum ShapeLayout {
     Grid { texel_area: f32 },
     /// Six grids, one per face: (width, height, first texel) and texel area.
     Box { faces: [(u32, u32, u32, f32); 6] },
+    /// One grid per triangle, `grids[first..first + count]` of [`Layout::triangle_grids`],
+    /// with `texels` texels in all.
+    Mesh { first: usize, count: usize, texels: u64 },
+}
+
+/// A grid of texels over one triangle of a mesh.
+#[derive(Clone, Copy, Debug)]
+struct TriangleGrid {
+    width: u32,
+    height: u32,
+    /// Index of its first texel among the mesh's.
+    first: u32,
+    /// Area of each of its texels.
+    texel_area: f32,
 }
 
 /// Texel layout of every shape.
@@ -40,14 +58,22 @@ pub struct Layout {
     width: u32,
     height: u32,
     shapes: Vec<ShapeLayout>,
+    /// The grids of every mesh's triangles.
+    triangle_grids: Vec<TriangleGrid>,
 }
 
 impl Layout {
     /// A `width x height` budget of texels for each shape of `geo`.
     pub fn new(geo: &Geometry, width: u32, height: u32) -> Layout {
         let budget = width as f64 * height as f64;
+        let mut triangle_grids = Vec::new();
         let shapes = (0..geo.prims.len())
             .map(|i| match geo.prims[i] {
+                Prim::Mesh(m) => {
+                    let first = triangle_grids.len();
+                    let texels = mesh_grids(&geo.meshes[m as usize], budget, &mut triangle_grids);
+                    ShapeLayout::Mesh { first, count: triangle_grids.len() - first, texels }
+                }
                 Prim::Box(b) => {
                     let areas: [f32; 6] = std::array::from_fn(|f| box_face_area(&b, f));
                     let total: f32 = areas.iter().sum();
@@ -72,7 +98,7 @@ impl Layout {
                 _ => ShapeLayout::Grid { texel_area: geo.area(i) / (width as f32 * height as f32) },
             })
             .collect();
-        Layout { width, height, shapes }
+        Layout { width, height, shapes, triangle_grids }
     }
 
     /// The texel of shape `sp.prim` that contains `sp.p`, and its area.
@@ -91,10 +117,7 @@ impl Layout {
                 (cell(u, v, self.width, self.height), texel_area)
             }
             (ShapeLayout::Grid { texel_area }, Prim::Triangle(p)) => {
-                let (b1, b2) = barycentrics(&p, sp.p);
-                let sum = b1 + b2;
-                let s = (sum * sum).clamp(0.0, 1.0);
-                let t = if sum > 0.0 { (b2 / sum).clamp(0.0, 1.0) } else { 0.0 };
+                let (s, t) = triangle_warp(&p, sp.p);
                 (cell(s, t, self.width, self.height), texel_area)
             }
             (ShapeLayout::Box { faces }, Prim::Box(b)) => {
@@ -102,6 +125,12 @@ impl Layout {
                 let uv = box_face_uv(&b, f, sp.p);
                 let (fw, fh, first, area) = faces[f];
                 (first + cell(uv.x, uv.y, fw, fh), area)
+            }
+            (ShapeLayout::Mesh { first, count, .. }, Prim::Mesh(_)) if (sp.tri as usize) < count => {
+                let g = self.triangle_grids[first + sp.tri as usize];
+                let Some(p) = geo.triangle_corners(i, sp.tri) else { return (0, f32::INFINITY) };
+                let (s, t) = triangle_warp(&p, sp.p);
+                (g.first + cell(s, t, g.width, g.height), g.texel_area)
             }
             _ => (0, f32::INFINITY),
         }
@@ -112,6 +141,10 @@ impl Layout {
     pub fn image_size(&self, i: usize) -> (u32, u32) {
         match self.shapes[i] {
             ShapeLayout::Grid { .. } => (self.width, self.height),
+            ShapeLayout::Mesh { texels, .. } => {
+                let w = (texels as f64).sqrt().ceil().max(1.0) as u32;
+                (w, (texels.div_ceil(w as u64) as u32).max(1))
+            }
             ShapeLayout::Box { faces } => {
                 (faces.iter().map(|f| f.0).sum(), faces.iter().map(|f| f.1).max().unwrap_or(1))
             }
@@ -138,6 +171,14 @@ impl Layout {
                 }
                 (0, 0, 0.0)
             }
+            ShapeLayout::Mesh { first, count, .. } => {
+                // The mesh's texels row by row; each has its triangle's texel area.
+                let (w, h) = self.image_size(i);
+                let grids = &self.triangle_grids[first..first + count];
+                let k = grids.partition_point(|g| g.first <= texel).saturating_sub(1);
+                let area = grids.get(k).map_or(0.0, |g| g.texel_area);
+                (texel % w, h - 1 - texel / w, area)
+            }
         }
     }
 
@@ -146,8 +187,39 @@ impl Layout {
         match self.shapes[i] {
             ShapeLayout::Grid { .. } => self.width as u64 * self.height as u64,
             ShapeLayout::Box { faces } => faces.iter().map(|f| f.0 as u64 * f.1 as u64).sum(),
+            ShapeLayout::Mesh { texels, .. } => texels,
         }
     }
+}
+
+/// Shares `budget` texels among the triangles of `mesh` by area, at least one each,
+/// appending a grid per triangle to `grids`; returns the mesh's texel count. When the
+/// shares would not fit 32-bit texel numbers, every triangle gets one texel.
+fn mesh_grids(mesh: &MeshShape, budget: f64, grids: &mut Vec<TriangleGrid>) -> u64 {
+    let areas: Vec<f32> = (0..mesh.len()).map(|k| triangle_area(&mesh.corners(k))).collect();
+    let total: f64 = areas.iter().map(|&a| a as f64).sum();
+    let share = |a: f32| if total > 0.0 { (budget * a as f64 / total).round().max(1.0) } else { 1.0 };
+    let sum: f64 = areas.iter().map(|&a| share(a)).sum();
+    let one_each = sum > u32::MAX as f64;
+    let mut first = 0u64;
+    for &a in &areas {
+        let n = if one_each { 1.0 } else { share(a) };
+        let w = n.sqrt().round().clamp(1.0, 65536.0) as u32;
+        let h = (n / w as f64).round().clamp(1.0, 65536.0) as u32;
+        grids.push(TriangleGrid { width: w, height: h, first: first as u32, texel_area: a / (w * h) as f32 });
+        first += w as u64 * h as u64;
+    }
+    first
+}
+
+/// The equal-area square-root warp of a point `q` of triangle `p` onto the unit square:
+/// (s, t) = ((b1 + b2)^2, b2 / (b1 + b2)).
+fn triangle_warp(p: &[Vec3; 3], q: Vec3) -> (f32, f32) {
+    let (b1, b2) = barycentrics(p, q);
+    let sum = b1 + b2;
+    let s = (sum * sum).clamp(0.0, 1.0);
+    let t = if sum > 0.0 { (b2 / sum).clamp(0.0, 1.0) } else { 0.0 };
+    (s, t)
 }
 
 /// Barycentric weights of corners 1 and 2 of triangle `p` at point `q` (in its plane).

@@ -135,7 +135,7 @@ mod tests {
     /// A surface point at the origin facing +z, with a glossy-and-diffuse BSDF (no delta
     /// lobe), seen from `wo`; two overlapping targets and one half behind the surface.
     fn setup() -> (Targets, SurfacePoint, Bsdf, Vec3) {
-        let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 };
+        let sp = SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0, tri: 0 };
         let wo = Vec3::new(0.6, 0.0, 0.8);
         let targets = vec![
             Target { center: Vec3::new(0.3, 0.2, 1.0), radius: 0.3 },

@@ -22,7 +22,7 @@ fn material(d: f32, s: f32, n: f32, kt: f32, rd: f32, rs: f32, rn: f32) -> Mater
 }
 
 fn point() -> SurfacePoint {
-    SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0 }
+    SurfacePoint { p: Vec3::ZERO, ng: Vec3::Z, ns: Vec3::Z, uv: Vec2::ZERO, prim: 0, tri: 0 }
 }
 
 fn wo_at(theta: f32) -> Vec3 {

@@ -80,6 +80,23 @@ pub struct MeshData {
     pub notes: Vec<String>,
 }
 
+impl MeshData {
+    /// The box around the triangles' corners (None without triangles).
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let corners = self.triangles.iter().flatten().map(|&v| self.positions[v as usize]);
+        corners.fold(None, |b, p| Some(b.map_or((p, p), |(lo, hi): (Vec3, Vec3)| (lo.min(p), hi.max(p)))))
+    }
+
+    /// How many triangles enclose no area (they are never hit).
+    pub fn degenerate_count(&self) -> usize {
+        let area2 = |t: &[u32; 3]| {
+            let p = t.map(|v| self.positions[v as usize]);
+            (p[1] - p[0]).cross(p[2] - p[0]).length()
+        };
+        self.triangles.iter().filter(|t| !(area2(t) > 0.0)).count()
+    }
+}
+
 /// Why a mesh file could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
@@ -124,24 +141,40 @@ pub enum MeshError {
 /// The extension is checked before the file is read, so that a misnamed file is
 /// refused without reading it.
 pub fn load(path: &Path) -> Result<MeshData, MeshError> {
-    #[derive(Clone, Copy)]
-    enum Kind {
-        Obj,
-        Ply,
-    }
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let kind = match ext.as_deref() {
-        Some("obj") => Kind::Obj,
-        Some("ply") => Kind::Ply,
-        _ => return Err(MeshError::UnknownFormat { path: path.to_path_buf() }),
-    };
+    let format = MeshFormat::of(path).ok_or_else(|| MeshError::UnknownFormat { path: path.to_path_buf() })?;
     let bytes = std::fs::read(path).map_err(|source| MeshError::Io { path: path.to_path_buf(), source })?;
-    match kind {
-        Kind::Obj => {
-            read_obj(&bytes).map_err(|e| MeshError::Obj { path: path.to_path_buf(), source: Box::new(e) })
+    read(format, path, &bytes)
+}
+
+/// The formats a mesh file may be in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// Wavefront OBJ.
+    Obj,
+    /// Stanford PLY.
+    Ply,
+}
+
+impl MeshFormat {
+    /// The format a file name's extension names: `.obj` or `.ply`, in any case.
+    pub fn of(path: &Path) -> Option<MeshFormat> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("obj") => Some(MeshFormat::Obj),
+            Some("ply") => Some(MeshFormat::Ply),
+            _ => None,
         }
-        Kind::Ply => {
-            read_ply(&bytes).map_err(|e| MeshError::Ply { path: path.to_path_buf(), source: Box::new(e) })
+    }
+}
+
+/// Reads the bytes of the mesh file `path` in `format`.
+pub fn read(format: MeshFormat, path: &Path, bytes: &[u8]) -> Result<MeshData, MeshError> {
+    match format {
+        MeshFormat::Obj => {
+            read_obj(bytes).map_err(|e| MeshError::Obj { path: path.to_path_buf(), source: Box::new(e) })
+        }
+        MeshFormat::Ply => {
+            read_ply(bytes).map_err(|e| MeshError::Ply { path: path.to_path_buf(), source: Box::new(e) })
         }
     }
 }

@@ -12,7 +12,8 @@ macro_rules! commands {
         }
 
         impl Command {
-            /// Every command, in the order of the syntax text.
+            /// Every command: the format's, in the order of its syntax text, then the
+            /// extensions.
             pub const ALL: &'static [Command] = &[$(Command::$variant,)*];
 
             /// The command written `text`, if it is one.
@@ -83,11 +84,20 @@ commands! {
     ShapeTriangleLight = "#shape_trianglelight" ["m" "v0" "v1" "v2" "in"],
     /// Moves a shape.
     Translate = "#translate" ["s" "dx" "dy" "dz"],
+    /// Extension: a triangle mesh from an OBJ or PLY file, as one shape.
+    Mesh = "#mesh" ["path" "m" "in"],
+    /// Extension: a mesh, declared as a light.
+    MeshLight = "#meshlight" ["path" "m" "in"],
 }
 
 impl Command {
     /// How many commands there are.
     pub const COUNT: usize = Command::ALL.len();
+
+    /// Whether the command extends the format (it is not in its syntax text).
+    pub fn is_extension(self) -> bool {
+        matches!(self, Command::Mesh | Command::MeshLight)
+    }
 
     /// The usage line of messages about missing arguments, e.g.
     /// `#vertex px py pz nx ny nz tu tv`.
@@ -111,7 +121,8 @@ mod tests {
             assert_eq!(c as usize, i, "{}", c.name());
             assert_eq!(Command::lookup(c.name()), Some(c));
         }
-        assert_eq!(Command::COUNT, 19);
+        assert_eq!(Command::COUNT, 21);
+        assert_eq!(Command::ALL.iter().filter(|c| c.is_extension()).count(), 2);
         assert_eq!(Command::Material.fields().len(), 27);
         assert_eq!(Command::lookup("#Material"), None);
         assert_eq!(Command::Vertex.usage(), "#vertex px py pz nx ny nz tu tv");

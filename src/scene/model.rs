@@ -227,6 +227,14 @@ pub enum ShapeKind {
         /// Full edge lengths (> 0).
         size: Vec3,
     },
+    /// `#mesh` or `#meshlight`: a triangle mesh from a file, as one shape.
+    Mesh {
+        /// Index into [`Scene::meshes`].
+        mesh: u32,
+        /// Interpolate the vertex normals (`in` > 0): the file's, or smooth ones made
+        /// from the faces when it has none.
+        interpolate_normals: bool,
+    },
     /// `#shape_triangle` or `#shape_trianglelight`.
     Triangle {
         /// Indices into [`Scene::vertices`].
@@ -262,6 +270,17 @@ pub struct TextureDecl {
     pub span: Span,
 }
 
+/// A `#mesh` or `#meshlight` file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshDecl {
+    /// The file name as written.
+    pub name: String,
+    /// Resolved against the scene file's folder.
+    pub path: PathBuf,
+    /// Where it was declared.
+    pub span: Span,
+}
+
 /// `#camera`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraDecl {
@@ -282,6 +301,8 @@ pub struct Scene {
     pub settings: Settings,
     /// Textures, in declaration order.
     pub textures: Vec<TextureDecl>,
+    /// Mesh files, in declaration order (one per `#mesh` or `#meshlight`).
+    pub meshes: Vec<MeshDecl>,
     /// Materials, in declaration order.
     pub materials: Vec<Material>,
     /// The camera.
@@ -300,8 +321,9 @@ impl Scene {
         self.shapes.iter().filter(|s| self.materials[s.material as usize].is_emissive()).count()
     }
 
-    /// The corners of a box around every shape, after translation.
-    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+    /// The corners of a box around every shape, after translation. `mesh_bounds(k)`
+    /// gives the box of mesh file `k` as read (None: not loaded, the mesh is left out).
+    pub fn bounds(&self, mesh_bounds: &dyn Fn(u32) -> Option<(Vec3, Vec3)>) -> Option<(Vec3, Vec3)> {
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
         for s in &self.shapes {
@@ -312,10 +334,14 @@ impl Scene {
                     let p = vertices.map(|v| self.vertices[v as usize].position);
                     (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]))
                 }
+                ShapeKind::Mesh { mesh, .. } => match mesh_bounds(mesh) {
+                    Some(b) => b,
+                    None => continue,
+                },
             };
             lo = lo.min(a + s.translation);
             hi = hi.max(b + s.translation);
         }
-        (!self.shapes.is_empty()).then_some((lo, hi))
+        (lo.x <= hi.x).then_some((lo, hi))
     }
 }

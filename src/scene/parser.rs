@@ -67,6 +67,7 @@ struct Parser<'a> {
     scene_dir: &'a Path,
     settings: Settings,
     textures: Vec<TextureDecl>,
+    meshes: Vec<MeshDecl>,
     materials: Vec<Material>,
     material_spans: Vec<Span>,
     material_used: Vec<bool>,
@@ -104,6 +105,7 @@ impl<'a> Parser<'a> {
             scene_dir,
             settings: Settings::default(),
             textures: Vec::new(),
+            meshes: Vec::new(),
             materials: Vec::new(),
             material_spans: Vec::new(),
             material_used: Vec::new(),
@@ -206,6 +208,8 @@ impl<'a> Parser<'a> {
             | Command::ShapeSphereLight
             | Command::ShapeTriangle
             | Command::ShapeTriangleLight
+            | Command::Mesh
+            | Command::MeshLight
                 if self.shapes.len() == before[3] =>
             {
                 let kind = ShapeKind::Sphere { center: Vec3::ZERO, radius: 1.0 };
@@ -471,6 +475,7 @@ impl<'a> Parser<'a> {
                 Ok(())
             }
             Command::ShapeTriangle | Command::ShapeTriangleLight => self.triangle(cmd, span),
+            Command::Mesh | Command::MeshLight => self.mesh(cmd, span),
             Command::Translate => {
                 let n = self.shapes.len();
                 let s = self.index(cmd, "s", ("shape", "shapes"), n)?;
@@ -667,6 +672,19 @@ impl<'a> Parser<'a> {
         Ok(())
     }
 
+    /// `#mesh PATH m in`: the file is named here and read when the world is built.
+    fn mesh(&mut self, cmd: Command, span: Span) -> Result<(), Abort> {
+        let file = self.arg(cmd, "path")?;
+        let material = self.material_ref(cmd)?;
+        let (interp, _) = self.number(cmd, "in")?;
+        let mesh = self.meshes.len() as u32;
+        let (name, path) = (file.text.to_string(), self.scene_dir.join(file.text));
+        self.meshes.push(MeshDecl { name, path, span: file.span });
+        let kind = ShapeKind::Mesh { mesh, interpolate_normals: interp > 0.0 };
+        self.push_shape(material, kind, cmd == Command::MeshLight, span);
+        Ok(())
+    }
+
     fn material_ref(&mut self, cmd: Command) -> Result<u32, Abort> {
         let m = self.index(cmd, "m", ("material", "materials"), self.materials.len())?;
         if let Some(used) = self.material_used.get_mut(m as usize) {
@@ -801,6 +819,7 @@ impl<'a> Parser<'a> {
         Ok(Scene {
             settings: self.settings,
             textures: self.textures,
+            meshes: self.meshes,
             materials: self.materials,
             camera,
             vertices: self.vertices,

@@ -82,7 +82,7 @@ impl World {
     /// Builds the world of a loaded scene at `width x height`.
     pub fn new(loaded: &LoadedScene, width: u32, height: u32, path: PathSettings) -> World {
         let scene = &loaded.file.scene;
-        let geometry = Geometry::new(scene);
+        let geometry = Geometry::new(scene, &loaded.assets.meshes);
         let bvh = Bvh::build(&geometry);
         let lights = Lights::new(&geometry, &scene.materials);
         let targets = Targets::new(&geometry, &scene.materials);
