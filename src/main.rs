@@ -34,6 +34,8 @@ enum Command {
     Render(RenderArgs),
     /// Merge part files (written by `render --passes I/N`) into one image.
     Merge(MergeArgs),
+    /// Write a mesh file (OBJ or PLY) as #vertex and #shape_triangle commands.
+    Import(ImportArgs),
     /// Compare two images (PFM): mean, relative MSE, block error.
     Compare {
         /// The image to judge (.pfm).
@@ -103,6 +105,21 @@ struct RenderArgs {
 }
 
 #[derive(clap::Args)]
+struct ImportArgs {
+    /// The mesh file (.obj or .ply).
+    model: PathBuf,
+    /// The commands' file (a scene fragment to paste or append into a scene).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Material of the triangles.
+    #[arg(long, default_value_t = 0)]
+    material: u32,
+    /// Number of the first vertex written: the vertices the scene declares before them.
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    first_vertex: u64,
+}
+
+#[derive(clap::Args)]
 struct MergeArgs {
     /// The part files, in any order.
     #[arg(required = true, value_name = "PART")]
@@ -145,6 +162,9 @@ enum CliError {
     /// A file could not be written.
     #[error(transparent)]
     File(#[from] FileError),
+    /// A mesh file could not be read.
+    #[error(transparent)]
+    Mesh(#[from] rayfile::mesh::MeshError),
     /// Ctrl-C could not be caught.
     #[error(transparent)]
     Signal(#[from] SignalError),
@@ -190,6 +210,7 @@ fn main() -> ExitCode {
         Command::Check { scene } => check(&scene).map(|()| ExitCode::SUCCESS),
         Command::Render(args) => render(args),
         Command::Merge(args) => merge(args).map(|()| ExitCode::SUCCESS),
+        Command::Import(args) => import(args).map(|()| ExitCode::SUCCESS),
         Command::Compare { image, reference } => compare(&image, &reference).map(|()| ExitCode::SUCCESS),
     };
     match result {
@@ -447,6 +468,25 @@ fn report(args: &RenderArgs, output: &Path, stats: &RenderStats) {
             stats.target_samples_per_pixel
         );
     }
+}
+
+fn import(args: ImportArgs) -> Result<(), CliError> {
+    check_folder(&args.output)?;
+    let mesh = rayfile::mesh::load(&args.model)?;
+    for note in &mesh.notes {
+        eprintln!("{}: note: {note}", args.model.display());
+    }
+    let text = rayfile::scene::writer::mesh_commands(&mesh, args.material, args.first_vertex);
+    write_atomically(&args.output, text.as_bytes())?;
+    eprintln!(
+        "{}: {} vertices (numbered from {}) and {} triangles of material {}",
+        args.output.display(),
+        mesh.positions.len(),
+        args.first_vertex,
+        mesh.triangles.len(),
+        args.material
+    );
+    Ok(())
 }
 
 fn merge(args: MergeArgs) -> Result<(), CliError> {

@@ -5,6 +5,7 @@
 mod common;
 
 use common::*;
+use glam::Vec3;
 use rayfile::metrics::mean;
 use rayfile::scene::IntegratorKind;
 use rayfile::session::RenderOptions;
@@ -67,6 +68,75 @@ fn white_furnace_for_every_integrator() {
             }
         }
     }
+}
+
+/// The furnace again, its walls one mesh (an OBJ of twelve triangles facing in) and
+/// its sphere one more: meshes emit, are sampled as lights, hold depositories and are
+/// joined by light paths as any shape.
+#[test]
+fn white_furnace_of_meshes_for_every_integrator() {
+    let a = 0.6f32;
+    let (walls, ball) = (inward_cube_obj(1.0), sphere_obj(Vec3::new(0.4, 0.2, -0.3), 0.25, 8, 12));
+    for integrator in IntegratorKind::ALL {
+        let dir = temp_dir(&format!("mesh-furnace-{}", integrator.name()));
+        std::fs::write(dir.join("walls.obj"), &walls).expect("write mesh");
+        std::fs::write(dir.join("ball.obj"), &ball).expect("write mesh");
+        let mut text = String::from("#resolution 16 12\n#camera 0.1 -0.2 0.3  1 0.3 0.2  0 1 0  0.8\n");
+        text += &diffuse_material([a; 3], [1.0; 3]);
+        text += "#mesh walls.obj 0 0\n#mesh ball.obj 0 0\n";
+        let text = for_integrator(&text, integrator);
+        let depth = 3;
+        let img = render(&load_text(&dir, &text), &options(integrator, 64, Some(depth)));
+        let expect = ((1.0 - a.powi(depth as i32 + 1)) / (1.0 - a)) as f64;
+        let m = mean(&img);
+        assert!((m / expect - 1.0).abs() < 0.01, "{}: mean {m} against {expect}", integrator.name());
+    }
+}
+
+/// The cube of `inward_cube` as an OBJ file: quads wound so that their normals point in.
+fn inward_cube_obj(h: f32) -> String {
+    let mut s = String::new();
+    for z in [-1.0, 1.0] {
+        for y in [-1.0, 1.0] {
+            for x in [-1.0, 1.0] {
+                s += &format!("v {} {} {}\n", x * h, y * h, z * h);
+            }
+        }
+    }
+    // Corner index = (x+1)/2 + (y+1) + 2 (z+1), from 1; each face listed clockwise
+    // seen from inside.
+    for f in [[1, 3, 4, 2], [5, 6, 8, 7], [1, 2, 6, 5], [3, 7, 8, 4], [1, 5, 7, 3], [2, 4, 8, 6]] {
+        s += &format!("f {} {} {} {}\n", f[0], f[3], f[2], f[1]);
+    }
+    s
+}
+
+/// A UV sphere about `c` as an OBJ file, its triangles facing out.
+fn sphere_obj(c: Vec3, r: f32, rings: u32, segments: u32) -> String {
+    let mut s = String::new();
+    for i in 0..=rings {
+        let th = std::f32::consts::PI * i as f32 / rings as f32;
+        for j in 0..=segments {
+            let ph = 2.0 * std::f32::consts::PI * j as f32 / segments as f32;
+            let p = c + Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()) * r;
+            s += &format!("v {} {} {}\n", p.x, p.y, p.z);
+        }
+    }
+    for i in 0..rings {
+        for j in 0..segments {
+            let a = i * (segments + 1) + j + 1;
+            s += &format!(
+                "f {} {} {}\nf {} {} {}\n",
+                a,
+                a + 1,
+                a + segments + 1,
+                a + 1,
+                a + segments + 2,
+                a + segments + 1
+            );
+        }
+    }
+    s
 }
 
 /// A closed glass sphere inside a uniformly emitting black enclosure is invisible:

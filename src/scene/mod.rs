@@ -5,6 +5,7 @@ pub mod diagnostics;
 pub mod lexer;
 pub mod model;
 pub mod parser;
+pub mod writer;
 
 pub use diagnostics::{Diagnostic, SceneError, Severity, Span};
 pub use model::*;
