@@ -70,22 +70,48 @@ fn traversal() {
     println!("Ray traversal, one thread, 1M triangles (1000 tessellated spheres)");
     let geo = Geometry::from_prims(sphere_field(1_000_000));
     let bvh = Bvh::build(&geo);
+    let (used, lanes) = bvh.triangle_lanes();
+    println!(
+        "  {} kernels; BVH {:.1} bytes per triangle, {} wide nodes, {:.2} of {} packet lanes used",
+        bvh.isa().name(),
+        bvh.memory_bytes() as f64 / geo.prims.len() as f64,
+        bvh.node_count(),
+        used as f64 / lanes as f64,
+        lanes
+    );
     let n = 1_000_000;
-    // Coherent: camera rays from a pinhole through a grid covering the sphere.
+    // Coherent: camera rays from a pinhole through a grid covering the spheres, in
+    // packets of 4 x 2 pixels (`Bvh::intersect8`), then one by one.
     let side = (n as f64).sqrt() as usize;
     let eye = Vec3::new(0.0, 0.0, 3.0);
+    let camera = |x: usize, y: usize| {
+        let p = Vec3::new(x as f32 / side as f32 * 2.4 - 1.2, y as f32 / side as f32 * 2.4 - 1.2, 0.0);
+        Ray::new(eye, (p - eye).normalize())
+    };
     let (t, hits) = best_of(3, || {
         let mut hits = 0usize;
-        for y in 0..side {
-            for x in 0..side {
-                let p =
-                    Vec3::new(x as f32 / side as f32 * 2.4 - 1.2, y as f32 / side as f32 * 2.4 - 1.2, 0.0);
-                hits += bvh.intersect(&Ray::new(eye, (p - eye).normalize())).is_some() as usize;
+        for y0 in (0..side).step_by(2) {
+            for x0 in (0..side).step_by(4) {
+                let rays: [Ray; 8] = std::array::from_fn(|l| camera(x0 + (l & 3), y0 + (l >> 2)));
+                hits += bvh.intersect8(&rays).iter().filter(|h| h.is_some()).count();
             }
         }
         hits
     });
-    println!("  coherent (camera):   {:>6.2} M rays/s ({hits} hits)", (side * side) as f64 / t / 1e6);
+    println!(
+        "  coherent (camera):   {:>6.2} M rays/s ({hits} hits; 4 x 2 packets)",
+        (side * side) as f64 / t / 1e6
+    );
+    let (t, hits) = best_of(3, || {
+        let mut hits = 0usize;
+        for y in 0..side {
+            for x in 0..side {
+                hits += bvh.intersect(&camera(x, y)).is_some() as usize;
+            }
+        }
+        hits
+    });
+    println!("  camera, ray by ray:  {:>6.2} M rays/s ({hits} hits)", (side * side) as f64 / t / 1e6);
     // Incoherent: from points on the surfaces, cosine-distributed about the outward normal.
     let mut rng = Rng::new(1, 2, 3);
     let rays: Vec<Ray> = (0..n)

@@ -1,291 +1,221 @@
 //! A bounding volume hierarchy built with the binned surface area heuristic.
 //!
-//! The binary tree is built first (32-byte nodes, depth first), then collapsed into
-//! eight-wide nodes (`WIDTH`) whose children's boxes are tested side by side; closest-hit
-//! traversal visits the nearest child first, so that far hits are culled early. A leaf's
-//! triangles are stored in packets of [`LANES`] and tested side by side too; the SAH
-//! counts whole packets, so that leaves fill them.
+//! The binary tree (`sah.rs`) is collapsed into eight-wide nodes ([`WIDTH`]) whose
+//! children's boxes are tested side by side. A leaf of at most eight triangles is one or
+//! two packets of four, its coordinates stored axis by axis in 32-byte blocks right
+//! after one another, with one 32-bit primitive number per lane: a node's child word
+//! says where the leaf starts and how many packets it has, so that no leaf record is
+//! read on the way. Primitive numbers count triangles in shape order (every shape one
+//! number, a mesh one per triangle); the closest hit's is turned into (shape, triangle)
+//! once, at the end. Leaves with spheres, boxes or more triangles than two packets go
+//! through a [`Leaf`] record.
+//!
+//! The traversal kernels (`traverse.rs`) are compiled for each [`Isa`]; `intersect` and
+//! `occluded` call the one chosen when the hierarchy was built.
 
+use super::collapse::Plan;
+use super::isa::Isa;
 use super::ray::{Aabb, Ray};
-use super::shapes::{
-    Geometry, Hit, LANES, Prim, RayPre, TrianglePacket, intersect_box, intersect_packet, intersect_sphere,
-    packet_occluded,
-};
+use super::sah::{self, MAX_LEAF, Node, PACKET};
+use super::shapes::{Geometry, Hit, Prim, RayPre, intersect_box, intersect_sphere};
+use super::{packet, traverse};
 use glam::Vec3;
 
-const BINS: usize = 16;
-/// Leaves never hold more than this many shapes, unless their centroids coincide: one
-/// packet of triangles.
-const MAX_LEAF: usize = LANES;
 /// Scenes of at most this many shapes get one shape per leaf. Their tree stays in
 /// cache, and visiting the nearest leaves first culls the rest: on the Cornell box (14
 /// shapes) that is 9% faster than full packets. With 1,000 triangles and more, full
-/// packets are faster (3% at 1,000, 2x for incoherent rays at 1,000,000), as they
-/// halve the nodes and the memory traffic.
+/// packets are faster, as they halve the nodes and the memory traffic.
 const SINGLE_SHAPE_LEAVES: usize = 128;
-/// Relative cost of testing one packet of triangles against visiting a node.
-const PACKET_COST: f32 = 3.0;
-/// Subtrees larger than this are built in parallel.
-const PARALLEL_MIN: usize = 16 * 1024;
-/// Relative cost of visiting a node (the unit of the SAH costs).
-const TRAVERSAL_COST: f32 = 1.0;
-/// Depth at which a node becomes a leaf whatever it holds (bounds the traversal stack).
-const MAX_DEPTH: usize = 96;
-
-#[derive(Clone, Copy, Debug)]
-#[repr(C)]
-struct Node {
-    min: Vec3,
-    /// Leaf: first index into `indices`. Interior: index of the right child.
-    a: u32,
-    max: Vec3,
-    /// Leaf: shape count. Interior: `INTERIOR | axis`.
-    b: u32,
-}
-
-const INTERIOR: u32 = 1 << 31;
 
 /// Children per node of the collapsed tree. Eight boxes fill one 256-bit register per
 /// coordinate, and a shallower tree means fewer node visits: on the Cornell box (eight
 /// leaves) one node instead of 2.6 per ray, 10% fewer instructions per render than
 /// four-wide nodes, and the same speed within noise on the 1M-triangle benchmarks.
-const WIDTH: usize = 8;
-
-impl Node {
-    fn leaf(bounds: Aabb, first: usize, count: usize) -> Node {
-        Node { min: bounds.min, a: first as u32, max: bounds.max, b: count as u32 }
-    }
-}
+pub(super) const WIDTH: usize = 8;
 
 /// A node with up to [`WIDTH`] children, its boxes stored axis by axis so that the slab
-/// tests run side by side.
+/// tests run side by side. Empty slots have inverted boxes (smallest corner +infinity,
+/// largest -infinity), which every ray misses.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct WideNode {
-    min: [[f32; WIDTH]; 3],
-    max: [[f32; WIDTH]; 3],
-    /// Interior child: node index. Leaf: `LEAF | leaf index`. Empty slot: `EMPTY`.
-    child: [u32; WIDTH],
+pub(super) struct WideNode {
+    /// The children's box planes: row `axis` the smallest corners, row `3 + axis` the
+    /// largest.
+    pub(super) planes: [[f32; WIDTH]; 6],
+    /// Each slot's child word: see [`LEAF`].
+    pub(super) child: [u32; WIDTH],
 }
 
-/// A leaf's shapes: packets of triangles, then the other shapes one by one.
-#[derive(Clone, Copy, Debug)]
-struct Leaf {
-    /// First packet in [`Bvh::packets`].
-    packets: u32,
-    packet_count: u32,
-    /// First shape in [`Bvh::others`].
-    others: u32,
-    other_count: u32,
-}
-
-impl Leaf {
-    /// Indices of its packets in [`Bvh::packets`].
-    fn packets(&self) -> std::ops::Range<usize> {
-        self.packets as usize..(self.packets + self.packet_count) as usize
-    }
-
-    /// Indices of its other shapes in [`Bvh::others`].
-    fn others(&self) -> std::ops::Range<usize> {
-        self.others as usize..(self.others + self.other_count) as usize
-    }
-}
-
-const LEAF: u32 = 1 << 31;
+/// Child word of a leaf (without it: an interior node, by index into `wide`).
+pub(super) const LEAF: u32 = 1 << 31;
+/// With [`LEAF`]: a leaf that needs its [`Leaf`] record, by index into `leaves`. Without
+/// it, a leaf of one or two packets of triangles, by index of its first block.
+pub(super) const GENERAL: u32 = 1 << 30;
+/// With [`LEAF`] and not [`GENERAL`]: the leaf has two packets (eight lanes).
+pub(super) const TWO: u32 = 1 << 29;
+/// The index bits of a triangle leaf's child word.
+pub(super) const BLOCK: u32 = TWO - 1;
+/// The child word of an empty slot.
 const EMPTY: u32 = u32::MAX;
 
-impl WideNode {
-    /// Distance at which the ray enters each child's box, or infinity if it misses it
-    /// before `t_max`.
-    #[inline(always)]
-    fn entry_distances(&self, org: &[f32; 3], inv: &[f32; 3], t_max: f32) -> [f32; WIDTH] {
-        let mut near = [0.0f32; WIDTH];
-        let mut far = [t_max; WIDTH];
-        for axis in 0..3 {
-            for i in 0..WIDTH {
-                let t0 = (self.min[axis][i] - org[axis]) * inv[axis];
-                let t1 = (self.max[axis][i] - org[axis]) * inv[axis];
-                // Plain comparisons (single min/max instructions). A NaN (ray in a slab
-                // plane with a zero direction component) falls through to the other
-                // operand, and in the end to the running bound: the box counts as hit.
-                let (lo, hi) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
-                near[i] = if lo > near[i] { lo } else { near[i] };
-                far[i] = if hi < far[i] { hi } else { far[i] };
-            }
-        }
-        // The slack keeps rays that graze a box edge from slipping through it.
-        std::array::from_fn(|i| {
-            if near[i] <= far[i] * (1.0 + 4.0 * f32::EPSILON) { near[i] } else { f32::INFINITY }
-        })
+/// Leaf storage: a leaf of `k` packets (`L = 4 k` lanes) is `5 k` blocks, ten rows of
+/// `L` values: the triangles' coordinates (row `3 * corner + axis`), then their
+/// primitive numbers (as `f32` bits). Unused lanes have NaN corners.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub(super) struct Block(pub(super) [f32; 8]);
+
+/// The rows of a packet: nine of coordinates, one of primitive numbers.
+const ROWS: usize = 10;
+/// The row of primitive numbers.
+pub(super) const ID_ROW: usize = 9;
+
+/// A leaf that a child word cannot describe alone: packets of four triangles, then other
+/// shapes one by one.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Leaf {
+    /// First block of its packets (five blocks each).
+    pub(super) packets: u32,
+    pub(super) packet_count: u32,
+    /// First shape in [`Bvh::others`].
+    pub(super) others: u32,
+    pub(super) other_count: u32,
+}
+
+/// A leaf's shape other than a triangle (triangles come in packets).
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Other {
+    Sphere { center: Vec3, radius: f32 },
+    Box(Aabb),
+}
+
+/// Intersects a sphere or a box.
+#[inline(always)]
+pub(super) fn intersect_other(other: &Other, ray: &Ray, pre: &RayPre) -> Option<f32> {
+    match other {
+        Other::Sphere { center, radius } => intersect_sphere(*center, *radius, ray),
+        Other::Box(b) => intersect_box(b, ray, pre.inv_d),
     }
 }
 
-/// The traversal stack of pending children (reference, entry distance):
-/// small and on the machine stack, spilling to the heap only for pathological trees.
-/// Every traversal zeroes `items`, so it is kept short enough for that to be a few
-/// vector stores rather than a call to `memset`; 32 entries cover four levels of
-/// eight-wide nodes even when every level leaves seven children pending (rays rarely
-/// enter more than two or three of a node's children).
-struct Stack {
-    items: [(u32, f32); 32],
-    len: usize,
-    spill: Vec<(u32, f32)>,
+/// Consecutive primitive numbers from `first` on: one per shape from shape `shape` on,
+/// or, with [`MESH`], one per triangle of mesh shape `shape & !MESH`.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    first: u32,
+    shape: u32,
 }
 
-impl Stack {
-    #[inline(always)]
-    fn new() -> Stack {
-        Stack { items: [(0, 0.0); 32], len: 0, spill: Vec::new() }
-    }
-
-    #[inline(always)]
-    fn push(&mut self, v: (u32, f32)) {
-        if self.len < self.items.len() {
-            self.items[self.len] = v;
-            self.len += 1;
-        } else {
-            self.spill.push(v);
-        }
-    }
-
-    #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, f32)> {
-        if let Some(v) = self.spill.pop() {
-            return Some(v);
-        }
-        if self.len == 0 {
-            return None;
-        }
-        self.len -= 1;
-        Some(self.items[self.len])
-    }
-}
-
-/// Collapses the binary subtree at `b` into wide nodes; returns the index of its
-/// root in `out`. `leaf(first, count)` makes a leaf of shapes `first..first + count`
-/// (in leaf order) and returns its index.
-fn collapse(bin: &[Node], b: usize, out: &mut Vec<WideNode>, leaf: &mut impl FnMut(u32, u32) -> u32) -> u32 {
-    let me = out.len();
-    out.push(WideNode {
-        min: [[f32::INFINITY; WIDTH]; 3],
-        max: [[f32::NEG_INFINITY; WIDTH]; 3],
-        child: [EMPTY; WIDTH],
-    });
-    // Gather up to WIDTH descendants, opening the largest interior one each time.
-    let mut kids: Vec<usize> =
-        if bin[b].b & INTERIOR != 0 { vec![b + 1, bin[b].a as usize] } else { vec![b] };
-    while kids.len() < WIDTH {
-        let open = kids
-            .iter()
-            .enumerate()
-            .filter(|(_, k)| bin[**k].b & INTERIOR != 0)
-            .max_by(|a, b| area(&bin[*a.1]).total_cmp(&area(&bin[*b.1])))
-            .map(|(i, _)| i);
-        let Some(i) = open else { break };
-        let k = kids.swap_remove(i);
-        kids.push(k + 1);
-        kids.push(bin[k].a as usize);
-    }
-    for (slot, &k) in kids.iter().enumerate() {
-        let n = &bin[k];
-        for axis in 0..3 {
-            out[me].min[axis][slot] = n.min[axis];
-            out[me].max[axis][slot] = n.max[axis];
-        }
-        if n.b & INTERIOR == 0 {
-            out[me].child[slot] = LEAF | leaf(n.a, n.b);
-        } else {
-            let c = collapse(bin, k, out, leaf);
-            out[me].child[slot] = c;
-        }
-    }
-    me as u32
-}
-
-fn area(n: &Node) -> f32 {
-    Aabb { min: n.min, max: n.max }.half_area()
-}
+const MESH: u32 = 1 << 31;
 
 /// The hierarchy over every shape of a [`Geometry`].
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Bvh {
     /// The binary SAH tree collapsed to [`WIDTH`] children per node, which traversal
     /// uses (the binary tree is dropped once collapsed).
-    wide: Vec<WideNode>,
-    leaves: Vec<Leaf>,
-    /// The triangles of each leaf, in packets.
-    packets: Vec<TrianglePacket>,
-    /// The other shapes of each leaf (spheres, boxes), contiguous per leaf.
-    others: Vec<Other>,
-    /// Shape numbers of `others`.
-    other_ids: Vec<u32>,
-}
-
-/// One primitive of the build: a shape, or one triangle of a mesh.
-#[derive(Clone, Copy)]
-struct Ref {
-    bounds: Aabb,
-    centroid: Vec3,
-    /// Shape number.
-    index: u32,
-    /// Triangle of a mesh (0 for other shapes).
-    tri: u32,
+    pub(super) wide: Vec<WideNode>,
+    /// The triangles of the leaves, in packets.
+    pub(super) blocks: Vec<Block>,
+    /// The leaves that need a record.
+    pub(super) leaves: Vec<Leaf>,
+    /// The other shapes of those leaves (spheres, boxes), contiguous per leaf.
+    pub(super) others: Vec<Other>,
+    /// Primitive numbers of `others`.
+    pub(super) other_ids: Vec<u32>,
+    /// Primitive numbers to shapes and triangles.
+    runs: Vec<Run>,
+    /// Most nodes on a path from the root to a leaf.
+    pub(super) depth: u32,
+    /// Triangles in the packets.
+    triangles: usize,
+    /// The kernels that traverse it.
+    isa: Isa,
 }
 
 impl Bvh {
     /// Builds the hierarchy over all shapes of `geo`, each triangle of a mesh on its
     /// own, in shape order (so that a mesh and the same triangles as shapes give the
-    /// same tree).
+    /// same tree). It is traversed with [`Isa::selected`].
     pub fn build(geo: &Geometry) -> Bvh {
-        let mut refs = primitives(geo);
+        let (first_ids, runs) = numbering(geo);
+        let single = first_ids.last().map_or(0, |&(_, end)| end as usize) <= SINGLE_SHAPE_LEAVES;
+        let (nodes, refs) = sah::build_binary(geo, single);
+        let mut bvh = Bvh {
+            wide: Vec::with_capacity(nodes.len() / 3 + 1),
+            blocks: Vec::with_capacity(refs.len() * 5 / 12),
+            leaves: Vec::new(),
+            others: Vec::new(),
+            other_ids: Vec::new(),
+            runs,
+            depth: 0,
+            triangles: 0,
+            isa: Isa::selected(),
+        };
         if refs.is_empty() {
-            return Bvh::default();
+            return bvh;
         }
-        let mut nodes = Vec::with_capacity(refs.len() / 2 + 1);
-        let single = refs.len() <= SINGLE_SHAPE_LEAVES;
-        build(&mut refs, 0, &mut nodes, 0, single);
-        let mut wide = Vec::with_capacity(nodes.len() / 3 + 1);
-        let (mut leaves, mut packets, mut others, mut other_ids) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut make_leaf = |first: u32, count: u32| {
-            let shapes = &refs[first as usize..(first + count) as usize];
-            let (first_packet, first_other) = (packets.len() as u32, others.len() as u32);
-            let mut triangles = [([Vec3::ZERO; 3], 0u32, 0u32); LANES];
-            let mut n = 0;
-            for r in shapes {
+        let mut tris = Vec::new();
+        let mut make_leaf = |bvh: &mut Bvh, first: u32, count: u32| {
+            tris.clear();
+            let (first_other, first_block) = (bvh.others.len(), bvh.blocks.len());
+            for r in &refs[first as usize..(first + count) as usize] {
+                let id = first_ids[r.index as usize].0 + r.tri;
                 match geo.prims[r.index as usize] {
                     Prim::Triangle(_) | Prim::Mesh(_) => {
                         let p = geo.triangle_corners(r.index as usize, r.tri).unwrap_or([Vec3::NAN; 3]);
-                        triangles[n] = (p, r.index, r.tri);
-                        n += 1;
-                        if n == LANES {
-                            packets.push(TrianglePacket::new(&triangles));
-                            n = 0;
-                        }
+                        tris.push((p, id));
                     }
                     Prim::Sphere { center, radius } => {
-                        others.push(Other::Sphere { center, radius });
-                        other_ids.push(r.index);
+                        bvh.others.push(Other::Sphere { center, radius });
+                        bvh.other_ids.push(id);
                     }
                     Prim::Box(b) => {
-                        others.push(Other::Box(b));
-                        other_ids.push(r.index);
+                        bvh.others.push(Other::Box(b));
+                        bvh.other_ids.push(id);
                     }
                 }
             }
-            if n > 0 {
-                packets.push(TrianglePacket::new(&triangles[..n]));
+            bvh.triangles += tris.len();
+            if bvh.others.len() == first_other && tris.len() <= MAX_LEAF {
+                let lanes = tris.len().div_ceil(PACKET) * PACKET;
+                push_packet(&mut bvh.blocks, &tris, lanes);
+                return LEAF | if lanes > PACKET { TWO } else { 0 } | first_block as u32;
             }
-            leaves.push(Leaf {
-                packets: first_packet,
-                packet_count: packets.len() as u32 - first_packet,
-                others: first_other,
-                other_count: others.len() as u32 - first_other,
+            for chunk in tris.chunks(PACKET) {
+                push_packet(&mut bvh.blocks, chunk, PACKET);
+            }
+            bvh.leaves.push(Leaf {
+                packets: first_block as u32,
+                packet_count: tris.len().div_ceil(PACKET) as u32,
+                others: first_other as u32,
+                other_count: (bvh.others.len() - first_other) as u32,
             });
-            leaves.len() as u32 - 1
+            LEAF | GENERAL | (bvh.leaves.len() - 1) as u32
         };
-        collapse(&nodes, 0, &mut wide, &mut make_leaf);
-        Bvh { wide, leaves, packets, others, other_ids }
+        let plan = Plan::new(&nodes, single);
+        bvh.depth = collapse(&nodes, &plan, 0, &mut bvh, &mut make_leaf).1;
+        bvh.wide.shrink_to_fit();
+        bvh.blocks.shrink_to_fit();
+        assert!(
+            bvh.blocks.len() <= BLOCK as usize && bvh.leaves.len() < GENERAL as usize - 1,
+            "scene too large"
+        );
+        bvh
+    }
+
+    /// The same hierarchy traversed with the kernels of `isa`.
+    ///
+    /// # Panics
+    /// If this machine does not run `isa`.
+    pub fn with_isa(mut self, isa: Isa) -> Bvh {
+        assert!(isa.is_available(), "this machine does not run {}", isa.name());
+        self.isa = isa;
+        self
+    }
+
+    /// The kernels it is traversed with.
+    pub fn isa(&self) -> Isa {
+        self.isa
     }
 
     /// Number of wide nodes (for statistics).
@@ -293,396 +223,452 @@ impl Bvh {
         self.wide.len()
     }
 
-    /// Bytes the hierarchy holds: nodes, leaves, triangle packets and other shapes.
+    /// Triangles in its leaves, and the lanes of their packets (for statistics).
+    pub fn triangle_lanes(&self) -> (usize, usize) {
+        (self.triangles, self.blocks.len() * 8 / ROWS)
+    }
+
+    /// Bytes the hierarchy holds: nodes, triangle packets, leaf records and other shapes.
     pub fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
         self.wide.capacity() * size_of::<WideNode>()
+            + self.blocks.capacity() * size_of::<Block>()
             + self.leaves.capacity() * size_of::<Leaf>()
-            + self.packets.capacity() * size_of::<TrianglePacket>()
             + self.others.capacity() * size_of::<Other>()
             + self.other_ids.capacity() * 4
+            + self.runs.capacity() * size_of::<Run>()
     }
 
-    /// The nearest hit along the ray, if any.
+    /// The blocks as one run of values.
+    #[inline(always)]
+    pub(super) fn floats(&self) -> &[f32] {
+        // SAFETY: a `Block` is eight `f32` and nothing else (`repr(C)`, 32 bytes).
+        unsafe { std::slice::from_raw_parts(self.blocks.as_ptr() as *const f32, self.blocks.len() * 8) }
+    }
+
+    /// The shape and triangle of primitive number `id`.
+    #[inline(always)]
+    pub(super) fn decode(&self, id: u32) -> (u32, u32) {
+        let k = self.runs.partition_point(|r| r.first <= id).saturating_sub(1);
+        let r = self.runs[k];
+        if r.shape & MESH != 0 { (r.shape & !MESH, id - r.first) } else { (r.shape + (id - r.first), 0) }
+    }
+
+    /// The nearest hit along the ray, if any. Of hits at the same distance, the one
+    /// of the lowest shape (and triangle) number.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut best = None;
-        self.traverse(ray, false, |leaf, t_max, pre| {
-            let mut t_max = t_max;
-            let mut found = false;
-            for pk in &self.packets[leaf.packets()] {
-                if let Some((lane, t, b)) = intersect_packet(pk, ray, pre, t_max) {
-                    best = Some(Hit { t, prim: pk.prim[lane], tri: pk.tri[lane], b });
-                    (t_max, found) = (t, true);
-                }
-            }
-            for k in leaf.others() {
-                if let Some(t) = intersect_other(&self.others[k], &Ray { t_max, ..*ray }, pre) {
-                    best = Some(Hit { t, prim: self.other_ids[k], tri: 0, b: glam::Vec2::ZERO });
-                    (t_max, found) = (t, true);
-                }
-            }
-            found.then_some(t_max)
-        });
-        best
+        match self.isa {
+            // SAFETY: `isa` is only ever set to variants this machine runs.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { traverse::closest_avx512(self, ray) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { traverse::closest_avx2(self, ray) },
+            _ => traverse::closest_baseline(self, ray),
+        }
     }
 
     /// Whether anything blocks the ray before its `t_max`.
+    #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        let mut hit = false;
-        self.traverse(ray, true, |leaf, t_max, pre| {
-            hit = self.packets[leaf.packets()].iter().any(|pk| packet_occluded(pk, ray, pre, t_max))
-                || self.others[leaf.others()].iter().any(|p| intersect_other(p, ray, pre).is_some());
-            hit.then_some(0.0)
-        });
-        hit
-    }
-
-    /// Walks the nodes the ray enters. `visit(leaf, t_max, pre)` tests a leaf's shapes
-    /// and returns the new `t_max` when one is hit. Without `any`, children are visited
-    /// nearest first, so that far hits are culled early; with `any`, the first hit ends
-    /// the walk and children are visited in slot order (sorting them cost more than it
-    /// saved).
-    #[inline(always)]
-    fn traverse(&self, ray: &Ray, any: bool, mut visit: impl FnMut(&Leaf, f32, &RayPre) -> Option<f32>) {
-        if self.wide.is_empty() {
-            return;
-        }
-        let pre = RayPre::new(ray);
-        let inv = pre.inv_d.to_array();
-        let org = ray.o.to_array();
-        let mut t_max = ray.t_max;
-        let mut stack = Stack::new();
-        let mut current = Some(0u32);
-        loop {
-            let child = match current.take() {
-                Some(c) => c,
-                None => loop {
-                    let Some((c, t)) = stack.pop() else { return };
-                    if t <= t_max {
-                        break c;
-                    }
-                },
-            };
-            if child & LEAF != 0 {
-                if let Some(t) = visit(&self.leaves[(child & !LEAF) as usize], t_max, &pre) {
-                    if any {
-                        return;
-                    }
-                    t_max = t;
-                }
-                continue;
-            }
-            let n = &self.wide[child as usize];
-            let near = n.entry_distances(&org, &inv, t_max);
-            // Visit the first child now and push the others, last first.
-            let mut hits = [(0u32, 0.0f32); WIDTH];
-            let mut nh = 0;
-            for (c, &t) in near.iter().enumerate() {
-                // An empty slot's inverted box can pass the slab test; its reference can't.
-                if t < f32::INFINITY && n.child[c] != EMPTY {
-                    // Insertion keeps `hits` sorted by distance, unless any hit will do.
-                    let mut k = nh;
-                    while !any && k > 0 && hits[k - 1].1 > t {
-                        hits[k] = hits[k - 1];
-                        k -= 1;
-                    }
-                    hits[k] = (n.child[c], t);
-                    nh += 1;
-                }
-            }
-            if nh > 0 {
-                for &h in hits[1..nh].iter().rev() {
-                    stack.push(h);
-                }
-                current = Some(hits[0].0);
-            }
+        match self.isa {
+            // SAFETY: as in `intersect`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { traverse::occluded_avx512(self, ray) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { traverse::occluded_avx2(self, ray) },
+            _ => traverse::occluded_baseline(self, ray),
         }
     }
 }
 
-/// The build's primitives: every shape, meshes as their triangles, in shape order.
-fn primitives(geo: &Geometry) -> Vec<Ref> {
-    use rayon::prelude::*;
-    let of_shape = |i: usize| -> Vec<Ref> {
-        let index = i as u32;
-        match geo.prims[i] {
+impl Bvh {
+    /// The nearest hits of eight rays, as [`Bvh::intersect`] finds them one by one.
+    /// Coherent rays (camera rays through a block of neighbouring pixels) are traced
+    /// together: the packet visits each node once for all of them and tests each
+    /// triangle against the eight side by side.
+    #[inline]
+    pub fn intersect8(&self, rays: &[Ray; 8]) -> [Option<Hit>; 8] {
+        match self.isa {
+            // SAFETY: as in `intersect`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { packet::closest8_avx512(self, rays) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { packet::closest8_avx2(self, rays) },
+            _ => packet::closest8_baseline(self, rays),
+        }
+    }
+}
+
+/// Each shape's first primitive number and the one after its last, and the runs that
+/// map numbers back to shapes.
+fn numbering(geo: &Geometry) -> (Vec<(u32, u32)>, Vec<Run>) {
+    let mut ids = Vec::with_capacity(geo.prims.len());
+    let mut runs: Vec<Run> = Vec::new();
+    let (mut next, mut contiguous) = (0u32, false);
+    for (i, p) in geo.prims.iter().enumerate() {
+        let count = match p {
             Prim::Mesh(m) => {
-                let mesh = &geo.meshes[m as usize];
-                (0..mesh.len())
-                    .map(|k| {
-                        let p = mesh.corners(k);
-                        let bounds = Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) };
-                        Ref { bounds, centroid: bounds.center(), index, tri: k as u32 }
-                    })
-                    .collect()
+                let n = geo.meshes[*m as usize].len() as u32;
+                if n > 0 {
+                    runs.push(Run { first: next, shape: i as u32 | MESH });
+                }
+                contiguous = false;
+                n
             }
             _ => {
-                let bounds = geo.bounds(i);
-                vec![Ref { bounds, centroid: bounds.center(), index, tri: 0 }]
+                if !contiguous {
+                    runs.push(Run { first: next, shape: i as u32 });
+                }
+                contiguous = true;
+                1
             }
-        }
+        };
+        let end = next.checked_add(count).expect("at most 2^32 - 1 primitives");
+        ids.push((next, end));
+        next = end;
+    }
+    (ids, runs)
+}
+
+/// Appends a packet of `lanes` lanes (4 or 8) holding `tris` (corners, primitive number).
+fn push_packet(blocks: &mut Vec<Block>, tris: &[([Vec3; 3], u32)], lanes: usize) {
+    let at = blocks.len() * 8;
+    blocks.resize(blocks.len() + ROWS * lanes / 8, Block([0.0; 8]));
+    let mut set = |row: usize, lane: usize, v: f32| {
+        let f = at + row * lanes + lane;
+        blocks[f / 8].0[f % 8] = v;
     };
-    // Shapes in parallel, each mesh's triangles in order within it.
-    (0..geo.prims.len()).into_par_iter().flat_map_iter(of_shape).collect()
-}
-
-/// A leaf's shape other than a triangle (triangles come in packets).
-#[derive(Clone, Copy, Debug)]
-enum Other {
-    Sphere { center: Vec3, radius: f32 },
-    Box(Aabb),
-}
-
-/// Intersects a sphere or a box.
-#[inline(always)]
-fn intersect_other(other: &Other, ray: &Ray, pre: &RayPre) -> Option<f32> {
-    match other {
-        Other::Sphere { center, radius } => intersect_sphere(*center, *radius, ray),
-        Other::Box(b) => intersect_box(b, ray, pre.inv_d),
-    }
-}
-
-/// Builds the subtree over `refs` (which start at `offset` in the whole array) into
-/// `nodes`; returns nothing, the subtree's root is the first node it pushes.
-fn build(refs: &mut [Ref], offset: usize, nodes: &mut Vec<Node>, depth: usize, single: bool) {
-    use rayon::prelude::*;
-    // Bounds of the shapes and of their centroids, in one pass (by all threads when large).
-    let grow = |(b, c): (Aabb, Aabb), r: &Ref| (b.union(r.bounds), c.grow(r.centroid));
-    let join = |(b1, c1): (Aabb, Aabb), (b2, c2): (Aabb, Aabb)| (b1.union(b2), c1.union(c2));
-    let (bounds, cbounds) = if refs.len() >= PARALLEL_MIN {
-        refs.par_chunks(PARALLEL_MIN / 4)
-            .map(|c| c.iter().fold((Aabb::EMPTY, Aabb::EMPTY), grow))
-            .reduce(|| (Aabb::EMPTY, Aabb::EMPTY), join)
-    } else {
-        refs.iter().fold((Aabb::EMPTY, Aabb::EMPTY), grow)
-    };
-    let n = refs.len();
-    if n <= 1 || depth >= MAX_DEPTH {
-        nodes.push(Node::leaf(bounds, offset, n));
-        return;
-    }
-    let extent = cbounds.max - cbounds.min;
-    let split = best_split(refs, &cbounds, bounds.half_area(), single);
-    let mid = match split {
-        Some((axis, bin, cost)) => {
-            if n <= MAX_LEAF && cost >= PACKET_COST && !single {
-                nodes.push(Node::leaf(bounds, offset, n));
-                return;
-            }
-            let scale = BINS as f32 / extent[axis];
-            let m = partition(refs, |r| bin_of(r.centroid[axis], cbounds.min[axis], scale) <= bin);
-            (axis, m)
-        }
-        None => {
-            // All centroids coincide: split by count so the tree stays shallow.
-            if n <= MAX_LEAF * 2 {
-                nodes.push(Node::leaf(bounds, offset, n));
-                return;
-            }
-            let axis = extent.max_position();
-            (axis, n / 2)
-        }
-    };
-    let (axis, m) = mid;
-    let m = if m == 0 || m == n { n / 2 } else { m };
-    let me = nodes.len();
-    nodes.push(Node { min: bounds.min, a: 0, max: bounds.max, b: INTERIOR | axis as u32 });
-    let (left, right) = refs.split_at_mut(m);
-    if n >= PARALLEL_MIN {
-        let (mut ln, mut rn) = (Vec::new(), Vec::new());
-        rayon::join(
-            || build(left, offset, &mut ln, depth + 1, single),
-            || build(right, offset + m, &mut rn, depth + 1, single),
-        );
-        append_subtree(nodes, ln);
-        nodes[me].a = nodes.len() as u32;
-        append_subtree(nodes, rn);
-    } else {
-        build(left, offset, nodes, depth + 1, single);
-        nodes[me].a = nodes.len() as u32;
-        build(right, offset + m, nodes, depth + 1, single);
-    }
-}
-
-/// Appends a subtree built on its own, shifting its right-child links.
-fn append_subtree(nodes: &mut Vec<Node>, sub: Vec<Node>) {
-    let base = nodes.len() as u32;
-    nodes.extend(sub.into_iter().map(|mut n| {
-        if n.b & INTERIOR != 0 {
-            n.a += base;
-        }
-        n
-    }));
-}
-
-#[inline]
-fn bin_of(c: f32, min: f32, scale: f32) -> usize {
-    (((c - min) * scale) as usize).min(BINS - 1)
-}
-
-/// Shape counts and bounds per bin, on all three axes.
-#[derive(Clone, Copy)]
-struct Bins {
-    counts: [[u32; BINS]; 3],
-    boxes: [[Aabb; BINS]; 3],
-}
-
-impl Bins {
-    fn empty() -> Bins {
-        Bins { counts: [[0; BINS]; 3], boxes: [[Aabb::EMPTY; BINS]; 3] }
-    }
-
-    /// Bins `refs` along all three axes in one pass.
-    fn fill(refs: &[Ref], min: Vec3, scale: Vec3) -> Bins {
-        let mut b = Bins::empty();
-        for r in refs {
+    for lane in 0..lanes {
+        let (p, id) = tris.get(lane).copied().unwrap_or(([Vec3::NAN; 3], u32::MAX));
+        for (c, corner) in p.iter().enumerate() {
             for axis in 0..3 {
-                let k = bin_of(r.centroid[axis], min[axis], scale[axis]);
-                b.counts[axis][k] += 1;
-                b.boxes[axis][k] = b.boxes[axis][k].union(r.bounds);
+                set(3 * c + axis, lane, corner[axis]);
             }
         }
-        b
+        set(ID_ROW, lane, f32::from_bits(id));
     }
+}
 
-    fn merge(mut self, o: Bins) -> Bins {
+/// Makes the wide node of binary node `b` (interior, and not a leaf in `plan`) and the
+/// subtree below it; returns its index in `bvh.wide` and its depth in wide nodes.
+/// `leaf(bvh, first, count)` makes a leaf of shapes `first..first + count` (in leaf
+/// order) and returns its child word.
+fn collapse(
+    bin: &[Node],
+    plan: &Plan,
+    b: usize,
+    bvh: &mut Bvh,
+    leaf: &mut impl FnMut(&mut Bvh, u32, u32) -> u32,
+) -> (u32, u32) {
+    let me = bvh.wide.len();
+    bvh.wide.push(WideNode {
+        planes: [
+            [f32::INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+        ],
+        child: [EMPTY; WIDTH],
+    });
+    // The root of a tree that is one leaf is a node with that leaf alone.
+    let kids = if plan.leaf(b).is_some() { vec![b] } else { plan.children(bin, b) };
+    let mut depth = 1;
+    for (slot, &k) in kids.iter().enumerate() {
+        let n = &bin[k];
         for axis in 0..3 {
-            for k in 0..BINS {
-                self.counts[axis][k] += o.counts[axis][k];
-                self.boxes[axis][k] = self.boxes[axis][k].union(o.boxes[axis][k]);
+            bvh.wide[me].planes[axis][slot] = n.min[axis];
+            bvh.wide[me].planes[3 + axis][slot] = n.max[axis];
+        }
+        let word = match plan.leaf(k) {
+            Some((first, count)) => leaf(bvh, first, count),
+            None => {
+                let (c, d) = collapse(bin, plan, k, bvh, leaf);
+                depth = depth.max(d + 1);
+                c
             }
-        }
-        self
+        };
+        bvh.wide[me].child[slot] = word;
     }
-}
-
-/// The cheapest binned split: (axis, last bin of the left side, SAH cost in units of
-/// one node visit), or None when the centroids do not spread on any axis.
-fn best_split(refs: &[Ref], cb: &Aabb, parent_area: f32, single: bool) -> Option<(usize, usize, f32)> {
-    use rayon::prelude::*;
-    let extent = cb.max - cb.min;
-    let scale = Vec3::select(extent.cmpgt(Vec3::ZERO), Vec3::splat(BINS as f32) / extent, Vec3::ZERO);
-    // Large nodes are binned by all threads, in chunks merged in order.
-    let bins = if refs.len() >= PARALLEL_MIN {
-        refs.par_chunks(PARALLEL_MIN / 4)
-            .map(|c| Bins::fill(c, cb.min, scale))
-            .reduce(Bins::empty, Bins::merge)
-    } else {
-        Bins::fill(refs, cb.min, scale)
-    };
-    let mut best: Option<(usize, usize, f32)> = None;
-    for axis in 0..3 {
-        if !(extent[axis] > 0.0) {
-            continue;
-        }
-        let (counts, boxes) = (&bins.counts[axis], &bins.boxes[axis]);
-        // Sweep from the right to get the right-hand areas and counts.
-        let mut right_area = [0.0f32; BINS];
-        let mut right_count = [0u32; BINS];
-        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
-        for i in (1..BINS).rev() {
-            acc = acc.union(boxes[i]);
-            cnt += counts[i];
-            right_area[i] = acc.half_area();
-            right_count[i] = cnt;
-        }
-        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
-        for i in 0..BINS - 1 {
-            acc = acc.union(boxes[i]);
-            cnt += counts[i];
-            if cnt == 0 || right_count[i + 1] == 0 {
-                continue;
-            }
-            // Triangles are tested a packet at a time, so a side costs whole packets,
-            // unless every leaf will hold a single shape.
-            let packets =
-                |n: u32| if single { n as f32 / LANES as f32 } else { n.div_ceil(LANES as u32) as f32 };
-            let cost = TRAVERSAL_COST
-                + PACKET_COST
-                    * (packets(cnt) * acc.half_area() + packets(right_count[i + 1]) * right_area[i + 1])
-                    / parent_area.max(f32::MIN_POSITIVE);
-            if best.is_none_or(|b| cost < b.2) {
-                best = Some((axis, i, cost));
-            }
-        }
-    }
-    best
-}
-
-/// Moves the refs for which `left` holds to the front; returns how many there are.
-fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> usize {
-    let mut i = 0;
-    let mut j = refs.len();
-    while i < j {
-        if left(&refs[i]) {
-            i += 1;
-        } else {
-            j -= 1;
-            refs.swap(i, j);
-        }
-    }
-    i
+    (me as u32, depth)
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
+    use crate::geometry::MeshShape;
+    use crate::mesh::MeshData;
+    use std::sync::Arc;
 
-    fn random_geometry(n: usize) -> Geometry {
-        let mut s = 12345u64;
-        let mut rnd = move || {
+    /// A small PCG-like stream of numbers in [0, 1).
+    pub(in crate::geometry) fn stream(seed: u64) -> impl FnMut() -> f32 {
+        let mut s = seed;
+        move || {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        }
+    }
+
+    fn v3(rnd: &mut impl FnMut() -> f32) -> Vec3 {
+        Vec3::new(rnd(), rnd(), rnd())
+    }
+
+    /// Spheres, boxes and triangles scattered in a 10-unit cube.
+    pub(in crate::geometry) fn random_geometry(n: usize) -> Geometry {
+        let mut rnd = stream(12345);
         let mut prims = Vec::new();
         for k in 0..n {
-            let c = Vec3::new(rnd(), rnd(), rnd()) * 10.0;
+            let c = v3(&mut rnd) * 10.0;
             prims.push(match k % 3 {
                 0 => Prim::Sphere { center: c, radius: 0.2 * rnd() + 0.01 },
-                1 => Prim::Box(Aabb { min: c, max: c + Vec3::new(rnd(), rnd(), rnd()) * 0.5 + 0.01 }),
-                _ => Prim::Triangle([
-                    c,
-                    c + Vec3::new(rnd(), rnd(), rnd()),
-                    c + Vec3::new(rnd(), rnd(), rnd()),
-                ]),
+                1 => Prim::Box(Aabb { min: c, max: c + v3(&mut rnd) * 0.5 + 0.01 }),
+                _ => Prim::Triangle([c, c + v3(&mut rnd), c + v3(&mut rnd)]),
             });
         }
         Geometry::from_prims(prims)
     }
 
-    /// Both leaf layouts: single shapes (small scenes) and full packets.
+    /// A lumpy sphere of `rings` x `segments` quads about `c` as mesh data.
+    fn lumpy_sphere(c: Vec3, r: f32, rings: u32, segments: u32) -> MeshData {
+        let mut m = MeshData::default();
+        for i in 0..=rings {
+            let th = std::f32::consts::PI * i as f32 / rings as f32;
+            for j in 0..=segments {
+                let ph = 2.0 * std::f32::consts::PI * j as f32 / segments as f32;
+                let d = Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin());
+                m.positions.push(c + d * r * (1.0 + 0.1 * (7.0 * th).sin() * (5.0 * ph).cos()));
+            }
+        }
+        for i in 0..rings {
+            for j in 0..segments {
+                let a = i * (segments + 1) + j;
+                m.triangles.push([a, a + 1, a + segments + 1]);
+                m.triangles.push([a + 1, a + segments + 2, a + segments + 1]);
+            }
+        }
+        m
+    }
+
+    /// Meshes between triangles, spheres and boxes, so that primitive numbers cross
+    /// every kind of run.
+    pub(in crate::geometry) fn mixed_geometry() -> Geometry {
+        let mut rnd = stream(777);
+        let mut prims = Vec::new();
+        let mut meshes = Vec::new();
+        for k in 0..40 {
+            let c = v3(&mut rnd) * 10.0;
+            prims.push(match k % 5 {
+                0 | 3 => {
+                    let data = lumpy_sphere(c, 0.5 + rnd(), 4 + k % 7, 5 + k % 4);
+                    meshes.push(MeshShape::new(Arc::new(data), Vec3::new(0.1, 0.0, -0.2), false));
+                    Prim::Mesh(meshes.len() as u32 - 1)
+                }
+                1 => Prim::Sphere { center: c, radius: 0.3 * rnd() + 0.05 },
+                2 => Prim::Box(Aabb { min: c, max: c + v3(&mut rnd) + 0.05 }),
+                _ => Prim::Triangle([c, c + v3(&mut rnd) * 2.0, c + v3(&mut rnd) * 2.0]),
+            });
+        }
+        // An empty mesh too: it takes a shape number and no primitive number.
+        meshes.push(MeshShape::new(Arc::new(MeshData::default()), Vec3::ZERO, false));
+        prims.insert(7, Prim::Mesh(meshes.len() as u32 - 1));
+        let mut geo = Geometry::from_prims(prims);
+        geo.meshes = meshes;
+        geo
+    }
+
+    /// The nearest hit by testing every shape; ties go to the lowest shape number, and
+    /// within a mesh to the lowest triangle.
+    pub(in crate::geometry) fn brute_force(geo: &Geometry, ray: &Ray) -> Option<Hit> {
+        let pre = RayPre::new(ray);
+        let mut best: Option<Hit> = None;
+        for i in 0..geo.prims.len() as u32 {
+            let r = Ray { t_max: best.map_or(ray.t_max, |h| h.t), ..*ray };
+            if let Some(h) = geo.intersect(i, &r, &pre) {
+                best = Some(h);
+            }
+        }
+        best
+    }
+
+    /// A hit as bits, for exact comparisons.
+    pub(in crate::geometry) fn bits(h: Option<Hit>) -> Option<(u32, u32, u32, u32, u32)> {
+        h.map(|h| (h.t.to_bits(), h.prim, h.tri, h.b.x.to_bits(), h.b.y.to_bits()))
+    }
+
+    /// Rays from around the geometry's box in every direction, some of them bounded.
+    pub(in crate::geometry) fn rays(geo: &Geometry, n: usize, seed: u64) -> Vec<Ray> {
+        let bounds = (0..geo.prims.len()).fold(Aabb::EMPTY, |b, i| b.union(geo.bounds(i)));
+        let mut rnd = stream(seed);
+        (0..n)
+            .map(|k| {
+                let u = v3(&mut rnd) * 1.2 - 0.1;
+                let o = bounds.min + u * (bounds.max - bounds.min);
+                // Half of them aimed at a shape.
+                let aim = geo.bounds((rnd() * geo.prims.len() as f32) as usize % geo.prims.len());
+                let to = aim.center() + (v3(&mut rnd) - 0.5) * (aim.max - aim.min);
+                let d = if k % 2 == 0 { to - o } else { v3(&mut rnd) * 2.0 - 1.0 };
+                let d = d.normalize_or(Vec3::X);
+                let t_max = if k % 4 == 3 { rnd() * 10.0 } else { f32::INFINITY };
+                Ray { o, d, t_max }
+            })
+            .collect()
+    }
+
+    fn check_against_brute_force(geo: &Geometry, n: usize) -> usize {
+        let bvh = Bvh::build(geo);
+        let mut hits = 0;
+        for ray in rays(geo, n, 99) {
+            let brute = brute_force(geo, &ray);
+            assert_eq!(bits(bvh.intersect(&ray)), bits(brute), "{ray:?}");
+            assert_eq!(bvh.occluded(&ray), brute.is_some(), "{ray:?}");
+            hits += brute.is_some() as usize;
+        }
+        assert!(hits > n / 10, "only {hits} of {n} rays hit: the test shows little");
+        hits
+    }
+
+    /// Both leaf layouts: single shapes (small scenes) and full packets, with spheres
+    /// and boxes in records beside the triangles.
     #[test]
     fn bvh_finds_the_same_nearest_hit_as_brute_force() {
         for n in [SINGLE_SHAPE_LEAVES / 2, 3000] {
-            nearest_hits_match_brute_force(n);
+            check_against_brute_force(&random_geometry(n), 3000);
         }
     }
 
-    fn nearest_hits_match_brute_force(n: usize) {
-        let geo = random_geometry(n);
+    /// Mesh triangles come back as (shape, triangle), across runs of shapes and meshes.
+    #[test]
+    fn mesh_hits_name_their_shape_and_triangle() {
+        let geo = mixed_geometry();
+        check_against_brute_force(&geo, 4000);
         let bvh = Bvh::build(&geo);
-        let mut s = 99u64;
-        let mut rnd = move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
-        for _ in 0..2000 {
-            let o = Vec3::new(rnd(), rnd(), rnd()) * 8.0 + 5.0;
-            let d = Vec3::new(rnd(), rnd(), rnd()).normalize_or(Vec3::X);
-            let ray = Ray::new(o, d);
-            let pre = RayPre::new(&ray);
-            let mut brute: Option<Hit> = None;
-            for i in 0..geo.prims.len() as u32 {
-                let mut r = ray;
-                r.t_max = brute.map_or(f32::INFINITY, |h| h.t);
-                if let Some(h) = geo.intersect(i, &r, &pre) {
-                    brute = Some(h);
-                }
+        let (ids, _) = numbering(&geo);
+        for (shape, &(first, end)) in ids.iter().enumerate() {
+            for id in first..end {
+                let tri = id - first;
+                assert_eq!(bvh.decode(id), (shape as u32, tri));
             }
-            let fast = bvh.intersect(&ray);
-            assert_eq!(brute.map(|h| h.prim), fast.map(|h| h.prim));
-            assert_eq!(brute.is_some(), bvh.occluded(&ray));
         }
+    }
+
+    /// Leaves of every fill from one to eight triangles (one packet or two). Each
+    /// cluster's triangles share the centre of their boxes, so that it becomes one leaf
+    /// whatever the costs.
+    #[test]
+    fn leaves_of_every_fill_find_their_hits() {
+        let mut rnd = stream(4242);
+        let mut q = move || (rnd() * 64.0).floor() / 64.0;
+        let mut prims = Vec::new();
+        for cluster in 0..400 {
+            let c = Vec3::new(q(), q(), q()) * 6400.0;
+            for _ in 0..cluster % 8 + 1 {
+                let d = Vec3::new(q(), q(), q()) + 0.25;
+                let e = d * (Vec3::new(q(), q(), q()) * 2.0 - 1.0);
+                prims.push(Prim::Triangle([c + d, c - d, c + e]));
+            }
+        }
+        let geo = Geometry::from_prims(prims);
+        let bvh = Bvh::build(&geo);
+        let mut fills = [0usize; 9];
+        for n in &bvh.wide {
+            for &c in n.child.iter().filter(|&&c| c & LEAF != 0 && c != EMPTY) {
+                assert_eq!(c & GENERAL, 0, "a leaf of at most eight triangles has no record");
+                let lanes = if c & TWO != 0 { 8 } else { 4 };
+                let at = (c & BLOCK) as usize * 8;
+                let used = (0..lanes)
+                    .filter(|&l| {
+                        let f = at + ID_ROW * lanes + l;
+                        bvh.blocks[f / 8].0[f % 8].to_bits() != u32::MAX
+                    })
+                    .count();
+                fills[used] += 1;
+            }
+        }
+        assert!(fills[1..].iter().all(|&f| f >= 40), "fills {fills:?}");
+        check_against_brute_force(&geo, 4000);
+    }
+
+    /// Coincident triangles make leaves of more than two packets; a chain of triangles
+    /// halving in size, and the larger traversal stack.
+    #[test]
+    fn crowded_and_deep_trees_find_their_hits() {
+        let mut rnd = stream(5);
+        let mut q = move || (rnd() * 64.0).floor() / 64.0;
+        let mut prims = Vec::new();
+        // Triangles whose boxes share their centre: leaves of up to 16.
+        for _ in 0..60 {
+            let c = Vec3::new(1.0, 2.0, 3.0);
+            let d = Vec3::new(q(), q(), q()) + 0.25;
+            let e = d * (Vec3::new(q(), q(), q()) * 2.0 - 1.0);
+            prims.push(Prim::Triangle([c + d, c - d, c + e]));
+        }
+        // (Not smaller: triangles of a few units of the last place are hit by rays that
+        // pass by their boxes, as far as the watertight test's rounding goes.)
+        for k in 0..12 {
+            let s = 0.5f32.powi(k);
+            let c = Vec3::splat(5.0) + Vec3::new(s, s * 0.5, s * 0.25);
+            prims.push(Prim::Triangle([c, c + Vec3::X * s * 0.1, c + Vec3::Y * s * 0.1]));
+        }
+        let geo = Geometry::from_prims(prims);
+        let bvh = Bvh::build(&geo);
+        assert!(!bvh.leaves.is_empty(), "no leaf record");
+        assert!(bvh.depth >= 2, "depth {}", bvh.depth);
+        // The stack for trees of any depth, on this one.
+        let deep = Bvh { depth: sah::MAX_DEPTH as u32 + 1, ..bvh.clone() };
+        let mut hits = 0;
+        for ray in rays(&geo, 3000, 7) {
+            let brute = brute_force(&geo, &ray);
+            for b in [&bvh, &deep] {
+                assert_eq!(bits(b.intersect(&ray)), bits(brute), "{ray:?}");
+                assert_eq!(b.occluded(&ray), brute.is_some(), "{ray:?}");
+            }
+            hits += brute.is_some() as usize;
+        }
+        assert!(hits > 100, "{hits}");
+    }
+
+    /// Of hits at the same distance, the lowest shape number wins, whatever the order
+    /// of the leaves.
+    #[test]
+    fn ties_go_to_the_lowest_shape_number() {
+        let tri = [Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+        for n in [5usize, 200] {
+            let mut prims: Vec<Prim> = (0..n)
+                .map(|k| {
+                    let c = Vec3::new(k as f32 * 3.0 + 10.0, 0.0, 0.0);
+                    Prim::Sphere { center: c, radius: 1.0 }
+                })
+                .collect();
+            // The same triangle three times, and a box face in its plane.
+            for at in [n / 2, 1, n - 1] {
+                prims.insert(at, Prim::Triangle(tri));
+            }
+            prims.push(Prim::Box(Aabb { min: Vec3::new(-0.5, -0.5, -1.0), max: Vec3::new(0.5, 0.5, 0.0) }));
+            let geo = Geometry::from_prims(prims);
+            let bvh = Bvh::build(&geo);
+            let ray = Ray::new(Vec3::new(0.1, 0.0, 2.0), -Vec3::Z);
+            let hit = bvh.intersect(&ray).expect("hit");
+            assert_eq!((hit.t, hit.prim), (2.0, 1));
+            assert_eq!(bits(Some(hit)), bits(brute_force(&geo, &ray)));
+        }
+    }
+
+    /// The whole hierarchy of a 100,000-triangle mesh, nodes and packets, stays under
+    /// 64 bytes per triangle (Embree's BVH8 with four-triangle leaves takes about 64).
+    #[test]
+    fn memory_per_triangle_is_bounded() {
+        let data = lumpy_sphere(Vec3::ZERO, 1.0, 224, 224);
+        let n = data.triangles.len();
+        assert!(n > 100_000);
+        let mut geo = Geometry::from_prims(vec![Prim::Mesh(0)]);
+        geo.meshes = vec![MeshShape::new(Arc::new(data), Vec3::ZERO, false)];
+        let bvh = Bvh::build(&geo);
+        let per = bvh.memory_bytes() as f64 / n as f64;
+        assert!(per < 64.0, "{per:.1} bytes per triangle");
+        let (used, lanes) = bvh.triangle_lanes();
+        assert_eq!(used, n);
+        assert!(used as f64 > 0.8 * lanes as f64, "{used} of {lanes} lanes used");
     }
 }

@@ -1,11 +1,18 @@
 //! Rays, shapes and the bounding volume hierarchy that finds what a ray hits.
 
 pub mod bvh;
+mod collapse;
+pub mod isa;
 pub mod mesh;
+mod packet;
 pub mod ray;
+mod sah;
 pub mod shapes;
+mod simd;
+pub mod traverse;
 
 pub use bvh::Bvh;
+pub use isa::Isa;
 pub use mesh::MeshShape;
 pub use ray::{Aabb, Ray, offset_origin};
 pub use shapes::{Geometry, Hit, Prim, SurfacePoint};

@@ -78,31 +78,27 @@ pub struct SurfacePoint {
 /// Per-ray constants of the watertight triangle test (Woop, Benthin and Wald 2013).
 #[derive(Clone, Copy, Debug)]
 pub struct RayPre {
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    s: Vec3,
+    pub(crate) kx: usize,
+    pub(crate) ky: usize,
+    pub(crate) kz: usize,
+    pub(crate) s: Vec3,
     /// 1 / direction, for slab tests.
     pub inv_d: Vec3,
 }
 
 impl RayPre {
     /// Precomputes the permutation and shear of `ray`.
+    #[inline]
     pub fn new(ray: &Ray) -> RayPre {
+        // The largest component (the first of equal x and y, z of equal others), by
+        // selects rather than branches: directions are random to the branch predictor.
         let a = ray.d.abs();
-        let kz = if a.x > a.y {
-            if a.x > a.z { 0 } else { 2 }
-        } else if a.y > a.z {
-            1
-        } else {
-            2
-        };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        if ray.d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
+        let x_over_y = a.x > a.y;
+        let (m, i) = if x_over_y { (a.x, 0) } else { (a.y, 1) };
+        let kz = if m > a.z { i } else { 2 };
         let dz = ray.d[kz];
+        let (kx, ky) = ([1, 2, 0][kz], [2, 0, 1][kz]);
+        let (kx, ky) = if dz < 0.0 { (ky, kx) } else { (kx, ky) };
         RayPre { kx, ky, kz, s: Vec3::new(ray.d[kx] / dz, ray.d[ky] / dz, 1.0 / dz), inv_d: ray.d.recip() }
     }
 }
@@ -138,110 +134,79 @@ pub fn intersect_triangle(p: &[Vec3; 3], ray: &Ray, pre: &RayPre) -> Option<(f32
     Some((t, Vec2::new(v / det, w / det)))
 }
 
-/// Triangles tested side by side, one per lane of a [`TrianglePacket`].
-pub const LANES: usize = 8;
-
-/// Up to [`LANES`] triangles, their corners stored axis by axis so that one ray is
-/// tested against all of them with vector instructions. Unused lanes hold NaN corners,
-/// which no ray hits.
-#[derive(Clone, Copy, Debug)]
-#[repr(C, align(32))]
-pub struct TrianglePacket {
-    /// `p[corner][axis][lane]`.
-    pub p: [[[f32; LANES]; 3]; 3],
-    /// Shape number of each lane (`u32::MAX` for unused lanes).
-    pub prim: [u32; LANES],
-    /// Triangle of each lane within its mesh (0 for a triangle shape).
-    pub tri: [u32; LANES],
+/// One ray against the triangles of a packet, one per lane: the distance (infinity
+/// where the ray misses), the barycentric numerators of corners 1 and 2, the
+/// determinant, and the lanes hit as bits.
+pub(super) struct LaneHits<V> {
+    /// The lanes hit, as a vector mask.
+    pub hit: V,
+    pub t: V,
+    pub v: V,
+    pub w: V,
+    pub det: V,
+    pub mask: u32,
 }
 
-impl TrianglePacket {
-    /// A packet of the given triangles (at most [`LANES`]), with their shape and
-    /// triangle numbers.
-    pub fn new(triangles: &[([Vec3; 3], u32, u32)]) -> TrianglePacket {
-        debug_assert!(triangles.len() <= LANES);
-        let mut pk =
-            TrianglePacket { p: [[[f32::NAN; LANES]; 3]; 3], prim: [u32::MAX; LANES], tri: [0; LANES] };
-        for (lane, (corners, prim, tri)) in triangles.iter().enumerate() {
-            for (c, corner) in corners.iter().enumerate() {
-                for axis in 0..3 {
-                    pk.p[c][axis][lane] = corner[axis];
-                }
-            }
-            pk.prim[lane] = *prim;
-            pk.tri[lane] = *tri;
-        }
-        pk
-    }
-}
-
-/// The distance to each lane's triangle along the ray, infinity where it misses before
-/// `t_max`, and the barycentric numerators and determinant. Lane by lane this is
-/// [`intersect_triangle`], operation for operation, so both give the same bits.
+/// The watertight test of one ray against triangles side by side, their coordinates
+/// stored axis by axis in `leaf`: row `3 * corner + axis` of `V::N` values holds that
+/// coordinate of each lane's triangle. `o` is the ray's origin in `(kx, ky, kz)` order.
+/// A lane is hit when `0 < t < t_max`, or `t <= t_max` with `CLOSED` (for the
+/// closest-hit search, which breaks ties between equal distances by primitive number).
+///
+/// Everything here is inlined without closures: a closure is a function of its own,
+/// compiled without the target features of the kernel it was inlined into.
 #[inline(always)]
-fn packet_distances(pk: &TrianglePacket, ray: &Ray, pre: &RayPre, t_max: f32) -> [[f32; LANES]; 4] {
-    let (kx, ky, kz, s) = (pre.kx, pre.ky, pre.kz, pre.s);
-    let (ox, oy, oz) = (ray.o[kx], ray.o[ky], ray.o[kz]);
-    let corner = |c: usize| {
-        let (px, py, pz) = (&pk.p[c][kx], &pk.p[c][ky], &pk.p[c][kz]);
-        let mut x = [0.0f32; LANES];
-        let mut y = [0.0f32; LANES];
-        let mut z = [0.0f32; LANES];
-        for i in 0..LANES {
-            let (ax, ay, az) = (px[i] - ox, py[i] - oy, pz[i] - oz);
-            x[i] = ax - s.x * az;
-            y[i] = ay - s.y * az;
-            z[i] = az;
-        }
-        (x, y, z)
-    };
-    let (ax, ay, az) = corner(0);
-    let (bx, by, bz) = corner(1);
-    let (cx, cy, cz) = corner(2);
-    let mut t = [f32::INFINITY; LANES];
-    let mut v = [0.0f32; LANES];
-    let mut w = [0.0f32; LANES];
-    let mut det = [0.0f32; LANES];
-    for i in 0..LANES {
-        let ui = cx[i] * by[i] - cy[i] * bx[i];
-        let vi = ax[i] * cy[i] - ay[i] * cx[i];
-        let wi = bx[i] * ay[i] - by[i] * ax[i];
-        let outside = (ui < 0.0 || vi < 0.0 || wi < 0.0) && (ui > 0.0 || vi > 0.0 || wi > 0.0);
-        let d = ui + vi + wi;
-        let ti = s.z * (ui * az[i] + vi * bz[i] + wi * cz[i]) / d;
-        // NaN lanes (unused, or a zero determinant's 0/0) fail the range test.
-        let hit = !outside && d != 0.0 && ti > 0.0 && ti < t_max;
-        t[i] = if hit { ti } else { f32::INFINITY };
-        v[i] = vi;
-        w[i] = wi;
-        det[i] = d;
-    }
-    [t, v, w, det]
-}
-
-/// The nearest of a packet's triangles hit before `t_max`: (lane, distance,
-/// barycentrics of corners 1 and 2). Ties go to the lowest lane.
-#[inline(always)]
-pub fn intersect_packet(
-    pk: &TrianglePacket,
-    ray: &Ray,
+pub(super) fn triangle_lanes<V: super::simd::Lanes, const CLOSED: bool>(
+    k: V::Token,
+    leaf: &[f32],
     pre: &RayPre,
+    o: [f32; 3],
     t_max: f32,
-) -> Option<(usize, f32, Vec2)> {
-    let [t, v, w, det] = packet_distances(pk, ray, pre, t_max);
-    // A vector minimum, then its first lane: no branch per lane.
-    let best_t = t.iter().fold(f32::INFINITY, |a, &b| a.min(b));
-    if best_t == f32::INFINITY {
-        return None;
+) -> LaneHits<V> {
+    let axes = [pre.kx, pre.ky, pre.kz];
+    let mut p = [[V::splat(k, 0.0); 3]; 3];
+    for (c, corner) in p.iter_mut().enumerate() {
+        for (i, x) in corner.iter_mut().enumerate() {
+            *x = V::load(k, &leaf[V::N * (3 * c + axes[i])..]);
+        }
     }
-    let i = t.iter().position(|&x| x == best_t)?;
-    Some((i, best_t, Vec2::new(v[i] / det[i], w[i] / det[i])))
+    let o = [V::splat(k, o[0]), V::splat(k, o[1]), V::splat(k, o[2])];
+    let s = [V::splat(k, pre.s.x), V::splat(k, pre.s.y), V::splat(k, pre.s.z)];
+    watertight::<V, CLOSED>(k, &p, &o, &s, V::splat(k, t_max))
 }
 
-/// Whether the ray hits any of a packet's triangles before `t_max`.
+/// The watertight test lane by lane: triangle corners `p[corner][i]`, ray origins `o`
+/// and shears `s` in the ray's axis order (`kx`, `ky`, `kz`), limits `t_max`. Lanes may
+/// be triangles (one ray, its values in every lane) or rays (one triangle). Lane by
+/// lane this is [`intersect_triangle`], operation for operation, so both give the same
+/// bits whatever the vector width. (The zero determinant that it refuses gives an
+/// infinite or NaN distance here, which no test accepts as a hit nearer than another.)
+/// NaN corners, which fill unused lanes, are never hit.
 #[inline(always)]
-pub fn packet_occluded(pk: &TrianglePacket, ray: &Ray, pre: &RayPre, t_max: f32) -> bool {
-    packet_distances(pk, ray, pre, t_max)[0].iter().fold(false, |hit, &t| hit | (t < f32::INFINITY))
+pub(super) fn watertight<V: super::simd::Lanes, const CLOSED: bool>(
+    k: V::Token,
+    p: &[[V; 3]; 3],
+    o: &[V; 3],
+    s: &[V; 3],
+    t_max: V,
+) -> LaneHits<V> {
+    let mut q = [[V::splat(k, 0.0); 3]; 3];
+    for c in 0..3 {
+        let (x, y, z) = (p[c][0].sub(o[0]), p[c][1].sub(o[1]), p[c][2].sub(o[2]));
+        q[c] = [x.sub(s[0].mul(z)), y.sub(s[1].mul(z)), z];
+    }
+    let [[ax, ay, az], [bx, by, bz], [cx, cy, cz]] = q;
+    let u = cx.mul(by).sub(cy.mul(bx));
+    let v = ax.mul(cy).sub(ay.mul(cx));
+    let w = bx.mul(ay).sub(by.mul(ax));
+    // Signs both ways: outside. (A NaN among them makes the distance NaN.)
+    let zero = V::splat(k, 0.0);
+    let outside = u.min(v).min(w).lt(zero).and(u.max(v).max(w).gt(zero));
+    let det = u.add(v).add(w);
+    let t = s[2].mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz))).div(det);
+    let within = if CLOSED { t.le(t_max) } else { t.lt(t_max) };
+    let hit = outside.andnot(t.gt(zero).and(within));
+    LaneHits { hit, t: hit.select(t, V::splat(k, f32::INFINITY)), v, w, det, mask: hit.bits() }
 }
 
 /// Ray-sphere test, robust for far rays (Haines et al., Ray Tracing Gems ch. 7).
@@ -700,48 +665,5 @@ mod tests {
         assert!((intersect_sphere(Vec3::ZERO, 1.0, &r).unwrap() - 4.0).abs() < 1e-5);
         let r = Ray::new(Vec3::ZERO, Vec3::Z);
         assert!((intersect_sphere(Vec3::ZERO, 1.0, &r).unwrap() - 1.0).abs() < 1e-5);
-    }
-}
-
-#[cfg(test)]
-mod packet_tests {
-    use super::*;
-
-    /// Lane by lane, the packet test gives the scalar test's distance and barycentrics,
-    /// bit for bit, and the nearest lane wins.
-    #[test]
-    fn packets_match_the_scalar_triangle_test() {
-        let mut rng = crate::sampler::Rng::new(1, 2, 3);
-        let mut p3 = || Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
-        let mut hits = 0;
-        for _ in 0..2000 {
-            let tris: Vec<([Vec3; 3], u32, u32)> =
-                (0..LANES as u32 - 2).map(|k| ([p3(), p3(), p3()], k + 10, k)).collect();
-            let pk = TrianglePacket::new(&tris);
-            let o = p3() * 2.0;
-            let d = (p3() - o).normalize_or(Vec3::X);
-            let ray = Ray::new(o, d);
-            let pre = RayPre::new(&ray);
-            let mut best: Option<(usize, f32, Vec2)> = None;
-            for (lane, (t, _, _)) in tris.iter().enumerate() {
-                let r = Ray { t_max: best.map_or(f32::INFINITY, |b| b.1), ..ray };
-                if let Some((t, b)) = intersect_triangle(t, &r, &pre) {
-                    best = Some((lane, t, b));
-                }
-            }
-            let got = intersect_packet(&pk, &ray, &pre, f32::INFINITY);
-            assert_eq!(
-                got.map(|g| (g.0, g.1.to_bits(), g.2.x.to_bits(), g.2.y.to_bits())),
-                best.map(|b| (b.0, b.1.to_bits(), b.2.x.to_bits(), b.2.y.to_bits()))
-            );
-            assert_eq!(packet_occluded(&pk, &ray, &pre, f32::INFINITY), best.is_some());
-            if let Some((lane, t, _)) = best {
-                assert_eq!(pk.prim[lane], lane as u32 + 10);
-                // A limit at the hit excludes it.
-                assert!(intersect_packet(&pk, &ray, &pre, t).is_none_or(|g| g.1 < t));
-                hits += 1;
-            }
-        }
-        assert!(hits > 200, "only {hits} rays hit: the test shows little");
     }
 }
