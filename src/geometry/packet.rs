@@ -117,45 +117,36 @@ impl<W: Lanes> Packet<W> {
     }
 }
 
-/// Each ray's nearest hit so far.
+/// Each ray's nearest hit so far (primitive numbers as the bits of `id`'s lanes).
 struct Best<W> {
     t: W,
-    id: [u32; 8],
+    id: W,
     v: W,
     w: W,
     det: W,
-    found: u32,
+    found: W,
 }
 
 impl<W: Lanes> Best<W> {
     /// Takes, for the rays `h` hits, its hits of primitive `id` that are nearer than
-    /// their best, or as near with a lower number.
+    /// their best, or as near with a lower number. Without ties (the common case) this
+    /// is branch-free: whether a triangle is hit is random to the branch predictor.
     #[inline(always)]
     fn offer(&mut self, k: W::Token, h: &LaneHits<W>, id: u32) {
-        let nearer = h.hit.and(h.t.lt(self.t)).bits();
-        let mut take = nearer;
-        let mut tied = h.mask & !nearer;
-        while tied != 0 {
-            let r = tied.trailing_zeros() as usize;
-            tied &= tied - 1;
-            if id < self.id[r] {
-                take |= 1 << r;
-            }
+        let mut take = h.hit.and(h.t.lt(self.t));
+        let tied = h.mask & !take.bits();
+        if tied != 0 {
+            let best = self.id.to_array();
+            let m =
+                (0..8).filter(|&r| tied >> r & 1 != 0 && id < best[r].to_bits()).fold(0, |m, r| m | 1 << r);
+            take = take.or(mask_of(k, m));
         }
-        if take == 0 {
-            return;
-        }
-        let m = W::load(k, &lanes(|r| if take >> r & 1 != 0 { f32::from_bits(u32::MAX) } else { 0.0 }));
-        self.t = m.select(h.t, self.t);
-        self.v = m.select(h.v, self.v);
-        self.w = m.select(h.w, self.w);
-        self.det = m.select(h.det, self.det);
-        for (r, best) in self.id.iter_mut().enumerate() {
-            if take >> r & 1 != 0 {
-                *best = id;
-            }
-        }
-        self.found |= take;
+        self.t = take.select(h.t, self.t);
+        self.id = take.select(W::splat(k, f32::from_bits(id)), self.id);
+        self.v = take.select(h.v, self.v);
+        self.w = take.select(h.w, self.w);
+        self.det = take.select(h.det, self.det);
+        self.found = self.found.or(take);
     }
 }
 
@@ -169,21 +160,23 @@ fn mask_of<W: Lanes>(k: W::Token, m: u32) -> W {
 #[inline(always)]
 fn packet<W: Lanes>(k: W::Token, bvh: &Bvh, at: usize, n: usize, p: &Packet<W>, best: &mut Best<W>) {
     let leaf = &bvh.floats()[8 * at..8 * at + 10 * n];
+    // The nine rows the test reads, in its axis order, and the primitive numbers.
+    let row = |c: usize, i: usize| &leaf[n * (3 * c + p.axes[i])..][..n];
+    let rows =
+        [row(0, 0), row(0, 1), row(0, 2), row(1, 0), row(1, 1), row(1, 2), row(2, 0), row(2, 1), row(2, 2)];
+    let ids = &leaf[ID_ROW * n..][..n];
     for lane in 0..n {
-        let id = leaf[ID_ROW * n + lane].to_bits();
+        let id = ids[lane].to_bits();
         if id == u32::MAX {
             continue;
         }
-        let mut c = [[p.zero; 3]; 3];
-        for (corner, xyz) in c.iter_mut().enumerate() {
-            for (i, x) in xyz.iter_mut().enumerate() {
-                *x = W::splat(k, leaf[n * (3 * corner + p.axes[i]) + lane]);
-            }
+        // (A loop, not a closure: see `shapes::triangle_lanes`.)
+        let mut corners = [[p.zero; 3]; 3];
+        for (j, row) in rows.iter().enumerate() {
+            corners[j / 3][j % 3] = W::splat(k, row[lane]);
         }
-        let h = watertight::<W, true>(k, &c, &p.o, &p.s, best.t);
-        if h.mask != 0 {
-            best.offer(k, &h, id);
-        }
+        let h = watertight::<W, true>(k, &corners, &p.o, &p.s, best.t);
+        best.offer(k, &h, id);
     }
 }
 
@@ -243,7 +236,7 @@ fn closest8_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, rays: &[Ray; 8]) ->
     };
     let zero = p.zero;
     let t0 = K::W::load(wk, &lanes(|r| rays[r].t_max));
-    let mut best = Best { t: t0, id: [0; 8], v: zero, w: zero, det: K::W::splat(wk, 1.0), found: 0 };
+    let mut best = Best { t: t0, id: zero, v: zero, w: zero, det: K::W::splat(wk, 1.0), found: zero };
     let mut t_all = best.t.hmax();
     let mut stack = Stack::<(u32, f32), N>::new();
     let mut cur = 0u32;
@@ -263,9 +256,10 @@ fn closest8_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, rays: &[Ray; 8]) ->
             let Some((c, t)) = stack.pop() else {
                 let (t, bv, bw) =
                     (best.t.to_array(), best.v.div(best.det).to_array(), best.w.div(best.det).to_array());
+                let (found, ids) = (best.found.bits(), best.id.to_array());
                 for (r, o) in out.iter_mut().enumerate() {
-                    if best.found >> r & 1 != 0 {
-                        let (prim, tri) = bvh.decode(best.id[r]);
+                    if found >> r & 1 != 0 {
+                        let (prim, tri) = bvh.decode(ids[r].to_bits());
                         *o = Some(Hit { t: t[r], prim, tri, b: Vec2::new(bv[r], bw[r]) });
                     }
                 }

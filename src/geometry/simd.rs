@@ -36,6 +36,7 @@ pub(super) trait Lanes: Copy {
     fn gt(self, o: Self) -> Self;
     fn eq(self, o: Self) -> Self;
     fn and(self, o: Self) -> Self;
+    fn or(self, o: Self) -> Self;
     /// `!self & o`.
     fn andnot(self, o: Self) -> Self;
     /// Per lane, `a` where the mask `self` is set, else `b`.
@@ -134,6 +135,10 @@ impl<const N: usize> Lanes for Arr<N> {
     #[inline(always)]
     fn and(self, o: Self) -> Self {
         self.bitwise(o, |a, b| a & b)
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        self.bitwise(o, |a, b| a | b)
     }
     #[inline(always)]
     fn andnot(self, o: Self) -> Self {
@@ -267,6 +272,10 @@ mod x86 {
             Sse4(unsafe { _mm_and_ps(self.0, o.0) })
         }
         #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            Sse4(unsafe { _mm_or_ps(self.0, o.0) })
+        }
+        #[inline(always)]
         fn andnot(self, o: Self) -> Self {
             Sse4(unsafe { _mm_andnot_ps(self.0, o.0) })
         }
@@ -367,6 +376,10 @@ mod x86 {
         #[inline(always)]
         fn and(self, o: Self) -> Self {
             self.both(o, Sse4::and)
+        }
+        #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            self.both(o, Sse4::or)
         }
         #[inline(always)]
         fn andnot(self, o: Self) -> Self {
@@ -504,6 +517,10 @@ mod x86 {
         #[inline(always)]
         fn and(self, o: Self) -> Self {
             Avx8(unsafe { _mm256_and_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            Avx8(unsafe { _mm256_or_ps(self.0, o.0) })
         }
         #[inline(always)]
         fn andnot(self, o: Self) -> Self {
