@@ -1,8 +1,8 @@
 //! A bounding volume hierarchy built with the binned surface area heuristic.
 //!
 //! The binary tree (`sah.rs`) is collapsed into eight-wide nodes ([`WIDTH`]) whose
-//! children's boxes are tested side by side. A leaf of at most eight triangles is one or
-//! two packets of four, its coordinates stored axis by axis in 32-byte blocks right
+//! children's boxes are tested side by side. A leaf of at most sixteen triangles is one
+//! to four packets of four, its coordinates stored axis by axis in 32-byte blocks right
 //! after one another, with one 32-bit primitive number per lane: a node's child word
 //! says where the leaf starts and how many packets it has, so that no leaf record is
 //! read on the way. Primitive numbers count triangles in shape order (every shape one
@@ -49,18 +49,26 @@ pub(super) struct WideNode {
 /// Child word of a leaf (without it: an interior node, by index into `wide`).
 pub(super) const LEAF: u32 = 1 << 31;
 /// With [`LEAF`]: a leaf that needs its [`Leaf`] record, by index into `leaves`. Without
-/// it, a leaf of one or two packets of triangles, by index of its first block.
+/// it, a leaf of one to four packets of triangles: its number of packets less one in
+/// the bits from [`PACKETS`] on, the index of its first block below.
 pub(super) const GENERAL: u32 = 1 << 30;
-/// With [`LEAF`] and not [`GENERAL`]: the leaf has two packets (eight lanes).
-pub(super) const TWO: u32 = 1 << 29;
+/// The position of a triangle leaf's packet count in its child word.
+pub(super) const PACKETS: u32 = 28;
 /// The index bits of a triangle leaf's child word.
-pub(super) const BLOCK: u32 = TWO - 1;
+pub(super) const BLOCK: u32 = (1 << PACKETS) - 1;
+
+/// The first block and the number of packets of triangle leaf `word`.
+#[inline(always)]
+pub(super) fn triangle_leaf(word: u32) -> (usize, usize) {
+    ((word & BLOCK) as usize, (word >> PACKETS & 3) as usize + 1)
+}
 /// The child word of an empty slot.
 const EMPTY: u32 = u32::MAX;
 
 /// Leaf storage: a leaf of `k` packets (`L = 4 k` lanes) is `5 k` blocks, ten rows of
 /// `L` values: the triangles' coordinates (row `3 * corner + axis`), then their
-/// primitive numbers (as `f32` bits). Unused lanes have NaN corners.
+/// primitive numbers (as `f32` bits). Unused lanes have NaN corners and the number
+/// `u32::MAX`.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 pub(super) struct Block(pub(super) [f32; 8]);
@@ -177,9 +185,9 @@ impl Bvh {
             }
             bvh.triangles += tris.len();
             if bvh.others.len() == first_other && tris.len() <= MAX_LEAF {
-                let lanes = tris.len().div_ceil(PACKET) * PACKET;
-                push_packet(&mut bvh.blocks, &tris, lanes);
-                return LEAF | if lanes > PACKET { TWO } else { 0 } | first_block as u32;
+                let packets = tris.len().div_ceil(PACKET);
+                push_packet(&mut bvh.blocks, &tris, packets * PACKET);
+                return LEAF | ((packets as u32 - 1) << PACKETS) | first_block as u32;
             }
             for chunk in tris.chunks(PACKET) {
                 push_packet(&mut bvh.blocks, chunk, PACKET);
@@ -331,7 +339,8 @@ fn numbering(geo: &Geometry) -> (Vec<(u32, u32)>, Vec<Run>) {
     (ids, runs)
 }
 
-/// Appends a packet of `lanes` lanes (4 or 8) holding `tris` (corners, primitive number).
+/// Appends a leaf of `lanes` lanes (a multiple of 4) holding `tris` (corners, primitive
+/// number).
 fn push_packet(blocks: &mut Vec<Block>, tris: &[([Vec3; 3], u32)], lanes: usize) {
     let at = blocks.len() * 8;
     blocks.resize(blocks.len() + ROWS * lanes / 8, Block([0.0; 8]));
@@ -553,7 +562,7 @@ pub(super) mod tests {
         }
     }
 
-    /// Leaves of every fill from one to eight triangles (one packet or two). Each
+    /// Leaves of every fill from one to sixteen triangles (one to four packets). Each
     /// cluster's triangles share the centre of their boxes, so that it becomes one leaf
     /// whatever the costs.
     #[test]
@@ -561,9 +570,9 @@ pub(super) mod tests {
         let mut rnd = stream(4242);
         let mut q = move || (rnd() * 64.0).floor() / 64.0;
         let mut prims = Vec::new();
-        for cluster in 0..400 {
+        for cluster in 0..480 {
             let c = Vec3::new(q(), q(), q()) * 6400.0;
-            for _ in 0..cluster % 8 + 1 {
+            for _ in 0..cluster % 16 + 1 {
                 let d = Vec3::new(q(), q(), q()) + 0.25;
                 let e = d * (Vec3::new(q(), q(), q()) * 2.0 - 1.0);
                 prims.push(Prim::Triangle([c + d, c - d, c + e]));
@@ -571,12 +580,12 @@ pub(super) mod tests {
         }
         let geo = Geometry::from_prims(prims);
         let bvh = Bvh::build(&geo);
-        let mut fills = [0usize; 9];
+        let mut fills = [0usize; 17];
         for n in &bvh.wide {
             for &c in n.child.iter().filter(|&&c| c & LEAF != 0 && c != EMPTY) {
-                assert_eq!(c & GENERAL, 0, "a leaf of at most eight triangles has no record");
-                let lanes = if c & TWO != 0 { 8 } else { 4 };
-                let at = (c & BLOCK) as usize * 8;
+                assert_eq!(c & GENERAL, 0, "a leaf of at most sixteen triangles has no record");
+                let (block, packets) = triangle_leaf(c);
+                let (lanes, at) = (4 * packets, 8 * block);
                 let used = (0..lanes)
                     .filter(|&l| {
                         let f = at + ID_ROW * lanes + l;
@@ -586,7 +595,7 @@ pub(super) mod tests {
                 fills[used] += 1;
             }
         }
-        assert!(fills[1..].iter().all(|&f| f >= 40), "fills {fills:?}");
+        assert!(fills[1..].iter().all(|&f| f >= 20), "fills {fills:?}");
         check_against_brute_force(&geo, 4000);
     }
 

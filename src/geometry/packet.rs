@@ -14,7 +14,7 @@
 //! primitive number, as in the single-ray walk; the triangle test is the same function,
 //! with rays in the lanes instead of triangles.
 
-use super::bvh::{BLOCK, Bvh, GENERAL, ID_ROW, LEAF, TWO, WideNode, intersect_other};
+use super::bvh::{Bvh, GENERAL, ID_ROW, LEAF, WideNode, intersect_other, triangle_leaf};
 use super::ray::Ray;
 use super::shapes::{Hit, LaneHits, RayPre, watertight};
 use super::simd::{Kernel, Lanes};
@@ -192,8 +192,8 @@ fn leaf<W: Lanes>(
     best: &mut Best<W>,
 ) {
     if word & GENERAL == 0 {
-        let n = if word & TWO != 0 { 8 } else { 4 };
-        packet(k, bvh, (word & BLOCK) as usize, n, p, best);
+        let (at, packets) = triangle_leaf(word);
+        packet(k, bvh, at, 4 * packets, p, best);
         return;
     }
     let rec = bvh.leaves[(word & !(LEAF | GENERAL)) as usize];

@@ -148,8 +148,10 @@ pub(super) struct LaneHits<V> {
 }
 
 /// The watertight test of one ray against triangles side by side, their coordinates
-/// stored axis by axis in `leaf`: row `3 * corner + axis` of `V::N` values holds that
-/// coordinate of each lane's triangle. `o` is the ray's origin in `(kx, ky, kz)` order.
+/// stored axis by axis in `leaf`: row `3 * corner + axis`, of `stride` values from
+/// `stride * (3 * corner + axis)` on, holds that coordinate of each lane's triangle,
+/// and the `V::N` lanes tested start at `lane`. `o` is the ray's origin in
+/// `(kx, ky, kz)` order.
 /// A lane is hit when `0 < t < t_max`, or `t <= t_max` with `CLOSED` (for the
 /// closest-hit search, which breaks ties between equal distances by primitive number).
 ///
@@ -159,6 +161,8 @@ pub(super) struct LaneHits<V> {
 pub(super) fn triangle_lanes<V: super::simd::Lanes, const CLOSED: bool>(
     k: V::Token,
     leaf: &[f32],
+    stride: usize,
+    lane: usize,
     pre: &RayPre,
     o: [f32; 3],
     t_max: f32,
@@ -167,7 +171,7 @@ pub(super) fn triangle_lanes<V: super::simd::Lanes, const CLOSED: bool>(
     let mut p = [[V::splat(k, 0.0); 3]; 3];
     for (c, corner) in p.iter_mut().enumerate() {
         for (i, x) in corner.iter_mut().enumerate() {
-            *x = V::load(k, &leaf[V::N * (3 * c + axes[i])..]);
+            *x = V::load(k, &leaf[stride * (3 * c + axes[i]) + lane..]);
         }
     }
     let o = [V::splat(k, o[0]), V::splat(k, o[1]), V::splat(k, o[2])];

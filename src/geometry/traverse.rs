@@ -6,7 +6,7 @@
 //! points at the end compile all of it with their instructions: eight lanes for the
 //! nodes and two-packet leaves, four for one-packet leaves.
 
-use super::bvh::{BLOCK, Bvh, GENERAL, ID_ROW, LEAF, TWO, WIDTH, WideNode, intersect_other};
+use super::bvh::{Bvh, GENERAL, ID_ROW, LEAF, WIDTH, WideNode, intersect_other, triangle_leaf};
 use super::ray::Ray;
 use super::sah::MAX_DEPTH;
 use super::shapes::{Hit, RayPre, triangle_lanes};
@@ -169,7 +169,7 @@ impl<const N: usize> Stack<(u32, f32), N> {
 }
 
 /// Asks for the memory of child `c` ahead of its visit: a node's four cache lines, or
-/// the first three of a leaf.
+/// the first four of a leaf.
 #[inline(always)]
 fn prefetch(bvh: &Bvh, c: u32) {
     #[cfg(target_arch = "x86_64")]
@@ -178,7 +178,7 @@ fn prefetch(bvh: &Bvh, c: u32) {
         let p = if c & LEAF == 0 {
             bvh.wide.as_ptr().wrapping_add(c as usize) as *const i8
         } else {
-            bvh.floats().as_ptr().wrapping_add(8 * (c & BLOCK) as usize) as *const i8
+            bvh.floats().as_ptr().wrapping_add(8 * triangle_leaf(c).0) as *const i8
         };
         // SAFETY: prefetches of any address are harmless (SSE is part of every x86-64);
         // a general leaf's index read as a block's only wastes them.
@@ -186,9 +186,7 @@ fn prefetch(bvh: &Bvh, c: u32) {
             _mm_prefetch::<_MM_HINT_T0>(p);
             _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
             _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(128));
-            if c & LEAF == 0 {
-                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(192));
-            }
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(192));
         }
     }
 }
@@ -259,36 +257,39 @@ impl Best {
     }
 }
 
-/// The values of the packet of `V::N` lanes at block `at`, from `off` on.
-#[inline(always)]
-fn row(bvh: &Bvh, at: usize, off: usize) -> &[f32] {
-    &bvh.floats()[8 * at + off..]
-}
-
-/// The watertight test of the ray against the packet at block `at`, in lanes of `V`.
+/// The watertight test of the ray against lanes `lane..lane + V::N` of the leaf of
+/// `stride` lanes at block `at`.
 #[inline(always)]
 fn packet_test<V: Lanes, const CLOSED: bool>(
     k: V::Token,
     bvh: &Bvh,
-    at: usize,
+    (at, stride, lane): (usize, usize, usize),
     r: &TravRay,
     t_max: f32,
 ) -> super::shapes::LaneHits<V> {
-    let leaf = &bvh.floats()[8 * at..8 * at + 10 * V::N];
-    triangle_lanes::<V, CLOSED>(k, leaf, &r.pre, r.o, t_max)
+    let leaf = &bvh.floats()[8 * at..8 * at + 10 * stride];
+    triangle_lanes::<V, CLOSED>(k, leaf, stride, lane, &r.pre, r.o, t_max)
 }
 
-/// Offers the hits of the packet at block `at`, in lanes of `V`, to `best`.
+/// Offers the hits of lanes `lane..lane + V::N` of the leaf of `stride` lanes at block
+/// `at` to `best`.
 #[inline(always)]
-fn packet_closest<V: Lanes>(k: V::Token, bvh: &Bvh, at: usize, r: &TravRay, best: &mut Best) {
-    let h = packet_test::<V, true>(k, bvh, at, r, best.t);
+fn packet_closest<V: Lanes>(
+    k: V::Token,
+    bvh: &Bvh,
+    leaf: (usize, usize, usize),
+    r: &TravRay,
+    best: &mut Best,
+) {
+    let h = packet_test::<V, true>(k, bvh, leaf, r, best.t);
     if h.mask == 0 {
         return;
     }
     // The nearest lane; of equal ones, the lowest primitive number.
     let m = h.t.hmin();
     let eq = h.t.eq(V::splat(k, m)).bits() & h.mask;
-    let ids = row(bvh, at, ID_ROW * V::N);
+    let (at, stride, first) = leaf;
+    let ids = &bvh.floats()[8 * at + ID_ROW * stride + first..][..V::N];
     let mut lane = eq.trailing_zeros() as usize;
     let mut id = ids[lane].to_bits();
     let mut rest = eq & (eq - 1);
@@ -303,21 +304,26 @@ fn packet_closest<V: Lanes>(k: V::Token, bvh: &Bvh, at: usize, r: &TravRay, best
     best.offer(m, id, v[lane], w[lane], det[lane]);
 }
 
-/// Offers the hits of leaf `word` to `best`.
+/// Offers the hits of leaf `word` to `best`: a leaf of `k` packets in eight lanes at a
+/// time, and four for an odd last packet.
 #[inline(always)]
 fn leaf_closest<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay, best: &mut Best) {
     if word & GENERAL == 0 {
-        let at = (word & BLOCK) as usize;
-        if word & TWO != 0 {
-            packet_closest::<K::W>(k.w(), bvh, at, r, best);
-        } else {
-            packet_closest::<K::Q>(k.q(), bvh, at, r, best);
+        let (at, packets) = triangle_leaf(word);
+        let stride = 4 * packets;
+        let mut lane = 0;
+        while lane + 8 <= stride {
+            packet_closest::<K::W>(k.w(), bvh, (at, stride, lane), r, best);
+            lane += 8;
+        }
+        if lane < stride {
+            packet_closest::<K::Q>(k.q(), bvh, (at, stride, lane), r, best);
         }
         return;
     }
     let leaf = bvh.leaves[(word & !(LEAF | GENERAL)) as usize];
     for p in 0..leaf.packet_count as usize {
-        packet_closest::<K::Q>(k.q(), bvh, leaf.packets as usize + 5 * p, r, best);
+        packet_closest::<K::Q>(k.q(), bvh, (leaf.packets as usize + 5 * p, 4, 0), r, best);
     }
     for i in leaf.others as usize..(leaf.others + leaf.other_count) as usize {
         // Hits as far as the best one count too, for the tie to go to the lower number.
@@ -333,16 +339,21 @@ fn leaf_closest<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay, best: &mut B
 fn leaf_any<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay) -> bool {
     let t_max = r.ray.t_max;
     if word & GENERAL == 0 {
-        let at = (word & BLOCK) as usize;
-        return if word & TWO != 0 {
-            packet_test::<K::W, false>(k.w(), bvh, at, r, t_max).mask != 0
-        } else {
-            packet_test::<K::Q, false>(k.q(), bvh, at, r, t_max).mask != 0
-        };
+        let (at, packets) = triangle_leaf(word);
+        let stride = 4 * packets;
+        let mut lane = 0;
+        while lane + 8 <= stride {
+            if packet_test::<K::W, false>(k.w(), bvh, (at, stride, lane), r, t_max).mask != 0 {
+                return true;
+            }
+            lane += 8;
+        }
+        return lane < stride
+            && packet_test::<K::Q, false>(k.q(), bvh, (at, stride, lane), r, t_max).mask != 0;
     }
     let leaf = bvh.leaves[(word & !(LEAF | GENERAL)) as usize];
     for p in 0..leaf.packet_count as usize {
-        if packet_test::<K::Q, false>(k.q(), bvh, leaf.packets as usize + 5 * p, r, t_max).mask != 0 {
+        if packet_test::<K::Q, false>(k.q(), bvh, (leaf.packets as usize + 5 * p, 4, 0), r, t_max).mask != 0 {
             return true;
         }
     }
@@ -600,21 +611,21 @@ mod tests {
                     assert_eq!(got, want.get(lane).copied().flatten(), "lane {lane} of {n}");
                 }
             };
-            let h = triangle_lanes::<Arr<8>, false>(Plain, &flat8, &pre, r.o, t_max);
+            let h = triangle_lanes::<Arr<8>, false>(Plain, &flat8, 8, 0, &pre, r.o, t_max);
             check(h.t.to_array(), h.mask, 8);
-            let h = triangle_lanes::<Arr<4>, false>(Plain, &flat4, &pre, r.o, t_max);
+            let h = triangle_lanes::<Arr<4>, false>(Plain, &flat4, 4, 0, &pre, r.o, t_max);
             check(h.t.to_array(), h.mask, 4);
             #[cfg(target_arch = "x86_64")]
             {
                 use super::super::simd::{Avx, Avx8, Sse, Sse4, Sse8};
-                let h = triangle_lanes::<Sse4, false>(Sse, &flat4, &pre, r.o, t_max);
+                let h = triangle_lanes::<Sse4, false>(Sse, &flat4, 4, 0, &pre, r.o, t_max);
                 check(h.t.to_array(), h.mask, 4);
-                let h = triangle_lanes::<Sse8, false>(Sse, &flat8, &pre, r.o, t_max);
+                let h = triangle_lanes::<Sse8, false>(Sse, &flat8, 8, 0, &pre, r.o, t_max);
                 check(h.t.to_array(), h.mask, 8);
                 if Isa::Avx2.is_available() {
                     // SAFETY: checked just above.
                     let k = unsafe { Avx::new() };
-                    let h = triangle_lanes::<Avx8, false>(k, &flat8, &pre, r.o, t_max);
+                    let h = triangle_lanes::<Avx8, false>(k, &flat8, 8, 0, &pre, r.o, t_max);
                     check(h.t.to_array(), h.mask, 8);
                 }
             }
