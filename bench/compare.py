@@ -1,6 +1,8 @@
 """End-to-end efficiency of our renderer against Mitsuba 3, on scenes with a depth-8 reference.
 
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
+           (scenes: cornell, cornell-mesh, cornell-mesh1m (made by mkmesh.py 1000000 the
+           first time, into bench/.cache), cornell-spheres)
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
            [--mitsuba-only] [--mitsuba-scalar] [--json OUT] [--keep DIR]
 
@@ -18,7 +20,11 @@ import rayfile  # noqa: E402  (shared/tools' parser, the one ray2mi.py uses)
 
 MAX_DEPTH = 8  # the references are shared/refs/*-d8.pfm
 DEFAULT_INTEGRATORS = {'cornell': ['regular'],
+                       'cornell-mesh': ['regular'],
+                       'cornell-mesh1m': ['regular'],
                        'cornell-spheres': ['regular', 'bidirectional', 'backandreg']}
+# Scenes made by a tool rather than stored: name -> (tool, its arguments).
+GENERATED = {'cornell-mesh1m': ('mkmesh.py', ['1000000'])}
 
 
 class Failed(Exception):
@@ -26,7 +32,18 @@ class Failed(Exception):
 
 
 def scene_path(name):
-    return os.path.join(SHARED, 'scenes', name + '.ray')
+    """The scene file; generated scenes are written once into bench/.cache."""
+    if name not in GENERATED:
+        return os.path.join(SHARED, 'scenes', name + '.ray')
+    tool, tool_args = GENERATED[name]
+    cache = os.path.join(ROOT, 'bench', '.cache')
+    path = os.path.join(cache, name + '.ray')
+    if not os.path.exists(path):
+        os.makedirs(cache, exist_ok=True)
+        tmp = path + '.tmp'
+        run([sys.executable, os.path.join(SHARED, 'tools', tool)] + tool_args + [tmp])
+        os.replace(tmp, path)
+    return path
 
 
 def ref_path(name):
