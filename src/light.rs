@@ -115,6 +115,12 @@ impl Lights {
         }
     }
 
+    /// A light chosen by power with `u`, and the probability of choosing it.
+    #[inline(always)]
+    pub fn choose(&self, u: f32) -> Option<(usize, f32)> {
+        self.choice.sample(u)
+    }
+
     /// Samples a point on a light as seen from `p`.
     pub fn sample(&self, geo: &Geometry, p: Vec3, u_choice: f32, u: Vec2) -> Option<LightSample> {
         let (li, pick) = self.choice.sample(u_choice)?;

@@ -4,12 +4,11 @@
 
 use crate::base::Rgb;
 use crate::film::{Film, add_fixed};
-use crate::integrator::{Counters, Integrator, SampleContext};
+use crate::integrator::{CameraSample, Counters, Integrator};
 use crate::passes::SampleSet;
-use crate::sampler::{PixelSeeds, Sampler};
+use crate::sampler::PixelSeeds;
 use crate::schedule::{Monitor, Unmonitored, run_jobs};
 use crate::world::World;
-use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -50,19 +49,6 @@ impl Accumulator {
         f.merge(&self.splats);
         f.image(self.samples as f64)
     }
-}
-
-/// Image position of sample `s` of pixel (x, y): the sample's stratum (N samples per
-/// cell, SW x SH cells) jittered by two random numbers.
-#[inline]
-pub fn film_position(world: &World, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Vec2 {
-    let st = &world.settings;
-    let cell = s / st.samples_per_cell as u64;
-    let cells = st.strata_x as u64 * st.strata_y as u64;
-    let cell = cell % cells;
-    let (cx, cy) = ((cell % st.strata_x as u64) as f32, (cell / st.strata_x as u64) as f32);
-    let j = rng.uniform2();
-    Vec2::new(x as f32 + (cx + j.x) / st.strata_x as f32, y as f32 + (cy + j.y) / st.strata_y as f32)
 }
 
 /// What one tile of a camera pass rendered: its pixels' sums (index, fixed-point sum),
@@ -114,12 +100,26 @@ pub fn render_samples(
         let (tx, ty) = tiles[job];
         let mut result = TileResult { splats: vec![Vec::new(); bands], ..TileResult::default() };
         let mut splats = Vec::new();
-        for y in ty * TILE..((ty + 1) * TILE).min(h) {
-            for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                let index = (y * w + x) as usize;
-                let sum = pixel_sum(world, integrator, seed, set, (x, y), &mut splats, &mut result.counters);
-                result.sums.push((index, sum));
+        let (xs, ys) = (tx * TILE..((tx + 1) * TILE).min(w), ty * TILE..((ty + 1) * TILE).min(h));
+        let pixels: Vec<(u32, u32)> = ys.flat_map(|y| xs.clone().map(move |x| (x, y))).collect();
+        let seeds: Vec<PixelSeeds> =
+            pixels.iter().map(|&(x, y)| PixelSeeds::new(seed, (y * w + x) as u64)).collect();
+        let samples: Vec<CameraSample> = pixels
+            .iter()
+            .zip(&seeds)
+            .flat_map(|(&(x, y), seeds)| set.iter().map(move |index| CameraSample { x, y, index, seeds }))
+            .collect();
+        let mut values = vec![Rgb::ZERO; samples.len()];
+        integrator.radiance_of(world, &samples, &mut values, &mut splats, &mut result.counters);
+        let per_pixel = set.len() as usize;
+        for (&(x, y), values) in pixels.iter().zip(values.chunks(per_pixel.max(1))) {
+            let mut sum = [0i128; 3];
+            for &v in values {
+                if !add_fixed(&mut sum, v) {
+                    result.counters.dropped += 1;
+                }
             }
+            result.sums.push(((y * w + x) as usize, sum));
         }
         for s in splats {
             let (x, y) = (s.film.x as u32, s.film.y as u32);
@@ -158,38 +158,4 @@ pub fn render_samples(
     }
     acc.samples += set.len();
     true
-}
-
-/// The fixed-point sum of the samples `set` of pixel (x, y); samples whose value is not
-/// finite are dropped and counted.
-fn pixel_sum(
-    world: &World,
-    integrator: &dyn Integrator,
-    seed: u64,
-    set: &SampleSet,
-    (x, y): (u32, u32),
-    splats: &mut Vec<crate::integrator::Splat>,
-    counters: &mut Counters,
-) -> [i128; 3] {
-    let mut sum = [0i128; 3];
-    let seeds = PixelSeeds::new(seed, (y * world.camera.width + x) as u64);
-    for s in set.iter() {
-        let mut rng = Sampler::of_pixel(&seeds, s);
-        let film = film_position(world, x, y, s, &mut rng);
-        // A pinhole needs no lens point: skipping its dimension keeps the later ones
-        // where they were.
-        let u_lens = if world.camera.lens_radius > 0.0 {
-            rng.uniform2()
-        } else {
-            rng.skip(1);
-            Vec2::ZERO
-        };
-        let ray = world.camera.generate_ray(film, u_lens);
-        let mut ctx = SampleContext { rng: &mut rng, splats, counters };
-        let v = integrator.radiance(world, ray, &mut ctx);
-        if !add_fixed(&mut sum, v) {
-            counters.dropped += 1;
-        }
-    }
-    sum
 }

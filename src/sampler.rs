@@ -97,6 +97,46 @@ mod tests {
         assert_ne!(a, c);
     }
 
+    /// Lanes draw what their samplers draw alone, through any mix of requests, skips
+    /// and lanes that sit out, into the stream past the scrambled dimensions.
+    #[test]
+    fn lanes_draw_their_samplers_numbers() {
+        let seeds: Vec<PixelSeeds> = (0..8).map(|p| PixelSeeds::new(11, p)).collect();
+        let mut lanes = SamplerLanes::<8>::new(&seeds[0]);
+        let mut alone: Vec<Sampler> =
+            (0..8).map(|i| Sampler::of_pixel(&seeds[i], 3 * i as u64 + 1)).collect();
+        (0..8).for_each(|i| lanes.start(i, &seeds[i], 3 * i as u64 + 1));
+        let mut rng = Rng::new(1, 2, 3);
+        for step in 0..60 {
+            let mask: [bool; 8] = std::array::from_fn(|_| rng.uniform() < 0.8);
+            match step % 3 {
+                0 => {
+                    let got = lanes.uniform(&mask);
+                    for i in (0..8).filter(|&i| mask[i]) {
+                        assert_eq!(got[i].to_bits(), alone[i].uniform().to_bits(), "step {step}, lane {i}");
+                    }
+                }
+                1 => {
+                    let (x, y) = lanes.uniform2(&mask);
+                    for i in (0..8).filter(|&i| mask[i]) {
+                        let want = alone[i].uniform2();
+                        assert_eq!(
+                            (x[i].to_bits(), y[i].to_bits()),
+                            (want.x.to_bits(), want.y.to_bits()),
+                            "step {step}"
+                        );
+                    }
+                }
+                _ => {
+                    lanes.skip(&mask);
+                    (0..8).filter(|&i| mask[i]).for_each(|i| alone[i].skip(1));
+                }
+            }
+        }
+        let mut a = lanes.lane(5);
+        assert_eq!(a.uniform().to_bits(), alone[5].uniform().to_bits());
+    }
+
     #[test]
     fn uniform_mean_is_one_half() {
         let mut r = Rng::new(7, 0, 0);
@@ -311,6 +351,124 @@ impl Random for Sampler<'_> {
     #[inline(always)]
     fn skip_uniform(&mut self) {
         self.skip(1);
+    }
+}
+
+/// The samplers of a batch of camera samples, one per lane, drawing side by side.
+/// Each lane draws the very numbers its own [`Sampler`] would (the hashes are the same
+/// operations, run over the lanes as vector instructions).
+#[derive(Clone, Debug)]
+pub struct SamplerLanes<'a, const L: usize> {
+    seeds: [&'a PixelSeeds; L],
+    index: [u32; L],
+    reversed: [u32; L],
+    dim: [u32; L],
+    rng: [Option<Rng>; L],
+}
+
+// Lane loops index several arrays by the lane: the form the vectorizer wants.
+#[allow(clippy::needless_range_loop)]
+impl<'a, const L: usize> SamplerLanes<'a, L> {
+    /// Lanes all holding sample 0 of the pixel of `seeds` (until they start their own).
+    pub fn new(seeds: &'a PixelSeeds) -> SamplerLanes<'a, L> {
+        SamplerLanes {
+            seeds: [seeds; L],
+            index: [0; L],
+            reversed: [0; L],
+            dim: [0; L],
+            rng: [const { None }; L],
+        }
+    }
+
+    /// Lane `i` takes the sampler of sample `sample` of the pixel of `seeds`.
+    #[inline(always)]
+    pub fn start(&mut self, i: usize, seeds: &'a PixelSeeds, sample: u64) {
+        let index = sample as u32;
+        self.seeds[i] = seeds;
+        self.index[i] = index;
+        self.reversed[i] = index.reverse_bits();
+        self.dim[i] = 0;
+        self.rng[i] = None;
+    }
+
+    /// Lane `i`'s sampler on its own, in the state the lane left it.
+    pub fn lane(&self, i: usize) -> Sampler<'a> {
+        Sampler {
+            index: self.index[i],
+            reversed_index: self.reversed[i],
+            seeds: std::borrow::Cow::Borrowed(self.seeds[i]),
+            dim: self.dim[i],
+            rng: self.rng[i].clone(),
+        }
+    }
+
+    /// Moves the lanes of `mask` past one request.
+    #[inline(always)]
+    pub fn skip(&mut self, mask: &[bool; L]) {
+        for i in 0..L {
+            self.dim[i] += u32::from(mask[i]);
+        }
+    }
+
+    /// The next dimension's seeds of each lane of `mask`, and which lanes are past the
+    /// scrambled dimensions (they draw from their streams).
+    #[inline(always)]
+    fn dimension_seeds(&mut self, mask: &[bool; L]) -> ([[u32; 3]; L], [bool; L]) {
+        let mut seeds = [[0u32; 3]; L];
+        let mut streamed = [false; L];
+        for i in 0..L {
+            if !mask[i] {
+                continue;
+            }
+            match self.seeds[i].dims.get(self.dim[i] as usize) {
+                Some(s) => seeds[i] = *s,
+                None => streamed[i] = true,
+            }
+            self.dim[i] += 1;
+        }
+        (seeds, streamed)
+    }
+
+    /// The stream of lane `i`, started on first use as [`Sampler`] starts its own.
+    fn stream(&mut self, i: usize) -> &mut Rng {
+        let (seed, index) = (self.seeds[i].seed, self.index[i]);
+        self.rng[i].get_or_insert_with(|| Rng::new(seed, index as u64, 0x5052_4e47))
+    }
+
+    /// Uniform in [0, 1) for each lane of `mask` (zero for the others).
+    #[inline(always)]
+    pub fn uniform(&mut self, mask: &[bool; L]) -> [f32; L] {
+        let (seeds, streamed) = self.dimension_seeds(mask);
+        let mut out = [0.0f32; L];
+        for i in 0..L {
+            let idx = laine_karras(self.reversed[i], seeds[i][0]).reverse_bits();
+            out[i] = unit(laine_karras(idx, seeds[i][1]).reverse_bits());
+        }
+        for i in 0..L {
+            if streamed[i] {
+                out[i] = self.stream(i).uniform();
+            }
+        }
+        out
+    }
+
+    /// A point uniform in [0, 1)^2 for each lane of `mask` (zero for the others).
+    #[inline(always)]
+    pub fn uniform2(&mut self, mask: &[bool; L]) -> ([f32; L], [f32; L]) {
+        let (seeds, streamed) = self.dimension_seeds(mask);
+        let (mut x, mut y) = ([0.0f32; L], [0.0f32; L]);
+        for i in 0..L {
+            let idx = laine_karras(self.reversed[i], seeds[i][0]).reverse_bits();
+            x[i] = unit(laine_karras(idx, seeds[i][1]).reverse_bits());
+            y[i] = unit(laine_karras(sobol_dim1_reversed(idx), seeds[i][2]).reverse_bits());
+        }
+        for i in 0..L {
+            if streamed[i] {
+                let u = self.stream(i).uniform2();
+                (x[i], y[i]) = (u.x, u.y);
+            }
+        }
+        (x, y)
     }
 }
 

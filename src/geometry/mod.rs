@@ -4,6 +4,7 @@ pub mod bvh;
 pub mod mesh;
 pub mod ray;
 pub mod shapes;
+pub mod small;
 
 pub use bvh::Bvh;
 pub use mesh::MeshShape;

@@ -2,6 +2,7 @@
 //! sample, over the shared scene queries of [`World`].
 
 pub mod backward;
+pub mod batch;
 pub mod bdpt;
 pub mod depository;
 pub mod guide;
@@ -10,7 +11,7 @@ pub mod walk;
 
 use crate::base::Rgb;
 use crate::geometry::Ray;
-use crate::sampler::Sampler;
+use crate::sampler::{PixelSeeds, Sampler};
 use crate::world::World;
 use glam::Vec2;
 
@@ -51,8 +52,40 @@ pub struct SampleContext<'a, 's> {
     pub counters: &'a mut Counters,
 }
 
+/// One camera sample of a pass: its pixel and its index in the pixel's sequence.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraSample<'s> {
+    /// Pixel column.
+    pub x: u32,
+    /// Pixel row.
+    pub y: u32,
+    /// Index in the pixel's sample sequence.
+    pub index: u64,
+    /// The pixel's seeds.
+    pub seeds: &'s PixelSeeds,
+}
+
 /// A camera-side estimator.
 pub trait Integrator: Sync {
     /// Radiance arriving along the primary ray `ray` (its origin is on the lens).
     fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb;
+
+    /// The radiance of each camera sample of `samples` into `out` (`out[k]` for
+    /// `samples[k]`), its splats into `splats`. By default one sample at a time through
+    /// [`Integrator::radiance`]; the regular tracer traces them in batches.
+    fn radiance_of(
+        &self,
+        world: &World,
+        samples: &[CameraSample],
+        out: &mut [Rgb],
+        splats: &mut Vec<Splat>,
+        counters: &mut Counters,
+    ) {
+        for (s, o) in samples.iter().zip(out) {
+            let mut rng = Sampler::of_pixel(s.seeds, s.index);
+            let ray = world.primary_ray(s.x, s.y, s.index, &mut rng);
+            let mut ctx = SampleContext { rng: &mut rng, splats, counters };
+            *o = self.radiance(world, ray, &mut ctx);
+        }
+    }
 }

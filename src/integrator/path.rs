@@ -4,10 +4,11 @@
 
 use super::depository::Depositories;
 use super::guide::CameraScatter;
-use super::walk::{self, PathState};
-use super::{Integrator, SampleContext};
+use super::walk::{self, Hit, PathState};
+use super::{CameraSample, Counters, Integrator, SampleContext, Splat, batch};
 use crate::base::Rgb;
 use crate::geometry::Ray;
+use crate::sampler::Random;
 use crate::world::World;
 
 /// The regular path tracer, optionally leaving caustic paths to depositories.
@@ -19,6 +20,25 @@ pub struct PathTracer<'a> {
 impl Integrator for PathTracer<'_> {
     fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb {
         trace(world, ray, ctx, self.caustics)
+    }
+
+    fn radiance_of(
+        &self,
+        world: &World,
+        samples: &[CameraSample],
+        out: &mut [Rgb],
+        splats: &mut Vec<Splat>,
+        counters: &mut Counters,
+    ) {
+        if self.caustics.is_none() && batch::traces(world) {
+            return batch::trace_stream(world, samples, out, counters);
+        }
+        for (s, o) in samples.iter().zip(out) {
+            let mut rng = crate::sampler::Sampler::of_pixel(s.seeds, s.index);
+            let ray = world.primary_ray(s.x, s.y, s.index, &mut rng);
+            let mut ctx = SampleContext { rng: &mut rng, splats, counters };
+            *o = trace(world, ray, &mut ctx, self.caustics);
+        }
     }
 }
 
@@ -43,36 +63,84 @@ impl CausticChain {
     }
 }
 
-/// One path from the camera.
-pub fn trace(world: &World, ray: Ray, ctx: &mut SampleContext, caustics: Option<&Depositories>) -> Rgb {
-    let mut path = PathState::camera(ray);
-    let mut l = Rgb::ZERO;
-    let mut chain = CausticChain::default();
-    // Depositories hold the caustics that guided bounces would find.
-    let guided = caustics.is_none() && !world.targets.is_empty();
-    while let Some(hit) = walk::find_surface(world, &path, ctx.counters) {
-        if !(caustics.is_some() && chain.active) {
-            l += walk::emitted(world, &path, &hit);
+/// A camera path of the regular tracer in progress: what it carries between bounces.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraPath {
+    /// The ray, throughput, depth and last scattering.
+    pub path: PathState,
+    /// The radiance gathered so far.
+    pub l: Rgb,
+    chain: CausticChain,
+    /// Whether bounces are guided toward the targets.
+    guided: bool,
+}
+
+impl CameraPath {
+    /// A path starting along the primary ray `ray`.
+    pub fn new(world: &World, ray: Ray, caustics: Option<&Depositories>) -> CameraPath {
+        // Depositories hold the caustics that guided bounces would find.
+        let guided = caustics.is_none() && !world.targets.is_empty();
+        CameraPath { path: PathState::camera(ray), l: Rgb::ZERO, chain: CausticChain::default(), guided }
+    }
+
+    /// A regular (depository-free) path in progress, handed over with its radiance
+    /// so far (by a batch lane that leaves the batch).
+    pub fn resume(world: &World, path: PathState, l: Rgb) -> CameraPath {
+        CameraPath { path, l, chain: CausticChain::default(), guided: !world.targets.is_empty() }
+    }
+
+    /// What the path does at the surface it reached: gathers the emission and the
+    /// light there and scatters on. False when it ends here.
+    #[inline(always)]
+    pub fn bounce(
+        &mut self,
+        world: &World,
+        hit: &Hit,
+        caustics: Option<&Depositories>,
+        rng: &mut impl Random,
+        counters: &mut Counters,
+    ) -> bool {
+        let path = &mut self.path;
+        if !(caustics.is_some() && self.chain.active) {
+            self.l += walk::emitted(world, path, hit);
         }
         if path.depth >= world.path.max_depth {
-            break;
+            return false;
         }
-        let bsdf = walk::bsdf_at(world, &hit);
+        let bsdf = walk::bsdf_at(world, hit);
         if bsdf.is_black() {
-            break;
+            return false;
         }
-        let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, guided);
+        let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, self.guided);
         if !bsdf.is_delta_only() {
             if let Some(deps) = caustics {
-                l += deps.reflected(&world.geometry, path.beta, &hit.sp, &bsdf, hit.wo);
+                self.l += deps.reflected(&world.geometry, path.beta, &hit.sp, &bsdf, hit.wo);
             }
-            l += walk::direct_light(world, &path, &hit, &bsdf, &scatter, ctx.rng, ctx.counters);
+            self.l += walk::direct_light(world, path, hit, &bsdf, &scatter, rng, counters);
         }
-        let Some(s) = walk::sample_direction(&path, &hit, &bsdf, &scatter, ctx.rng) else { break };
-        chain = chain.after(s.delta, path.last.delta);
-        if !walk::scatter_onward(world, &mut path, &hit, &s, ctx.rng) {
-            break;
-        }
+        let Some(s) = walk::sample_direction(path, hit, &bsdf, &scatter, rng) else { return false };
+        self.chain = self.chain.after(s.delta, path.last.delta);
+        walk::scatter_onward(world, path, hit, &s, rng)
     }
-    l
+
+    /// The rest of the path from its current ray: the radiance it brings in all.
+    pub fn finish(
+        mut self,
+        world: &World,
+        caustics: Option<&Depositories>,
+        rng: &mut impl Random,
+        counters: &mut Counters,
+    ) -> Rgb {
+        while let Some(hit) = walk::find_surface(world, &self.path, counters) {
+            if !self.bounce(world, &hit, caustics, rng, counters) {
+                break;
+            }
+        }
+        self.l
+    }
+}
+
+/// One path from the camera.
+pub fn trace(world: &World, ray: Ray, ctx: &mut SampleContext, caustics: Option<&Depositories>) -> Rgb {
+    CameraPath::new(world, ray, caustics).finish(world, caustics, ctx.rng, ctx.counters)
 }

@@ -7,13 +7,15 @@ pub use assets::{Assets, LoadedScene, load};
 
 use crate::base::Rgb;
 use crate::camera::Camera;
+use crate::geometry::small::SmallScene;
 use crate::geometry::{Bvh, Geometry, Ray, SurfacePoint, offset_origin};
 use crate::light::Lights;
 use crate::material::Bsdf;
 use crate::material::texture::Texture;
+use crate::sampler::Sampler;
 use crate::scene::{Material, Settings};
 use crate::targets::Targets;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 /// How paths end.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,6 +61,8 @@ pub struct World {
     pub geometry: Geometry,
     /// Acceleration structure over them.
     pub bvh: Bvh,
+    /// The same shapes for batches of rays, when there are few enough to test them all.
+    pub small: Option<SmallScene>,
     /// Materials, by index.
     pub materials: Vec<Material>,
     /// Decoded textures, by index.
@@ -84,6 +88,7 @@ impl World {
         let scene = &loaded.file.scene;
         let geometry = Geometry::new(scene, &loaded.assets.meshes);
         let bvh = Bvh::build(&geometry);
+        let small = SmallScene::new(&geometry);
         let lights = Lights::new(&geometry, &scene.materials);
         let targets = Targets::new(&geometry, &scene.materials);
         let camera = Camera::new(&scene.camera, scene.settings.depth_of_field, width, height);
@@ -98,6 +103,7 @@ impl World {
             unplaced,
             geometry,
             bvh,
+            small,
             materials: scene.materials.clone(),
             textures: loaded.assets.textures.clone(),
             lights,
@@ -153,6 +159,19 @@ impl World {
         self.geometry.material[sp.prim as usize] as usize
     }
 
+    /// The BSDF of untextured material `m` on its outside (normal) side or not, before
+    /// it is placed at a point (None for a textured material).
+    #[inline(always)]
+    pub fn unplaced_bsdf(&self, m: usize, outside: bool) -> Option<&Bsdf> {
+        self.unplaced.get(m)?.as_ref().map(|sides| &sides[usize::from(!outside)])
+    }
+
+    /// The material index of the shape at `sp`.
+    #[inline(always)]
+    pub fn material_of(&self, prim: u32) -> usize {
+        self.geometry.material[prim as usize] as usize
+    }
+
     /// The BSDF at `sp` for a path arriving from `wo` (pointing away from the surface).
     pub fn bsdf(&self, sp: &SurfacePoint, wo: Vec3) -> Bsdf {
         let m = self.material_index(sp);
@@ -172,6 +191,48 @@ impl World {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(file);
         let loaded = load(&path).unwrap_or_else(|e| panic!("{e}"));
         World::new(&loaded, width, height, PathSettings { max_depth, russian_roulette: 0.0 })
+    }
+
+    /// Image position of sample `s` of pixel (x, y): the sample's stratum (N samples per
+    /// cell, SW x SH cells) jittered by two random numbers.
+    #[inline]
+    pub fn film_position(&self, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Vec2 {
+        let st = &self.settings;
+        let (cx, cy) = self.stratum(s);
+        let j = rng.uniform2();
+        Vec2::new(x as f32 + (cx + j.x) / st.strata_x as f32, y as f32 + (cy + j.y) / st.strata_y as f32)
+    }
+
+    /// The stratification cell (column, row) of a pixel's sample `s`: `#N` samples per
+    /// cell, cells in row order, again from the first after the last.
+    #[inline]
+    pub fn stratum(&self, s: u64) -> (f32, f32) {
+        let st = &self.settings;
+        let cells = st.strata_x as u64 * st.strata_y as u64;
+        // 32-bit divisions where the numbers fit (they do but for absurd sample counts):
+        // three 64-bit ones cost a tenth of a diffuse scene's sample.
+        let cell = match (u32::try_from(s), u32::try_from(cells)) {
+            (Ok(s), Ok(cells)) => ((s / st.samples_per_cell) % cells) as u64,
+            _ => (s / st.samples_per_cell as u64) % cells,
+        };
+        let (cell, w) = (cell as u32, st.strata_x);
+        ((cell % w) as f32, (cell / w) as f32)
+    }
+
+    /// The camera ray of sample `s` of pixel (x, y), drawn from the sample's numbers:
+    /// its film position, then its lens point.
+    #[inline]
+    pub fn primary_ray(&self, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Ray {
+        let film = self.film_position(x, y, s, rng);
+        // A pinhole needs no lens point: skipping its dimension keeps the later ones
+        // where they were.
+        let u_lens = if self.camera.lens_radius > 0.0 {
+            rng.uniform2()
+        } else {
+            rng.skip(1);
+            Vec2::ZERO
+        };
+        self.camera.generate_ray(film, u_lens)
     }
 
     /// Radiance emitted at `sp` toward `w`.

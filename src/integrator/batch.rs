@@ -1,0 +1,741 @@
+//! The regular tracer over a batch of paths at once: [`LANES`] camera paths advance
+//! together, their state held field by field (structure of arrays), and each step runs
+//! as a loop over the lanes that the compiler turns into vector instructions.
+//!
+//! Every lane computes what [`super::path::trace`] computes for its sample, operation
+//! for operation (the loops are the same scalar arithmetic, with selections where the
+//! scalar code branches), so a sample's value is the same bits whichever way it is
+//! traced: the scalar tracer is the lane-by-lane reference that the tests hold this one
+//! to.
+//!
+//! The steps the batch runs side by side are those of a diffuse bounce: a Lambertian,
+//! untextured surface of a scene without mirrors or glass to guide toward, which is
+//! what most vertices of most scenes are. A lane that reaches anything else (a glossy
+//! or delta material, a texture) finishes its path with the scalar steps, and takes
+//! the next sample of the stream. Lanes whose paths end take new samples too, so the
+//! batch stays full until the stream runs out. Light points on triangle lights, camera
+//! rays of a pinhole, and rays through scenes of a few shapes (see
+//! [`crate::geometry::small`]) are computed side by side too; other lights, lenses and
+//! larger scenes lane by lane, with the scalar code.
+//!
+//! The vector width is chosen when the program runs: the loops are compiled for
+//! AVX-512, for AVX2 and for the baseline, and [`trace_stream`] picks the widest the
+//! processor has.
+
+// Lane loops index several arrays by the lane: the form the vectorizer wants.
+#![allow(clippy::needless_range_loop)]
+use super::path::CameraPath;
+use super::walk::{self, Hit, LastScatter, PathState};
+use super::{CameraSample, Counters};
+use crate::base::Rgb;
+use crate::geometry::shapes::{box_face, box_face_normal};
+use crate::geometry::small::Rays;
+use crate::geometry::{Prim, Ray, SurfacePoint};
+use crate::material::TransportMode;
+use crate::sampler::SamplerLanes;
+use crate::sampling::{Frame, ONE_MINUS_EPS, power_heuristic, sin_cos_quarter};
+use crate::world::World;
+use glam::{Vec2, Vec3};
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
+
+/// Paths per batch.
+pub const LANES: usize = 16;
+
+/// Whether the batch can trace `world` at all: the regular tracer's guided bounces
+/// (scenes with mirrors or glass) have no lane-parallel form, so those scenes are
+/// traced one path at a time.
+pub fn traces(world: &World) -> bool {
+    world.targets.is_empty()
+}
+
+/// Traces the camera samples `samples` with the regular tracer, [`LANES`] at a time;
+/// `out[k]` gets the radiance of `samples[k]`. Only for scenes that [`traces`] accepts.
+pub fn trace_stream(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
+    debug_assert_eq!(samples.len(), out.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+        {
+            // SAFETY: the processor has the features the function is compiled for.
+            return unsafe { stream_avx512(world, samples, out, counters) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: as above.
+            return unsafe { stream_avx2(world, samples, out, counters) };
+        }
+    }
+    stream(world, samples, out, counters)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+unsafe fn stream_avx512(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
+    stream(world, samples, out, counters)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+unsafe fn stream_avx2(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
+    stream(world, samples, out, counters)
+}
+
+type F = [f32; LANES];
+type Mask = [bool; LANES];
+
+/// Three coordinates per lane.
+#[derive(Clone, Copy, Debug)]
+struct V3 {
+    x: F,
+    y: F,
+    z: F,
+}
+
+impl V3 {
+    const ZERO: V3 = V3 { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES] };
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Vec3 {
+        Vec3::new(self.x[i], self.y[i], self.z[i])
+    }
+
+    #[inline(always)]
+    fn set(&mut self, i: usize, v: Vec3) {
+        self.x[i] = v.x;
+        self.y[i] = v.y;
+        self.z[i] = v.z;
+    }
+
+    /// Lane `i` becomes `v` where `m` holds.
+    #[inline(always)]
+    fn set_if(&mut self, m: bool, i: usize, v: Vec3) {
+        self.x[i] = if m { v.x } else { self.x[i] };
+        self.y[i] = if m { v.y } else { self.y[i] };
+        self.z[i] = if m { v.z } else { self.z[i] };
+    }
+}
+
+/// What the batch knows of a shape of a small scene, to make its surface points.
+#[derive(Clone, Copy, Debug)]
+enum Shading {
+    /// A flat triangle without texture coordinates to read: corners, unit normal.
+    Triangle([Vec3; 3], Vec3),
+    /// An untextured box.
+    Box(Vec3, Vec3),
+    /// Anything else: surface points from the scalar code.
+    Scalar,
+}
+
+/// A light whose points the batch samples itself: a flat triangle.
+#[derive(Clone, Copy, Debug)]
+struct TriangleLight {
+    corners: [Vec3; 3],
+    normal: Vec3,
+    emission: Rgb,
+    area: f32,
+}
+
+/// Per-scene tables of the batch.
+struct Tables {
+    /// Of each shape, when the scene is small.
+    shading: Vec<Shading>,
+    /// Of each material and side (outside, inside): its colour when plain Lambertian.
+    lambert: Vec<[Option<Rgb>; 2]>,
+    /// Of each light: its triangle, when it is one the batch samples.
+    lights: Vec<Option<TriangleLight>>,
+}
+
+impl Tables {
+    fn new(world: &World) -> Tables {
+        let geo = &world.geometry;
+        let shading = match world.small {
+            None => Vec::new(),
+            Some(_) => (0..geo.prims.len())
+                .map(|i| match geo.prims[i] {
+                    _ if geo.textured[i] => Shading::Scalar,
+                    Prim::Triangle(p) if geo.shading[i].normals.is_none() => {
+                        Shading::Triangle(p, geo.shading[i].face_normal)
+                    }
+                    Prim::Box(b) => Shading::Box(b.min, b.max),
+                    _ => Shading::Scalar,
+                })
+                .collect(),
+        };
+        let lambert = (0..world.materials.len())
+            .map(|m| {
+                [true, false].map(|outside| {
+                    let b = world.unplaced_bsdf(m, outside)?;
+                    b.is_lambertian().then(|| b.diffuse_reflectance())
+                })
+            })
+            .collect();
+        let lights = world
+            .lights
+            .lights
+            .iter()
+            .map(|l| match geo.prims[l.prim as usize] {
+                Prim::Triangle(p)
+                    if geo.shading[l.prim as usize].normals.is_none() && !geo.textured[l.prim as usize] =>
+                {
+                    let normal = geo.shading[l.prim as usize].face_normal;
+                    Some(TriangleLight { corners: p, normal, emission: l.emission, area: l.area })
+                }
+                _ => None,
+            })
+            .collect();
+        Tables { shading, lambert, lights }
+    }
+}
+
+/// The paths of a batch, field by field.
+struct Lanes<'s> {
+    /// Which lanes trace a sample, and which sample of the stream.
+    busy: Mask,
+    job: [usize; LANES],
+    rng: SamplerLanes<'s, LANES>,
+    /// The path's state (see [`PathState`]).
+    o: V3,
+    d: V3,
+    beta: V3,
+    l: V3,
+    depth: [u32; LANES],
+    last_from: V3,
+    last_pdf: F,
+    last_delta: Mask,
+    /// The surface each lane's ray reached.
+    p: V3,
+    ng: V3,
+    ns: V3,
+    uv: [Vec2; LANES],
+    prim: [u32; LANES],
+    tri: [u32; LANES],
+}
+
+impl<'s> Lanes<'s> {
+    fn new(first: &CameraSample<'s>) -> Lanes<'s> {
+        Lanes {
+            busy: [false; LANES],
+            job: [0; LANES],
+            rng: SamplerLanes::new(first.seeds),
+            o: V3::ZERO,
+            d: V3::ZERO,
+            beta: V3::ZERO,
+            l: V3::ZERO,
+            depth: [0; LANES],
+            last_from: V3::ZERO,
+            last_pdf: [0.0; LANES],
+            last_delta: [false; LANES],
+            p: V3::ZERO,
+            ng: V3::ZERO,
+            ns: V3::ZERO,
+            uv: [Vec2::ZERO; LANES],
+            prim: [0; LANES],
+            tri: [0; LANES],
+        }
+    }
+
+    /// Lane `i`'s path as the scalar steps hold it.
+    #[inline(always)]
+    fn path(&self, i: usize) -> PathState {
+        let ray = Ray::new(self.o.get(i), self.d.get(i));
+        let last =
+            LastScatter { from: self.last_from.get(i), pdf: self.last_pdf[i], delta: self.last_delta[i] };
+        PathState { ray, beta: self.beta.get(i), depth: self.depth[i], mode: TransportMode::Radiance, last }
+    }
+
+    /// Lane `i`'s surface point.
+    #[inline(always)]
+    fn surface(&self, i: usize) -> SurfacePoint {
+        let (p, ng, ns) = (self.p.get(i), self.ng.get(i), self.ns.get(i));
+        SurfacePoint { p, ng, ns, uv: self.uv[i], prim: self.prim[i], tri: self.tri[i] }
+    }
+
+    #[inline(always)]
+    fn set_surface(&mut self, i: usize, sp: &SurfacePoint) {
+        self.p.set(i, sp.p);
+        self.ng.set(i, sp.ng);
+        self.ns.set(i, sp.ns);
+        self.uv[i] = sp.uv;
+        self.prim[i] = sp.prim;
+        self.tri[i] = sp.tri;
+    }
+
+    /// Lane `i`'s path ends: its radiance goes out and the lane is free.
+    #[inline(always)]
+    fn finish(&mut self, i: usize, out: &mut [Rgb]) {
+        out[self.job[i]] = self.l.get(i);
+        self.busy[i] = false;
+    }
+}
+
+#[inline(always)]
+fn stream(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
+    let Some(first) = samples.first() else { return };
+    let tables = Tables::new(world);
+    let mut lanes = Lanes::new(first);
+    let mut next = 0;
+    loop {
+        start_samples(world, &mut lanes, samples, &mut next);
+        if !lanes.busy.iter().any(|&b| b) {
+            return;
+        }
+        intersect(world, &tables, &mut lanes, out, counters);
+        let diffuse = diffuse_surfaces(world, &tables, &mut lanes, out, counters);
+        direct_light(world, &tables, &mut lanes, &diffuse, counters);
+        bounce(world, &mut lanes, &diffuse, out);
+    }
+}
+
+/// Free lanes take the next samples of the stream, and their camera rays.
+#[inline(always)]
+fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSample<'s>], next: &mut usize) {
+    let mut fresh = [false; LANES];
+    let mut pixel = [Vec2::ZERO; LANES];
+    let mut film_cell = [(0.0f32, 0.0f32); LANES];
+    for i in 0..LANES {
+        if lanes.busy[i] || *next >= samples.len() {
+            continue;
+        }
+        let s = &samples[*next];
+        lanes.rng.start(i, s.seeds, s.index);
+        lanes.busy[i] = true;
+        lanes.job[i] = *next;
+        *next += 1;
+        fresh[i] = true;
+        film_cell[i] = world.stratum(s.index);
+        pixel[i] = Vec2::new(s.x as f32, s.y as f32);
+    }
+    let (jx, jy) = lanes.rng.uniform2(&fresh);
+    let cam = &world.camera;
+    let st = &world.settings;
+    let pinhole = cam.lens_radius <= 0.0;
+    let (ux, uy) = if pinhole {
+        lanes.rng.skip(&fresh);
+        ([0.0; LANES], [0.0; LANES])
+    } else {
+        lanes.rng.uniform2(&fresh)
+    };
+    for i in 0..LANES {
+        let (cx, cy) = film_cell[i];
+        let film = Vec2::new(
+            pixel[i].x + (cx + jx[i]) / st.strata_x as f32,
+            pixel[i].y + (cy + jy[i]) / st.strata_y as f32,
+        );
+        let d = cam.direction_through(film);
+        let ray = if pinhole {
+            Ray::new(cam.position, d.normalize())
+        } else {
+            cam.generate_ray(film, Vec2::new(ux[i], uy[i]))
+        };
+        if fresh[i] {
+            lanes.o.set(i, ray.o);
+            lanes.d.set(i, ray.d);
+            lanes.beta.set(i, Rgb::ONE);
+            lanes.l.set(i, Rgb::ZERO);
+            lanes.depth[i] = 0;
+            // The camera's "bounce" is delta: nothing but this path sees its first hit.
+            lanes.last_from.set(i, ray.o);
+            lanes.last_pdf[i] = 0.0;
+            lanes.last_delta[i] = true;
+        }
+    }
+}
+
+/// Each busy lane's ray meets its surface (or its path ends).
+#[inline(always)]
+fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb], counters: &mut Counters) {
+    let busy = lanes.busy;
+    counters.rays += busy.iter().filter(|&&b| b).count() as u64;
+    let Some(small) = &world.small else {
+        for i in 0..LANES {
+            if busy[i] {
+                match world.intersect(&lanes.path(i).ray) {
+                    Some(sp) => lanes.set_surface(i, &sp),
+                    None => lanes.finish(i, out),
+                }
+            }
+        }
+        return;
+    };
+    let rays: [Ray; LANES] = std::array::from_fn(|i| Ray::new(lanes.o.get(i), lanes.d.get(i)));
+    let hits = small.intersect(&Rays::new(&rays), &busy);
+    let mut scalar = [false; LANES];
+    for i in 0..LANES {
+        let Some(hit) = hits[i] else { continue };
+        let (o, d) = (lanes.o.get(i), lanes.d.get(i));
+        let at = o + d * hit.t;
+        let b = hit.b;
+        let (p, n) = match tables.shading[hit.prim as usize] {
+            Shading::Triangle(c, n) => {
+                let b0 = 1.0 - b.x - b.y;
+                (c[0] * b0 + c[1] * b.x + c[2] * b.y, n)
+            }
+            Shading::Box(min, max) => {
+                let p = at.clamp(min, max);
+                let f = box_face(&crate::geometry::Aabb { min, max }, p);
+                (p, box_face_normal(f))
+            }
+            Shading::Scalar => {
+                scalar[i] = true;
+                (at, Vec3::Z)
+            }
+        };
+        lanes.p.set(i, p);
+        lanes.ng.set(i, n);
+        lanes.ns.set(i, n);
+        lanes.uv[i] = Vec2::ZERO;
+        lanes.prim[i] = hit.prim;
+        lanes.tri[i] = 0;
+    }
+    for i in 0..LANES {
+        if !busy[i] {
+            continue;
+        }
+        match hits[i] {
+            None => lanes.finish(i, out),
+            Some(hit) if scalar[i] => {
+                let ray = Ray::new(lanes.o.get(i), lanes.d.get(i));
+                let sp = world.geometry.surface_point(&ray, &hit);
+                lanes.set_surface(i, &sp);
+            }
+            Some(_) => {}
+        }
+    }
+}
+
+/// What a diffuse bounce needs of each lane's surface: its BSDF's frame and colour.
+struct Diffuse {
+    /// Lanes whose surface is plain Lambertian and whose path goes on.
+    on: Mask,
+    /// Shading frame, its normal on the side the path arrived from.
+    s: V3,
+    t: V3,
+    n: V3,
+    /// Geometric normal on that side.
+    ng: V3,
+    /// The diffuse colour (1 - kt) D.
+    colour: V3,
+}
+
+/// Sorts the busy lanes: those at a plain Lambertian surface gather its emission and
+/// get their frames for the batch's diffuse bounce; the others finish their paths with
+/// the scalar steps and leave the batch. Paths at their last vertex end here.
+#[inline(always)]
+fn diffuse_surfaces(
+    world: &World,
+    tables: &Tables,
+    lanes: &mut Lanes,
+    out: &mut [Rgb],
+    counters: &mut Counters,
+) -> Diffuse {
+    let mut colour = V3::ZERO;
+    let mut plain = [false; LANES];
+    let mut outside = [false; LANES];
+    for i in 0..LANES {
+        let wo = -lanes.d.get(i);
+        outside[i] = wo.dot(lanes.ng.get(i)) >= 0.0;
+        let m = world.geometry.material[lanes.prim[i] as usize] as usize;
+        let c = tables.lambert[m][usize::from(!outside[i])];
+        plain[i] = lanes.busy[i] && c.is_some();
+        colour.set(i, c.unwrap_or(Rgb::ZERO));
+    }
+    for i in 0..LANES {
+        if !lanes.busy[i] {
+            continue;
+        }
+        let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+        let path = lanes.path(i);
+        if !plain[i] {
+            // The scalar steps from this surface on, its emission included.
+            let mut p = CameraPath::resume(world, path, lanes.l.get(i));
+            let mut rng = lanes.rng.lane(i);
+            let l = if p.bounce(world, &hit, None, &mut rng, counters) {
+                p.finish(world, None, &mut rng, counters)
+            } else {
+                p.l
+            };
+            lanes.l.set(i, l);
+            lanes.finish(i, out);
+            continue;
+        }
+        // Emission is rare: the lanes that hit an emitter weigh it as the scalar step does.
+        if world.lights.emitted(&hit.sp, hit.wo) != Rgb::ZERO {
+            lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &path, &hit));
+        }
+        if path.depth >= world.path.max_depth {
+            lanes.finish(i, out);
+        }
+    }
+    let mut d = Diffuse { on: [false; LANES], s: V3::ZERO, t: V3::ZERO, n: V3::ZERO, ng: V3::ZERO, colour };
+    for i in 0..LANES {
+        // `Bsdf::placed`: the frame about the shading normal of the side arrived from.
+        let sign = if outside[i] { 1.0 } else { -1.0 };
+        let frame = Frame::new(lanes.ns.get(i) * sign);
+        d.on[i] = lanes.busy[i] && plain[i];
+        d.s.set(i, frame.s);
+        d.t.set(i, frame.t);
+        d.n.set(i, frame.n);
+        d.ng.set(i, lanes.ng.get(i) * sign);
+    }
+    d
+}
+
+/// A light point chosen for each lane of `on` (see `Lights::sample`): the direction,
+/// distance, radiance and solid-angle density toward it, and the point itself.
+struct LightPoints {
+    found: Mask,
+    wi: V3,
+    radiance: V3,
+    pdf: F,
+    /// The point and its geometric normal.
+    q: V3,
+    qn: V3,
+}
+
+/// `Lights::sample` for each lane of `on`: triangle lights side by side, other lights
+/// lane by lane.
+#[inline(always)]
+fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: &Mask) -> LightPoints {
+    let u_light = lanes.rng.uniform(on);
+    let (ux, uy) = lanes.rng.uniform2(on);
+    let mut lp = LightPoints {
+        found: [false; LANES],
+        wi: V3::ZERO,
+        radiance: V3::ZERO,
+        pdf: [0.0; LANES],
+        q: V3::ZERO,
+        qn: V3::ZERO,
+    };
+    let mut chosen: [Option<TriangleLight>; LANES] = [None; LANES];
+    let mut pick = [0.0f32; LANES];
+    for i in 0..LANES {
+        if !on[i] {
+            continue;
+        }
+        let Some((li, pk)) = world.lights.choose(u_light[i]) else { continue };
+        match tables.lights[li] {
+            Some(t) => (chosen[i], pick[i]) = (Some(t), pk),
+            None => {
+                let p = lanes.p.get(i);
+                if let Some(ls) = world.lights.sample(&world.geometry, p, u_light[i], Vec2::new(ux[i], uy[i]))
+                {
+                    lp.found[i] = true;
+                    lp.wi.set(i, ls.wi);
+                    lp.radiance.set(i, ls.radiance);
+                    lp.pdf[i] = ls.pdf;
+                    lp.q.set(i, ls.point.p);
+                    lp.qn.set(i, ls.point.ng);
+                }
+            }
+        }
+    }
+    let zero = TriangleLight { corners: [Vec3::ZERO; 3], normal: Vec3::Z, emission: Rgb::ZERO, area: 1.0 };
+    for i in 0..LANES {
+        let t = chosen[i].unwrap_or(zero);
+        // `Geometry::sample_area` of a triangle: uniform barycentrics by the square root.
+        let su = ux[i].sqrt();
+        let b = Vec2::new(su * (1.0 - uy[i]), su * uy[i]);
+        let b0 = 1.0 - b.x - b.y;
+        let q = t.corners[0] * b0 + t.corners[1] * b.x + t.corners[2] * b.y;
+        let w = q - lanes.p.get(i);
+        let dist2 = w.length_squared();
+        let dist = dist2.sqrt();
+        let wi = w / dist;
+        let cos_l = -wi.dot(t.normal);
+        let pdf = pick[i] * dist2 / (cos_l * t.area);
+        if chosen[i].is_some() && dist != 0.0 && cos_l > 0.0 {
+            lp.found[i] = true;
+            lp.wi.set(i, wi);
+            lp.radiance.set(i, t.emission);
+            lp.pdf[i] = pdf;
+            lp.q.set(i, q);
+            lp.qn.set(i, t.normal);
+        }
+    }
+    lp
+}
+
+/// Next-event estimation at every diffuse lane: a light point, its shadow ray, and the
+/// contribution weighted against the bounce's cosine sampling.
+#[inline(always)]
+fn direct_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse, counters: &mut Counters) {
+    let lp = sample_lights(world, tables, lanes, &d.on);
+    // The Lambertian BSDF toward the light, and the shadow ray between the two points
+    // (`World::shadow_ray`), side by side.
+    let mut f = V3::ZERO;
+    let mut lit = [false; LANES];
+    let mut shadow = [Ray::new(Vec3::ZERO, Vec3::Z); LANES];
+    let mut tested = [false; LANES];
+    for i in 0..LANES {
+        let w = lp.wi.get(i);
+        let reflect = w.dot(d.ng.get(i)) > 0.0;
+        let cos = w.dot(d.n.get(i));
+        let fi = if reflect && cos > 0.0 { d.colour.get(i) * FRAC_1_PI } else { Rgb::ZERO };
+        f.set(i, fi);
+        lit[i] = d.on[i] && lp.found[i] && fi != Rgb::ZERO;
+        let (a, an, b, bn) = (lanes.p.get(i), lanes.ng.get(i), lp.q.get(i), lp.qn.get(i));
+        let dir = b - a;
+        let o = offset_origin(a, an, dir);
+        let t = offset_origin(b, bn, -dir);
+        let seg = t - o;
+        let len = seg.length();
+        shadow[i] = Ray { o, d: seg / len, t_max: len * (1.0 - 1e-5) };
+        tested[i] = lit[i] && len > 0.0;
+    }
+    counters.rays += lit.iter().filter(|&&l| l).count() as u64;
+    let blocked = match &world.small {
+        Some(small) => small.occluded(&Rays::new(&shadow), &tested),
+        None => std::array::from_fn(|i| tested[i] && world.blocked(&shadow[i])),
+    };
+    for i in 0..LANES {
+        let w = lp.wi.get(i);
+        let n = d.n.get(i);
+        let cos = w.dot(n);
+        let bsdf_pdf = if w.dot(d.ng.get(i)) > 0.0 && cos > 0.0 { cos * FRAC_1_PI } else { 0.0 };
+        let weight = power_heuristic(lp.pdf[i], bsdf_pdf);
+        let c = lanes.beta.get(i) * f.get(i) * lp.radiance.get(i) * (w.dot(n).abs() * weight / lp.pdf[i]);
+        let add = lit[i] && !blocked[i];
+        lanes.l.set_if(add, i, lanes.l.get(i) + c);
+    }
+}
+
+/// `offset_origin`, with its branch as a selection.
+#[inline(always)]
+fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
+    let eps = 2e-5 * (1.0 + p.abs().max_element());
+    let (up, down) = (p + ng * eps, p - ng * eps);
+    if ng.dot(dir) >= 0.0 { up } else { down }
+}
+
+/// `cosine_hemisphere` (by the concentric map), with its branches as selections.
+#[inline(always)]
+fn cosine_hemisphere(u: Vec2) -> Vec3 {
+    let o = 2.0 * u - Vec2::ONE;
+    let wide = o.x.abs() > o.y.abs();
+    let ratio = if wide { o.y / o.x } else { o.x / o.y };
+    let scale = if wide { o.x } else { o.y };
+    let (sin, cos) = sin_cos_quarter(FRAC_PI_4 * ratio);
+    let disk = if wide { Vec2::new(scale * cos, scale * sin) } else { Vec2::new(scale * sin, scale * cos) };
+    let disk = if o.x == 0.0 && o.y == 0.0 { Vec2::ZERO } else { disk };
+    Vec3::new(disk.x, disk.y, (1.0 - disk.length_squared()).max(0.0).sqrt())
+}
+
+/// The diffuse lanes bounce: a cosine-distributed direction, the throughput, roulette
+/// and the next ray.
+#[inline(always)]
+fn bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]) {
+    // A Lambertian bounce has no lobe to choose: its number is skipped.
+    lanes.rng.skip(&d.on);
+    let (ux, uy) = lanes.rng.uniform2(&d.on);
+    let mut wi = V3::ZERO;
+    let mut ok = [false; LANES];
+    for i in 0..LANES {
+        let li = cosine_hemisphere(Vec2::new(ux[i], uy[i]));
+        let frame = Frame { s: d.s.get(i), t: d.t.get(i), n: d.n.get(i) };
+        let w = frame.to_world(li);
+        let pdf = li.z * FRAC_1_PI;
+        // As `sample_lambert` refuses it: `<=`, so that a NaN passes as it does there.
+        ok[i] = d.on[i] && !(w.dot(d.ng.get(i)) <= 0.0 || pdf <= 0.0);
+        wi.set(i, w);
+        let f = d.colour.get(i) * FRAC_1_PI;
+        let beta = lanes.beta.get(i) * (f * (w.dot(lanes.ns.get(i)).abs() / pdf));
+        lanes.beta.set_if(ok[i], i, beta);
+        lanes.depth[i] += u32::from(ok[i]);
+        lanes.last_from.set_if(ok[i], i, lanes.p.get(i));
+        lanes.last_pdf[i] = if ok[i] { pdf } else { lanes.last_pdf[i] };
+        lanes.last_delta[i] &= !ok[i];
+    }
+    // Russian roulette (`PathSettings::survives`).
+    let rr = world.path.russian_roulette;
+    let u = if rr > 0.0 { lanes.rng.uniform(&ok) } else { [ONE_MINUS_EPS; LANES] };
+    let mut go = [false; LANES];
+    for i in 0..LANES {
+        let mut beta = lanes.beta.get(i);
+        let survives = !(rr > 0.0 && u[i] < rr);
+        if rr > 0.0 {
+            beta /= 1.0 - rr;
+        }
+        go[i] = ok[i] && survives && beta.max_element() > 0.0 && beta.is_finite();
+        lanes.beta.set_if(go[i], i, beta);
+        let (p, ng, w) = (lanes.p.get(i), lanes.ng.get(i), wi.get(i));
+        lanes.o.set_if(go[i], i, offset_origin(p, ng, w));
+        lanes.d.set_if(go[i], i, w);
+    }
+    for i in 0..LANES {
+        if d.on[i] && !go[i] {
+            lanes.finish(i, out);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrator::SampleContext;
+    use crate::sampler::{PixelSeeds, Sampler};
+
+    /// Every sample of the batch is the bits of the same sample traced alone, on scenes
+    /// whose surfaces are all diffuse (the batch's own steps), with glossy and textured
+    /// surfaces (lanes that finish with the scalar steps), and with a lens.
+    #[test]
+    fn batch_samples_are_the_scalar_samples_bit_for_bit() {
+        for scene in ["cornell.ray", "textured.ray", "glossy-glass.ray"] {
+            let world = World::of_test_scene(scene, 24, 18, 8);
+            if !traces(&world) {
+                continue;
+            }
+            let seeds: Vec<PixelSeeds> = (0..24 * 18).map(|p| PixelSeeds::new(3, p)).collect();
+            let samples: Vec<CameraSample> = (0..24 * 18u32)
+                .flat_map(|p| {
+                    let seeds = &seeds[p as usize];
+                    (0..5).map(move |s| CameraSample { x: p % 24, y: p / 24, index: s, seeds })
+                })
+                .collect();
+            // Every vector width the processor has, and the baseline.
+            let mut runs = Vec::new();
+            type Stream = fn(&World, &[CameraSample], &mut [Rgb], &mut Counters);
+            let mut widths: Vec<(&str, Stream)> = vec![("baseline", stream)];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                    // SAFETY: the processor has AVX2 and FMA.
+                    widths.push(("avx2", |w, s, o, c| unsafe { stream_avx2(w, s, o, c) }));
+                }
+                if std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                    && std::arch::is_x86_feature_detected!("avx512bw")
+                {
+                    // SAFETY: the processor has these AVX-512 subsets.
+                    widths.push(("avx512", |w, s, o, c| unsafe { stream_avx512(w, s, o, c) }));
+                }
+            }
+            for (name, run) in widths {
+                let mut out = vec![Rgb::ZERO; samples.len()];
+                let mut counters = Counters::default();
+                run(&world, &samples, &mut out, &mut counters);
+                runs.push((name, out, counters));
+            }
+            let mut scalar_counters = Counters::default();
+            let mut splats = Vec::new();
+            for (k, s) in samples.iter().enumerate() {
+                let mut rng = Sampler::of_pixel(s.seeds, s.index);
+                let ray = world.primary_ray(s.x, s.y, s.index, &mut rng);
+                let mut ctx =
+                    SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut scalar_counters };
+                let want = crate::integrator::path::trace(&world, ray, &mut ctx, None);
+                for (name, out, _) in &runs {
+                    let (got, want) =
+                        (out[k].to_array().map(f32::to_bits), want.to_array().map(f32::to_bits));
+                    assert_eq!(got, want, "{scene}, {name}: sample {k}");
+                }
+            }
+            for (name, out, counters) in &runs {
+                assert_eq!(counters.rays, scalar_counters.rays, "{scene}, {name}");
+                assert!(out.iter().any(|v| *v != Rgb::ZERO));
+            }
+        }
+    }
+}
