@@ -100,7 +100,8 @@ impl Lights {
     }
 
     /// The light of shape `prim`, if it emits.
-    fn of_shape(&self, prim: u32) -> Option<usize> {
+    #[inline(always)]
+    pub fn of_shape(&self, prim: u32) -> Option<usize> {
         match self.of_prim.get(prim as usize) {
             Some(&l) if l != u32::MAX => Some(l as usize),
             _ => None,
@@ -113,6 +114,11 @@ impl Lights {
             Some(l) if w.dot(sp.ng) > 0.0 => self.lights[l].emission,
             _ => Rgb::ZERO,
         }
+    }
+
+    /// The choice of light, by power.
+    pub fn choice(&self) -> &Distribution1D {
+        &self.choice
     }
 
     /// A light chosen by power with `u`, and the probability of choosing it.

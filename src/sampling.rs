@@ -152,6 +152,11 @@ impl Distribution1D {
         Distribution1D { cdf, total, pmf }
     }
 
+    /// The cumulative weights (not normalized), one per item.
+    pub fn cdf(&self) -> &[f64] {
+        &self.cdf
+    }
+
     /// Sum of the weights.
     pub fn total(&self) -> f64 {
         self.total

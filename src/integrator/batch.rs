@@ -145,7 +145,16 @@ struct Tables {
     lambert: Vec<[Option<Rgb>; 2]>,
     /// Of each light: its triangle, when it is one the batch samples.
     lights: Vec<Option<TriangleLight>>,
+    /// Of each shape: whether it emits.
+    emitter: Vec<bool>,
+    /// The choice of light (`Distribution1D`), when there are few enough lights to
+    /// choose among them side by side: cumulative weights, their total, and each
+    /// light's probability.
+    choice: Option<([f64; MAX_LIGHTS], usize, f64, [f32; MAX_LIGHTS])>,
 }
+
+/// Lights chosen side by side, at most.
+const MAX_LIGHTS: usize = 8;
 
 impl Tables {
     fn new(world: &World) -> Tables {
@@ -185,7 +194,15 @@ impl Tables {
                 _ => None,
             })
             .collect();
-        Tables { shading, lambert, lights }
+        let emitter = (0..geo.prims.len()).map(|i| world.lights.of_shape(i as u32).is_some()).collect();
+        let d = world.lights.choice();
+        let n = d.cdf().len();
+        let choice = (n > 0 && n <= MAX_LIGHTS && d.total() > 0.0).then(|| {
+            let mut cdf = [f64::INFINITY; MAX_LIGHTS];
+            cdf[..n].copy_from_slice(d.cdf());
+            (cdf, n, d.total(), std::array::from_fn(|k| d.pmf(k)))
+        });
+        Tables { shading, lambert, lights, emitter, choice }
     }
 }
 
@@ -441,15 +458,22 @@ fn diffuse_surfaces(
         plain[i] = lanes.busy[i] && c.is_some();
         colour.set(i, c.unwrap_or(Rgb::ZERO));
     }
+    // Emission is rare, and so are surfaces the batch leaves to the scalar steps: the
+    // lanes of either are sorted out side by side, then served one by one.
+    let (mut scalar, mut emits, mut last) = ([false; LANES], [false; LANES], [false; LANES]);
     for i in 0..LANES {
-        if !lanes.busy[i] {
-            continue;
-        }
-        let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
-        let path = lanes.path(i);
-        if !plain[i] {
+        let wo = -lanes.d.get(i);
+        let busy = lanes.busy[i];
+        scalar[i] = busy && !plain[i];
+        emits[i] =
+            busy && plain[i] && tables.emitter[lanes.prim[i] as usize] && wo.dot(lanes.ng.get(i)) > 0.0;
+        last[i] = busy && plain[i] && lanes.depth[i] >= world.path.max_depth;
+    }
+    for i in 0..LANES {
+        if scalar[i] {
             // The scalar steps from this surface on, its emission included.
-            let mut p = CameraPath::resume(world, path, lanes.l.get(i));
+            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+            let mut p = CameraPath::resume(world, lanes.path(i), lanes.l.get(i));
             let mut rng = lanes.rng.lane(i);
             let l = if p.bounce(world, &hit, None, &mut rng, counters) {
                 p.finish(world, None, &mut rng, counters)
@@ -458,13 +482,16 @@ fn diffuse_surfaces(
             };
             lanes.l.set(i, l);
             lanes.finish(i, out);
-            continue;
         }
-        // Emission is rare: the lanes that hit an emitter weigh it as the scalar step does.
-        if world.lights.emitted(&hit.sp, hit.wo) != Rgb::ZERO {
-            lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &path, &hit));
+    }
+    for i in 0..LANES {
+        if emits[i] {
+            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+            lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
         }
-        if path.depth >= world.path.max_depth {
+    }
+    for i in 0..LANES {
+        if last[i] {
             lanes.finish(i, out);
         }
     }
@@ -508,15 +535,35 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: &Mask) -
         q: V3::ZERO,
         qn: V3::ZERO,
     };
-    let mut chosen: [Option<TriangleLight>; LANES] = [None; LANES];
+    // The light of each lane (`Distribution1D::sample`: the first whose cumulative
+    // weight exceeds u times the total), side by side when the lights are few.
+    let mut light = [usize::MAX; LANES];
     let mut pick = [0.0f32; LANES];
+    match &tables.choice {
+        Some((cdf, n, total, pmf)) => {
+            for i in 0..LANES {
+                let x = u_light[i] as f64 * total;
+                let below = cdf.iter().filter(|&&c| c <= x).count();
+                let k = below.min(n - 1);
+                light[i] = if on[i] { k } else { usize::MAX };
+                pick[i] = pmf[k];
+            }
+        }
+        None => {
+            for i in 0..LANES {
+                if let Some((k, pk)) = world.lights.choose(u_light[i]).filter(|_| on[i]) {
+                    (light[i], pick[i]) = (k, pk);
+                }
+            }
+        }
+    }
+    let mut chosen: [Option<TriangleLight>; LANES] = [None; LANES];
     for i in 0..LANES {
-        if !on[i] {
+        if light[i] == usize::MAX {
             continue;
         }
-        let Some((li, pk)) = world.lights.choose(u_light[i]) else { continue };
-        match tables.lights[li] {
-            Some(t) => (chosen[i], pick[i]) = (Some(t), pk),
+        match tables.lights[light[i]] {
+            Some(t) => chosen[i] = Some(t),
             None => {
                 let p = lanes.p.get(i);
                 if let Some(ls) = world.lights.sample(&world.geometry, p, u_light[i], Vec2::new(ux[i], uy[i]))
