@@ -2,7 +2,8 @@
 //! binary format.
 //!
 //! Both kinds hold the exact fixed-point film and splat sums (never an image, so that
-//! continuing or merging them is exact), a fingerprint of everything that affects the
+//! continuing or merging them is exact), those of the AOVs and of the odd samples when
+//! the render keeps them, the samples of every pixel under adaptive sampling, a fingerprint of everything that affects the
 //! image, and which passes and which part they hold. Checkpoints also hold the
 //! depositories of the backward integrators, so that a resumed render goes on with the
 //! very same light.
@@ -23,6 +24,10 @@
 //! light     u64 x3   light paths, deposits, light rays
 //! film      u32 u32, then width * height * 3 zigzag LEB128 sums (camera samples)
 //! splats    the same
+//! aovs      u8 AOV bits (albedo 1, normal 2, depth 4, spp 8), then a film as above for
+//!           each of albedo, normal, depth that is set (depth in the first sum)
+//! halves    u8 (0: none; 1: the odd samples' film, then their splats)
+//! counts    u8 (0: none; 1: width * height zigzag LEB128 samples per pixel)
 //! deps      u8 (0: none; 1: u64 paths per light, u64 count, count x (u64 key, 3 x f64))
 //! checksum  u64      FNV-1a of every byte before it
 //! ```
@@ -30,14 +35,17 @@
 //! Sums are varints because most of an i128's bits are zero: files are about a third of
 //! the raw size.
 
+use crate::aov::AovFilms;
+use crate::aov::AovSet;
 use crate::base::fs::{FileError, write_atomically};
 use crate::base::hash::fnv1a;
+use crate::convergence::Sampling;
 use crate::film::Film;
 use crate::integrator::Counters;
 use crate::integrator::backward::LightPassStats;
 use crate::integrator::depository::FluxMap;
 use crate::passes::Subset;
-use crate::render::Accumulator;
+use crate::render::{Accumulator, Keep, OddSums};
 use crate::scene::{DepositorySettings, IntegratorKind};
 use crate::world::LoadedScene;
 use std::path::{Path, PathBuf};
@@ -45,7 +53,7 @@ use std::path::{Path, PathBuf};
 /// First bytes of every checkpoint and part file.
 pub const MAGIC: &[u8; 8] = b"RFSTATE\0";
 /// The version of the layout this program reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// The usual extension of checkpoints.
 pub const CHECKPOINT_EXTENSION: &str = "rfck";
 /// The extension of part files.
@@ -218,6 +226,10 @@ pub struct Fingerprint {
     pub depositories: (u32, u32, u64),
     /// Number of passes (follows from the samples per pixel).
     pub passes: u32,
+    /// The AOVs whose sums are kept.
+    pub aovs: AovSet,
+    /// How samples are spent: uniform, with error estimates, adaptive to a target.
+    pub sampling: Sampling,
 }
 
 impl Fingerprint {
@@ -261,7 +273,15 @@ impl Fingerprint {
             integrator: name.to_string(),
             depositories,
             passes,
+            aovs: AovSet::NONE,
+            sampling: Sampling::Uniform,
         }
+    }
+
+    /// This fingerprint for a render that keeps the AOVs `aovs` and spends its samples
+    /// by `sampling`.
+    pub fn with_outputs(self, aovs: AovSet, sampling: Sampling) -> Fingerprint {
+        Fingerprint { aovs, sampling, ..self }
     }
 
     /// Each field as (name, value) for messages; textures one by one.
@@ -289,6 +309,8 @@ impl Fingerprint {
                 if dr == 0 { "none".to_string() } else { format!("{dw} x {dh} texels, {dr} rays per light") },
             ),
             ("passes".to_string(), self.passes.to_string()),
+            ("AOVs".to_string(), self.aovs.to_string()),
+            ("sampling".to_string(), self.sampling.describe()),
         ]);
         f
     }
@@ -352,6 +374,15 @@ impl Fingerprint {
         put_u32(w, self.depositories.1);
         put_u64(w, self.depositories.2);
         put_u32(w, self.passes);
+        w.push(self.aovs.bits());
+        match self.sampling {
+            Sampling::Uniform => w.push(0),
+            Sampling::Estimated => w.push(1),
+            Sampling::Adaptive { target_error } => {
+                w.push(2);
+                put_u64(w, target_error.to_bits());
+            }
+        }
     }
 
     fn read(r: &mut Reader) -> Result<Fingerprint, Corruption> {
@@ -380,6 +411,16 @@ impl Fingerprint {
             integrator: r.string("integrator")?,
             depositories: (r.u32("depositories")?, r.u32("depositories")?, r.u64("depositories")?),
             passes: r.u32("passes")?,
+            aovs: {
+                let bits = r.u8("AOVs")?;
+                AovSet::from_bits(bits).ok_or_else(|| Corruption(format!("unknown AOV bits {bits:#x}")))?
+            },
+            sampling: match r.u8("sampling")? {
+                0 => Sampling::Uniform,
+                1 => Sampling::Estimated,
+                2 => Sampling::Adaptive { target_error: f64::from_bits(r.u64("target error")?) },
+                k => return Err(format!("unknown sampling {k}").into()),
+            },
         })
     }
 }
@@ -466,6 +507,7 @@ impl View<'_> {
         put_u64(&mut w, self.light.rays);
         put_film(&mut w, &self.acc.film);
         put_film(&mut w, &self.acc.splats);
+        put_outputs(&mut w, self.acc);
         match self.deps {
             None => w.push(0),
             Some((paths, flux)) => {
@@ -553,8 +595,14 @@ pub fn decode(data: &[u8]) -> Result<Saved, FormatProblem> {
             deposits: r.u64("deposits")?,
             rays: r.u64("light rays")?,
         };
-        let film = r.film("film", (fingerprint.width, fingerprint.height))?;
-        let splats = r.film("splats", (fingerprint.width, fingerprint.height))?;
+        let size = (fingerprint.width, fingerprint.height);
+        let film = r.film("film", size)?;
+        let splats = r.film("splats", size)?;
+        let mut acc = Accumulator { film, splats, samples, counters, ..Accumulator::new(0, 0) };
+        r.outputs(&mut acc, size)?;
+        if acc.keep() != keep_of(&fingerprint) {
+            return Err("the sums it holds do not match its AOVs and sampling".to_string().into());
+        }
         let deps = match r.u8("depository flag")? {
             0 => None,
             1 => {
@@ -575,7 +623,6 @@ pub fn decode(data: &[u8]) -> Result<Saved, FormatProblem> {
         if r.pos != r.data.len() {
             return Err(format!("{} bytes left over after the data", r.data.len() - r.pos).into());
         }
-        let acc = Accumulator { film, splats, samples, counters };
         Ok(Saved { kind, fingerprint, subset, passes_done, seconds, acc, light, deps })
     };
     parse(&mut r).map_err(Corrupt)
@@ -618,6 +665,12 @@ pub fn resume(
     let expect = schedule.samples_before(done, subset);
     if saved.acc.samples != expect {
         let problem = format!("{} samples per pixel after {done} passes, not {expect}", saved.acc.samples);
+        return Err(StateError::Inconsistent { path: path_buf, problem });
+    }
+    if let Some(n) = saved.acc.pixel_samples.as_ref().and_then(|n| n.iter().max())
+        && *n > expect
+    {
+        let problem = format!("a pixel holds {n} samples after {done} passes of {expect}");
         return Err(StateError::Inconsistent { path: path_buf, problem });
     }
     let light_ends = |k: usize| if k == 0 { 0 } else { schedule.passes[k - 1].light.end };
@@ -668,6 +721,34 @@ fn put_film(w: &mut Vec<u8>, f: &Film) {
     put_u32(w, f.height);
     for px in &f.sum {
         px.iter().for_each(|&c| put_i128(w, c));
+    }
+}
+
+/// What an accumulator of a render with this fingerprint keeps besides the image.
+pub fn keep_of(fingerprint: &Fingerprint) -> Keep {
+    Keep {
+        aovs: fingerprint.aovs,
+        halves: fingerprint.sampling.keeps_halves(),
+        pixel_samples: fingerprint.sampling.is_adaptive(),
+    }
+}
+
+/// The sums besides the image's: the AOV films (a flag byte, then the films in
+/// [`crate::aov::Aov::ALL`]'s order), the odd samples' film and splats (a flag, then the
+/// two), and the samples per pixel (a flag, then one LEB128 count per pixel).
+fn put_outputs(w: &mut Vec<u8>, acc: &Accumulator) {
+    w.push(acc.aovs.set.bits());
+    for (_, film) in acc.aovs.films() {
+        put_film(w, film);
+    }
+    w.push(u8::from(acc.odd.is_some()));
+    if let Some(odd) = &acc.odd {
+        put_film(w, &odd.film);
+        put_film(w, &odd.splats);
+    }
+    w.push(u8::from(acc.pixel_samples.is_some()));
+    for &n in acc.pixel_samples.iter().flatten() {
+        put_i128(w, n as i128);
     }
 }
 
@@ -727,6 +808,34 @@ impl Reader<'_> {
         Err(format!("a {what} value is too long").into())
     }
 
+    /// What [`put_outputs`] wrote, into `acc`.
+    fn outputs(&mut self, acc: &mut Accumulator, size: (u32, u32)) -> Result<(), Corruption> {
+        let bits = self.u8("AOV flags")?;
+        let set =
+            AovSet::from_bits(bits).ok_or_else(|| Corruption(format!("unknown AOV flags {bits:#x}")))?;
+        acc.aovs = AovFilms::new(set, 0, 0);
+        for (aov, film) in acc.aovs.films_mut() {
+            *film = self.film(&format!("{} film", aov.name()), size)?;
+        }
+        acc.odd = match self.u8("halves flag")? {
+            0 => None,
+            1 => Some(OddSums { film: self.film("odd film", size)?, splats: self.film("odd splats", size)? }),
+            f => return Err(format!("unknown halves flag {f}").into()),
+        };
+        acc.pixel_samples = match self.u8("sample count flag")? {
+            0 => None,
+            1 => {
+                let n = size.0 as usize * size.1 as usize;
+                self.need(n, "sample counts")?;
+                let counts = (0..n).map(|_| self.i128("sample count")).collect::<Result<Vec<_>, _>>()?;
+                let counts = counts.into_iter().map(u64::try_from).collect::<Result<Vec<_>, _>>();
+                Some(counts.map_err(|_| Corruption("a sample count is out of range".into()))?)
+            }
+            f => return Err(format!("unknown sample count flag {f}").into()),
+        };
+        Ok(())
+    }
+
     fn film(&mut self, what: &str, size: (u32, u32)) -> Result<Film, Corruption> {
         let (w, h) = (self.u32(what)?, self.u32(what)?);
         if (w, h) != size {
@@ -766,21 +875,31 @@ mod tests {
             integrator: "backward".into(),
             depositories: (8, 8, 1000),
             passes: 5,
+            aovs: "albedo,depth,spp".parse().expect("AOVs"),
+            sampling: Sampling::Adaptive { target_error: 0.005 },
         }
     }
 
     fn state() -> (Fingerprint, Accumulator, FluxMap) {
-        let mut acc = Accumulator::new(3, 2);
+        let fp = fingerprint();
+        let mut acc = Accumulator::keeping(3, 2, keep_of(&fp));
         for (i, px) in acc.film.sum.iter_mut().enumerate() {
             *px = [i as i128 * 1_000_000_007, -(i as i128), i128::MAX >> i];
         }
         acc.splats.sum[4] = [i128::MIN, 0, 1];
+        for (k, (_, film)) in acc.aovs.films_mut().enumerate() {
+            film.sum[1] = [k as i128 + 1, -7, 1 << 40];
+        }
+        let odd = acc.odd.as_mut().expect("halves");
+        odd.film.sum[2] = [5, 6, -7];
+        odd.splats.sum[5] = [i128::MAX, 0, 3];
+        acc.pixel_samples = Some(vec![7, 3, 0, 7, 1, 6]);
         acc.samples = 7;
         acc.counters.rays = 99;
         let mut flux = FluxMap::default();
         flux.insert(3, [1.5, -0.0, f64::MAX]);
         flux.insert(1, [0.25, 2.0, 3.0]);
-        (fingerprint(), acc, flux)
+        (fp, acc, flux)
     }
 
     fn view<'a>(fp: &'a Fingerprint, acc: &'a Accumulator, flux: &'a FluxMap) -> View<'a> {
@@ -804,6 +923,10 @@ mod tests {
         assert_eq!(back.fingerprint, fp);
         assert_eq!(back.acc.film, acc.film);
         assert_eq!(back.acc.splats, acc.splats);
+        assert_eq!(back.acc.aovs, acc.aovs);
+        assert_eq!(back.acc.aovs.films().count(), 2);
+        assert_eq!(back.acc.odd, acc.odd);
+        assert_eq!(back.acc.pixel_samples, acc.pixel_samples);
         assert_eq!((back.acc.samples, back.acc.counters.rays), (7, 99));
         assert_eq!(back.subset, Subset { index: 1, count: 3 });
         assert_eq!(back.passes_done, 2);
@@ -829,6 +952,43 @@ mod tests {
         }
         assert_eq!(decode(b"hello").unwrap_err(), FormatProblem::NotAStateFile);
         assert!(FormatProblem::NotAStateFile.to_string().contains("not a rayfile"));
+    }
+
+    /// A file of the first version of the layout (without AOVs, halves or counts) is
+    /// refused by its version number, before anything else is read.
+    #[test]
+    fn older_versions_are_refused_by_number() {
+        let (fp, acc, deps) = state();
+        let mut bytes = view(&fp, &acc, &deps).encode();
+        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let e = decode(&bytes).unwrap_err();
+        assert_eq!(e, FormatProblem::Version(1));
+        assert_eq!(e.to_string(), "has format version 1, but this rayfile reads version 2 only");
+    }
+
+    /// Sums that the fingerprint's AOVs and sampling do not call for are corruption.
+    #[test]
+    fn outputs_must_match_the_fingerprint() {
+        let (mut fp, acc, deps) = state();
+        fp.aovs = AovSet::NONE;
+        let e = decode(&view(&fp, &acc, &deps).encode()).unwrap_err();
+        assert!(e.to_string().contains("do not match its AOVs and sampling"), "{e}");
+    }
+
+    #[test]
+    fn differences_name_aovs_and_sampling() {
+        let a = fingerprint();
+        let b =
+            Fingerprint { aovs: "normal".parse().expect("AOVs"), sampling: Sampling::Estimated, ..a.clone() };
+        let d = a.differences("this render", &b, "`ck`");
+        assert_eq!(
+            d,
+            vec![
+                "AOVs: normal in `ck`, albedo,depth,spp in this render".to_string(),
+                "sampling: uniform with error estimates in `ck`, adaptive to relMSE 0.005 in this render"
+                    .to_string()
+            ]
+        );
     }
 
     #[test]

@@ -6,7 +6,7 @@ use crate::base::fs::{FileError, write_atomically};
 use std::path::{Path, PathBuf};
 
 /// Fixed-point scale of film sums: values are stored as integers times 2^-32.
-const FIXED_SCALE: f64 = 4_294_967_296.0;
+pub const FIXED_SCALE: f64 = 4_294_967_296.0;
 /// Sample values are clamped to this magnitude before conversion (far beyond any
 /// radiance a scene produces; it keeps the integers from overflowing).
 const FIXED_LIMIT: f64 = 1e20;
@@ -228,11 +228,64 @@ impl Image {
         Ok(write_atomically(path, &bytes)?)
     }
 
+    /// The three channels as planes (rows top to bottom), named `names`: the colour
+    /// layer of a file or a viewer that holds more channels than these.
+    pub fn planes(&self, names: [&str; 3]) -> Vec<Channel> {
+        (0..3)
+            .map(|c| Channel {
+                name: names[c].to_string(),
+                values: self.pixels.iter().map(|p| p[c]).collect(),
+            })
+            .collect()
+    }
+
     /// Reads a PFM file (as written by [`Image::write`] or other renderers).
     pub fn read_pfm(path: &Path) -> Result<Image, ImageError> {
         let data = crate::base::fs::read(path)?;
         parse_pfm(&data).map_err(|reason| ImageError::NotPfm { path: path.to_path_buf(), reason })
     }
+}
+
+/// One named channel of an image: `width * height` values, rows top to bottom.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Channel {
+    /// The name, e.g. `R`, `albedo.G`, `depth.Z`: viewers and compositors group channels
+    /// into layers by the part before the last dot.
+    pub name: String,
+    /// The values.
+    pub values: Vec<f32>,
+}
+
+/// Encodes `channels` of a `width x height` image as one OpenEXR file (32-bit float,
+/// one part, the channels sorted by name as the format requires).
+pub fn encode_exr_channels(width: u32, height: u32, channels: &[Channel]) -> Result<Vec<u8>, ImageError> {
+    use exr::prelude::*;
+    let fail = |e: &dyn std::fmt::Display| ImageError::Encode { format: "EXR", message: e.to_string() };
+    let pixels = width as usize * height as usize;
+    if let Some(c) = channels.iter().find(|c| c.values.len() != pixels) {
+        return Err(fail(&format!("channel {} holds {} values, not {pixels}", c.name, c.values.len())));
+    }
+    let list: SmallVec<[AnyChannel<FlatSamples>; 4]> = channels
+        .iter()
+        .map(|c| AnyChannel::new(c.name.as_str(), FlatSamples::F32(c.values.clone())))
+        .collect();
+    let size = (width as usize, height as usize);
+    let layer = Layer::new(size, LayerAttributes::default(), Encoding::default(), AnyChannels::sort(list));
+    let mut cursor = std::io::Cursor::new(Vec::new());
+    exr::prelude::Image::from_layer(layer).write().to_buffered(&mut cursor).map_err(|e| fail(&e))?;
+    Ok(cursor.into_inner())
+}
+
+/// Encodes one channel of a `width x height` image as a greyscale PFM file (`Pf`).
+pub fn encode_pfm_grey(width: u32, height: u32, values: &[f32]) -> Vec<u8> {
+    let mut bytes = format!("Pf\n{width} {height}\n-1.0\n").into_bytes();
+    // PFM rows run bottom to top.
+    for row in values.chunks(width.max(1) as usize).rev() {
+        for v in row {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    bytes
 }
 
 fn parse_pfm(data: &[u8]) -> Result<Image, &'static str> {

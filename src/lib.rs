@@ -8,9 +8,11 @@
 // `!(a > b)` is how this code says "not greater, or NaN": deliberate, not a slip.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod aov;
 pub mod base;
 pub mod camera;
 pub mod checkpoint;
+pub mod convergence;
 pub mod display;
 pub mod film;
 pub mod geometry;
@@ -21,6 +23,7 @@ pub mod material;
 pub mod merge;
 pub mod mesh;
 pub mod metrics;
+pub mod output;
 pub mod passes;
 pub mod render;
 pub mod sampler;

@@ -1,15 +1,18 @@
 //! The `rayfile` command line: check a scene, render it.
 
 use clap::{Parser, Subcommand};
+use rayfile::aov::AovSet;
 use rayfile::base::fs::{FileError, write_atomically};
 use rayfile::checkpoint::{PART_EXTENSION, StateError};
+use rayfile::display::DisplaySink;
 use rayfile::film::{Format, Image, ImageError};
 use rayfile::interrupt::{SignalError, StopFlag};
 use rayfile::merge::MergeError;
 use rayfile::passes::Subset;
 use rayfile::scene::{self, IntegratorKind, SceneError};
 use rayfile::session::{
-    self, CheckpointOptions, ProgressSink, RenderError, RenderOptions, RenderStats, StopReason, TimeLimit,
+    self, CheckpointOptions, PassObserver, PassReport, ProgressSink, RenderError, RenderOptions, RenderStats,
+    StopReason, TimeLimit,
 };
 use rayfile::world::LoadedScene;
 use std::path::{Path, PathBuf};
@@ -31,7 +34,7 @@ enum Command {
         scene: PathBuf,
     },
     /// Render a scene to an image (.png, .exr or .pfm).
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Merge part files (written by `render --passes I/N`) into one image.
     Merge(MergeArgs),
     /// Compare two images (PFM): mean, relative MSE, block error.
@@ -97,6 +100,22 @@ struct RenderArgs {
     /// modulo N. Writes a part file (-o NAME.rfpart) for `rayfile merge`.
     #[arg(long, value_name = "I/N")]
     passes: Option<Subset>,
+    /// Also write these first-hit AOVs, any of albedo, normal, depth, spp (comma
+    /// separated): as layers of an EXR output, as OUT.NAME.pfm beside any other.
+    #[arg(long, value_name = "LIST")]
+    aov: Option<AovSet>,
+    /// Stop once the image's estimated relative MSE (from the odd and the even samples
+    /// of every pixel) is at most E; the samples per pixel stay the most it renders.
+    #[arg(long, value_name = "E")]
+    target_error: Option<f64>,
+    /// With --target-error: give each pass's samples only to the pixels whose error is
+    /// above their share of the target.
+    #[arg(long)]
+    adaptive: bool,
+    /// Show the image after every pass in the tev viewer listening at HOST:PORT (or
+    /// PORT on 127.0.0.1); a viewer that is not there costs a warning, not the render.
+    #[arg(long, value_name = "HOST:PORT")]
+    display_server: Option<String>,
     /// No progress bar, no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -188,7 +207,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Check { scene } => check(&scene).map(|()| ExitCode::SUCCESS),
-        Command::Render(args) => render(args),
+        Command::Render(args) => render(*args),
         Command::Merge(args) => merge(args).map(|()| ExitCode::SUCCESS),
         Command::Compare { image, reference } => compare(&image, &reference).map(|()| ExitCode::SUCCESS),
     };
@@ -334,6 +353,57 @@ fn render_options(args: &RenderArgs, started: Instant, stop: &StopFlag) -> Rende
             interval: std::time::Duration::from_secs_f64(args.checkpoint_interval),
         }),
         subset: args.passes.unwrap_or_default(),
+        aovs: args.aov.unwrap_or_default(),
+        target_error: args.target_error,
+        adaptive: args.adaptive,
+        observer: args
+            .display_server
+            .as_deref()
+            .map(|addr| DisplayObserver::shared(addr, &output_name(args))),
+    }
+}
+
+/// The name the viewer shows the image under: the output's file name.
+fn output_name(args: &RenderArgs) -> String {
+    output_path(args)
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "rayfile".to_string())
+}
+
+/// Shows the render in a tev viewer after every pass. It connects when the first pass
+/// is done (the image's size and channels are known then); a viewer that is missing or
+/// goes away costs one warning on stderr, and the render goes on.
+#[derive(Debug)]
+struct DisplayObserver {
+    addr: String,
+    name: String,
+    sink: std::sync::Mutex<Option<DisplaySink>>,
+}
+
+impl DisplayObserver {
+    fn shared(addr: &str, name: &str) -> std::sync::Arc<dyn PassObserver> {
+        std::sync::Arc::new(DisplayObserver {
+            addr: addr.to_string(),
+            name: name.to_string(),
+            sink: std::sync::Mutex::new(None),
+        })
+    }
+}
+
+impl PassObserver for DisplayObserver {
+    fn pass_done(&self, report: &PassReport) {
+        let channels = report.acc.channels();
+        let mut sink = self.sink.lock().unwrap_or_else(|e| e.into_inner());
+        let sink = sink.get_or_insert_with(|| {
+            let names: Vec<String> = channels.iter().map(|c| c.name.clone()).collect();
+            DisplaySink::new(&self.addr, &self.name, report.acc.film.width, report.acc.film.height, &names)
+        });
+        let planes: Vec<&[f32]> = channels.iter().map(|c| c.values.as_slice()).collect();
+        sink.show(&planes);
+        for w in sink.take_warnings() {
+            eprintln!("warning: {w}");
+        }
     }
 }
 
@@ -362,7 +432,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
     if is_part(&output) {
         rendered.write_part(&output)?;
     } else {
-        rendered.acc.image().write(&output)?;
+        rayfile::output::write(&rendered.acc, &output)?;
     }
     if let Some(p) = &args.stats {
         write_atomically(p, stats.to_json(parse_seconds).as_bytes())?;
@@ -420,6 +490,7 @@ fn report(args: &RenderArgs, output: &Path, stats: &RenderStats) {
             );
         }
     }
+    report_target(stats, args.quiet);
     if stats.stop == StopReason::Interrupted {
         eprintln!(
             "interrupted: wrote `{}` with the {} of {} passes completed ({} of {} spp){ck_note}",
@@ -432,6 +503,31 @@ fn report(args: &RenderArgs, output: &Path, stats: &RenderStats) {
     }
 }
 
+/// What became of a target error, on stderr: reached, or not (a warning).
+fn report_target(stats: &RenderStats, quiet: bool) {
+    let Some(target) = stats.target_error else { return };
+    let spp = if stats.sampling.starts_with("adaptive") {
+        format!("{:.1} spp on average, at most {}", stats.mean_samples_per_pixel, stats.samples_per_pixel)
+    } else {
+        format!("{} spp", stats.samples_per_pixel)
+    };
+    match (stats.stop, stats.error_estimate) {
+        (StopReason::TargetError, Some(e)) if !quiet => eprintln!(
+            "stopped at the target error: estimated relMSE {e:.3e} <= {target} after {} of {} passes ({spp})",
+            stats.passes_done, stats.passes
+        ),
+        (StopReason::Complete, Some(e)) => eprintln!(
+            "warning: the target error {target} was not reached: estimated relMSE {e:.3e} after all {} passes ({spp}); raise --samples to go on",
+            stats.passes
+        ),
+        (StopReason::Complete, None) => eprintln!(
+            "warning: the target error {target} was not reached: no estimate is made below {} samples per pixel; raise --samples",
+            rayfile::convergence::MIN_ESTIMATE_SAMPLES
+        ),
+        _ => {}
+    }
+}
+
 fn merge(args: MergeArgs) -> Result<(), CliError> {
     Format::from_path(&args.output)?;
     let m = rayfile::merge::merge_parts(&args.parts)?;
@@ -441,7 +537,7 @@ fn merge(args: MergeArgs) -> Result<(), CliError> {
     for w in &m.warnings {
         eprintln!("warning: {w}");
     }
-    m.acc.image().write(&args.output)?;
+    rayfile::output::write(&m.acc, &args.output)?;
     if !args.quiet {
         eprintln!(
             "{}: merged {} of {} parts: {} x {}, {} of {} spp, {}",

@@ -193,10 +193,7 @@ fn incomplete(path: &Path, part: &checkpoint::Saved) -> String {
     )
 }
 
-/// Adds `b`'s sums and counts to `a` (of the same size).
+/// Adds `b`'s sums and counts to `a` (of the same size and outputs).
 pub fn add(a: &mut Accumulator, b: &Accumulator) {
-    a.film.merge(&b.film);
-    a.splats.merge(&b.splats);
-    a.samples += b.samples;
-    a.counters += b.counters;
+    a.merge(b);
 }

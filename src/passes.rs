@@ -12,9 +12,21 @@
 
 use std::ops::Range;
 
+/// The largest pass of an ordinary render: the passes' fixed costs stay small.
+pub const LARGEST_PASS: u64 = 64;
+/// The largest pass of a render that stops at a target error: it looks at its error
+/// after every pass, and so stops at most 8 samples per pixel late.
+pub const LARGEST_TARGET_PASS: u64 = 8;
+
 /// Splits `spp` samples into passes: a first pass of one sample (a quick full preview),
-/// then doubling passes of at most 64.
+/// then doubling passes of at most [`LARGEST_PASS`].
 pub fn pass_sizes(spp: u64) -> Vec<u64> {
+    pass_sizes_up_to(spp, LARGEST_PASS)
+}
+
+/// Splits `spp` samples into passes: a first pass of one sample, then doubling passes
+/// of at most `largest`.
+pub fn pass_sizes_up_to(spp: u64, largest: u64) -> Vec<u64> {
     let mut out = Vec::new();
     let mut left = spp;
     let mut n = 1;
@@ -22,7 +34,7 @@ pub fn pass_sizes(spp: u64) -> Vec<u64> {
         let k = n.min(left);
         out.push(k);
         left -= k;
-        n = (n * 2).min(64);
+        n = (n * 2).min(largest.max(1));
     }
     out
 }
@@ -47,10 +59,15 @@ impl Schedule {
     /// The passes of `spp` samples per pixel, with `rays_per_light` light paths per light
     /// for the depository integrators (None: no light pass).
     pub fn new(spp: u64, rays_per_light: Option<u64>) -> Schedule {
+        Schedule::with_largest_pass(spp, rays_per_light, LARGEST_PASS)
+    }
+
+    /// As [`Schedule::new`], with passes of at most `largest` samples.
+    pub fn with_largest_pass(spp: u64, rays_per_light: Option<u64>, largest: u64) -> Schedule {
         let mut passes = Vec::new();
         let mut start = 0u64;
         let mut light_done = 0u64;
-        for n in pass_sizes(spp) {
+        for n in pass_sizes_up_to(spp, largest) {
             let end = start + n;
             let light_end = match rays_per_light {
                 // Rounding up gives every pass at least one path in all, so that no

@@ -2,11 +2,12 @@
 //! pass scheduler ([`run_jobs`]), with progress and counters. Every sample's random stream derives from (seed, pixel,
 //! sample index), and the film sums exactly, so any thread count gives the same image.
 
+use crate::aov::{Aov, AovFilms, AovSet, first_hit, sample_values};
 use crate::base::Rgb;
-use crate::film::{Film, add_fixed};
+use crate::film::{Channel, FIXED_SCALE, Film, Image, add_fixed, to_fixed};
 use crate::integrator::{Counters, Integrator, SampleContext};
 use crate::passes::SampleSet;
-use crate::sampler::{PixelSeeds, Sampler};
+use crate::sampler::{PixelSeeds, Rng, Sampler};
 use crate::schedule::{Monitor, Unmonitored, run_jobs};
 use crate::world::World;
 use glam::Vec2;
@@ -25,52 +26,226 @@ pub const TILE: u32 = 16;
 pub struct Accumulator {
     /// Per-pixel sums of camera samples.
     pub film: Film,
-    /// Sums of splats (light paths reaching the camera), divided by spp at the end.
+    /// Sums of splats (light paths reaching the camera), divided at the end by the
+    /// camera samples per pixel of the whole image (see [`Accumulator::image`]).
     pub splats: Film,
-    /// Samples per pixel taken so far.
+    /// Samples per pixel of the passes taken so far (with adaptive sampling, the most
+    /// any pixel holds).
     pub samples: u64,
     /// Counters.
     pub counters: Counters,
+    /// Sums of the AOVs asked for (no films when none are).
+    pub aovs: AovFilms,
+    /// Sums of the odd-numbered samples alone, for error estimates; None when not kept.
+    pub odd: Option<OddSums>,
+    /// Samples each pixel holds, when pixels hold different numbers (adaptive
+    /// sampling): pixel p holds its samples 0 .. n_p. None: every pixel holds `samples`.
+    pub pixel_samples: Option<Vec<u64>>,
+}
+
+/// The sums of a render's odd-numbered samples (sample index 1, 3, 5, ...), beside the
+/// sums of all: the two halves of every pixel, whose difference estimates its error.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OddSums {
+    /// Camera samples.
+    pub film: Film,
+    /// Splats of odd-numbered camera samples.
+    pub splats: Film,
+}
+
+/// What a render keeps besides the image's sums.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Keep {
+    /// The AOVs asked for.
+    pub aovs: AovSet,
+    /// The odd samples' sums ([`OddSums`]).
+    pub halves: bool,
+    /// Per-pixel sample counts (adaptive sampling).
+    pub pixel_samples: bool,
 }
 
 impl Accumulator {
-    /// An empty accumulator for a `width x height` image.
+    /// An empty accumulator for a `width x height` image, keeping the image's sums only.
     pub fn new(width: u32, height: u32) -> Accumulator {
+        Accumulator::keeping(width, height, Keep::default())
+    }
+
+    /// An empty accumulator that keeps what `keep` asks for besides the image.
+    pub fn keeping(width: u32, height: u32, keep: Keep) -> Accumulator {
+        let pixels = width as usize * height as usize;
         Accumulator {
             film: Film::new(width, height),
             splats: Film::new(width, height),
             samples: 0,
             counters: Counters::default(),
+            aovs: AovFilms::new(keep.aovs, width, height),
+            odd: keep
+                .halves
+                .then(|| OddSums { film: Film::new(width, height), splats: Film::new(width, height) }),
+            pixel_samples: keep.pixel_samples.then(|| vec![0; pixels]),
         }
     }
 
-    /// The image so far: camera samples' mean plus splats / spp.
-    pub fn image(&self) -> crate::film::Image {
-        let mut f = self.film.clone();
-        f.merge(&self.splats);
-        f.image(self.samples as f64)
+    /// What this accumulator keeps besides the image.
+    pub fn keep(&self) -> Keep {
+        Keep { aovs: self.aovs.set, halves: self.odd.is_some(), pixel_samples: self.pixel_samples.is_some() }
+    }
+
+    /// Samples that pixel `index` holds.
+    #[inline]
+    pub fn samples_of(&self, index: usize) -> u64 {
+        self.pixel_samples.as_ref().map_or(self.samples, |n| n[index])
+    }
+
+    /// Camera samples over the whole image.
+    pub fn total_samples(&self) -> u64 {
+        match &self.pixel_samples {
+            Some(n) => n.iter().sum(),
+            None => self.samples * self.film.sum.len() as u64,
+        }
+    }
+
+    /// The image so far: each pixel's camera samples' mean plus its splats divided by
+    /// the camera samples per pixel of the whole image.
+    ///
+    /// A splat comes from a light path that a camera sample traced, and lands on any
+    /// pixel: the light paths are N = sum of n_p over all pixels, so a pixel's splats
+    /// estimate its light-tracing share as P / N times their sum (P pixels), whatever
+    /// number n_p of camera samples the pixel itself holds. With equal counts that is
+    /// the sum divided by spp.
+    pub fn image(&self) -> Image {
+        let Some(counts) = &self.pixel_samples else {
+            let mut f = self.film.clone();
+            f.merge(&self.splats);
+            return f.image(self.samples as f64);
+        };
+        let splat_scale = per_camera_sample(self.film.sum.len() as u64, self.total_samples());
+        let pixels = (self.film.sum.iter().zip(&self.splats.sum).zip(counts))
+            .map(|((f, s), &n)| {
+                let inv = per_camera_sample(1, n);
+                std::array::from_fn(|c| (f[c] as f64 * inv + s[c] as f64 * splat_scale) as f32)
+            })
+            .collect();
+        Image { width: self.film.width, height: self.film.height, pixels }
+    }
+
+    /// The AOVs asked for, as named channels (`albedo.R`, ..., `spp.Y`), rows top to bottom.
+    pub fn aov_channels(&self) -> Vec<(Aov, Vec<Channel>)> {
+        let n = self.film.sum.len();
+        let mut out = Vec::new();
+        for aov in self.aovs.set.iter() {
+            let channel = |c: usize, values: Vec<f32>| Channel {
+                name: format!("{}.{}", aov.name(), aov.channels()[c]),
+                values,
+            };
+            let channels = match self.aovs.films().find(|(a, _)| *a == aov) {
+                Some((_, film)) => (0..aov.channels().len())
+                    .map(|c| {
+                        let values = (0..n)
+                            .map(|i| {
+                                (film.sum[i][c] as f64 * per_camera_sample(1, self.samples_of(i))) as f32
+                            })
+                            .collect();
+                        channel(c, values)
+                    })
+                    .collect(),
+                None => vec![channel(0, (0..n).map(|i| self.samples_of(i) as f32).collect())],
+            };
+            out.push((aov, channels));
+        }
+        out
+    }
+
+    /// The image and the AOVs as named channels: `R`, `G`, `B`, then
+    /// [`Accumulator::aov_channels`].
+    pub fn channels(&self) -> Vec<Channel> {
+        let mut out = self.image().planes(["R", "G", "B"]);
+        out.extend(self.aov_channels().into_iter().flat_map(|(_, c)| c));
+        out
+    }
+
+    /// Adds `other`'s sums and counts (an accumulator of the same size and outputs,
+    /// holding other samples, e.g. another part).
+    pub fn merge(&mut self, other: &Accumulator) {
+        self.film.merge(&other.film);
+        self.splats.merge(&other.splats);
+        self.samples += other.samples;
+        self.counters += other.counters;
+        self.aovs.merge(&other.aovs);
+        if let (Some(a), Some(b)) = (self.odd.as_mut(), other.odd.as_ref()) {
+            a.film.merge(&b.film);
+            a.splats.merge(&b.splats);
+        }
+        if let (Some(a), Some(b)) = (self.pixel_samples.as_mut(), other.pixel_samples.as_ref()) {
+            a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+        }
     }
 }
 
-/// Image position of sample `s` of pixel (x, y): the sample's stratum (N samples per
-/// cell, SW x SH cells) jittered by two random numbers.
+/// The factor that turns a fixed-point sum over `samples` samples into `units` times
+/// their mean (0 for no samples).
 #[inline]
-pub fn film_position(world: &World, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Vec2 {
+pub fn per_camera_sample(units: u64, samples: u64) -> f64 {
+    if samples == 0 { 0.0 } else { units as f64 / (samples as f64 * FIXED_SCALE) }
+}
+
+/// The stratification cell of a pixel's sample `s`, and its position in the pixel's
+/// sequence of random numbers.
+///
+/// The samples take the cells round by round: round r = s / C (C cells) visits every
+/// cell once, cell c taking its sample r, starting from cell r mod C, so that any first
+/// samples of a pixel (a pass, a render stopped early) cover its cells evenly, and its
+/// odd and its even samples each visit every cell once in any two rounds.
+///
+/// A pixel's sequence holds the N samples of cell 0, then the N of cell 1, and so on:
+/// consecutive positions of a scrambled Sobol sequence jitter one cell well. Over all
+/// N C samples this is a permutation, so a complete render holds the very samples that
+/// taking the cells one after the other would.
+///
+/// Renders that keep halves ([`Keep::halves`]) draw their even and their odd samples
+/// from two sequences scrambled independently, sample s at position s / 2 of its half's:
+/// the two halves are then independent estimates, whose difference measures the error
+/// of their mean. Samples of one sequence are not: consecutive ones are stratified
+/// against each other, and halves of one sequence differ by more than their mean errs.
+#[inline]
+pub fn sample_place(world: &World, s: u64, halves: bool) -> (u64, u64) {
     let st = &world.settings;
-    let cell = s / st.samples_per_cell as u64;
-    let cells = st.strata_x as u64 * st.strata_y as u64;
-    let cell = cell % cells;
+    let cells = (st.strata_x as u64 * st.strata_y as u64).max(1);
+    let round = s / cells;
+    let cell = (s % cells + round % cells) % cells;
+    let index = if halves { s / 2 } else { cell * st.samples_per_cell as u64 + round };
+    (cell, index)
+}
+
+/// Image position of a sample of pixel (x, y) in stratification cell `cell` (SW x SH
+/// cells), jittered by two random numbers.
+#[inline]
+pub fn film_position(world: &World, x: u32, y: u32, cell: u64, rng: &mut Sampler) -> Vec2 {
+    let st = &world.settings;
     let (cx, cy) = ((cell % st.strata_x as u64) as f32, (cell / st.strata_x as u64) as f32);
     let j = rng.uniform2();
     Vec2::new(x as f32 + (cx + j.x) / st.strata_x as f32, y as f32 + (cy + j.y) / st.strata_y as f32)
 }
 
-/// What one tile of a camera pass rendered: its pixels' sums (index, fixed-point sum),
-/// its splats (pixel index and value) sorted into bands of rows, and its counters.
+/// The sums of one pixel's samples in a pass: the image's, the odd samples' and the
+/// AOVs' (albedo, normal, depth, by [`Aov`] number), the last two left at zero when not
+/// kept.
+#[derive(Clone, Copy, Default)]
+struct PixelSums {
+    value: [i128; 3],
+    odd: [i128; 3],
+    aovs: [[i128; 3]; 3],
+}
+
+/// A splat of a tile: pixel index, value, and whether an odd-numbered sample made it.
+type TileSplat = (u32, Rgb, bool);
+
+/// What one tile of a camera pass rendered: its pixels' sums (index, sums), its splats
+/// sorted into bands of rows, its counters, and how many pixels it sampled.
 #[derive(Default)]
 struct TileResult {
-    sums: Vec<(usize, [i128; 3])>,
-    splats: Vec<Vec<(u32, Rgb)>>,
+    sums: Vec<(usize, PixelSums)>,
+    splats: Vec<Vec<TileSplat>>,
     counters: Counters,
 }
 
@@ -87,16 +262,32 @@ pub fn render_pass(
 }
 
 /// Renders the samples `set` of every pixel and adds them to `acc`; the monitor
-/// advances by one per tile.
-///
-/// Once the monitor asks to stop, the tiles not yet started are skipped, the pass is
-/// discarded (`acc` is left as it was) and false is returned: an image must hold the
-/// same samples in every pixel.
+/// advances by one per tile. As [`render_pixels`] with every pixel active.
 pub fn render_samples(
     world: &World,
     integrator: &dyn Integrator,
     seed: u64,
     set: &SampleSet,
+    acc: &mut Accumulator,
+    monitor: &dyn Monitor,
+) -> bool {
+    render_pixels(world, integrator, seed, set, None, acc, monitor)
+}
+
+/// Renders one pass and adds it to `acc`: `set.len()` samples of every pixel that
+/// `active` marks (all when None). Where `acc` counts samples per pixel, pixel p renders
+/// its next samples `n_p .. n_p + set.len()`, otherwise the samples `set`. The monitor
+/// advances by one per tile.
+///
+/// Once the monitor asks to stop, the tiles not yet started are skipped, the pass is
+/// discarded (`acc` is left as it was) and false is returned: an image must hold the
+/// samples of whole passes.
+pub fn render_pixels(
+    world: &World,
+    integrator: &dyn Integrator,
+    seed: u64,
+    set: &SampleSet,
+    active: Option<&[bool]>,
     acc: &mut Accumulator,
     monitor: &dyn Monitor,
 ) -> bool {
@@ -109,50 +300,34 @@ pub fn render_samples(
     // bands of rows, to be summed in parallel.
     let band_rows = h.div_ceil(SPLAT_BANDS).max(1);
     let bands = h.div_ceil(band_rows) as usize;
-    let mut results = Vec::with_capacity(tiles.len());
-    let render_tile = |job: usize| {
-        let (tx, ty) = tiles[job];
-        let mut result = TileResult { splats: vec![Vec::new(); bands], ..TileResult::default() };
-        let mut splats = Vec::new();
-        for y in ty * TILE..((ty + 1) * TILE).min(h) {
-            for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                let index = (y * w + x) as usize;
-                let sum = pixel_sum(world, integrator, seed, set, (x, y), &mut splats, &mut result.counters);
-                result.sums.push((index, sum));
-            }
-        }
-        for s in splats {
-            let (x, y) = (s.film.x as u32, s.film.y as u32);
-            if x < w && y < h {
-                result.splats[(y / band_rows) as usize].push((y * w + x, s.value));
-            }
-        }
-        result
+    let pass = PassJob {
+        world,
+        integrator,
+        seed,
+        set,
+        active,
+        starts: acc.pixel_samples.as_deref(),
+        keep: acc.keep(),
+        band_rows,
+        bands,
     };
-    if !run_jobs(tiles.len(), tiles.len(), monitor, render_tile, |r| results.push(r)) {
+    let mut results = Vec::with_capacity(tiles.len());
+    if !run_jobs(tiles.len(), tiles.len(), monitor, |job| pass.tile(tiles[job]), |r| results.push(r)) {
         return false;
     }
-    let band_len = (band_rows * w) as usize;
-    let dropped: u64 = acc
-        .splats
-        .sum
-        .par_chunks_mut(band_len)
-        .enumerate()
-        .map(|(band, pixels)| {
-            let mut dropped = 0;
-            for &(index, v) in results.iter().flat_map(|r| &r.splats[band]) {
-                if !add_fixed(&mut pixels[index as usize - band * band_len], v) {
-                    dropped += 1;
-                }
-            }
-            dropped
-        })
-        .sum();
-    acc.counters.dropped += dropped;
+    add_splats(acc, &results, (band_rows * w) as usize);
     for result in results {
         for (index, v) in result.sums {
-            let px = &mut acc.film.sum[index];
-            (0..3).for_each(|c| px[c] += v[c]);
+            add_sums(&mut acc.film.sum[index], &v.value);
+            if let Some(odd) = acc.odd.as_mut() {
+                add_sums(&mut odd.film.sum[index], &v.odd);
+            }
+            for (aov, film) in acc.aovs.films_mut() {
+                add_sums(&mut film.sum[index], &v.aovs[aov as usize]);
+            }
+            if let Some(n) = acc.pixel_samples.as_mut() {
+                n[index] += set.len();
+            }
         }
         acc.counters += result.counters;
     }
@@ -160,36 +335,176 @@ pub fn render_samples(
     true
 }
 
-/// The fixed-point sum of the samples `set` of pixel (x, y); samples whose value is not
-/// finite are dropped and counted.
-fn pixel_sum(
-    world: &World,
-    integrator: &dyn Integrator,
-    seed: u64,
-    set: &SampleSet,
-    (x, y): (u32, u32),
-    splats: &mut Vec<crate::integrator::Splat>,
-    counters: &mut Counters,
-) -> [i128; 3] {
-    let mut sum = [0i128; 3];
-    let seeds = PixelSeeds::new(seed, (y * world.camera.width + x) as u64);
-    for s in set.iter() {
-        let mut rng = Sampler::of_pixel(&seeds, s);
-        let film = film_position(world, x, y, s, &mut rng);
-        // A pinhole needs no lens point: skipping its dimension keeps the later ones
-        // where they were.
-        let u_lens = if world.camera.lens_radius > 0.0 {
-            rng.uniform2()
-        } else {
-            rng.skip(1);
-            Vec2::ZERO
-        };
-        let ray = world.camera.generate_ray(film, u_lens);
-        let mut ctx = SampleContext { rng: &mut rng, splats, counters };
-        let v = integrator.radiance(world, ray, &mut ctx);
-        if !add_fixed(&mut sum, v) {
-            counters.dropped += 1;
+#[inline]
+fn add_sums(a: &mut [i128; 3], b: &[i128; 3]) {
+    (0..3).for_each(|c| a[c] += b[c]);
+}
+
+/// Adds the tiles' splats to the film (and the odd ones to the odd samples' film), band
+/// by band in parallel; counts those that were not finite as dropped.
+fn add_splats(acc: &mut Accumulator, results: &[TileResult], band_len: usize) {
+    let odd = acc.odd.as_mut().map(|o| &mut o.splats.sum[..]);
+    let add_band = |band: usize, pixels: &mut [[i128; 3]], mut odd: Option<&mut [[i128; 3]]>| {
+        let mut dropped = 0;
+        for &(index, v, is_odd) in results.iter().flat_map(|r| &r.splats[band]) {
+            let i = index as usize - band * band_len;
+            if !add_fixed(&mut pixels[i], v) {
+                dropped += 1;
+            } else if let (true, Some(odd)) = (is_odd, odd.as_deref_mut()) {
+                add_fixed(&mut odd[i], v);
+            }
         }
+        dropped
+    };
+    let dropped: u64 = match odd {
+        Some(odd) => acc
+            .splats
+            .sum
+            .par_chunks_mut(band_len)
+            .zip(odd.par_chunks_mut(band_len))
+            .enumerate()
+            .map(|(band, (pixels, odd))| add_band(band, pixels, Some(odd)))
+            .sum(),
+        None => acc
+            .splats
+            .sum
+            .par_chunks_mut(band_len)
+            .enumerate()
+            .map(|(band, pixels)| add_band(band, pixels, None))
+            .sum(),
+    };
+    acc.counters.dropped += dropped;
+}
+
+/// One camera pass, as its tiles need it.
+struct PassJob<'a> {
+    world: &'a World,
+    integrator: &'a dyn Integrator,
+    seed: u64,
+    set: &'a SampleSet,
+    active: Option<&'a [bool]>,
+    /// Samples each pixel holds, where pixels count their own.
+    starts: Option<&'a [u64]>,
+    keep: Keep,
+    band_rows: u32,
+    bands: usize,
+}
+
+impl PassJob<'_> {
+    /// Renders the pixels of tile (tx, ty).
+    fn tile(&self, (tx, ty): (u32, u32)) -> TileResult {
+        let (w, h) = (self.world.camera.width, self.world.camera.height);
+        let mut result = TileResult { splats: vec![Vec::new(); self.bands], ..TileResult::default() };
+        let mut splats = [Vec::new(), Vec::new()];
+        for y in ty * TILE..((ty + 1) * TILE).min(h) {
+            for x in tx * TILE..((tx + 1) * TILE).min(w) {
+                let index = (y * w + x) as usize;
+                if self.active.is_some_and(|a| !a[index]) {
+                    continue;
+                }
+                let set = match self.starts {
+                    Some(n) => SampleSet::range(n[index]..n[index] + self.set.len()),
+                    None => self.set.clone(),
+                };
+                let sums = self.pixel_sums(&set, (x, y), &mut splats, &mut result.counters);
+                result.sums.push((index, sums));
+            }
+        }
+        for (odd, list) in splats.into_iter().enumerate() {
+            for s in list {
+                let (x, y) = (s.film.x as u32, s.film.y as u32);
+                if x < w && y < h {
+                    result.splats[(y / self.band_rows) as usize].push((y * w + x, s.value, odd == 1));
+                }
+            }
+        }
+        result
     }
-    sum
+
+    /// The fixed-point sums of the samples `set` of pixel (x, y); samples whose value is
+    /// not finite are dropped and counted. Splats of even-numbered samples go to
+    /// `splats[0]`, of odd ones to `splats[1]` when halves are kept.
+    fn pixel_sums(
+        &self,
+        set: &SampleSet,
+        (x, y): (u32, u32),
+        splats: &mut [Vec<crate::integrator::Splat>; 2],
+        counters: &mut Counters,
+    ) -> PixelSums {
+        let world = self.world;
+        let mut sums = PixelSums::default();
+        let pixel = (y * world.camera.width + x) as u64;
+        let seeds = PixelSeeds::new(self.seed, pixel);
+        let odd_seeds = self.keep.halves.then(|| PixelSeeds::new(self.seed ^ ODD_HALF, pixel));
+        for s in set.iter() {
+            let (cell, index) = sample_place(world, s, self.keep.halves);
+            let sequence = if s % 2 == 1 { odd_seeds.as_ref().unwrap_or(&seeds) } else { &seeds };
+            let mut rng = Sampler::of_pixel(sequence, index);
+            let film = film_position(world, x, y, cell, &mut rng);
+            // A pinhole needs no lens point: skipping its dimension keeps the later ones
+            // where they were.
+            let u_lens = if world.camera.lens_radius > 0.0 {
+                rng.uniform2()
+            } else {
+                rng.skip(1);
+                Vec2::ZERO
+            };
+            let ray = world.camera.generate_ray(film, u_lens);
+            if self.keep.aovs.needs_first_hit() {
+                let mut aov_rng = Rng::new(self.seed ^ AOV_STREAM, pixel, s);
+                let hit = first_hit(world, ray, &mut aov_rng, counters);
+                for (sum, v) in sums.aovs.iter_mut().zip(sample_values(&hit)) {
+                    add_fixed(sum, v);
+                }
+            }
+            let odd = self.keep.halves && s % 2 == 1;
+            let mut ctx = SampleContext { rng: &mut rng, splats: &mut splats[usize::from(odd)], counters };
+            let v = self.integrator.radiance(world, ray, &mut ctx);
+            match to_fixed(v) {
+                Some(f) => {
+                    add_sums(&mut sums.value, &f);
+                    if odd {
+                        add_sums(&mut sums.odd, &f);
+                    }
+                }
+                None => counters.dropped += 1,
+            }
+        }
+        sums
+    }
+}
+
+/// Keys the first-hit queries' random streams apart from every other stream of a sample.
+const AOV_STREAM: u64 = 0x414f_5653_5452_4d00;
+/// Keys the odd samples' sequences apart from the even ones', where halves are kept.
+const ODD_HALF: u64 = 0x4f44_4448_414c_4600;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With per-pixel sample counts a pixel's camera samples are averaged over its own
+    /// count, and the splats over the camera samples of the whole image: light paths
+    /// land anywhere, and every camera sample traced one.
+    #[test]
+    fn adaptive_images_normalise_splats_by_the_whole_image() {
+        let keep = Keep { pixel_samples: true, ..Keep::default() };
+        let mut acc = Accumulator::keeping(2, 1, keep);
+        let one = crate::film::to_fixed(Rgb::ONE).expect("finite");
+        acc.film.sum = vec![one.map(|c| c * 2), one.map(|c| c * 6)];
+        acc.splats.sum = vec![one.map(|c| c * 8), [0; 3]];
+        acc.pixel_samples = Some(vec![2, 6]);
+        acc.samples = 6;
+        let img = acc.image();
+        // Pixel 0: 2 / 2 + 8 * 2 pixels / 8 camera samples; pixel 1: 6 / 6.
+        assert_eq!(img.pixels, vec![[3.0; 3], [1.0; 3]]);
+        // Equal counts give what the uniform image gives (up to rounding).
+        acc.pixel_samples = Some(vec![6, 6]);
+        let mut uniform = acc.clone();
+        uniform.pixel_samples = None;
+        for (a, b) in acc.image().pixels.iter().zip(&uniform.image().pixels) {
+            assert!((0..3).all(|c| (a[c] - b[c]).abs() <= 1e-6 * b[c].abs()), "{a:?} vs {b:?}");
+        }
+        assert_eq!(acc.total_samples(), uniform.total_samples());
+    }
 }

@@ -1,9 +1,11 @@
 //! One render from start to end: options, the integrator the scene chooses, passes,
 //! timing and statistics. The command line and the tests both go through here.
 
+use crate::aov::AovSet;
 use crate::base::fs::FileError;
 use crate::base::memory::MemoryShortage;
 use crate::checkpoint::{Fingerprint, Kind, StateError, View};
+use crate::convergence::{ErrorEstimate, Sampling, active_pixels, estimate};
 use crate::film::{Image, ImageError};
 use crate::integrator::Integrator;
 use crate::integrator::backward::{
@@ -13,8 +15,8 @@ use crate::integrator::bdpt::{Bidirectional, StrategyImages};
 use crate::integrator::depository::{Depositories, Layout};
 use crate::integrator::path::PathTracer;
 use crate::interrupt::StopFlag;
-use crate::passes::{SampleSet, Schedule, Subset};
-use crate::render::{Accumulator, render_samples};
+use crate::passes::{LARGEST_PASS, LARGEST_TARGET_PASS, SampleSet, Schedule, Subset};
+use crate::render::{Accumulator, Keep, render_pixels};
 use crate::scene::{DepositorySettings, IntegratorKind, check_image_memory};
 use crate::schedule::Monitor;
 use crate::world::LoadedScene;
@@ -55,6 +57,37 @@ pub struct RenderOptions {
     pub checkpoint: Option<CheckpointOptions>,
     /// Render only this part of every pixel's samples.
     pub subset: Subset,
+    /// The AOVs to keep besides the image.
+    pub aovs: AovSet,
+    /// Stop once the image's estimated relative MSE is at most this (the scene's
+    /// samples per pixel stay the most any pixel gets).
+    pub target_error: Option<f64>,
+    /// With `target_error`: give the samples of each pass only to the pixels whose
+    /// error is above their share of the target.
+    pub adaptive: bool,
+    /// Told what the render holds after every completed pass (to show it as it goes).
+    pub observer: Option<std::sync::Arc<dyn PassObserver>>,
+}
+
+/// What a render holds after a completed pass, for a [`PassObserver`].
+#[derive(Clone, Copy, Debug)]
+pub struct PassReport<'a> {
+    /// The sums so far (images and AOVs come from them).
+    pub acc: &'a Accumulator,
+    /// Passes completed (with those a checkpoint held).
+    pub passes_done: usize,
+    /// Passes in all.
+    pub passes: usize,
+    /// The image's estimated relative MSE, where the render estimates it.
+    pub error_estimate: Option<f64>,
+}
+
+/// Whoever wants to see a render as it goes: told after every completed pass, on the
+/// thread that runs the render, between passes (so a slow observer delays the render
+/// but never changes it).
+pub trait PassObserver: Send + Sync + std::fmt::Debug {
+    /// A pass was completed.
+    fn pass_done(&self, report: &PassReport);
 }
 
 /// Where a render reports its progress: a progress bar, a log. It is told how many
@@ -121,6 +154,20 @@ pub enum StopReason {
     TimeLimit,
     /// A stop was requested (Ctrl-C, SIGTERM).
     Interrupted,
+    /// The estimated error reached the target.
+    TargetError,
+}
+
+impl StopReason {
+    /// The reason as `--stats` writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Complete => "complete",
+            StopReason::TimeLimit => "time limit",
+            StopReason::Interrupted => "interrupted",
+            StopReason::TargetError => "target error",
+        }
+    }
 }
 
 /// Times and counts of a finished render.
@@ -169,16 +216,21 @@ pub struct RenderStats {
     pub target_samples_per_pixel: u64,
     /// Why the render ended.
     pub stop: StopReason,
+    /// The relative MSE the render stops at, if any.
+    pub target_error: Option<f64>,
+    /// The image's estimated relative MSE at the end, where the render estimates it.
+    pub error_estimate: Option<f64>,
+    /// Camera samples per pixel, the mean over the image (all runs).
+    pub mean_samples_per_pixel: f64,
+    /// How samples were spent ("uniform", ...).
+    pub sampling: String,
 }
 
 impl RenderStats {
     /// The statistics as JSON, with the parse time measured by the caller.
     pub fn to_json(&self, parse_seconds: f64) -> String {
-        let stop = match self.stop {
-            StopReason::Complete => "complete",
-            StopReason::TimeLimit => "time limit",
-            StopReason::Interrupted => "interrupted",
-        };
+        let stop = self.stop.name();
+        let number = |v: Option<f64>| v.map_or("null".to_string(), |v| format!("{v:e}"));
         let fields = [
             ("parse_seconds", format!("{parse_seconds:.6}")),
             ("bvh_seconds", format!("{:.6}", self.bvh_seconds)),
@@ -194,6 +246,9 @@ impl RenderStats {
             ("passes_done", self.passes_done.to_string()),
             ("passes", self.passes.to_string()),
             ("stop_reason", format!("\"{stop}\"")),
+            ("target_error", number(self.target_error)),
+            ("error_estimate", number(self.error_estimate)),
+            ("mean_samples_per_pixel", format!("{:.3}", self.mean_samples_per_pixel)),
         ];
         let settings = [
             ("width", self.width.to_string()),
@@ -203,6 +258,7 @@ impl RenderStats {
             ("russian_roulette", self.russian_roulette.to_string()),
             ("seed", self.seed.to_string()),
             ("threads", self.threads.to_string()),
+            ("sampling", format!("\"{}\"", self.sampling)),
         ];
         let join = |f: &[(&str, String)], indent: &str| {
             f.iter().map(|(k, v)| format!("{indent}\"{k}\": {v}")).collect::<Vec<_>>().join(",\n")
@@ -251,6 +307,8 @@ pub struct Plan {
     pub depositories: Option<DepositorySettings>,
     /// Samples per pixel.
     pub spp: u64,
+    /// How samples are spent.
+    pub sampling: Sampling,
 }
 
 /// Checks the options against the scene and works out what will be rendered.
@@ -282,7 +340,31 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
             "--strategy-images cannot be combined with --checkpoint or --passes: strategy images are not kept with the sums".into(),
         ));
     }
-    Ok(Plan { width, height, path, integrator, depositories, spp })
+    let sampling = sampling_of(opts)?;
+    if opts.strategy_images.is_some() && sampling.is_adaptive() {
+        return Err(RenderError::Settings(
+            "--strategy-images cannot be combined with --adaptive: strategy images are normalised by one sample count for every pixel".into(),
+        ));
+    }
+    Ok(Plan { width, height, path, integrator, depositories, spp, sampling })
+}
+
+/// How the options spend samples; refuses targets that are no number above 0, adaptive
+/// sampling without a target, and targets for a part of the samples.
+fn sampling_of(opts: &RenderOptions) -> Result<Sampling, RenderError> {
+    let refuse = |m: &str| Err(RenderError::Settings(m.to_string()));
+    match opts.target_error {
+        None if opts.adaptive => refuse("--adaptive needs --target-error: the error it aims at"),
+        None => Ok(Sampling::Uniform),
+        Some(e) if !(e > 0.0 && e.is_finite()) => {
+            refuse("--target-error must be a relative MSE greater than 0, such as 0.005")
+        }
+        Some(_) if opts.subset != Subset::ALL => refuse(
+            "--target-error cannot be combined with --passes: deciding when to stop needs every sample's sums, which no part holds",
+        ),
+        Some(target_error) if opts.adaptive => Ok(Sampling::Adaptive { target_error }),
+        Some(_) => Ok(Sampling::Estimated),
+    }
 }
 
 /// Renders a loaded scene; returns the image and statistics.
@@ -380,15 +462,22 @@ struct Progress {
 struct Resumed {
     passes: usize,
     spp: u64,
+    /// Camera samples over the image.
+    samples: u64,
     rays: u64,
     light: LightPassStats,
 }
 
 impl Progress {
     /// Nothing rendered yet: an empty film, and empty depositories if the integrator has them.
-    fn new(world: &World, plan: &Plan, light: Option<(DepositorySettings, DepositMode)>) -> Progress {
+    fn new(
+        world: &World,
+        plan: &Plan,
+        keep: Keep,
+        light: Option<(DepositorySettings, DepositMode)>,
+    ) -> Progress {
         Progress {
-            acc: Accumulator::new(plan.width, plan.height),
+            acc: Accumulator::keeping(plan.width, plan.height, keep),
             light: LightPassStats::default(),
             deps: light.map(|(d, _)| Depositories::new(Layout::new(&world.geometry, d.width, d.height))),
             done: 0,
@@ -421,7 +510,13 @@ impl Progress {
 
     /// The counts this run starts from.
     fn resumed(&self) -> Resumed {
-        Resumed { passes: self.done, spp: self.acc.samples, rays: self.acc.counters.rays, light: self.light }
+        Resumed {
+            passes: self.done,
+            spp: self.acc.samples,
+            samples: self.acc.total_samples(),
+            rays: self.acc.counters.rays,
+            light: self.light,
+        }
     }
 
     /// Writes a checkpoint of this state, `seconds` of rendering in all.
@@ -473,7 +568,8 @@ fn render_planned(
     let t1 = Instant::now();
     // Each pass renders its samples and, for the depository integrators, first traces
     // its share of the light paths, so any prefix of passes is a valid image.
-    let schedule = Schedule::new(plan.spp, light.map(|(d, _)| d.rays_per_light));
+    let largest = if opts.target_error.is_some() { LARGEST_TARGET_PASS } else { LARGEST_PASS };
+    let schedule = Schedule::with_largest_pass(plan.spp, light.map(|(d, _)| d.rays_per_light), largest);
     let fingerprint = Fingerprint::new(
         loaded,
         plan.width,
@@ -484,8 +580,9 @@ fn render_planned(
         plan.depositories,
         opts.seed,
         schedule.len() as u32,
-    );
-    let mut progress = Progress::new(&world, plan, light);
+    )
+    .with_outputs(opts.aovs, plan.sampling);
+    let mut progress = Progress::new(&world, plan, crate::checkpoint::keep_of(&fingerprint), light);
     if let Some(ck) = &opts.checkpoint {
         progress.resume(ck, &fingerprint, opts.subset, &schedule)?;
     }
@@ -518,7 +615,7 @@ fn render_planned(
         bvh_seconds,
         render_seconds,
         samples_per_pixel: acc.samples,
-        samples: (acc.samples - resumed.spp) * pixels,
+        samples: acc.total_samples() - resumed.samples,
         rays: acc.counters.rays - resumed.rays + light_stats.rays - resumed.light.rays,
         light_paths: light_stats.paths - resumed.light.paths,
         deposits: light_stats.deposits - resumed.light.deposits,
@@ -536,6 +633,10 @@ fn render_planned(
         resumed_samples_per_pixel: resumed.spp,
         target_samples_per_pixel: schedule.samples_before(schedule.len(), opts.subset),
         stop,
+        target_error: opts.target_error,
+        error_estimate: estimate(&acc).map(|e| e.image),
+        mean_samples_per_pixel: acc.total_samples() as f64 / pixels.max(1) as f64,
+        sampling: plan.sampling.describe(),
     };
     Ok(Rendered {
         acc,
@@ -598,21 +699,38 @@ impl Passes<'_> {
         strategies: Option<&std::sync::Arc<StrategyImages>>,
         monitor: &PassMonitor,
     ) -> Result<StopReason, RenderError> {
-        let (world, opts, plan) = (self.world, self.opts, self.plan);
+        let (opts, plan) = (self.opts, self.plan);
         let resumed = progress.done;
         let mut budget = opts.time_limit.map(PassTimer::new);
         let mut last_save = Instant::now();
-        let pixels = plan.width as u64 * plan.height as u64;
-        while progress.done < self.schedule.len() {
+        let mut est = estimate(&progress.acc);
+        loop {
+            if let (Some(target), Some(e)) = (opts.target_error, &est)
+                && e.image <= target
+            {
+                return Ok(StopReason::TargetError);
+            }
+            if progress.done >= self.schedule.len() {
+                return Ok(StopReason::Complete);
+            }
             let pass = &self.schedule.passes[progress.done];
             let set = opts.subset.samples_in(pass.samples.clone());
+            let active = match plan.sampling {
+                Sampling::Adaptive { target_error } => {
+                    Some(active_pixels(&progress.acc, est.as_ref(), target_error))
+                }
+                _ => None,
+            };
+            let pixels = active
+                .as_ref()
+                .map_or(plan.width as u64 * plan.height as u64, |a| a.iter().filter(|&&x| x).count() as u64);
             // The light of this pass may already be in the depositories: a checkpoint
             // saved after a light pass whose camera pass was interrupted.
             let light_todo = match &progress.deps {
                 Some(d) if d.paths < pass.light.end => pass.light.clone(),
                 _ => 0..0,
             };
-            let light_count = (light_todo.end - light_todo.start) * world.lights.len() as u64;
+            let light_count = (light_todo.end - light_todo.start) * self.world.lights.len() as u64;
             if opts.stop.requested() {
                 return Ok(StopReason::Interrupted);
             }
@@ -623,17 +741,8 @@ impl Passes<'_> {
                 return Ok(StopReason::TimeLimit);
             }
             let t_pass = Instant::now();
-            if let (Some(deps), Some((_, mode))) = (progress.deps.as_mut(), self.light)
-                && !light_todo.is_empty()
-            {
-                let Some((flux, st)) =
-                    light_paths(world, &deps.layout, mode, opts.seed, light_todo.clone(), monitor)
-                else {
-                    return Ok(StopReason::Interrupted);
-                };
-                deps.add_pass(flux, light_todo.end);
-                progress.light += st;
-                progress.unsaved = true;
+            if !self.light_pass(progress, light_todo, monitor) {
+                return Ok(StopReason::Interrupted);
             }
             let t_light = t_pass.elapsed().as_secs_f64();
             // Strategy images of this pass alone, added to the totals only when it
@@ -641,7 +750,9 @@ impl Passes<'_> {
             // the image.
             let pass_strategies =
                 strategies.map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
-            if !set.is_empty() && !self.camera_pass(progress, &set, pass_strategies.clone(), monitor)? {
+            let camera =
+                CameraPass { set: &set, active: active.as_deref(), strategies: pass_strategies.clone() };
+            if !set.is_empty() && !self.camera_pass(progress, camera, monitor)? {
                 return Ok(StopReason::Interrupted);
             }
             if let (Some(total), Some(pass)) = (strategies, &pass_strategies) {
@@ -653,6 +764,8 @@ impl Passes<'_> {
             }
             progress.done += 1;
             progress.unsaved = true;
+            est = estimate(&progress.acc);
+            self.report(progress, est.as_ref());
             if let Some(ck) = &opts.checkpoint
                 && last_save.elapsed() >= ck.interval
                 && progress.done < self.schedule.len()
@@ -662,20 +775,49 @@ impl Passes<'_> {
                 last_save = Instant::now();
             }
         }
-        Ok(StopReason::Complete)
     }
 
-    /// Renders the camera samples `set` of one pass into `progress`'s film, with the
+    /// Traces the light paths `todo` of every light into the depositories, if the
+    /// integrator has them; false when a stop was requested.
+    fn light_pass(&self, progress: &mut Progress, todo: std::ops::Range<u64>, monitor: &PassMonitor) -> bool {
+        if let (Some(deps), Some((_, mode))) = (progress.deps.as_mut(), self.light)
+            && !todo.is_empty()
+        {
+            let Some((flux, st)) =
+                light_paths(self.world, &deps.layout, mode, self.opts.seed, todo.clone(), monitor)
+            else {
+                return false;
+            };
+            deps.add_pass(flux, todo.end);
+            progress.light += st;
+            progress.unsaved = true;
+        }
+        true
+    }
+
+    /// Tells the observer, if any, what the render holds after a pass.
+    fn report(&self, progress: &Progress, est: Option<&ErrorEstimate>) {
+        if let Some(observer) = &self.opts.observer {
+            observer.pass_done(&PassReport {
+                acc: &progress.acc,
+                passes_done: progress.done,
+                passes: self.schedule.len(),
+                error_estimate: est.map(|e| e.image),
+            });
+        }
+    }
+
+    /// Renders the camera samples of one pass into `progress`'s film, with the
     /// integrator of the plan (and the depositories of its light passes); false when a
     /// stop was requested.
     fn camera_pass(
         &self,
         progress: &mut Progress,
-        set: &SampleSet,
-        strategies: Option<std::sync::Arc<StrategyImages>>,
+        pass: CameraPass,
         monitor: &PassMonitor,
     ) -> Result<bool, RenderError> {
         let (world, plan) = (self.world, self.plan);
+        let strategies = pass.strategies;
         let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &progress.deps) {
             (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
             (IntegratorKind::Backward, Some(deps)) => Box::new(BackwardCamera { deps }),
@@ -687,9 +829,17 @@ impl Passes<'_> {
             }
             _ => return Err(RenderError::NoDepositories(plan.integrator.name())),
         };
-        let opts = self.opts;
-        Ok(render_samples(world, integrator.as_ref(), opts.seed, set, &mut progress.acc, monitor))
+        let seed = self.opts.seed;
+        Ok(render_pixels(world, integrator.as_ref(), seed, pass.set, pass.active, &mut progress.acc, monitor))
     }
+}
+
+/// The camera side of one pass: its samples, the pixels that get them (None: all),
+/// and where to record the strategies' contributions.
+struct CameraPass<'a> {
+    set: &'a SampleSet,
+    active: Option<&'a [bool]>,
+    strategies: Option<std::sync::Arc<StrategyImages>>,
 }
 
 /// Predicts the time of the next pass from the passes so far, for a time limit.
