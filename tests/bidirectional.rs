@@ -312,21 +312,6 @@ fn any_thread_count_gives_the_same_bytes() {
     }
 }
 
-/// The image at half the width and height. Pixels are box-filtered, so each pixel of
-/// the half-size reference is exactly the mean of four.
-fn half_size(img: &Image) -> Image {
-    let (w, h) = (img.width / 2, img.height / 2);
-    let px = |x: u32, y: u32| img.pixels[(y * img.width + x) as usize];
-    let pixels = (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| {
-            let q = [px(2 * x, 2 * y), px(2 * x + 1, 2 * y), px(2 * x, 2 * y + 1), px(2 * x + 1, 2 * y + 1)];
-            std::array::from_fn(|c| q.iter().map(|p| p[c]).sum::<f32>() / 4.0)
-        })
-        .collect();
-    Image { width: w, height: h, pixels }
-}
-
 #[test]
 fn is_closer_to_the_reference_than_regular_at_equal_samples_with_caustics() {
     // The glass sphere's caustic comes from light paths; the regular tracer only finds it

@@ -383,3 +383,89 @@ fn a_viewer_that_stops_reading_times_out_with_one_warning() {
     assert_eq!(warnings.len(), 1, "{warnings:?}");
     assert!(warnings[0].contains("(timed out)"), "{}", warnings[0]);
 }
+
+/// The channels of a render's files: `R`, `G`, `B` of the image, then each AOV's from its
+/// PFM file beside it.
+fn written_channels(dir: &std::path::Path, names: &[String]) -> Vec<Vec<f32>> {
+    names
+        .iter()
+        .map(|name| {
+            let (file, c) = match name.split_once('.') {
+                None => ("out.pfm".to_string(), ["R", "G", "B"].iter().position(|n| n == name).expect("RGB")),
+                Some((aov, ch)) => {
+                    let c = ["R", "G", "B"]
+                        .iter()
+                        .chain(&["X", "Y", "Z"])
+                        .position(|n| *n == ch)
+                        .expect("a channel");
+                    let c = if aov == "depth" || aov == "spp" { 0 } else { c % 3 };
+                    (format!("out.{aov}.pfm"), c)
+                }
+            };
+            let img = rayfile::film::Image::read_pfm(&dir.join(file)).expect("a written file");
+            img.pixels.iter().map(|p| p[c]).collect()
+        })
+        .collect()
+}
+
+/// A real render with `--display-server`: the viewer gets the image created with the
+/// image's and the AOVs' channels, then one update after every pass, the last of which
+/// is the image written.
+#[test]
+fn a_render_shows_every_pass_and_ends_with_the_image_written() {
+    let (addr, viewer) = viewer(1);
+    let dir = std::env::temp_dir().join(format!("rayfile-test-display-render-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cornell-spheres.ray");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rayfile"))
+        .arg("render")
+        .arg(&scene)
+        .args(["--resolution", "24x18", "--samples", "1", "-q", "-o", "out.pfm"])
+        .args(["--aov", "depth,albedo,spp,normal", "--display-server", &addr])
+        .current_dir(&dir)
+        .output()
+        .expect("run rayfile");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && err.is_empty(), "{err}");
+    let received = viewer.join().expect("viewer thread");
+    let channels = names(&[
+        "R", "G", "B", "albedo.R", "albedo.G", "albedo.B", "normal.X", "normal.Y", "normal.Z", "depth.Z",
+        "spp.Y",
+    ]);
+    let (image, hits) = reassemble(&received[0], "out.pfm", 24, 18, &channels);
+    // 16 samples per pixel in passes of 1, 2, 4, 8 and 1: five updates of the whole image.
+    assert_eq!(count_updates(&received[0]), 5);
+    assert!(hits.iter().all(|&n| n == 5), "{hits:?}");
+    let written = written_channels(&dir, &channels);
+    for (c, name) in channels.iter().enumerate() {
+        assert!(image[c] == written[c], "the last {name} shown is not the one written");
+    }
+    assert!(image[10].iter().all(|&n| n == 16.0), "spp");
+}
+
+/// A render whose viewer is not there ends as it would without one, with one warning.
+#[test]
+fn a_render_without_its_viewer_warns_once_and_goes_on() {
+    let port = dead_port();
+    let dir = std::env::temp_dir().join(format!("rayfile-test-display-none-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cornell.ray");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rayfile"))
+        .arg("render")
+        .arg(&scene)
+        .args(["--resolution", "24x18", "--samples", "1", "-q", "-o", "out.pfm"])
+        .args(["--display-server", &format!("127.0.0.1:{port}")])
+        .current_dir(&dir)
+        .output()
+        .expect("run rayfile");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let expected = format!(
+        "warning: the display server at 127.0.0.1:{port} is not reachable (connection refused); rendering goes on without it\n"
+    );
+    assert_eq!(err, expected);
+    let img = rayfile::film::Image::read_pfm(&dir.join("out.pfm")).expect("the image");
+    assert!(img.mean() > 0.0);
+}

@@ -12,8 +12,20 @@ const LOWER: &[&str] = &[
     "base", "scene", "mesh", "geometry", "material", "sampling", "sampler", "film", "camera", "light",
     "targets",
 ];
-const HIGHER: &[&str] =
-    &["integrator", "render", "session", "checkpoint", "passes", "merge", "world", "interrupt", "display"];
+const HIGHER: &[&str] = &[
+    "integrator",
+    "render",
+    "session",
+    "checkpoint",
+    "passes",
+    "merge",
+    "world",
+    "interrupt",
+    "display",
+    "aov",
+    "convergence",
+    "output",
+];
 
 /// Every `.rs` file under `dir`.
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {

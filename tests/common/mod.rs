@@ -41,6 +41,21 @@ pub fn reference(name: &str) -> Image {
     Image::read_pfm(&data(&format!("refs/{name}"))).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The image at half the width and height. Pixels are box-filtered, so each pixel of
+/// the half-size reference is exactly the mean of four.
+pub fn half_size(img: &Image) -> Image {
+    let (w, h) = (img.width / 2, img.height / 2);
+    let px = |x: u32, y: u32| img.pixels[(y * img.width + x) as usize];
+    let pixels = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let q = [px(2 * x, 2 * y), px(2 * x + 1, 2 * y), px(2 * x, 2 * y + 1), px(2 * x + 1, 2 * y + 1)];
+            std::array::from_fn(|c| q.iter().map(|p| p[c]).sum::<f32>() / 4.0)
+        })
+        .collect();
+    Image { width: w, height: h, pixels }
+}
+
 /// Options with a sample count per cell and everything else default.
 pub fn samples(n: u32) -> RenderOptions {
     RenderOptions { samples_per_cell: Some(n), ..Default::default() }
