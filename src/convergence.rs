@@ -39,9 +39,12 @@
 //!
 //! where v_p is smoothed over the 5 x 5 pixels around p, so that a pixel whose few
 //! samples missed a rare bright path, while its neighbours found one, still gets more.
-//! Stopping the pixels whose estimate is below E itself would not help: the allocation
-//! n_p proportional to v_p that it converges to gives the same mean error as uniform
-//! sampling for the same number of samples.
+//! Stopping the pixels whose own estimate is below E spends a little more (on
+//! `cornell-spheres.ray` to 0.005, 151.9 samples per pixel on average against 143.5,
+//! for the same true error): where it is left to run, it makes every pixel's error E,
+//! the allocation n_p proportional to v_p, whose mean error is uniform sampling's for
+//! the same number of samples; it gains where pixels are below E after the first
+//! samples, which it stops and this rule stops too.
 
 use crate::film::FIXED_SCALE;
 use crate::render::Accumulator;

@@ -300,19 +300,31 @@ pub fn render_pixels(
     // bands of rows, to be summed in parallel.
     let band_rows = h.div_ceil(SPLAT_BANDS).max(1);
     let bands = h.div_ceil(band_rows) as usize;
+    // With pixels left out (adaptive sampling), the active ones are dealt out in row
+    // order to as many jobs as there are tiles: late in a render the few pixels that
+    // still need samples sit in a few tiles, which one or two threads would do alone.
+    let active_list: Vec<u32> =
+        active.map_or(Vec::new(), |a| (0..a.len()).filter(|&i| a[i]).map(|i| i as u32).collect());
+    let share = active_list.len().div_ceil(tiles.len()).max(1);
     let pass = PassJob {
         world,
         integrator,
         seed,
         set,
-        active,
         starts: acc.pixel_samples.as_deref(),
         keep: acc.keep(),
         band_rows,
         bands,
     };
+    let job = |k: usize| match active {
+        None => pass.tile(tiles[k]),
+        Some(_) => {
+            let range = (k * share).min(active_list.len())..((k + 1) * share).min(active_list.len());
+            pass.pixels(active_list[range].iter().map(|&i| (i % w, i / w)))
+        }
+    };
     let mut results = Vec::with_capacity(tiles.len());
-    if !run_jobs(tiles.len(), tiles.len(), monitor, |job| pass.tile(tiles[job]), |r| results.push(r)) {
+    if !run_jobs(tiles.len(), tiles.len(), monitor, job, |r| results.push(r)) {
         return false;
     }
     add_splats(acc, &results, (band_rows * w) as usize);
@@ -382,7 +394,6 @@ struct PassJob<'a> {
     integrator: &'a dyn Integrator,
     seed: u64,
     set: &'a SampleSet,
-    active: Option<&'a [bool]>,
     /// Samples each pixel holds, where pixels count their own.
     starts: Option<&'a [u64]>,
     keep: Keep,
@@ -394,21 +405,23 @@ impl PassJob<'_> {
     /// Renders the pixels of tile (tx, ty).
     fn tile(&self, (tx, ty): (u32, u32)) -> TileResult {
         let (w, h) = (self.world.camera.width, self.world.camera.height);
+        let rows = ty * TILE..((ty + 1) * TILE).min(h);
+        self.pixels(rows.flat_map(|y| (tx * TILE..((tx + 1) * TILE).min(w)).map(move |x| (x, y))))
+    }
+
+    /// Renders the pixels `pixels`, (x, y) each.
+    fn pixels(&self, pixels: impl Iterator<Item = (u32, u32)>) -> TileResult {
+        let (w, h) = (self.world.camera.width, self.world.camera.height);
         let mut result = TileResult { splats: vec![Vec::new(); self.bands], ..TileResult::default() };
         let mut splats = [Vec::new(), Vec::new()];
-        for y in ty * TILE..((ty + 1) * TILE).min(h) {
-            for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                let index = (y * w + x) as usize;
-                if self.active.is_some_and(|a| !a[index]) {
-                    continue;
-                }
-                let set = match self.starts {
-                    Some(n) => SampleSet::range(n[index]..n[index] + self.set.len()),
-                    None => self.set.clone(),
-                };
-                let sums = self.pixel_sums(&set, (x, y), &mut splats, &mut result.counters);
-                result.sums.push((index, sums));
-            }
+        for (x, y) in pixels {
+            let index = (y * w + x) as usize;
+            let set = match self.starts {
+                Some(n) => SampleSet::range(n[index]..n[index] + self.set.len()),
+                None => self.set.clone(),
+            };
+            let sums = self.pixel_sums(&set, (x, y), &mut splats, &mut result.counters);
+            result.sums.push((index, sums));
         }
         for (odd, list) in splats.into_iter().enumerate() {
             for s in list {
