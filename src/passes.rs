@@ -9,6 +9,10 @@
 //! and the depositories (normalized by the paths traced so far) are valid at every
 //! pass. Both divisions depend on the settings only, never on the machine, the time or
 //! the part, which is what makes resumed and merged renders identical to one render.
+//!
+//! Under adaptive sampling a pass gives its `S_{k+1} - S_k` samples only to the pixels
+//! chosen before it, each taking its own next samples; the light paths of the pass are
+//! traced all the same, so the depositories keep this schedule.
 
 use std::ops::Range;
 
