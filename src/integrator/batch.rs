@@ -321,7 +321,8 @@ fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSamp
         lanes.job[i] = *next;
         *next += 1;
         fresh[i] = true;
-        film_cell[i] = world.stratum(s.index);
+        let strata_x = world.settings.strata_x as u64;
+        film_cell[i] = ((s.cell % strata_x) as f32, (s.cell / strata_x) as f32);
         pixel[i] = Vec2::new(s.x as f32, s.y as f32);
     }
     let (jx, jy) = lanes.rng.uniform2(&fresh);
@@ -737,7 +738,7 @@ mod tests {
             let samples: Vec<CameraSample> = (0..24 * 18u32)
                 .flat_map(|p| {
                     let seeds = &seeds[p as usize];
-                    (0..5).map(move |s| CameraSample { x: p % 24, y: p / 24, index: s, seeds })
+                    (0..5).map(move |s| CameraSample { x: p % 24, y: p / 24, cell: s % 3, index: s, seeds })
                 })
                 .collect();
             // Every vector width the processor has, and the baseline.
@@ -769,7 +770,7 @@ mod tests {
             let mut splats = Vec::new();
             for (k, s) in samples.iter().enumerate() {
                 let mut rng = Sampler::of_pixel(s.seeds, s.index);
-                let ray = world.primary_ray(s.x, s.y, s.index, &mut rng);
+                let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
                 let mut ctx =
                     SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut scalar_counters };
                 let want = crate::integrator::path::trace(&world, ray, &mut ctx, None);

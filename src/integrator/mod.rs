@@ -59,7 +59,9 @@ pub struct CameraSample<'s> {
     pub x: u32,
     /// Pixel row.
     pub y: u32,
-    /// Index in the pixel's sample sequence.
+    /// Its stratification cell of the pixel (SW x SH cells, in row order).
+    pub cell: u64,
+    /// Its place in the pixel's sequence of random numbers.
     pub index: u64,
     /// The pixel's seeds.
     pub seeds: &'s PixelSeeds,
@@ -83,7 +85,7 @@ pub trait Integrator: Sync {
     ) {
         for (s, o) in samples.iter().zip(out) {
             let mut rng = Sampler::of_pixel(s.seeds, s.index);
-            let ray = world.primary_ray(s.x, s.y, s.index, &mut rng);
+            let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
             let mut ctx = SampleContext { rng: &mut rng, splats, counters };
             *o = self.radiance(world, ray, &mut ctx);
         }

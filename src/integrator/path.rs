@@ -35,7 +35,7 @@ impl Integrator for PathTracer<'_> {
         }
         for (s, o) in samples.iter().zip(out) {
             let mut rng = crate::sampler::Sampler::of_pixel(s.seeds, s.index);
-            let ray = world.primary_ray(s.x, s.y, s.index, &mut rng);
+            let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
             let mut ctx = SampleContext { rng: &mut rng, splats, counters };
             *o = trace(world, ray, &mut ctx, self.caustics);
         }

@@ -193,37 +193,21 @@ impl World {
         World::new(&loaded, width, height, PathSettings { max_depth, russian_roulette: 0.0 })
     }
 
-    /// Image position of sample `s` of pixel (x, y): the sample's stratum (N samples per
-    /// cell, SW x SH cells) jittered by two random numbers.
+    /// Image position of a sample of pixel (x, y) in stratification cell `cell` (SW x
+    /// SH cells, in row order), jittered by two random numbers.
     #[inline]
-    pub fn film_position(&self, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Vec2 {
+    pub fn film_position(&self, x: u32, y: u32, cell: u64, rng: &mut Sampler) -> Vec2 {
         let st = &self.settings;
-        let (cx, cy) = self.stratum(s);
+        let (cx, cy) = ((cell % st.strata_x as u64) as f32, (cell / st.strata_x as u64) as f32);
         let j = rng.uniform2();
         Vec2::new(x as f32 + (cx + j.x) / st.strata_x as f32, y as f32 + (cy + j.y) / st.strata_y as f32)
     }
 
-    /// The stratification cell (column, row) of a pixel's sample `s`: `#N` samples per
-    /// cell, cells in row order, again from the first after the last.
+    /// The camera ray of a sample of pixel (x, y) in cell `cell`, drawn from the
+    /// sample's numbers: its film position, then its lens point.
     #[inline]
-    pub fn stratum(&self, s: u64) -> (f32, f32) {
-        let st = &self.settings;
-        let cells = st.strata_x as u64 * st.strata_y as u64;
-        // 32-bit divisions where the numbers fit (they do but for absurd sample counts):
-        // three 64-bit ones cost a tenth of a diffuse scene's sample.
-        let cell = match (u32::try_from(s), u32::try_from(cells)) {
-            (Ok(s), Ok(cells)) => ((s / st.samples_per_cell) % cells) as u64,
-            _ => (s / st.samples_per_cell as u64) % cells,
-        };
-        let (cell, w) = (cell as u32, st.strata_x);
-        ((cell % w) as f32, (cell / w) as f32)
-    }
-
-    /// The camera ray of sample `s` of pixel (x, y), drawn from the sample's numbers:
-    /// its film position, then its lens point.
-    #[inline]
-    pub fn primary_ray(&self, x: u32, y: u32, s: u64, rng: &mut Sampler) -> Ray {
-        let film = self.film_position(x, y, s, rng);
+    pub fn primary_ray(&self, x: u32, y: u32, cell: u64, rng: &mut Sampler) -> Ray {
+        let film = self.film_position(x, y, cell, rng);
         // A pinhole needs no lens point: skipping its dimension keeps the later ones
         // where they were.
         let u_lens = if self.camera.lens_radius > 0.0 {
