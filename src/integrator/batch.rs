@@ -454,8 +454,14 @@ fn diffuse_surfaces(
     for i in 0..LANES {
         let wo = -lanes.d.get(i);
         outside[i] = wo.dot(lanes.ng.get(i)) >= 0.0;
-        let m = world.geometry.material[lanes.prim[i] as usize] as usize;
-        let c = tables.lambert[m][usize::from(!outside[i])];
+        // Free lanes hold no shape (a scene may have none): they look up nothing.
+        let c = match lanes.busy[i] {
+            true => {
+                let m = world.geometry.material[lanes.prim[i] as usize] as usize;
+                tables.lambert[m][usize::from(!outside[i])]
+            }
+            false => None,
+        };
         plain[i] = lanes.busy[i] && c.is_some();
         colour.set(i, c.unwrap_or(Rgb::ZERO));
     }
@@ -466,8 +472,7 @@ fn diffuse_surfaces(
         let wo = -lanes.d.get(i);
         let busy = lanes.busy[i];
         scalar[i] = busy && !plain[i];
-        emits[i] =
-            busy && plain[i] && tables.emitter[lanes.prim[i] as usize] && wo.dot(lanes.ng.get(i)) > 0.0;
+        emits[i] = plain[i] && tables.emitter[lanes.prim[i] as usize] && wo.dot(lanes.ng.get(i)) > 0.0;
         last[i] = busy && plain[i] && lanes.depth[i] >= world.path.max_depth;
     }
     for i in 0..LANES {
@@ -723,6 +728,24 @@ mod tests {
     use super::*;
     use crate::integrator::SampleContext;
     use crate::sampler::{PixelSeeds, Sampler};
+
+    /// A scene without shapes (or lights) is traced too: every ray misses.
+    #[test]
+    fn scenes_without_shapes_are_black() {
+        let text = "#resolution 8 6\n#camera 0 0 3.9  0 0 -1  0 1 0  0.34\n";
+        let scene = crate::scene::parse(text, std::path::Path::new(".")).expect("a valid scene");
+        let file = crate::scene::SceneFile { path: "t.ray".into(), source: text.into(), scene };
+        let loaded = crate::world::LoadedScene { file, assets: Default::default() };
+        let world =
+            World::new(&loaded, 8, 6, crate::world::PathSettings { max_depth: 4, russian_roulette: 0.1 });
+        let seeds = PixelSeeds::new(1, 0);
+        let samples: Vec<CameraSample> = (0..40)
+            .map(|s| CameraSample { x: s as u32 % 8, y: 0, cell: 0, index: s, seeds: &seeds })
+            .collect();
+        let mut out = vec![Rgb::ONE; samples.len()];
+        trace_stream(&world, &samples, &mut out, &mut Counters::default());
+        assert!(out.iter().all(|v| *v == Rgb::ZERO));
+    }
 
     /// Every sample of the batch is the bits of the same sample traced alone, on scenes
     /// whose surfaces are all diffuse (the batch's own steps), with glossy and textured
