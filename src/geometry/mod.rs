@@ -9,6 +9,7 @@ pub mod ray;
 mod sah;
 pub mod shapes;
 mod simd;
+pub mod small;
 pub mod traverse;
 
 pub use bvh::Bvh;
