@@ -28,6 +28,8 @@ use super::path::CameraPath;
 use super::walk::{self, Hit, LastScatter, PathState};
 use super::{CameraSample, Counters};
 use crate::base::Rgb;
+#[cfg(target_arch = "x86_64")]
+use crate::geometry::Isa;
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
@@ -52,20 +54,14 @@ pub fn traces(world: &World) -> bool {
 /// `out[k]` gets the radiance of `samples[k]`. Only for scenes that [`traces`] accepts.
 pub fn trace_stream(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
     debug_assert_eq!(samples.len(), out.len());
+    // The same variant as the traversal kernels (`RAYFILE_ISA` chooses it for both).
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("avx512bw")
-        {
-            // SAFETY: the processor has the features the function is compiled for.
-            return unsafe { stream_avx512(world, samples, out, counters) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-            // SAFETY: as above.
-            return unsafe { stream_avx2(world, samples, out, counters) };
-        }
+    match Isa::selected() {
+        // SAFETY: `selected` gives only variants whose features the processor has.
+        Isa::Avx512 => return unsafe { stream_avx512(world, samples, out, counters) },
+        // SAFETY: as above.
+        Isa::Avx2 => return unsafe { stream_avx2(world, samples, out, counters) },
+        Isa::Baseline => {}
     }
     stream(world, samples, out, counters)
 }
