@@ -95,6 +95,49 @@ fn lower_layers_name_no_higher_module() {
     assert!(offences.is_empty(), "{}", offences.join("\n"));
 }
 
+/// The paths of image decoders a file names (`image::`, `png::`, `exr::`, or the
+/// crate's `texture` module), outside comments.
+fn named_decoders(text: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    for line in text.lines() {
+        let code = line.split("//").next().unwrap_or("");
+        for name in ["image::", "png::", "exr::", "texture::"] {
+            let mut from = 0;
+            while let Some(at) = code[from..].find(name) {
+                let start = from + at;
+                let before = code[..start].chars().next_back();
+                let ident = |c: char| c.is_alphanumeric() || c == '_';
+                // A crate's path starts here (not `film::image::`); the texture module
+                // may be reached through `crate::material::`.
+                let tail = if name == "texture::" {
+                    before.is_some_and(ident)
+                } else {
+                    before.is_some_and(|c| ident(c) || c == ':')
+                };
+                if !tail {
+                    found.push(name.trim_end_matches("::").to_string());
+                }
+                from = start + name.len();
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn the_scene_language_decodes_no_images() {
+    // Textures are loaded while the world is built (`world::Assets`); the scene
+    // language only names their files.
+    let offences: Vec<String> = files()
+        .into_iter()
+        .filter(|(module, _, _)| module == "scene")
+        .flat_map(|(_, path, text)| {
+            named_decoders(&text).into_iter().map(move |d| format!("{} names {d}", path.display()))
+        })
+        .collect();
+    assert!(offences.is_empty(), "{}", offences.join("\n"));
+}
+
 #[test]
 fn modules_import_one_another_without_a_circle() {
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
@@ -246,6 +289,9 @@ fn the_checks_see_what_they_look_for() {
         named_modules("use crate::world::World;\nlet x = crate::render::TILE; rayfile_crate::x"),
         ["render", "world"].map(String::from).into_iter().collect()
     );
+    assert_eq!(named_decoders("use image::GenericImageView; // png::Decoder"), ["image"]);
+    assert!(named_decoders("let i = crate::film::image::Image::new(); let m = my_texture::X;").is_empty());
+    assert_eq!(named_decoders("use crate::material::texture::decode;"), ["texture"]);
     let long = format!("fn f() {{\n{}}}\n", "    let s = \"}\";\n".repeat(120));
     assert_eq!(function_lengths(&long), vec![(122, "f".to_string(), 1)]);
     assert_eq!(
