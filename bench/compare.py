@@ -2,7 +2,8 @@
 
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
            (scenes: cornell, cornell-mesh, cornell-mesh1m (made by mkmesh.py 1000000 the
-           first time, into bench/.cache), cornell-spheres)
+           first time, into bench/.cache), cornell-spheres, objects (bench/mkscenes.py,
+           with a reference rendered once by Mitsuba))
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
            [--mitsuba-only] [--mitsuba-scalar] [--json OUT] [--keep DIR]
 
@@ -22,9 +23,16 @@ MAX_DEPTH = 8  # the references are shared/refs/*-d8.pfm
 DEFAULT_INTEGRATORS = {'cornell': ['regular'],
                        'cornell-mesh': ['regular'],
                        'cornell-mesh1m': ['regular'],
-                       'cornell-spheres': ['regular', 'bidirectional', 'backandreg']}
-# Scenes made by a tool rather than stored: name -> (tool, its arguments).
-GENERATED = {'cornell-mesh1m': ('mkmesh.py', ['1000000'])}
+                       'cornell-spheres': ['regular', 'bidirectional', 'backandreg'],
+                       'objects': ['regular']}
+# Scenes made by a tool rather than stored: name -> (tool, its arguments before OUT.ray).
+GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['1000000']),
+             'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects'])}
+CACHE = os.path.join(ROOT, 'bench', '.cache')
+# A generated scene without a stored reference gets one from Mitsuba, once: REF_PASSES
+# passes of REF_SPP samples, with seeds of their own (REF_SEED), so that its noise is
+# independent of the benchmark renders'. Its error adds about 1/64 to a 64-spp row's.
+REF_SPP, REF_PASSES, REF_SEED = 64, 64, 7
 
 
 class Failed(Exception):
@@ -36,18 +44,36 @@ def scene_path(name):
     if name not in GENERATED:
         return os.path.join(SHARED, 'scenes', name + '.ray')
     tool, tool_args = GENERATED[name]
-    cache = os.path.join(ROOT, 'bench', '.cache')
-    path = os.path.join(cache, name + '.ray')
+    path = os.path.join(CACHE, name + '.ray')
     if not os.path.exists(path):
-        os.makedirs(cache, exist_ok=True)
+        os.makedirs(CACHE, exist_ok=True)
         tmp = path + '.tmp'
-        run([sys.executable, os.path.join(SHARED, 'tools', tool)] + tool_args + [tmp])
+        run([sys.executable, tool] + tool_args + [tmp])
         os.replace(tmp, path)
     return path
 
 
 def ref_path(name):
-    return os.path.join(SHARED, 'refs', '%s-d%d.pfm' % (name, MAX_DEPTH))
+    """The stored depth-8 reference, or for a generated scene without one, Mitsuba's
+    (rendered by `make_ref` into bench/.cache)."""
+    stored = os.path.join(SHARED, 'refs', '%s-d%d.pfm' % (name, MAX_DEPTH))
+    if name in GENERATED and not os.path.exists(stored):
+        return os.path.join(CACHE, '%s-d%d-mitsuba%d.pfm' % (name, MAX_DEPTH, REF_SPP * REF_PASSES))
+    return stored
+
+
+def make_ref(name):
+    """Renders a generated scene's missing reference with Mitsuba `llvm_ad_rgb`."""
+    path = ref_path(name)
+    if os.path.exists(path) or not path.startswith(CACHE):
+        return
+    print('%s: rendering a reference with Mitsuba, %d spp' % (name, REF_SPP * REF_PASSES), flush=True)
+    with tempfile.TemporaryDirectory(prefix='bench-ref-') as tmp:
+        out = os.path.join(tmp, 'ref.pfm')
+        run([sys.executable, os.path.join(SHARED, 'tools', 'ray2mi.py'), scene_path(name), out,
+             '--spp', str(REF_SPP), '--passes', str(REF_PASSES), '--seed', str(REF_SEED),
+             '--max-depth', str(MAX_DEPTH), '--rr-depth', '1000'], env=mitsuba_env(tmp))
+        os.replace(out, path)
 
 
 def read_pfm(path):
@@ -173,7 +199,7 @@ def main():
     ap.add_argument('--spp', type=int, default=64, help='samples per pixel, both renderers')
     ap.add_argument('--repeat', type=int, default=1, help='runs per renderer; the median time is kept')
     ap.add_argument('--scenes', nargs='+', default=list(DEFAULT_INTEGRATORS),
-                    help='names in shared/scenes that have shared/refs/NAME-d8.pfm')
+                    help='names in shared/scenes that have shared/refs/NAME-d8.pfm, or generated ones')
     ap.add_argument('--integrators', action='append', default=[], metavar='SCENE=A,B',
                     help='our integrators to try on SCENE (default: %s)' % DEFAULT_INTEGRATORS)
     ap.add_argument('--rayfile', default=os.path.join(ROOT, 'target', 'release', 'rayfile'))
@@ -189,6 +215,10 @@ def main():
         integrators[name] = [n for n in names.split(',') if n]
 
     for name in args.scenes:  # fail before any rendering, not halfway through
+        try:
+            make_ref(name)
+        except Failed as e:
+            ap.error('%s: no reference: %s' % (name, e))
         for path in (scene_path(name), ref_path(name)):
             if not os.path.exists(path):
                 ap.error('%s: no %s' % (name, path))

@@ -1,0 +1,129 @@
+"""Benchmark scenes that are generated rather than stored.
+
+usage: python3 bench/mkscenes.py objects OUT.ray
+
+`objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
+triangles) with 35 small meshes on its floor, loaded by `#mesh` from two OBJ files
+written beside OUT.ray (an icosphere of 320 triangles with vertex normals, and a cube of
+quads) and placed by `#translate`, in six diffuse materials. Many small shapes of a few
+hundred triangles each, several materials: the kind of scene the fixed benchmarks do
+not cover. Deterministic: the same files every time."""
+import math
+import os
+import sys
+
+ROOM = """#resolution 320 240
+#SW 4
+#SH 4
+#N 4
+#camera 0 0 3.9  0 0 -1  0 1 0  0.343024
+"""
+
+# (diffuse rgb, emitted rgb): white, red, green walls; the light; then the objects' colours.
+MATERIALS = [((0.8, 0.8, 0.8), (0, 0, 0)), ((0.57, 0.043, 0.044), (0, 0, 0)),
+             ((0.105, 0.378, 0.076), (0, 0, 0)), ((0, 0, 0), (17, 12, 4)),
+             ((0.75, 0.6, 0.1), (0, 0, 0)), ((0.1, 0.2, 0.7), (0, 0, 0)),
+             ((0.35, 0.35, 0.35), (0, 0, 0)), ((0.8, 0.35, 0.1), (0, 0, 0)),
+             ((0.45, 0.15, 0.55), (0, 0, 0))]
+OBJECT_MATERIALS = [0, 4, 5, 6, 7, 8]
+
+# Faces of the room: material, four corners, normal.
+WALLS = [(0, [(-1, -1, -1), (-1, -1, 1), (1, -1, 1), (1, -1, -1)], (0, 1, 0)),
+         (0, [(-1, 1, -1), (1, 1, -1), (1, 1, 1), (-1, 1, 1)], (0, -1, 0)),
+         (0, [(-1, -1, -1), (1, -1, -1), (1, 1, -1), (-1, 1, -1)], (0, 0, 1)),
+         (1, [(-1, -1, -1), (-1, 1, -1), (-1, 1, 1), (-1, -1, 1)], (1, 0, 0)),
+         (2, [(1, -1, -1), (1, -1, 1), (1, 1, 1), (1, 1, -1)], (-1, 0, 0))]
+LIGHT = [(-0.25, 0.99, -0.2), (0.25, 0.99, -0.2), (0.25, 0.99, 0.2), (-0.25, 0.99, 0.2)]
+
+
+def material(diffuse, emitted):
+    d = ' '.join('%g' % c for c in diffuse)
+    e = ' '.join('%g' % c for c in emitted)
+    return '#material\n  %s 0 0 0 0\n  %s\n  %s 0 0 0 0\n  0 0 0 0 0 0 0\n  0 1 -1\n' % (d, e, d)
+
+
+def icosphere(subdivisions):
+    """Unit icosphere: vertices and triangles, counter-clockwise seen from outside."""
+    t = (1 + math.sqrt(5)) / 2
+    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t),
+             (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    verts = [tuple(c / math.sqrt(sum(x * x for x in v)) for c in v) for v in verts]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    for _ in range(subdivisions):
+        middle = {}
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in middle:
+                m = [(p + q) / 2 for p, q in zip(verts[a], verts[b])]
+                n = math.sqrt(sum(x * x for x in m))
+                verts.append(tuple(x / n for x in m))
+                middle[key] = len(verts) - 1
+            return middle[key]
+        new = []
+        for a, b, c in faces:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = new
+    return verts, faces
+
+
+def sphere_obj(radius):
+    verts, faces = icosphere(2)
+    lines = ['# icosphere, %d triangles' % len(faces)]
+    lines += ['v %.6f %.6f %.6f' % tuple(radius * c for c in v) for v in verts]
+    lines += ['vn %.6f %.6f %.6f' % v for v in verts]
+    lines += ['f %d//%d %d//%d %d//%d' % (a + 1, a + 1, b + 1, b + 1, c + 1, c + 1) for a, b, c in faces]
+    return '\n'.join(lines) + '\n'
+
+
+def cube_obj(half):
+    lines = ['# cube of quads']
+    lines += ['v %g %g %g' % (x * half, y * half, z * half)
+              for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    # Corners numbered 1 + 4x + 2y + z; each face counter-clockwise seen from outside.
+    for f in [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]:
+        lines.append('f %d %d %d %d' % f)
+    return '\n'.join(lines) + '\n'
+
+
+def objects(out):
+    base = os.path.dirname(os.path.abspath(out))
+    radius, half = 0.09, 0.075
+    with open(os.path.join(base, 'objects-sphere.obj'), 'w') as f:
+        f.write(sphere_obj(radius))
+    with open(os.path.join(base, 'objects-cube.obj'), 'w') as f:
+        f.write(cube_obj(half))
+    text = [ROOM] + [material(d, e) for d, e in MATERIALS]
+    vertex, shape = 0, 0
+    for m, corners, n in WALLS + [(3, LIGHT, (0, -1, 0))]:
+        uvs = [(0, 0), (1, 0), (1, 1), (0, 1)]
+        for c, uv in zip(corners, uvs):
+            text.append('#vertex %g %g %g  %g %g %g  %g %g\n' % (c + n + uv))
+        kind = '#shape_trianglelight' if m == 3 else '#shape_triangle'
+        text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 1, vertex + 2))
+        text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 2, vertex + 3))
+        vertex, shape = vertex + 4, shape + 2
+    k = 0
+    for row in range(5):
+        for col in range(7):
+            x, z = -0.78 + 0.26 * col, -0.75 + 0.3 * row + (0.08 if col % 2 else 0)
+            sphere = (row + col) % 2 == 0
+            lift = radius if sphere else half
+            mat = OBJECT_MATERIALS[k % len(OBJECT_MATERIALS)]
+            name, smooth = ('objects-sphere.obj', 1) if sphere else ('objects-cube.obj', 0)
+            text.append('#mesh %s %d %d\n' % (name, mat, smooth))
+            text.append('#translate %d %g %g %g\n' % (shape, x, -1 + lift, z))
+            shape, k = shape + 1, k + 1
+    with open(out, 'w') as f:
+        f.write(''.join(text))
+
+
+SCENES = {'objects': objects}
+
+if __name__ == '__main__':
+    if len(sys.argv) != 3 or sys.argv[1] not in SCENES:
+        sys.exit('usage: mkscenes.py {%s} OUT.ray' % ','.join(SCENES))
+    SCENES[sys.argv[1]](sys.argv[2])
