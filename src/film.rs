@@ -26,6 +26,9 @@ pub struct Film {
     pub sum: Vec<[i128; 3]>,
 }
 
+/// Bytes of one pixel's sums in a [`Film`].
+pub const FILM_BYTES_PER_PIXEL: u128 = std::mem::size_of::<[i128; 3]>() as u128;
+
 /// A sample value in the film's fixed point; None for NaN or infinite values.
 #[inline]
 pub fn to_fixed(v: Rgb) -> Option<[i128; 3]> {

@@ -63,6 +63,29 @@ pub struct Keep {
     pub pixel_samples: bool,
 }
 
+impl Keep {
+    /// Films of sums kept per pixel: camera samples and splats, their odd halves, and
+    /// one for each AOV that is averaged (`spp` is the counts).
+    fn films(self) -> u128 {
+        let aov_films = self.aovs.iter().filter(|a| *a != Aov::Spp).count() as u128;
+        2 + 2 * self.halves as u128 + aov_films
+    }
+
+    /// Bytes an [`Accumulator`] keeping this holds per pixel.
+    pub fn kept_bytes_per_pixel(self) -> u128 {
+        let counts = if self.pixel_samples { std::mem::size_of::<u64>() as u128 } else { 0 };
+        self.films() * crate::film::FILM_BYTES_PER_PIXEL + counts
+    }
+
+    /// Bytes a render keeping this needs per pixel at its peak, when the output is
+    /// written: the sums kept, the copy of the camera sums the image is made from, the
+    /// f32 image, and each output channel twice in f32 (its plane and the file's bytes).
+    pub fn bytes_per_pixel(self) -> u128 {
+        let channels = 3 + self.aovs.iter().map(|a| a.channels().len() as u128).sum::<u128>();
+        self.kept_bytes_per_pixel() + crate::film::FILM_BYTES_PER_PIXEL + 3 * 4 + 2 * 4 * channels
+    }
+}
+
 impl Accumulator {
     /// An empty accumulator for a `width x height` image, keeping the image's sums only.
     pub fn new(width: u32, height: u32) -> Accumulator {
@@ -497,6 +520,32 @@ const ODD_HALF: u64 = 0x4f44_4448_414c_4600;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// What `Keep` counts is what an accumulator holds, for every combination of
+    /// outputs, and the scene language's least figure is the image's alone.
+    #[test]
+    fn memory_figures_count_what_accumulators_hold() {
+        let (w, h) = (5u32, 3u32);
+        let pixels = (w * h) as u128;
+        for bits in 0..16u8 {
+            let aovs = AovSet::from_bits(bits).expect("four AOV bits");
+            for (halves, pixel_samples) in [(false, false), (true, false), (true, true)] {
+                let keep = Keep { aovs, halves, pixel_samples };
+                let acc = Accumulator::keeping(w, h, keep);
+                let films = [&acc.film, &acc.splats]
+                    .into_iter()
+                    .chain(acc.odd.iter().flat_map(|o| [&o.film, &o.splats]))
+                    .chain(acc.aovs.films().map(|(_, f)| f));
+                let mut held: u128 = films.map(|f| f.sum.len() as u128 * 48).sum();
+                held += acc.pixel_samples.as_ref().map_or(0, |n| n.len() as u128 * 8);
+                assert_eq!(keep.kept_bytes_per_pixel() * pixels, held, "{keep:?}");
+                let channels: u128 = acc.channels().iter().map(|c| c.values.len() as u128).sum();
+                let written = held + 48 * pixels + 12 * pixels + 8 * channels;
+                assert_eq!(keep.bytes_per_pixel() * pixels, written, "{keep:?}");
+            }
+        }
+        assert_eq!(Keep::default().bytes_per_pixel(), crate::scene::parser::image_bytes(1, 1));
+    }
 
     /// With per-pixel sample counts a pixel's camera samples are averaged over its own
     /// count, and the splats over the camera samples of the whole image: light paths

@@ -356,7 +356,32 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
             "--strategy-images cannot be combined with --adaptive: strategy images are normalised by one sample count for every pixel".into(),
         ));
     }
+    check_output_memory(width, height, opts.aovs, sampling)?;
     Ok(Plan { width, height, path, integrator, depositories, spp, sampling })
+}
+
+/// Refuses an image whose sums, with those its AOVs and error estimates add, would not
+/// fit in this machine's memory (the image alone was checked by `check_image_memory`).
+fn check_output_memory(
+    width: u32,
+    height: u32,
+    aovs: AovSet,
+    sampling: Sampling,
+) -> Result<(), MemoryShortage> {
+    let keep = Keep { aovs, halves: sampling.keeps_halves(), pixel_samples: sampling.is_adaptive() };
+    let what = || {
+        let mut extras = Vec::new();
+        if !aovs.is_empty() {
+            extras.push("its AOVs");
+        }
+        if keep.halves {
+            extras.push("its error estimates");
+        }
+        let with = if extras.is_empty() { String::new() } else { format!(" with {}", extras.join(" and ")) };
+        format!("a {width} x {height} image{with}")
+    };
+    let need = width as u128 * height as u128 * keep.bytes_per_pixel();
+    MemoryShortage::exact(" to render", "").check(what, need)
 }
 
 /// How the options spend samples; refuses targets that are no number above 0, adaptive

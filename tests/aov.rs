@@ -345,3 +345,25 @@ fn checkpoints_keep_the_aovs_exactly() {
     assert!(!out.status.success(), "{err}");
     assert!(err.contains("AOVs: albedo,normal,depth,spp in `ck.rfck`, albedo in this render"), "{err}");
 }
+
+/// An image that fits in memory alone but not with the sums of every AOV and of error
+/// estimates is refused before anything is allocated, saying what it would need.
+#[test]
+fn outputs_that_do_not_fit_in_memory_are_refused() {
+    let loaded = load("cornell.ray");
+    // About 300 bytes a pixel of what is available: the image alone needs 180 bytes a
+    // pixel, with every AOV and adaptive sampling's sums 492.
+    let pixels = rayfile::base::memory::available_memory() / 300;
+    let (w, h) = ((pixels / 1000) as u32, 1000);
+    let bare = RenderOptions { resolution: Some((w, h)), ..Default::default() };
+    assert!(session::plan(&loaded, &bare).is_ok());
+    let all = RenderOptions {
+        aovs: aovs("albedo,normal,depth,spp"),
+        target_error: Some(0.01),
+        adaptive: true,
+        ..bare
+    };
+    let e = session::plan(&loaded, &all).err().expect("refused").to_string();
+    let want = format!("a {w} x {h} image with its AOVs and its error estimates needs ");
+    assert!(e.starts_with(&want) && e.contains(" of memory to render, but only "), "{e}");
+}

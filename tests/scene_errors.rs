@@ -319,7 +319,7 @@ fn resolution_that_does_not_fit_in_memory() {
     let e = error(&src);
     assert!(
         e.starts_with(
-            "t.ray:2:1: error: a 4294967295 x 4294967295 image needs 576.0 EiB of memory to render, but only "
+            "t.ray:2:1: error: a 4294967295 x 4294967295 image needs 2880.0 EiB of memory to render, but only "
         ),
         "{e}"
     );

@@ -905,10 +905,14 @@ fn parse_integer(text: &str) -> Result<i64, IntError> {
     if negative { Ok(v) } else { v.checked_neg().ok_or(IntError::Overflow) }
 }
 
-/// Bytes the film of a `width x height` image needs while rendering: f64 sums of
-/// three channels plus the f32 image written at the end.
+/// Bytes a render of a `width x height` image needs at the least: the fixed-point sums
+/// (three i128 channels) of its camera samples and of its splats, a copy of the first
+/// that the image is made from, the f32 image, and its three channels twice in f32 as
+/// they are written. (`render::Keep::bytes_per_pixel` counts the same, and what AOVs
+/// and error estimates add; a test holds the two together.)
 pub fn image_bytes(width: u32, height: u32) -> u128 {
-    width as u128 * height as u128 * (3 * 8 + 3 * 4)
+    const SUMS: u128 = 3 * 16;
+    width as u128 * height as u128 * (3 * SUMS + 3 * 4 + 2 * 3 * 4)
 }
 
 /// Refuses a resolution whose film would not fit in this machine's memory.
