@@ -20,7 +20,7 @@ pub fn aov_path(path: &Path, aov: Aov) -> PathBuf {
     path.with_file_name(format!("{stem}.{}.pfm", aov.name()))
 }
 
-/// The files that [`write`] makes for an image `path` (with `aovs` asked for): the
+/// The files that [`write()`] makes for an image `path` (with `aovs` asked for): the
 /// image itself, then the AOVs' files when they do not go into it.
 pub fn files(path: &Path, aovs: crate::aov::AovSet) -> Result<Vec<PathBuf>, ImageError> {
     let mut out = vec![path.to_path_buf()];

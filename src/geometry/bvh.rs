@@ -1,6 +1,6 @@
 //! A bounding volume hierarchy built with the binned surface area heuristic.
 //!
-//! The binary tree (`sah.rs`) is collapsed into eight-wide nodes ([`WIDTH`]) whose
+//! The binary tree (`sah.rs`) is collapsed into eight-wide nodes (`WIDTH`) whose
 //! children's boxes are tested side by side. A leaf of at most sixteen triangles is one
 //! to four packets of four, its coordinates stored axis by axis in 32-byte blocks right
 //! after one another, with one 32-bit primitive number per lane: a node's child word
@@ -8,7 +8,7 @@
 //! read on the way. Primitive numbers count triangles in shape order (every shape one
 //! number, a mesh one per triangle); the closest hit's is turned into (shape, triangle)
 //! once, at the end. Leaves with spheres, boxes or more triangles than two packets go
-//! through a [`Leaf`] record.
+//! through a `Leaf` record.
 //!
 //! The traversal kernels (`traverse.rs`) are compiled for each [`Isa`]; `intersect` and
 //! `occluded` call the one chosen when the hierarchy was built.

@@ -2,7 +2,7 @@
 //! (occlusion) walks, and their builds for each [`super::Isa`].
 //!
 //! Everything here is `#[inline(always)]` down to the node and triangle tests, and
-//! generic over the vector types of a [`Kernel`], so that the `#[target_feature]` entry
+//! generic over the vector types of a `Kernel`, so that the `#[target_feature]` entry
 //! points at the end compile all of it with their instructions: eight lanes for the
 //! nodes and two-packet leaves, four for one-packet leaves.
 
