@@ -5,7 +5,7 @@ usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes
            first time, into bench/.cache), cornell-spheres, objects (bench/mkscenes.py,
            with a reference rendered once by Mitsuba))
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
-           [--mitsuba-only] [--mitsuba-scalar] [--json OUT] [--keep DIR]
+           [--mitsuba-only] [--mitsuba-scalar] [--isa native|avx2] [--json OUT] [--keep DIR]
 
 Both renderers trace paths of at most 8 scattering events without russian roulette, so both
 converge to the same image as the reference; efficiency = 1 / (relMSE * seconds) then says
@@ -124,12 +124,42 @@ def mitsuba_env(tmp):
     return env
 
 
-def render_mitsuba(scene, spp, tmp, variant='llvm_ad_rgb'):
+# --isa avx2: both renderers as on a machine with AVX2 and no AVX-512. Ours through
+# RAYFILE_ISA; Mitsuba's LLVM kernels compiled for Haswell with 8 lanes
+# (bench/isa/mitsuba-isa.py) and its Embree capped at AVX2 (bench/isa/embree-isa.cpp).
+AVX2_FEATURES = '+avx,+avx2,+fma,+f16c,+bmi,+bmi2,+lzcnt,+popcnt,+sse4.2'
+
+
+def embree_shim():
+    """The preloaded library that caps Mitsuba's Embree, built once into bench/.cache."""
+    src = os.path.join(ROOT, 'bench', 'isa', 'embree-isa.cpp')
+    lib = os.path.join(CACHE, 'embree-isa.so')
+    if not os.path.exists(lib) or os.path.getmtime(lib) < os.path.getmtime(src):
+        os.makedirs(CACHE, exist_ok=True)
+        run(['g++', '-O2', '-shared', '-fPIC', src, '-o', lib, '-ldl'])
+    return lib
+
+
+def mitsuba_command(isa, variant):
+    """The command line that runs ray2mi.py, and what it adds to the environment."""
+    ray2mi = os.path.join(SHARED, 'tools', 'ray2mi.py')
+    if isa == 'native' or not variant.startswith('llvm'):
+        return [sys.executable, ray2mi], {}
+    import mitsuba
+    extra = {'LD_PRELOAD': embree_shim(), 'EMBREE_EXTRA_CONFIG': 'max_isa=avx2',
+             'EMBREE_LIB': os.path.join(os.path.dirname(mitsuba.__file__), 'libembree3.so')}
+    return [sys.executable, os.path.join(ROOT, 'bench', 'isa', 'mitsuba-isa.py'),
+            '--variant', variant, '--cpu', 'haswell', '--features', AVX2_FEATURES,
+            '--width', '8', '--', ray2mi], extra
+
+
+def render_mitsuba(scene, spp, tmp, variant='llvm_ad_rgb', isa='native'):
     out = os.path.join(tmp, 'mitsuba.pfm')
+    command, extra = mitsuba_command(isa, variant)
     # --warmup renders once first, so "seconds" leaves out the JIT compilation.
-    stdout = run([sys.executable, os.path.join(SHARED, 'tools', 'ray2mi.py'), scene, out,
-                  '--spp', str(spp), '--variant', variant, '--max-depth', str(MAX_DEPTH),
-                  '--rr-depth', '1000', '--warmup'], env=mitsuba_env(tmp))
+    stdout = run(command + [scene, out, '--spp', str(spp), '--variant', variant,
+                            '--max-depth', str(MAX_DEPTH), '--rr-depth', '1000', '--warmup'],
+                 env=dict(mitsuba_env(tmp), **extra))
     try:
         # Mitsuba logs warnings to stdout too, in colour codes that may end on the JSON
         # line, so the JSON is the last line's text from its '{'.
@@ -147,7 +177,7 @@ def strata(scene):
     return int(s.get('SW', [1])[0]) * int(s.get('SH', [1])[0])
 
 
-def render_ours(binary, scene, spp, integrator, tmp):
+def render_ours(binary, scene, spp, integrator, tmp, isa='native'):
     # Our --samples is per stratification cell, so the pixel gets samples * SW * SH.
     cells = strata(scene)
     k = spp // cells
@@ -157,8 +187,9 @@ def render_ours(binary, scene, spp, integrator, tmp):
     for p in (out, stats):  # so a stale file from the last run can't pass for this one
         if os.path.exists(p):
             os.remove(p)
+    env = dict(os.environ, RAYFILE_ISA=isa) if isa != 'native' else None
     run([binary, 'render', scene, '-o', out, '--samples', str(k), '--max-depth', str(MAX_DEPTH),
-         '--no-russian', '--stats', stats, '--quiet', '--integrator', integrator])
+         '--no-russian', '--stats', stats, '--quiet', '--integrator', integrator], env=env)
     try:
         seconds = float(json.load(open(stats))['render_seconds'])
         img = read_pfm(out)
@@ -206,6 +237,8 @@ def main():
     ap.add_argument('--mitsuba-only', action='store_true', help='skip our renderer')
     ap.add_argument('--mitsuba-scalar', action='store_true',
                     help="also render with Mitsuba's scalar_rgb variant (one path at a time, as ours)")
+    ap.add_argument('--isa', choices=['native', 'avx2'], default='native',
+                    help='avx2: both renderers as on a machine without AVX-512')
     ap.add_argument('--json', metavar='OUT', help='write the results as JSON')
     ap.add_argument('--keep', metavar='DIR', help='write each render to DIR/SCENE-RENDERER.pfm')
     args = ap.parse_args()
@@ -228,11 +261,11 @@ def main():
     with tempfile.TemporaryDirectory(prefix='bench-') as tmp:
         for name in args.scenes:
             scene, ref = scene_path(name), read_pfm(ref_path(name))
-            runs = [('mitsuba', render_mitsuba, (scene, args.spp, tmp))]
+            runs = [('mitsuba', render_mitsuba, (scene, args.spp, tmp, 'llvm_ad_rgb', args.isa))]
             if args.mitsuba_scalar:
                 runs.append(('mitsuba/scalar', render_mitsuba, (scene, args.spp, tmp, 'scalar_rgb')))
             if not args.mitsuba_only:
-                runs += [('ours/' + i, render_ours, (args.rayfile, scene, args.spp, i, tmp))
+                runs += [('ours/' + i, render_ours, (args.rayfile, scene, args.spp, i, tmp, args.isa))
                          for i in integrators.get(name, ['regular'])]
             base = None
             for renderer, render, render_args in runs:

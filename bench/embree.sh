@@ -10,7 +10,9 @@
 # SOURCE.cpp: the benchmark's source, default $EMBREE_BENCH_SRC, else
 # ../shared/tools/embree-bench.cpp relative to the repository root. Environment:
 # ROUNDS (default 3), EMBREE_QUALITY (medium or high, default medium), EMBREE_BENCH_CXX
-# (default g++). Needs `apt-get install -y libembree-dev g++`.
+# (default g++), EMBREE_ISA (avx2: both sides as on a machine without AVX-512, ours
+# through RAYFILE_ISA, Embree capped by the preloaded bench/isa/embree-isa.cpp).
+# Needs `apt-get install -y libembree-dev g++`.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 src=${1:-${EMBREE_BENCH_SRC:-$root/../shared/tools/embree-bench.cpp}}
@@ -28,13 +30,22 @@ mkdir -p "$out"
 # -ffp-contract=off: the scene and rays are computed as our f32 arithmetic does.
 "$cxx" -O3 -march=native -ffp-contract=off -std=c++17 "$src" -lembree3 -o "$out/embree-bench"
 (cd "$root" && cargo build --release --bench kernels --quiet)
+ours_env=() embree_env=()
+if [ "${EMBREE_ISA:-}" = avx2 ]; then
+  "$cxx" -O2 -shared -fPIC "$root/bench/isa/embree-isa.cpp" -o "$out/embree-isa.so" -ldl
+  ours_env=(RAYFILE_ISA=avx2)
+  embree_env=(LD_PRELOAD="$out/embree-isa.so" EMBREE_EXTRA_CONFIG=max_isa=avx2)
+elif [ -n "${EMBREE_ISA:-}" ]; then
+  echo "EMBREE_ISA=$EMBREE_ISA: only avx2 is known" >&2
+  exit 1
+fi
 
 log="$out/runs.txt"
 : > "$log"
 for ((i = 1; i <= rounds; i++)); do
   echo "round $i of $rounds" >&2
-  (cd "$root" && cargo bench --quiet --bench kernels -- traversal) | sed 's/^/rayfile /' | tee -a "$log"
-  "$out/embree-bench" "$quality" | sed 's/^/embree /' | tee -a "$log"
+  (cd "$root" && env "${ours_env[@]}" cargo bench --quiet --bench kernels -- traversal) | sed 's/^/rayfile /' | tee -a "$log"
+  env "${embree_env[@]}" "$out/embree-bench" "$quality" | sed 's/^/embree /' | tee -a "$log"
 done
 
 # Medians of every "... N M rays/s" line, ours then Embree's.
