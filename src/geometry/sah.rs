@@ -12,11 +12,11 @@ pub(super) const PACKET: usize = 4;
 /// Leaves never hold more than this many shapes, unless their centroids coincide or the
 /// tree is too deep: four packets, which eight-lane vector units test in two passes.
 pub(super) const MAX_LEAF: usize = 4 * PACKET;
-/// Relative cost of testing one packet of triangles against visiting a node.
 /// Relative cost of testing one packet of four triangles against visiting a node. Low,
 /// for large leaves: incoherent rays wait on memory more than they compute. On the
 /// 1M-triangle benchmark scene 0.75 against 1.5: 11% faster bounce rays, 19% faster
-/// shadow rays, 8% slower camera packets, 47 instead of 53 bytes per triangle.
+/// shadow rays, 8% slower camera packets, 47 instead of 53 bytes per triangle; on
+/// `cornell-mesh.ray` (10k triangles, cached) renders take the same time with either.
 pub(super) const PACKET_COST: f32 = 0.75;
 /// Subtrees larger than this are built in parallel.
 const PARALLEL_MIN: usize = 16 * 1024;
