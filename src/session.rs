@@ -207,6 +207,9 @@ pub struct RenderStats {
     pub seed: u64,
     /// Threads.
     pub threads: usize,
+    /// The kernels' instruction set (`avx512`, `avx2` or `baseline`; see
+    /// [`crate::geometry::Isa`]): it changes the speed, never the image.
+    pub isa: &'static str,
     /// Passes rendered (this run and any it resumed), of `passes`.
     pub passes_done: u32,
     /// Passes in all.
@@ -268,6 +271,7 @@ impl RenderStats {
             ("russian_roulette", self.russian_roulette.to_string()),
             ("seed", self.seed.to_string()),
             ("threads", self.threads.to_string()),
+            ("isa", format!("\"{}\"", self.isa)),
             ("sampling", format!("\"{}\"", self.sampling)),
         ];
         let join = |f: &[(&str, String)], indent: &str| {
@@ -664,6 +668,7 @@ fn render_planned(
         russian_roulette: plan.path.russian_roulette,
         seed: opts.seed,
         threads,
+        isa: world.bvh.isa().name(),
         passes_done: progress.done as u32,
         passes: schedule.len() as u32,
         resumed_passes: resumed.passes as u32,

@@ -303,6 +303,9 @@ fn time_limit_stops_between_passes_and_reports_the_samples() {
     assert!(err.contains("of 16384 spp") && err.contains("time limit"), "{err}");
     let stats = std::fs::read_to_string(dir.join("stats.json")).expect("stats");
     assert!(stats.contains("\"stop_reason\": \"time limit\""), "{stats}");
+    // The kernels' variant is the one this machine's processor (or RAYFILE_ISA) selects.
+    let isa = format!("\"isa\": \"{}\"", rayfile::geometry::Isa::selected().name());
+    assert!(stats.contains(&isa), "{stats}");
     let spp: u64 = stats
         .lines()
         .find_map(|l| l.trim().strip_prefix("\"samples_per_pixel\": "))
