@@ -83,11 +83,24 @@ pub trait Integrator: Sync {
         splats: &mut Vec<Splat>,
         counters: &mut Counters,
     ) {
-        for (s, o) in samples.iter().zip(out) {
-            let mut rng = Sampler::of_pixel(s.seeds, s.index);
-            let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
-            let mut ctx = SampleContext { rng: &mut rng, splats, counters };
-            *o = self.radiance(world, ray, &mut ctx);
-        }
+        one_at_a_time(world, samples, out, splats, counters, |ray, ctx| self.radiance(world, ray, ctx));
+    }
+}
+
+/// The radiance of each camera sample of `samples` into `out`, one sample at a time:
+/// its sampler and primary ray, then `radiance` of that ray.
+pub fn one_at_a_time(
+    world: &World,
+    samples: &[CameraSample],
+    out: &mut [Rgb],
+    splats: &mut Vec<Splat>,
+    counters: &mut Counters,
+    mut radiance: impl FnMut(Ray, &mut SampleContext) -> Rgb,
+) {
+    for (s, o) in samples.iter().zip(out) {
+        let mut rng = Sampler::of_pixel(s.seeds, s.index);
+        let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
+        let mut ctx = SampleContext { rng: &mut rng, splats, counters };
+        *o = radiance(ray, &mut ctx);
     }
 }

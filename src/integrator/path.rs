@@ -33,12 +33,9 @@ impl Integrator for PathTracer<'_> {
         if self.caustics.is_none() && batch::traces(world) {
             return batch::trace_stream(world, samples, out, counters);
         }
-        for (s, o) in samples.iter().zip(out) {
-            let mut rng = crate::sampler::Sampler::of_pixel(s.seeds, s.index);
-            let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
-            let mut ctx = SampleContext { rng: &mut rng, splats, counters };
-            *o = trace(world, ray, &mut ctx, self.caustics);
-        }
+        super::one_at_a_time(world, samples, out, splats, counters, |ray, ctx| {
+            trace(world, ray, ctx, self.caustics)
+        });
     }
 }
 
