@@ -306,3 +306,22 @@ fn bad_mesh_files_are_refused_with_where_and_why() {
         assert!(err.contains(what), "{name}: `{what}` not in {err}");
     }
 }
+
+/// A mesh of about 100,000 triangles with normals and texture coordinates costs at most
+/// 100 bytes per triangle, vertices, indices, area table and hierarchy included, as
+/// `--stats` reports them (`geometry_bytes` over `triangles`).
+#[test]
+fn a_large_mesh_costs_at_most_100_bytes_per_triangle() {
+    let dir = temp_dir("mesh-memory");
+    let sphere = uv_sphere(Vec3::new(0.0, -0.5, 0.0), 0.45, 224, 224);
+    std::fs::write(dir.join("big.ply"), ply_binary(&sphere, false)).expect("write mesh");
+    let loaded = load_text(&dir, &cornell_without_boxes("#mesh big.ply 0 1\n"));
+    let opts = RenderOptions { samples_per_cell: Some(1), resolution: Some((8, 6)), ..Default::default() };
+    let stats = rayfile::session::render(&loaded, &opts).unwrap_or_else(|e| panic!("{e}")).1;
+    let mesh = sphere.3.len() as u64;
+    assert!(stats.triangles >= mesh && mesh > 100_000, "{} triangles", stats.triangles);
+    let per = stats.geometry_bytes as f64 / stats.triangles as f64;
+    assert!(per <= 100.0, "{per:.1} bytes per triangle");
+    let json = stats.to_json(0.0);
+    assert!(json.contains(&format!("\"bytes_per_triangle\": {per:.1}")), "{json}");
+}
