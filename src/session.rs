@@ -13,7 +13,7 @@ use crate::integrator::backward::{
 };
 use crate::integrator::bdpt::{Bidirectional, StrategyImages};
 use crate::integrator::depository::{Depositories, Layout};
-use crate::integrator::path::PathTracer;
+use crate::integrator::regular::PathTracer;
 use crate::interrupt::StopFlag;
 use crate::passes::{LARGEST_PASS, LARGEST_TARGET_PASS, SampleSet, Schedule, Subset};
 use crate::render::{Accumulator, Keep, render_pixels};

@@ -292,10 +292,156 @@ fn the_checks_see_what_they_look_for() {
     assert_eq!(named_decoders("use image::GenericImageView; // png::Decoder"), ["image"]);
     assert!(named_decoders("let i = crate::film::image::Image::new(); let m = my_texture::X;").is_empty());
     assert_eq!(named_decoders("use crate::material::texture::decode;"), ["texture"]);
+    let siblings: BTreeSet<String> = ["a", "b", "c", "e"].map(String::from).into_iter().collect();
+    let names = named_siblings("g", "a", "use super::{b, c::D, Shared};\nuse crate::g::e::F;", &siblings);
+    assert_eq!(names, ["b", "c", "e", "mod"].map(String::from).into_iter().collect());
+    let face = named_siblings("g", "mod", "pub use b::X;\nmod c;\nuse e::Y;\n", &siblings);
+    assert_eq!(face, ["e"].map(String::from).into_iter().collect());
+    let graph: BTreeMap<String, BTreeSet<String>> =
+        [("a", "b"), ("b", "a")].map(|(x, y)| (x.into(), [y.to_string()].into_iter().collect())).into();
+    assert!(find_circle(&graph).is_some());
     let long = format!("fn f() {{\n{}}}\n", "    let s = \"}\";\n".repeat(120));
     assert_eq!(function_lengths(&long), vec![(122, "f".to_string(), 1)]);
     assert_eq!(
         function_lengths("pub(crate) fn g(c: char) -> bool {\n    c == '{'\n}\n"),
         vec![(3, "g".into(), 1)]
     );
+}
+
+/// The file's code without its test module (`#[cfg(test)]` followed by `mod`), whose
+/// helpers may be shared between the tests of sibling files.
+fn without_tests(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    let end = (0..lines.len())
+        .find(|&i| {
+            lines[i].trim() == "#[cfg(test)]"
+                && lines.get(i + 1).is_some_and(|l| l.trim_start().starts_with("mod "))
+        })
+        .unwrap_or(lines.len());
+    lines[..end].iter().map(|l| strip_literals(l)).collect::<Vec<_>>().join("\n")
+}
+
+/// The first path segments of the items of a `{...}` group starting at `text[0]`, or
+/// the one name at its start.
+fn group_names(text: &str) -> Vec<String> {
+    let ident = |s: &str| s.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect::<String>();
+    let Some(inner) = text.strip_prefix('{') else { return vec![ident(text)] };
+    let (mut depth, mut item, mut out) = (0, String::new(), Vec::new());
+    for c in inner.chars() {
+        match c {
+            '{' => depth += 1,
+            '}' if depth == 0 => break,
+            '}' => depth -= 1,
+            ',' if depth == 0 => {
+                out.push(ident(item.trim()));
+                item.clear();
+                continue;
+            }
+            _ => {}
+        }
+        if depth == 0 {
+            item.push(c);
+        }
+    }
+    out.push(ident(item.trim()));
+    out.into_iter().filter(|n| !n.is_empty()).collect()
+}
+
+/// The files of folder module `folder` (file stems; `mod` for its `mod.rs`) that a file
+/// of it names: through `super::`, `crate::folder::`, and in `mod.rs` by a child's own
+/// name. A `mod.rs`'s `pub use` re-exports and `mod` declarations are its face, not
+/// something it depends on, and are left out.
+fn named_siblings(folder: &str, me: &str, text: &str, siblings: &BTreeSet<String>) -> BTreeSet<String> {
+    let code = without_tests(text);
+    let resolve = |name: &str| if siblings.contains(name) { name.to_string() } else { "mod".to_string() };
+    let mut out = BTreeSet::new();
+    let mut prefixes = vec![format!("crate::{folder}::")];
+    if me != "mod" {
+        prefixes.push("super::".to_string());
+    }
+    for line in code.lines() {
+        let t = line.trim_start();
+        if me == "mod" && (t.starts_with("pub use ") || t.starts_with("pub mod ") || t.starts_with("mod ")) {
+            continue;
+        }
+        for prefix in &prefixes {
+            for (i, _) in line.match_indices(prefix.as_str()) {
+                let before = line[..i].chars().next_back();
+                if before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
+                    continue;
+                }
+                for name in group_names(&line[i + prefix.len()..]) {
+                    out.insert(resolve(&name));
+                }
+            }
+        }
+        if me == "mod" {
+            for name in siblings {
+                let at = format!("{name}::");
+                for (i, _) in line.match_indices(at.as_str()) {
+                    let before = line[..i].chars().next_back();
+                    if !before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
+                        out.insert(name.clone());
+                    }
+                }
+            }
+        }
+    }
+    out.remove(me);
+    out
+}
+
+/// A circle in `graph`, if it has one.
+fn find_circle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        m: &str,
+        graph: &BTreeMap<String, BTreeSet<String>>,
+        done: &mut BTreeSet<String>,
+        path: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(at) = path.iter().position(|p| p == m) {
+            let mut circle = path[at..].to_vec();
+            circle.push(m.to_string());
+            return Some(circle);
+        }
+        if done.contains(m) {
+            return None;
+        }
+        path.push(m.to_string());
+        for next in graph.get(m).into_iter().flatten() {
+            if let Some(c) = visit(next, graph, done, path) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.insert(m.to_string());
+        None
+    }
+    let mut done = BTreeSet::new();
+    graph.keys().find_map(|m| visit(m, graph, &mut done, &mut Vec::new()))
+}
+
+/// Inside each folder module, the files import one another without a circle too.
+#[test]
+fn files_of_a_module_import_one_another_without_a_circle() {
+    let mut folders: BTreeMap<String, Vec<(String, String)>> = BTreeMap::new();
+    for (module, path, text) in files() {
+        if path.parent().and_then(|p| p.file_name()).is_some_and(|n| n == module.as_str()) {
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            folders.entry(module).or_default().push((stem, text));
+        }
+    }
+    let mut circles = Vec::new();
+    for (folder, files) in &folders {
+        let siblings: BTreeSet<String> =
+            files.iter().map(|(s, _)| s.clone()).filter(|s| s != "mod").collect();
+        let graph: BTreeMap<String, BTreeSet<String>> = files
+            .iter()
+            .map(|(stem, text)| (stem.clone(), named_siblings(folder, stem, text, &siblings)))
+            .collect();
+        if let Some(c) = find_circle(&graph) {
+            circles.push(format!("src/{folder}: {}", c.join(" -> ")));
+        }
+    }
+    assert!(circles.is_empty(), "files import one another in a circle:\n{}", circles.join("\n"));
 }

@@ -10,7 +10,7 @@
 //! on the 1M-triangle benchmark scene, three times fewer wide nodes have only two
 //! children than when each node opens its largest child until it has eight.
 
-use super::bvh::WIDTH;
+use super::layout::WIDTH;
 use super::sah::{MAX_LEAF, Node, leaf_cost};
 
 /// Relative cost of visiting a wide node (a packet of triangles costs

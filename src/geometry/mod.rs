@@ -3,6 +3,7 @@
 pub mod bvh;
 mod collapse;
 pub mod isa;
+mod layout;
 pub mod mesh;
 mod packet;
 pub mod ray;

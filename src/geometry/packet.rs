@@ -14,7 +14,7 @@
 //! primitive number, as in the single-ray walk; the triangle test is the same function,
 //! with rays in the lanes instead of triangles.
 
-use super::bvh::{Bvh, GENERAL, ID_ROW, LEAF, WideNode, intersect_other, triangle_leaf};
+use super::layout::{Bvh, GENERAL, ID_ROW, LEAF, WideNode, intersect_other, triangle_leaf};
 use super::ray::Ray;
 use super::shapes::{Hit, LaneHits, RayPre, watertight};
 use super::simd::{Kernel, Lanes};

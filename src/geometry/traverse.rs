@@ -6,7 +6,7 @@
 //! points at the end compile all of it with their instructions: eight lanes for the
 //! nodes and two-packet leaves, four for one-packet leaves.
 
-use super::bvh::{Bvh, GENERAL, ID_ROW, LEAF, WIDTH, WideNode, intersect_other, triangle_leaf};
+use super::layout::{Bvh, GENERAL, ID_ROW, LEAF, WIDTH, WideNode, intersect_other, triangle_leaf};
 use super::ray::Ray;
 use super::sah::MAX_DEPTH;
 use super::shapes::{Hit, RayPre, triangle_lanes};

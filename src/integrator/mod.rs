@@ -7,6 +7,7 @@ pub mod bdpt;
 pub mod depository;
 pub mod guide;
 pub mod path;
+pub mod regular;
 pub mod walk;
 
 use crate::base::Rgb;

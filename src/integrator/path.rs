@@ -1,43 +1,17 @@
 //! Forward path tracing with next-event estimation and multiple importance sampling
 //! (power heuristic) between light sampling and BSDF sampling, the latter guided
-//! toward mirrors and glass ([`CameraScatter`]). Every step is one of [`super::walk`]'s.
+//! toward mirrors and glass ([`CameraScatter`]), one path at a time. Every step is one
+//! of [`super::walk`]'s. The regular integrator ([`super::regular`]) runs these paths,
+//! or the batch that computes the same ones side by side.
 
 use super::depository::Depositories;
 use super::guide::CameraScatter;
 use super::walk::{self, Hit, PathState};
-use super::{CameraSample, Counters, Integrator, SampleContext, Splat, batch};
+use super::{Counters, SampleContext};
 use crate::base::Rgb;
 use crate::geometry::Ray;
 use crate::sampler::Random;
 use crate::world::World;
-
-/// The regular path tracer, optionally leaving caustic paths to depositories.
-pub struct PathTracer<'a> {
-    /// When set, L S+ D paths come from these depositories instead (`#backandreg`).
-    pub caustics: Option<&'a Depositories>,
-}
-
-impl Integrator for PathTracer<'_> {
-    fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb {
-        trace(world, ray, ctx, self.caustics)
-    }
-
-    fn radiance_of(
-        &self,
-        world: &World,
-        samples: &[CameraSample],
-        out: &mut [Rgb],
-        splats: &mut Vec<Splat>,
-        counters: &mut Counters,
-    ) {
-        if self.caustics.is_none() && batch::traces(world) {
-            return batch::trace_stream(world, samples, out, counters);
-        }
-        super::one_at_a_time(world, samples, out, splats, counters, |ray, ctx| {
-            trace(world, ray, ctx, self.caustics)
-        });
-    }
-}
 
 /// Whether a camera path's last vertices are delta vertices after a non-delta one: the
 /// light it finds then is a caustic (L S+ D), which depositories already hold.
