@@ -14,6 +14,7 @@
 //! `occluded` call the one chosen when the hierarchy was built.
 
 use super::collapse::Plan;
+use super::hybrid::{self, PACKET_RAYS};
 use super::isa::Isa;
 use super::layout::{
     BLOCK, Block, EMPTY, GENERAL, ID_ROW, LEAF, Leaf, MESH, Other, PACKETS, ROWS, Run, WIDTH, WideNode,
@@ -145,6 +146,39 @@ impl Bvh {
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2 => unsafe { packet::closest8_avx2(self, rays) },
             _ => packet::closest8_baseline(self, rays),
+        }
+    }
+}
+
+impl Bvh {
+    /// The nearest hits of the rays of `rays` that `live` marks (bit `l` for `rays[l]`;
+    /// the others get None), as [`Bvh::intersect`] finds them one by one. The rays walk
+    /// the tree as one packet while they agree on where to go, and alone after that
+    /// (`hybrid.rs`): for rays from nearly one point, such as one pixel's samples.
+    #[inline]
+    pub fn intersect16(&self, rays: &[Ray; PACKET_RAYS], live: u32) -> [Option<Hit>; PACKET_RAYS] {
+        match self.isa {
+            // SAFETY: as in `intersect`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { hybrid::closest16_avx512(self, rays, live) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { hybrid::closest16_avx2(self, rays, live) },
+            _ => hybrid::closest16_baseline(self, rays, live),
+        }
+    }
+
+    /// Which of the rays of `rays` that `live` marks something blocks before their
+    /// `t_max`, as bits, as [`Bvh::occluded`] finds them one by one (see
+    /// [`Bvh::intersect16`]).
+    #[inline]
+    pub fn occluded16(&self, rays: &[Ray; PACKET_RAYS], live: u32) -> u32 {
+        match self.isa {
+            // SAFETY: as in `intersect`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { hybrid::occluded16_avx512(self, rays, live) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { hybrid::occluded16_avx2(self, rays, live) },
+            _ => hybrid::occluded16_baseline(self, rays, live),
         }
     }
 }

@@ -2,11 +2,13 @@
 
 pub mod bvh;
 mod collapse;
+mod hybrid;
 pub mod isa;
 mod layout;
 pub mod mesh;
 mod packet;
 pub mod ray;
+pub mod record;
 mod sah;
 pub mod shapes;
 mod simd;
@@ -14,6 +16,7 @@ pub mod small;
 pub mod traverse;
 
 pub use bvh::Bvh;
+pub use hybrid::PACKET_RAYS;
 pub use isa::Isa;
 pub use mesh::MeshShape;
 pub use ray::{Aabb, Ray, offset_origin};

@@ -3,7 +3,7 @@
 use glam::Vec3;
 
 /// A ray `o + t d`, `0 < t < t_max`.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
     /// Origin.
     pub o: Vec3,

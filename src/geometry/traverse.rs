@@ -230,16 +230,23 @@ pub(super) fn nearest_first<const N: usize>(
 
 /// The nearest hit so far: distance, primitive number, and the barycentric numerators
 /// and determinant (divided once, at the end).
-struct Best {
-    t: f32,
-    id: u32,
-    v: f32,
-    w: f32,
-    det: f32,
-    found: bool,
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Best {
+    pub(super) t: f32,
+    pub(super) id: u32,
+    pub(super) v: f32,
+    pub(super) w: f32,
+    pub(super) det: f32,
+    pub(super) found: bool,
 }
 
 impl Best {
+    /// No hit yet, along a ray that ends at `t_max`.
+    #[inline(always)]
+    pub(super) fn none(t_max: f32) -> Best {
+        Best { t: t_max, id: 0, v: 0.0, w: 0.0, det: 1.0, found: false }
+    }
+
     /// Takes a hit at `t <= self.t` if it is nearer, or as near with a lower number.
     #[inline(always)]
     fn offer(&mut self, t: f32, id: u32, v: f32, w: f32, det: f32) {
@@ -249,7 +256,7 @@ impl Best {
     }
 
     #[inline(always)]
-    fn hit(&self, bvh: &Bvh) -> Option<Hit> {
+    pub(super) fn hit(&self, bvh: &Bvh) -> Option<Hit> {
         self.found.then(|| {
             let (prim, tri) = bvh.decode(self.id);
             Hit { t: self.t, prim, tri, b: Vec2::new(self.v / self.det, self.w / self.det) }
@@ -307,7 +314,7 @@ fn packet_closest<V: Lanes>(
 /// Offers the hits of leaf `word` to `best`: a leaf of `k` packets in eight lanes at a
 /// time, and four for an odd last packet.
 #[inline(always)]
-fn leaf_closest<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay, best: &mut Best) {
+pub(super) fn leaf_closest<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay, best: &mut Best) {
     if word & GENERAL == 0 {
         let (at, packets) = triangle_leaf(word);
         let stride = 4 * packets;
@@ -336,7 +343,7 @@ fn leaf_closest<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay, best: &mut B
 
 /// Whether leaf `word` holds a shape the ray hits before its `t_max`.
 #[inline(always)]
-fn leaf_any<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay) -> bool {
+pub(super) fn leaf_any<K: Kernel>(k: K, bvh: &Bvh, word: u32, r: &TravRay) -> bool {
     let t_max = r.ray.t_max;
     if word & GENERAL == 0 {
         let (at, packets) = triangle_leaf(word);
@@ -368,11 +375,24 @@ pub(super) fn closest_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, ray: &Ray
     if bvh.wide.is_empty() {
         return None;
     }
-    let r = TravRay::new(ray);
-    let nr = NodeRay::<K::W>::new(k.w(), &r);
-    let mut best = Best { t: ray.t_max, id: 0, v: 0.0, w: 0.0, det: 1.0, found: false };
+    let mut best = Best::none(ray.t_max);
+    closest_from::<K, N>(k, bvh, &TravRay::new(ray), 0, &mut best);
+    best.hit(bvh)
+}
+
+/// Offers every hit of the ray in the subtree of `start` (a node or a leaf) to `best`,
+/// with a stack of `N` entries.
+#[inline(always)]
+pub(super) fn closest_from<K: Kernel, const N: usize>(
+    k: K,
+    bvh: &Bvh,
+    r: &TravRay,
+    start: u32,
+    best: &mut Best,
+) {
+    let nr = NodeRay::<K::W>::new(k.w(), r);
     let mut stack = Stack::<(u32, f32), N>::new();
-    let mut cur = 0u32;
+    let mut cur = start;
     loop {
         if cur & LEAF == 0 {
             let n = &bvh.wide[cur as usize];
@@ -382,10 +402,10 @@ pub(super) fn closest_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, ray: &Ray
                 continue;
             }
         } else {
-            leaf_closest(k, bvh, cur, &r, &mut best);
+            leaf_closest(k, bvh, cur, r, best);
         }
         cur = loop {
-            let Some((c, t)) = stack.pop() else { return best.hit(bvh) };
+            let Some((c, t)) = stack.pop() else { return };
             // Children as near as the best hit may hold an equal one of lower number.
             if t <= best.t {
                 break c;
@@ -398,14 +418,17 @@ pub(super) fn closest_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, ray: &Ray
 /// walk; children are still visited nearest first, which finds the hit sooner.
 #[inline(always)]
 fn occluded_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, ray: &Ray) -> bool {
-    if bvh.wide.is_empty() {
-        return false;
-    }
-    let r = TravRay::new(ray);
-    let nr = NodeRay::<K::W>::new(k.w(), &r);
-    let t_max = K::W::splat(k.w(), ray.t_max * SLACK);
+    !bvh.wide.is_empty() && occluded_from::<K, N>(k, bvh, &TravRay::new(ray), 0)
+}
+
+/// Whether anything in the subtree of `start` blocks the ray, with a stack of `N`
+/// entries.
+#[inline(always)]
+pub(super) fn occluded_from<K: Kernel, const N: usize>(k: K, bvh: &Bvh, r: &TravRay, start: u32) -> bool {
+    let nr = NodeRay::<K::W>::new(k.w(), r);
+    let t_max = K::W::splat(k.w(), r.ray.t_max * SLACK);
     let mut stack = Stack::<(u32, f32), N>::new();
-    let mut cur = 0u32;
+    let mut cur = start;
     loop {
         if cur & LEAF == 0 {
             let n = &bvh.wide[cur as usize];
@@ -414,7 +437,7 @@ fn occluded_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, ray: &Ray) -> bool 
                 cur = next;
                 continue;
             }
-        } else if leaf_any(k, bvh, cur, &r) {
+        } else if leaf_any(k, bvh, cur, r) {
             return true;
         }
         match stack.pop() {

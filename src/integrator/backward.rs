@@ -15,7 +15,7 @@ use super::guide::CameraScatter;
 use super::walk::{self, PathState};
 use super::{Counters, Integrator, SampleContext};
 use crate::base::Rgb;
-use crate::geometry::Ray;
+use crate::geometry::{Ray, record};
 use crate::light::cosine_emission;
 use crate::material::TransportMode;
 use crate::sampler::Rng;
@@ -138,6 +138,7 @@ fn trace_light_path(
     st: &mut LightPassStats,
 ) {
     let mut rng = Rng::new(seed ^ 0x4c49_4748_5420_5041, l as u64, j);
+    record::sample(u32::MAX, j as u32);
     st.paths += 1;
     let Some(mut path) = emit(world, seed, l, j, pass, &mut rng) else { return };
     let max_depth = world.path.max_depth;

@@ -30,6 +30,7 @@ use super::{CameraSample, Counters};
 use crate::base::Rgb;
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::Isa;
+use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
@@ -224,6 +225,9 @@ struct Lanes<'s> {
     uv: [Vec2; LANES],
     prim: [u32; LANES],
     tri: [u32; LANES],
+    /// The pixel (y * width + x) and sample number of each lane's sample, to tell the
+    /// ray log ([`record`]) whose rays it is given.
+    sample_of: [(u32, u32); LANES],
 }
 
 impl<'s> Lanes<'s> {
@@ -246,6 +250,7 @@ impl<'s> Lanes<'s> {
             uv: [Vec2::ZERO; LANES],
             prim: [0; LANES],
             tri: [0; LANES],
+            sample_of: [(0, 0); LANES],
         }
     }
 
@@ -315,6 +320,7 @@ fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSamp
         lanes.rng.start(i, s.seeds, s.index);
         lanes.busy[i] = true;
         lanes.job[i] = *next;
+        lanes.sample_of[i] = (s.y * world.camera.width + s.x, s.index as u32);
         *next += 1;
         fresh[i] = true;
         let strata_x = world.settings.strata_x as u64;
@@ -365,7 +371,12 @@ fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb],
     let Some(small) = &world.small else {
         for i in 0..LANES {
             if busy[i] {
-                match world.intersect(&lanes.path(i).ray) {
+                let ray = lanes.path(i).ray;
+                let (pixel, sample) = lanes.sample_of[i];
+                record::sample(pixel, sample);
+                let kind = if lanes.depth[i] == 0 { RayKind::Camera } else { RayKind::Bounce };
+                record::note(kind, lanes.depth[i], &ray);
+                match world.intersect(&ray) {
                     Some(sp) => lanes.set_surface(i, &sp),
                     None => lanes.finish(i, out),
                 }
@@ -475,6 +486,7 @@ fn diffuse_surfaces(
         if scalar[i] {
             // The scalar steps from this surface on, its emission included.
             let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+            record::sample(lanes.sample_of[i].0, lanes.sample_of[i].1);
             let mut p = CameraPath::resume(world, lanes.path(i), lanes.l.get(i));
             let mut rng = lanes.rng.lane(i);
             let l = if p.bounce(world, &hit, None, &mut rng, counters) {
@@ -636,7 +648,13 @@ fn direct_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse, 
     counters.rays += lit.iter().filter(|&&l| l).count() as u64;
     let blocked = match &world.small {
         Some(small) => small.occluded(&Rays::new(&shadow), &tested),
-        None => std::array::from_fn(|i| tested[i] && world.blocked(&shadow[i])),
+        None => std::array::from_fn(|i| {
+            if tested[i] {
+                record::sample(lanes.sample_of[i].0, lanes.sample_of[i].1);
+                record::note(RayKind::Shadow, lanes.depth[i], &shadow[i]);
+            }
+            tested[i] && world.blocked(&shadow[i])
+        }),
     };
     for i in 0..LANES {
         let w = lp.wi.get(i);

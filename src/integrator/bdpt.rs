@@ -37,6 +37,7 @@ use super::walk::{self, Hit, PathState};
 use super::{Integrator, SampleContext, Splat};
 use crate::base::Rgb;
 use crate::film::{Film, Image, ImageError};
+use crate::geometry::record::{self, RayKind};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::material::{Bsdf, TransportMode, scattering_cosine};
 use crate::world::World;
@@ -685,6 +686,7 @@ impl Bidirectional {
                 // Visibility last: the cheap tests above may make the ray pointless.
                 if let Some(ray) = &conn.shadow {
                     ctx.counters.rays += 1;
+                    record::note(RayKind::Connection, (s + t).saturating_sub(2) as u32, ray);
                     if world.blocked(ray) {
                         continue;
                     }

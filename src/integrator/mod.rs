@@ -11,7 +11,7 @@ pub mod regular;
 pub mod walk;
 
 use crate::base::Rgb;
-use crate::geometry::Ray;
+use crate::geometry::{Ray, record};
 use crate::sampler::{PixelSeeds, Sampler};
 use crate::world::World;
 use glam::Vec2;
@@ -99,6 +99,7 @@ pub fn one_at_a_time(
     mut radiance: impl FnMut(Ray, &mut SampleContext) -> Rgb,
 ) {
     for (s, o) in samples.iter().zip(out) {
+        record::sample(s.y * world.camera.width + s.x, s.index as u32);
         let mut rng = Sampler::of_pixel(s.seeds, s.index);
         let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
         let mut ctx = SampleContext { rng: &mut rng, splats, counters };

@@ -20,6 +20,7 @@
 use super::Counters;
 use super::guide::CameraScatter;
 use crate::base::Rgb;
+use crate::geometry::record::{self, RayKind};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::material::{Bsdf, BsdfSample, TransportMode, scattering_cosine};
 use crate::sampler::Random;
@@ -84,6 +85,12 @@ pub struct Hit {
 #[inline(always)]
 pub fn find_surface(world: &World, path: &PathState, counters: &mut Counters) -> Option<Hit> {
     counters.rays += 1;
+    let kind = match (path.mode, path.depth) {
+        (TransportMode::Importance, _) => RayKind::LightPath,
+        (_, 0) => RayKind::Camera,
+        _ => RayKind::Bounce,
+    };
+    record::note(kind, path.depth, &path.ray);
     let sp = world.intersect(&path.ray)?;
     Some(Hit { sp, wo: -path.ray.d })
 }
@@ -132,8 +139,12 @@ pub fn direct_light(
         return Rgb::ZERO;
     }
     counters.rays += 1;
-    if world.occluded(&hit.sp, &ls.point) {
-        return Rgb::ZERO;
+    // `World::occluded`, with the ray noted.
+    if let Some(ray) = world.shadow_ray(&hit.sp, &ls.point) {
+        record::note(RayKind::Shadow, path.depth, &ray);
+        if world.blocked(&ray) {
+            return Rgb::ZERO;
+        }
     }
     let w = light_sample_weight(scatter, bsdf, hit.wo, ls.wi, ls.pdf);
     path.beta * f * ls.radiance * (ls.wi.dot(bsdf.normal()).abs() * w / ls.pdf)
