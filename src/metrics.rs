@@ -48,14 +48,51 @@ pub fn block_rel_error(img: &Image, reference: &Image, block: u32, floor: f64) -
     if count == 0 { 0.0 } else { total / count as f64 }
 }
 
+/// The figures of `rayfile compare`: how an image differs from a reference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Comparison {
+    /// Mean of the image's channels.
+    pub mean: f64,
+    /// Mean of the reference's channels.
+    pub reference_mean: f64,
+    /// [`rel_mse`] of the image against the reference.
+    pub rel_mse: f64,
+    /// [`block_rel_error`] of 8 x 8 blocks whose reference mean is above 10^-3.
+    pub block_error: f64,
+}
+
+impl Comparison {
+    /// The image's mean relative to the reference's, minus 1 (0.01: 1% brighter).
+    pub fn mean_difference(&self) -> f64 {
+        self.mean / self.reference_mean - 1.0
+    }
+}
+
+/// How `img` differs from `reference` (images of the same size).
+pub fn compare(img: &Image, reference: &Image) -> Comparison {
+    Comparison {
+        mean: mean(img),
+        reference_mean: mean(reference),
+        rel_mse: rel_mse(img, reference),
+        block_error: block_rel_error(img, reference, 8, 1e-3),
+    }
+}
+
+impl std::fmt::Display for Comparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "mean {:.5} vs {:.5} ({:+.2}%), relMSE {:.3e}, 8x8 block error {:.2}%",
+            self.mean,
+            self.reference_mean,
+            self.mean_difference() * 100.0,
+            self.rel_mse,
+            self.block_error * 100.0
+        )
+    }
+}
+
 /// A one-line summary of how `img` differs from `reference`.
 pub fn summary(img: &Image, reference: &Image) -> String {
-    format!(
-        "mean {:.5} vs {:.5} ({:+.2}%), relMSE {:.3e}, 8x8 block error {:.2}%",
-        mean(img),
-        mean(reference),
-        (mean(img) / mean(reference) - 1.0) * 100.0,
-        rel_mse(img, reference),
-        block_rel_error(img, reference, 8, 1e-3) * 100.0
-    )
+    compare(img, reference).to_string()
 }

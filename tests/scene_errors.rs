@@ -933,3 +933,16 @@ fn shared_scenes_with_their_settings_removed_get_the_defaults() {
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
 }
+
+#[test]
+fn a_scene_from_text_is_named_and_finds_its_files_in_the_folder_given() {
+    let name = Path::new("<string>");
+    let src = format!("{CAM}{MAT}#texture textures/grid.png\n{SPHERE}");
+    let file = scene::from_text(name, src.clone(), Path::new("tests/data")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(file.path, name);
+    assert_eq!(file.scene.textures[0].path, Path::new("tests/data/textures/grid.png"));
+    let bad = format!("{CAM}#SW x\n");
+    let e = scene::from_text(name, bad.clone(), Path::new(".")).err().unwrap_or_else(|| panic!("accepted"));
+    assert_eq!((e.file.as_path(), e.source.as_str()), (name, bad.as_str()));
+    assert!(e.to_string().starts_with("<string>:2:5: error: "), "{e}");
+}

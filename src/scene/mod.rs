@@ -51,6 +51,15 @@ pub fn load(path: &Path) -> Result<SceneFile, SceneError> {
     Ok(SceneFile { path: path.to_path_buf(), source, scene })
 }
 
+/// Parses and validates a scene given as text rather than read from a file: `name`
+/// names it in messages (e.g. `<string>`), and the files it names are relative to `dir`.
+pub fn from_text(name: &Path, source: String, dir: &Path) -> Result<SceneFile, SceneError> {
+    match parse(&source, dir) {
+        Ok(scene) => Ok(SceneFile { path: name.to_path_buf(), source, scene }),
+        Err(diagnostics) => Err(SceneError { file: name.to_path_buf(), source, diagnostics }),
+    }
+}
+
 /// Checks that a scene file's bytes are UTF-8 text, then parses and validates them.
 /// `path` names the file in messages, and texture names are relative to its folder;
 /// the textures themselves are not opened (building the world does that).

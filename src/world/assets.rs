@@ -176,6 +176,13 @@ impl LoadedScene {
         all.sort_by_key(|d| d.span.offset);
         all.iter().map(|w| w.render(&self.file.path, &self.file.source)).collect()
     }
+
+    /// The corners of a box around every shape (meshes as read), None for a scene
+    /// without shapes: what `rayfile check` prints.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mesh_bounds = |k: u32| self.assets.meshes.get(k as usize).and_then(|m| m.bounds());
+        self.file.scene.bounds(&mesh_bounds)
+    }
 }
 
 /// Reads, parses and validates a scene file and loads the files it names.
