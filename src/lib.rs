@@ -3,7 +3,8 @@
 //! The pipeline: [`scene::load`] reads and validates a file; [`world::World`] builds
 //! the geometry, hierarchy, lights and camera; an [`integrator`] estimates radiance per
 //! camera sample; [`render`] drives it over the image into a [`film::Film`]; and
-//! [`film::Image`] writes PNG, EXR or PFM files.
+//! [`film::Image`] writes PNG, EXR or PFM files. With the feature `python` the crate
+//! is also the Python module `rayfile` (`docs/python.md`).
 
 // `!(a > b)` is how this code says "not greater, or NaN": deliberate, not a slip.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -25,6 +26,8 @@ pub mod mesh;
 pub mod metrics;
 pub mod output;
 pub mod passes;
+#[cfg(feature = "python")]
+mod python;
 pub mod render;
 pub mod sampler;
 pub mod sampling;

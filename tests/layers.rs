@@ -25,6 +25,7 @@ const HIGHER: &[&str] = &[
     "aov",
     "convergence",
     "output",
+    "python",
 ];
 
 /// Every `.rs` file under `dir`.
