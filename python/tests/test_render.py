@@ -72,8 +72,9 @@ def test_a_target_error_and_adaptive_sampling_give_the_command_lines_bits(cli, t
 
 def test_a_target_error_not_reached_is_a_warning():
     scene = rayfile.load(DATA / "cornell.ray")
-    with pytest.warns(RuntimeWarning, match="the target error 0.000001 was not reached: estimated relMSE"):
+    with pytest.warns(RuntimeWarning, match="the target error 0.000001 was not reached: estimated") as caught:
         scene.render(samples=1, resolution=(32, 24), target_error=1e-6, progress=False)
+    assert caught[0].filename == __file__, "the warning is not the caller's"
 
 
 def test_a_time_limit_stops_a_long_render_with_an_image():

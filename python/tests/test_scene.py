@@ -89,4 +89,5 @@ def test_scene_warnings_are_python_warnings():
     with pytest.warns(rayfile.SceneWarning) as caught:
         scene = rayfile.loads(text, base_dir=DATA)
     assert [str(w.message) for w in caught] == scene.warnings
+    assert caught[0].filename == __file__, "the warning is not the caller's"
     assert scene.warnings and scene.warnings[0].startswith("<string>:")

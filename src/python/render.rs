@@ -306,7 +306,7 @@ fn warn_of(py: Python<'_>, stats: &session::RenderStats) -> PyResult<()> {
     let category = py.get_type::<PyRuntimeWarning>();
     for m in messages {
         let text = std::ffi::CString::new(m).unwrap_or_default();
-        PyErr::warn(py, &category, &text, 2)?;
+        PyErr::warn(py, &category, &text, 1)?;
     }
     Ok(())
 }

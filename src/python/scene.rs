@@ -261,7 +261,7 @@ fn loaded(py: Python<'_>, file: scene::SceneFile) -> PyResult<Scene> {
     for w in loaded.rendered_warnings() {
         // A NUL byte of the scene's text would end the C string early.
         let text = std::ffi::CString::new(w.replace('\0', " ")).unwrap_or_default();
-        PyErr::warn(py, &category, &text, 2)?;
+        PyErr::warn(py, &category, &text, 1)?;
     }
     Ok(Scene { loaded })
 }
