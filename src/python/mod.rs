@@ -22,7 +22,7 @@ fn rayfile_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<arrays::Comparison>()?;
     m.add_function(wrap_pyfunction!(scene::load, m)?)?;
     m.add_function(wrap_pyfunction!(scene::loads, m)?)?;
-    m.add_function(wrap_pyfunction!(render::render_file, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::render_file, m)?)?;
     m.add_function(wrap_pyfunction!(arrays::compare, m)?)?;
     m.add_function(wrap_pyfunction!(arrays::write, m)?)?;
     Ok(())

@@ -11,8 +11,7 @@ use crate::session::{self, PassObserver, PassReport, ProgressSink, RenderOptions
 use crate::world::LoadedScene;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyRuntimeWarning, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyString};
-use std::path::PathBuf;
+use pyo3::types::PyString;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
@@ -371,23 +370,4 @@ impl<'py> Bar<'py> {
         let _ = self.stderr.call_method1("write", (text,));
         let _ = self.stderr.call_method0("flush");
     }
-}
-
-/// Loads a scene file and renders it: `rayfile.load(path).render(**settings)`.
-///
-/// path: the scene file (str or os.PathLike).
-/// settings: the keyword arguments of Scene.render (samples, integrator, seed,
-///     threads, max_depth, russian, resolution, aov, time_limit, target_error,
-///     adaptive, denoise, progress).
-///
-/// Returns and raises what rayfile.load and Scene.render return and raise.
-#[pyfunction]
-#[pyo3(name = "render", signature = (path, **settings))]
-pub fn render_file<'py>(
-    py: Python<'py>,
-    path: PathBuf,
-    settings: Option<&Bound<'py, PyDict>>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let scene = Bound::new(py, super::scene::load(py, path)?)?;
-    scene.call_method("render", (), settings)
 }

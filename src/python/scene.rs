@@ -6,6 +6,7 @@ use super::render::{AovArg, Progress, Settings, whole};
 use crate::scene::{self, IntegratorKind};
 use crate::world::LoadedScene;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
 
 /// A scene, read, validated and with the files it names (textures, meshes) loaded.
@@ -264,4 +265,23 @@ fn loaded(py: Python<'_>, file: scene::SceneFile) -> PyResult<Scene> {
         PyErr::warn(py, &category, &text, 1)?;
     }
     Ok(Scene { loaded })
+}
+
+/// Loads a scene file and renders it: `rayfile.load(path).render(**settings)`.
+///
+/// path: the scene file (str or os.PathLike).
+/// settings: the keyword arguments of Scene.render (samples, integrator, seed,
+///     threads, max_depth, russian, resolution, aov, time_limit, target_error,
+///     adaptive, denoise, progress).
+///
+/// Returns and raises what rayfile.load and Scene.render return and raise.
+#[pyfunction]
+#[pyo3(name = "render", signature = (path, **settings))]
+pub fn render_file<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    settings: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let scene = Bound::new(py, load(py, path)?)?;
+    scene.call_method("render", (), settings)
 }
