@@ -2,20 +2,20 @@
 //! single rays (the hybrid traversal of Embree and of Benthin et al. 2012).
 //!
 //! The packet walks the tree together: at each node every ray is tested against every
-//! child box side by side (the rays in the lanes, one child at a time, with the same
-//! operations as [`super::traverse`]'s test of one ray, so that each ray enters the
-//! boxes it would enter alone). A child is visited when some ray enters it, nearest
-//! first by the least of their entry distances, and each ray keeps its own entry
-//! distance on the stack, so that a ray whose best hit is nearer than a box skips it.
-//! Leaves are tested ray by ray with the single-ray tests. Once no more than
+//! child box side by side (the rays in the lanes of one sixteen-lane vector, one child
+//! at a time, with the operations of [`super::traverse`]'s test of one ray, so that
+//! each ray enters the boxes it would enter alone). A child is visited when some ray
+//! enters it, nearest first by the least of their entry distances, and each ray keeps
+//! its own entry distance on the stack, so that a ray whose best hit is nearer than a
+//! box skips it. Triangle leaves are tested with the rays in the lanes, a triangle at a
+//! time (the rays grouped by the axis order of their triangle test). Once no more than
 //! [`SWITCH`] rays are left in a subtree, each of them walks the rest of it alone.
 //!
-//! Rays that leave from nearly one point (the samples of one pixel: camera rays,
-//! shadow rays toward a light, a first bounce) share most of their nodes, and the
-//! packet visits each node once for all of them. Rays that have drifted apart leave
-//! the packet early and pay little for having been in it. Each ray's hit is the least
-//! distance over the triangles it was tested against, ties to the lowest primitive
-//! number, which is what the single-ray walk finds: the same bits.
+//! Rays that leave from nearly one point, or go toward one (the samples of one pixel:
+//! camera rays; shadow rays toward a light), share most of their nodes, and the packet
+//! visits each node once for all of them. Each ray's hit is the least distance over
+//! the triangles it was tested against, ties to the lowest primitive number, which is
+//! what the single-ray walk finds: the same bits.
 
 // Loops over children and lanes index several arrays by the same number.
 #![allow(clippy::needless_range_loop)]
@@ -35,7 +35,6 @@ pub const PACKET_RAYS: usize = 16;
 const SWITCH: u32 = 3;
 
 type F = [f32; PACKET_RAYS];
-const _: () = assert!(PACKET_RAYS == 16, "the packet is two halves of eight lanes");
 
 /// `$body` for each lane `$l` of `$bits`, lowest first. (A loop, not a function taking
 /// a closure: closures are compiled without the kernels' target features, and the
@@ -51,135 +50,133 @@ macro_rules! each {
     }};
 }
 
-/// Half `h` of the lanes of `a` (lanes `8 h .. 8 h + 8`) as a vector.
+/// The values of `a` as a sixteen-lane vector.
 #[inline(always)]
-fn half<W: Lanes>(k: W::Token, a: &F, h: usize) -> W {
-    W::load(k, &a[8 * h..])
+fn vec<X: Lanes>(k: X::Token, a: &F) -> X {
+    X::load(k, a)
 }
 
-/// Stores `x` into half `h` of the lanes of `a`.
+/// Three rows of values as vectors.
 #[inline(always)]
-fn put<W: Lanes>(a: &mut F, h: usize, x: W) {
-    a[8 * h..8 * h + 8].copy_from_slice(&x.to_array()[..8]);
+fn vecs<X: Lanes>(k: X::Token, a: &[F; 3]) -> [X; 3] {
+    [vec(k, &a[0]), vec(k, &a[1]), vec(k, &a[2])]
 }
 
-/// The three rows of `a`'s half `h`.
+/// The lanes of `x` as values.
 #[inline(always)]
-fn halves<W: Lanes>(k: W::Token, a: &[F; 3], h: usize) -> [W; 3] {
-    [half(k, &a[0], h), half(k, &a[1], h), half(k, &a[2], h)]
+fn arr<X: Lanes>(x: X) -> F {
+    let mut a = [0.0; PACKET_RAYS];
+    x.store(&mut a);
+    a
 }
 
-/// The packet's rays, lane by lane, as the node tests need them.
-struct Packet {
+/// The vector mask of bits `m`, lane `l` set where bit `l` is.
+#[inline(always)]
+fn mask_of<X: Lanes>(k: X::Token, m: u32) -> X {
+    let mut lanes = [0.0f32; PACKET_RAYS];
+    for (l, x) in lanes.iter_mut().enumerate() {
+        *x = f32::from_bits(if m >> l & 1 != 0 { u32::MAX } else { 0 });
+    }
+    X::load(k, &lanes)
+}
+
+/// The packet's rays, lane by lane, as the node and leaf tests need them.
+struct Packet<X> {
     /// Lanes that hold a ray.
     live: u32,
-    org: [F; 3],
-    inv: [F; 3],
+    org: [X; 3],
+    inv: [X; 3],
     /// The inverse direction made larger by the slack, for exit planes.
-    inv_far: [F; 3],
-    /// Per axis, all-ones bits where the direction is negative (the ray enters a box by
-    /// its largest plane).
-    neg: [F; 3],
-    /// Per axis, whether every ray's direction has the same sign (and which): then the
-    /// planes are chosen once for all.
+    inv_far: [X; 3],
+    /// Per axis, all-ones lanes where the direction is negative (the ray enters a box
+    /// by its largest plane).
+    neg: [X; 3],
+    /// Per axis, whether every ray's direction has the same sign (and whether it is
+    /// negative): then the planes are chosen once for all.
     agree: [Option<bool>; 3],
-    /// Each lane's ray as the single-ray tests take it.
-    trav: [TravRay; PACKET_RAYS],
     /// Each lane's origin and shear in its triangle test's axis order (`kx`, `ky`,
     /// `kz`), for the leaves tested with the rays in the lanes.
-    o_k: [F; 3],
-    s_k: [F; 3],
+    o_k: [X; 3],
+    s_k: [X; 3],
     /// The lanes by their triangle test's axis order, and those orders: six of them
-    /// (`kz` and the order of the other two, which depends on its sign).
+    /// (`kz`, and the order of the other two, which depends on its sign).
     by_axes: [(u32, [usize; 3]); 6],
+    /// Each lane's ray as the single-ray tests take it.
+    trav: [TravRay; PACKET_RAYS],
 }
 
-impl Packet {
+impl<X: Lanes> Packet<X> {
     #[inline(always)]
-    fn new(rays: &[Ray; PACKET_RAYS], live: u32) -> Packet {
+    fn new(k: X::Token, rays: &[Ray; PACKET_RAYS], live: u32) -> Self {
         // Empty lanes copy a live ray, so that every lane holds numbers.
         let first = live.trailing_zeros() as usize % PACKET_RAYS;
         let trav: [TravRay; PACKET_RAYS] =
             std::array::from_fn(|l| TravRay::new(&rays[if live >> l & 1 != 0 { l } else { first }]));
-        let mut p = Packet {
-            live,
-            org: [[0.0; PACKET_RAYS]; 3],
-            inv: [[0.0; PACKET_RAYS]; 3],
-            inv_far: [[0.0; PACKET_RAYS]; 3],
-            neg: [[0.0; PACKET_RAYS]; 3],
-            agree: [None; 3],
-            trav,
-            o_k: [[0.0; PACKET_RAYS]; 3],
-            s_k: [[0.0; PACKET_RAYS]; 3],
-            by_axes: [(0, [0; 3]); 6],
-        };
-        for l in 0..PACKET_RAYS {
-            let t = &p.trav[l];
-            for i in 0..3 {
-                p.o_k[i][l] = t.o[i];
-                p.s_k[i][l] = t.pre.s[i];
-            }
-            let group = 2 * t.pre.kz + usize::from(t.pre.kx != [1, 2, 0][t.pre.kz]);
-            p.by_axes[group].0 |= (live >> l & 1) << l;
-            p.by_axes[group].1 = [t.pre.kx, t.pre.ky, t.pre.kz];
-        }
+        let mut rows = [[[0.0f32; PACKET_RAYS]; 3]; 6];
+        let mut by_axes = [(0u32, [0usize; 3]); 6];
+        let mut agree = [None; 3];
         for a in 0..3 {
             let mut negatives = 0u32;
             for l in 0..PACKET_RAYS {
-                let t = &p.trav[l];
+                let t = &trav[l];
                 let inv = t.pre.inv_d[a];
-                p.org[a][l] = t.ray.o[a];
-                p.inv[a][l] = inv;
-                p.inv_far[a][l] = inv * SLACK;
                 let negative = inv.is_sign_negative();
-                p.neg[a][l] = f32::from_bits(if negative { u32::MAX } else { 0 });
+                rows[0][a][l] = t.ray.o[a];
+                rows[1][a][l] = inv;
+                rows[2][a][l] = inv * SLACK;
+                rows[3][a][l] = f32::from_bits(if negative { u32::MAX } else { 0 });
+                rows[4][a][l] = t.o[a];
+                rows[5][a][l] = t.pre.s[a];
                 negatives |= (negative as u32) << l;
             }
-            let negatives = negatives & live;
-            p.agree[a] = match negatives {
+            agree[a] = match negatives & live {
                 0 => Some(false),
                 n if n == live => Some(true),
                 _ => None,
             };
         }
-        p
+        for (l, t) in trav.iter().enumerate() {
+            let group = 2 * t.pre.kz + usize::from(t.pre.kx != [1, 2, 0][t.pre.kz]);
+            by_axes[group].0 |= (live >> l & 1) << l;
+            by_axes[group].1 = [t.pre.kx, t.pre.ky, t.pre.kz];
+        }
+        Packet {
+            live,
+            org: vecs(k, &rows[0]),
+            inv: vecs(k, &rows[1]),
+            inv_far: vecs(k, &rows[2]),
+            neg: vecs(k, &rows[3]),
+            agree,
+            o_k: vecs(k, &rows[4]),
+            s_k: vecs(k, &rows[5]),
+            by_axes,
+            trav,
+        }
     }
 
-    /// For the rays of half `h` (lanes `8 h .. 8 h + 8`): their entry distances into
-    /// child `c` of a node with box planes `planes` (+infinity for the rays that miss
-    /// it or enter it beyond `t_max`), and those rays as bits. The operations of
-    /// `traverse::node_test`, ray by ray.
+    /// Every ray's entry distance into child `c` of a node with box planes `planes`
+    /// (+infinity for the rays that miss it or enter it beyond their `t_max`), and
+    /// those rays as bits: the operations of `traverse::node_test`, ray by ray.
     #[inline(always)]
-    fn child_test<W: Lanes>(
-        &self,
-        k: W::Token,
-        planes: &[[f32; WIDTH]; 6],
-        c: usize,
-        h: usize,
-        t_max: W,
-    ) -> (W, u32) {
-        let at = 8 * h;
-        let mut near_t = [W::splat(k, 0.0); 3];
-        let mut far_t = [W::splat(k, 0.0); 3];
+    fn child_test(&self, k: X::Token, planes: &[[f32; WIDTH]; 6], c: usize, t_max: X) -> (X, u32) {
+        let zero = X::splat(k, 0.0);
+        let mut near_t = [zero; 3];
+        let mut far_t = [zero; 3];
         for a in 0..3 {
-            let (lo, hi) = (planes[a][c], planes[3 + a][c]);
+            let (lo, hi) = (X::splat(k, planes[a][c]), X::splat(k, planes[3 + a][c]));
             let (near_p, far_p) = match self.agree[a] {
-                Some(true) => (W::splat(k, hi), W::splat(k, lo)),
-                Some(false) => (W::splat(k, lo), W::splat(k, hi)),
-                None => {
-                    let (lo, hi, neg) = (W::splat(k, lo), W::splat(k, hi), W::load(k, &self.neg[a][at..]));
-                    (neg.select(hi, lo), neg.select(lo, hi))
-                }
+                Some(true) => (hi, lo),
+                Some(false) => (lo, hi),
+                None => (self.neg[a].select(hi, lo), self.neg[a].select(lo, hi)),
             };
-            let o = W::load(k, &self.org[a][at..]);
-            near_t[a] = near_p.sub(o).mul(W::load(k, &self.inv[a][at..]));
-            far_t[a] = far_p.sub(o).mul(W::load(k, &self.inv_far[a][at..]));
+            near_t[a] = near_p.sub(self.org[a]).mul(self.inv[a]);
+            far_t[a] = far_p.sub(self.org[a]).mul(self.inv_far[a]);
         }
         // As `traverse::node_test`: a NaN gives the other operand of max and min.
-        let near = near_t[0].max(near_t[1]).max(near_t[2].max(W::splat(k, 0.0)));
+        let near = near_t[0].max(near_t[1]).max(near_t[2].max(zero));
         let far = far_t[0].min(far_t[1]).min(far_t[2].min(t_max));
         let hit = near.le(far);
-        (hit.select(near, W::splat(k, f32::INFINITY)), hit.bits())
+        (hit.select(near, X::splat(k, f32::INFINITY)), hit.bits())
     }
 }
 
@@ -216,34 +213,36 @@ impl Stack {
 }
 
 /// What the walk does with the rays: closest hits or any hits.
-trait Query {
-    /// The distance beyond which lane `l` needs nothing (its best hit, or its end).
-    fn t_max(&self, l: usize) -> f32;
+trait Query<X: Lanes> {
+    /// Per lane, the distance beyond which it needs nothing (its best hit, or its end).
+    fn t_max(&self) -> X;
     /// Lanes still looking.
     fn open(&self) -> u32;
+    /// Whether children are visited nearest first.
+    const ORDERED: bool;
     /// Lane `l` walks the subtree `word` alone.
-    fn alone(&mut self, l: usize, p: &Packet, word: u32);
+    fn alone(&mut self, l: usize, p: &Packet<X>, word: u32);
     /// Lane `l` is tested against leaf `word`.
-    fn leaf(&mut self, l: usize, p: &Packet, word: u32);
+    fn leaf(&mut self, l: usize, p: &Packet<X>, word: u32);
     /// The lanes of `rays` (all of one axis order, `axes`) are tested against the
     /// triangle leaf `word` side by side, a triangle at a time.
-    fn packet_leaf(&mut self, p: &Packet, word: u32, rays: u32, axes: [usize; 3]);
+    fn packet_leaf(&mut self, p: &Packet<X>, word: u32, rays: u32, axes: [usize; 3]);
 }
 
 /// The corners of lane `t` of a triangle leaf of `stride` lanes (its values `leaf`), in
 /// the axis order `axes`, in every lane of a vector.
 #[inline(always)]
-fn corners<W: Lanes>(k: W::Token, leaf: &[f32], stride: usize, t: usize, axes: [usize; 3]) -> [[W; 3]; 3] {
-    let mut p = [[W::splat(k, 0.0); 3]; 3];
+fn corners<X: Lanes>(k: X::Token, leaf: &[f32], stride: usize, t: usize, axes: [usize; 3]) -> [[X; 3]; 3] {
+    let mut p = [[X::splat(k, 0.0); 3]; 3];
     for (c, corner) in p.iter_mut().enumerate() {
         for (i, x) in corner.iter_mut().enumerate() {
-            *x = W::splat(k, leaf[stride * (3 * c + axes[i]) + t]);
+            *x = X::splat(k, leaf[stride * (3 * c + axes[i]) + t]);
         }
     }
     p
 }
 
-/// The values of triangle leaf `word` (no record) and its lanes.
+/// The values of triangle leaf `word` (one without a record) and its lanes.
 #[inline(always)]
 fn triangles(bvh: &Bvh, word: u32) -> (&[f32], usize) {
     let (at, packets) = triangle_leaf(word);
@@ -252,7 +251,7 @@ fn triangles(bvh: &Bvh, word: u32) -> (&[f32], usize) {
 }
 
 /// Each lane's nearest hit so far, lane by lane (as `traverse::Best`; primitive
-/// numbers as the bits of `f32` lanes, `found` as all-ones bits).
+/// numbers as the bits of `f32` lanes, `found` as all-ones lanes).
 struct Closest<'b, K> {
     k: K,
     bvh: &'b Bvh,
@@ -279,127 +278,113 @@ impl<K: Kernel> Closest<'_, K> {
     }
 }
 
-impl<K: Kernel> Query for Closest<'_, K> {
+impl<K: Kernel> Query<K::X> for Closest<'_, K> {
+    const ORDERED: bool = true;
     #[inline(always)]
-    fn t_max(&self, l: usize) -> f32 {
-        self.t[l]
+    fn t_max(&self) -> K::X {
+        vec(self.k.x(), &self.t)
     }
     #[inline(always)]
     fn open(&self) -> u32 {
         u32::MAX
     }
     #[inline(always)]
-    fn alone(&mut self, l: usize, p: &Packet, word: u32) {
+    fn alone(&mut self, l: usize, p: &Packet<K::X>, word: u32) {
         let mut b = self.get(l);
         closest_from::<K, SHALLOW>(self.k, self.bvh, &p.trav[l], word, &mut b);
         self.set(l, b);
     }
     #[inline(always)]
-    fn leaf(&mut self, l: usize, p: &Packet, word: u32) {
+    fn leaf(&mut self, l: usize, p: &Packet<K::X>, word: u32) {
         let mut b = self.get(l);
         leaf_closest(self.k, self.bvh, word, &p.trav[l], &mut b);
         self.set(l, b);
     }
     #[inline(always)]
-    fn packet_leaf(&mut self, p: &Packet, word: u32, rays: u32, axes: [usize; 3]) {
-        let k = self.k.w();
+    fn packet_leaf(&mut self, p: &Packet<K::X>, word: u32, rays: u32, axes: [usize; 3]) {
+        let k = self.k.x();
         let (leaf, stride) = triangles(self.bvh, word);
-        for h in 0..2 {
-            let m = rays >> (8 * h) & 0xff;
-            if m == 0 {
+        let (mut t, mut id, mut v) =
+            (vec::<K::X>(k, &self.t), vec::<K::X>(k, &self.id), vec::<K::X>(k, &self.v));
+        let (mut w, mut det, mut found) =
+            (vec::<K::X>(k, &self.w), vec::<K::X>(k, &self.det), vec::<K::X>(k, &self.found));
+        for lane in 0..stride {
+            let prim = leaf[ID_ROW * stride + lane].to_bits();
+            if prim == u32::MAX {
                 continue;
             }
-            let (o, s) = (halves::<K::W>(k, &p.o_k, h), halves::<K::W>(k, &p.s_k, h));
-            let (mut t, mut id) = (half::<K::W>(k, &self.t, h), half::<K::W>(k, &self.id, h));
-            let (mut v, mut w) = (half::<K::W>(k, &self.v, h), half::<K::W>(k, &self.w, h));
-            let (mut det, mut found) = (half::<K::W>(k, &self.det, h), half::<K::W>(k, &self.found, h));
-            for lane in 0..stride {
-                let prim = leaf[ID_ROW * stride + lane].to_bits();
-                if prim == u32::MAX {
-                    continue;
-                }
-                let hits = watertight::<K::W, true>(k, &corners(k, leaf, stride, lane, axes), &o, &s, t);
-                let hit = hits.mask & m;
-                if hit == 0 {
-                    continue;
-                }
-                // Nearer, or as near with a lower number (as `traverse::Best::offer`).
-                let mut take = hits.t.lt(t).bits() & hit;
-                let tied = hit & !take;
-                if tied != 0 {
-                    let ids = id.to_array();
-                    each!(tied, |r| if prim < ids[r].to_bits() {
-                        take |= 1 << r
-                    });
-                }
-                let sel = mask_of::<K::W>(k, take);
-                t = sel.select(hits.t, t);
-                id = sel.select(K::W::splat(k, f32::from_bits(prim)), id);
-                v = sel.select(hits.v, v);
-                w = sel.select(hits.w, w);
-                det = sel.select(hits.det, det);
-                found = found.or(sel);
+            let hits = watertight::<K::X, true>(k, &corners(k, leaf, stride, lane, axes), &p.o_k, &p.s_k, t);
+            let hit = hits.mask & rays;
+            if hit == 0 {
+                continue;
             }
-            put(&mut self.t, h, t);
-            put(&mut self.id, h, id);
-            put(&mut self.v, h, v);
-            put(&mut self.w, h, w);
-            put(&mut self.det, h, det);
-            put(&mut self.found, h, found);
+            // Nearer, or as near with a lower number (as `traverse::Best::offer`).
+            let mut take = hits.t.lt(t).bits() & hit;
+            let tied = hit & !take;
+            if tied != 0 {
+                let ids = arr(id);
+                each!(tied, |r| if prim < ids[r].to_bits() {
+                    take |= 1 << r
+                });
+            }
+            let sel = mask_of::<K::X>(k, take);
+            t = sel.select(hits.t, t);
+            id = sel.select(K::X::splat(k, f32::from_bits(prim)), id);
+            v = sel.select(hits.v, v);
+            w = sel.select(hits.w, w);
+            det = sel.select(hits.det, det);
+            found = found.or(sel);
         }
+        (self.t, self.id, self.v, self.w, self.det, self.found) =
+            (arr(t), arr(id), arr(v), arr(w), arr(det), arr(found));
     }
 }
 
-struct Any<'b, K> {
+/// Which lanes something blocks.
+struct Any<'b, K: Kernel> {
     k: K,
     bvh: &'b Bvh,
-    t_max: F,
+    t_max: K::X,
     blocked: u32,
 }
 
-impl<K: Kernel> Query for Any<'_, K> {
+impl<K: Kernel> Query<K::X> for Any<'_, K> {
+    const ORDERED: bool = false;
     #[inline(always)]
-    fn t_max(&self, l: usize) -> f32 {
-        self.t_max[l]
+    fn t_max(&self) -> K::X {
+        self.t_max
     }
     #[inline(always)]
     fn open(&self) -> u32 {
         !self.blocked
     }
     #[inline(always)]
-    fn alone(&mut self, l: usize, p: &Packet, word: u32) {
+    fn alone(&mut self, l: usize, p: &Packet<K::X>, word: u32) {
         if occluded_from::<K, SHALLOW>(self.k, self.bvh, &p.trav[l], word) {
             self.blocked |= 1 << l;
         }
     }
     #[inline(always)]
-    fn leaf(&mut self, l: usize, p: &Packet, word: u32) {
+    fn leaf(&mut self, l: usize, p: &Packet<K::X>, word: u32) {
         if leaf_any(self.k, self.bvh, word, &p.trav[l]) {
             self.blocked |= 1 << l;
         }
     }
     #[inline(always)]
-    fn packet_leaf(&mut self, p: &Packet, word: u32, rays: u32, axes: [usize; 3]) {
-        let k = self.k.w();
+    fn packet_leaf(&mut self, p: &Packet<K::X>, word: u32, rays: u32, axes: [usize; 3]) {
+        let k = self.k.x();
         let (leaf, stride) = triangles(self.bvh, word);
-        for h in 0..2 {
-            let base = 8 * h;
-            let mut m = rays >> base & 0xff;
-            if m == 0 {
+        let mut open = rays;
+        for lane in 0..stride {
+            if leaf[ID_ROW * stride + lane].to_bits() == u32::MAX {
                 continue;
             }
-            let (o, s) = (halves::<K::W>(k, &p.o_k, h), halves::<K::W>(k, &p.s_k, h));
-            let t_max = half::<K::W>(k, &self.t_max, h);
-            for lane in 0..stride {
-                if leaf[ID_ROW * stride + lane].to_bits() == u32::MAX {
-                    continue;
-                }
-                let hits = watertight::<K::W, false>(k, &corners(k, leaf, stride, lane, axes), &o, &s, t_max);
-                self.blocked |= (hits.mask & m) << base;
-                m &= !hits.mask;
-                if m == 0 {
-                    break;
-                }
+            let corners = corners(k, leaf, stride, lane, axes);
+            let hits = watertight::<K::X, false>(k, &corners, &p.o_k, &p.s_k, self.t_max);
+            self.blocked |= hits.mask & open;
+            open &= !hits.mask;
+            if open == 0 {
+                break;
             }
         }
     }
@@ -407,21 +392,16 @@ impl<K: Kernel> Query for Any<'_, K> {
 
 /// Walks the tree with the packet `p` for query `q`, with the vectors of `k`.
 #[inline(always)]
-fn walk<K: Kernel>(k: K, bvh: &Bvh, p: &Packet, q: &mut impl Query) {
-    let w = k.w();
-    let inf = K::W::splat(w, f32::INFINITY);
+fn walk<K: Kernel, Q: Query<K::X>>(k: K, bvh: &Bvh, p: &Packet<K::X>, q: &mut Q) {
+    let x = k.x();
+    let inf = K::X::splat(x, f32::INFINITY);
     let mut stack = Stack { items: [const { MaybeUninit::uninit() }; SHALLOW], len: 0 };
     stack.push(Entry { word: 0, entry: [0.0; PACKET_RAYS] });
     while let Some(Entry { word, entry }) = stack.pop() {
         // The rays still looking whose best hit is not nearer than the box (as near may
         // hold an equal hit of lower number).
-        let mut t_max: F = [0.0; PACKET_RAYS];
-        for (l, t) in t_max.iter_mut().enumerate() {
-            *t = q.t_max(l);
-        }
-        let (t0, t1) = (half::<K::W>(w, &t_max, 0), half::<K::W>(w, &t_max, 1));
-        let (e0, e1) = (half::<K::W>(w, &entry, 0), half::<K::W>(w, &entry, 1));
-        let active = (e0.le(t0).bits() | e1.le(t1).bits() << 8) & p.live & q.open();
+        let t_max = q.t_max();
+        let active = vec::<K::X>(x, &entry).le(t_max).bits() & p.live & q.open();
         if active == 0 {
             continue;
         }
@@ -444,30 +424,26 @@ fn walk<K: Kernel>(k: K, bvh: &Bvh, p: &Packet, q: &mut impl Query) {
             continue;
         }
         let n = &bvh.wide[word as usize];
-        let slack = K::W::splat(w, SLACK);
-        let (m0, m1) = (t0.mul(slack), t1.mul(slack));
-        // The children some active ray enters, nearest last, to be popped first.
+        let limit = t_max.mul(K::X::splat(x, SLACK));
+        let keep = mask_of::<K::X>(x, active);
+        // The children some active ray enters, the nearest last, to be popped first.
         let mut kids = [(0.0f32, 0usize); WIDTH];
-        let mut count = 0;
         let mut entries = [[0.0f32; PACKET_RAYS]; WIDTH];
+        let mut count = 0;
         for c in 0..WIDTH {
             if n.child[c] == EMPTY {
                 break;
             }
-            let (a0, b0) = p.child_test::<K::W>(w, &n.planes, c, 0, m0);
-            let (a1, b1) = p.child_test::<K::W>(w, &n.planes, c, 1, m1);
-            let bits = (b0 | b1 << 8) & active;
-            if bits == 0 {
+            let (e, bits) = p.child_test(x, &n.planes, c, limit);
+            if bits & active == 0 {
                 continue;
             }
             // Inactive rays enter nothing.
-            let (a0, a1) =
-                (mask_of::<K::W>(w, bits).select(a0, inf), mask_of::<K::W>(w, bits >> 8).select(a1, inf));
-            put(&mut entries[c], 0, a0);
-            put(&mut entries[c], 1, a1);
+            let e = keep.select(e, inf);
+            e.store(&mut entries[c]);
             // Insertion by distance, farthest first; equal ones keep slot order, the
-            // first of them on top.
-            let key = a0.min(a1).hmin();
+            // first of them on top. Any hit will do for occlusion: slot order.
+            let key = if Q::ORDERED { e.hmin() } else { -(c as f32) };
             let mut j = count;
             while j > 0 && kids[j - 1].0 < key {
                 kids[j] = kids[j - 1];
@@ -480,16 +456,6 @@ fn walk<K: Kernel>(k: K, bvh: &Bvh, p: &Packet, q: &mut impl Query) {
             stack.push(Entry { word: n.child[c], entry: entries[c] });
         }
     }
-}
-
-/// The vector mask of the lowest eight bits of `m`, lane `r` set where bit `r` is.
-#[inline(always)]
-fn mask_of<W: Lanes>(k: W::Token, m: u32) -> W {
-    let mut lanes = [0.0f32; 8];
-    for (r, x) in lanes.iter_mut().enumerate() {
-        *x = f32::from_bits(if m >> r & 1 != 0 { u32::MAX } else { 0 });
-    }
-    W::load(k, &lanes)
 }
 
 /// The closest hits of the rays of `live` (the others get None), as
@@ -509,7 +475,7 @@ pub(super) fn closest16<K: Kernel>(
         each!(live, |l| out[l] = bvh.intersect(&rays[l]));
         return out;
     }
-    let p = Packet::new(rays, live);
+    let p = Packet::new(k.x(), rays, live);
     let none = Best::none(0.0);
     let mut q = Closest {
         k,
@@ -537,13 +503,14 @@ pub(super) fn occluded16<K: Kernel>(k: K, bvh: &Bvh, rays: &[Ray; PACKET_RAYS], 
         each!(live, |l| out |= (bvh.occluded(&rays[l]) as u32) << l);
         return out;
     }
-    let p = Packet::new(rays, live);
-    let mut q = Any { k, bvh, t_max: std::array::from_fn(|l| rays[l].t_max), blocked: 0 };
+    let p = Packet::new(k.x(), rays, live);
+    let t_max: F = std::array::from_fn(|l| rays[l].t_max);
+    let mut q = Any { k, bvh, t_max: vec(k.x(), &t_max), blocked: 0 };
     walk(k, bvh, &p, &mut q);
     q.blocked & live
 }
 
-/// [`closest16`] and [`occluded16`] with the baseline vectors.
+/// [`closest16`] with the baseline vectors.
 pub(super) fn closest16_baseline(
     bvh: &Bvh,
     rays: &[Ray; PACKET_RAYS],
@@ -552,14 +519,14 @@ pub(super) fn closest16_baseline(
     closest16(super::traverse::BASELINE, bvh, rays, live)
 }
 
-/// See [`closest16_baseline`].
+/// [`occluded16`] with the baseline vectors.
 pub(super) fn occluded16_baseline(bvh: &Bvh, rays: &[Ray; PACKET_RAYS], live: u32) -> u32 {
     occluded16(super::traverse::BASELINE, bvh, rays, live)
 }
 
-/// Entry points compiled with the given target features.
+/// Entry points compiled with the given target features and kernel vectors.
 macro_rules! hybrid_kernels {
-    ($closest:ident, $occluded:ident, $features:literal) => {
+    ($closest:ident, $occluded:ident, $kernel:expr, $features:literal) => {
         /// [`closest16`] compiled with these target features.
         ///
         /// # Safety
@@ -571,8 +538,8 @@ macro_rules! hybrid_kernels {
             rays: &[Ray; PACKET_RAYS],
             live: u32,
         ) -> [Option<Hit>; PACKET_RAYS] {
-            // SAFETY: the caller checked that the machine runs AVX2.
-            closest16(super::simd::AvxKernel(unsafe { super::simd::Avx::new() }), bvh, rays, live)
+            // SAFETY: the caller checked that the machine runs these features.
+            closest16(unsafe { $kernel }, bvh, rays, live)
         }
 
         /// [`occluded16`] compiled with these target features.
@@ -583,15 +550,21 @@ macro_rules! hybrid_kernels {
         #[target_feature(enable = $features)]
         pub(super) unsafe fn $occluded(bvh: &Bvh, rays: &[Ray; PACKET_RAYS], live: u32) -> u32 {
             // SAFETY: as above.
-            occluded16(super::simd::AvxKernel(unsafe { super::simd::Avx::new() }), bvh, rays, live)
+            occluded16(unsafe { $kernel }, bvh, rays, live)
         }
     };
 }
 
-hybrid_kernels!(closest16_avx2, occluded16_avx2, "avx2,fma,bmi1,bmi2,lzcnt,popcnt");
+hybrid_kernels!(
+    closest16_avx2,
+    occluded16_avx2,
+    super::simd::AvxKernel(super::simd::Avx::new()),
+    "avx2,fma,bmi1,bmi2,lzcnt,popcnt"
+);
 hybrid_kernels!(
     closest16_avx512,
     occluded16_avx512,
+    super::simd::Avx512Kernel(super::simd::Avx::new(), super::simd::Avx512::new()),
     "avx2,fma,bmi1,bmi2,lzcnt,popcnt,avx512f,avx512vl,avx512bw,avx512dq,avx512cd"
 );
 

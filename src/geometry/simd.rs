@@ -21,8 +21,10 @@ pub(super) trait Lanes: Copy {
     fn splat(t: Self::Token, x: f32) -> Self;
     /// The first `N` values of `p`.
     fn load(t: Self::Token, p: &[f32]) -> Self;
-    /// The lanes, in the first `N` entries.
+    /// The lanes, in the first `N` entries (vectors of at most eight lanes).
     fn to_array(self) -> [f32; 8];
+    /// Writes the lanes into the first `N` entries of `out`.
+    fn store(self, out: &mut [f32]);
     fn add(self, o: Self) -> Self;
     fn sub(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
@@ -91,6 +93,10 @@ impl<const N: usize> Lanes for Arr<N> {
     #[inline(always)]
     fn to_array(self) -> [f32; 8] {
         std::array::from_fn(|i| if i < N { self.0[i] } else { 0.0 })
+    }
+    #[inline(always)]
+    fn store(self, out: &mut [f32]) {
+        out[..N].copy_from_slice(&self.0);
     }
     #[inline(always)]
     fn add(self, o: Self) -> Self {
@@ -163,12 +169,117 @@ impl<const N: usize> Lanes for Arr<N> {
 }
 
 /// The vector types of a build of the kernels: four lanes for one-packet leaves, eight
-/// for nodes and two-packet leaves, with the tokens that make them.
+/// for nodes and two-packet leaves, sixteen for packets of rays (`hybrid.rs`), with the
+/// tokens that make them.
 pub(super) trait Kernel: Copy {
     type Q: Lanes;
     type W: Lanes;
+    type X: Lanes;
     fn q(self) -> <Self::Q as Lanes>::Token;
     fn w(self) -> <Self::W as Lanes>::Token;
+    fn x(self) -> <Self::X as Lanes>::Token;
+}
+
+/// Twice the lanes of `W`, as two vectors: the first holds the low lanes.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Pair<W>(W, W);
+
+impl<W: Lanes> Pair<W> {
+    #[inline(always)]
+    fn both(self, o: Self, f: impl Fn(W, W) -> W) -> Self {
+        Pair(f(self.0, o.0), f(self.1, o.1))
+    }
+}
+
+impl<W: Lanes> Lanes for Pair<W> {
+    type Token = W::Token;
+    const N: usize = 2 * W::N;
+    #[inline(always)]
+    fn splat(t: W::Token, x: f32) -> Self {
+        Pair(W::splat(t, x), W::splat(t, x))
+    }
+    #[inline(always)]
+    fn load(t: W::Token, p: &[f32]) -> Self {
+        Pair(W::load(t, p), W::load(t, &p[W::N..]))
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; 8] {
+        let (a, b) = (self.0.to_array(), self.1.to_array());
+        std::array::from_fn(|i| if i < W::N { a[i] } else { b[(i - W::N) % 8] })
+    }
+    #[inline(always)]
+    fn store(self, out: &mut [f32]) {
+        self.0.store(out);
+        self.1.store(&mut out[W::N..]);
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.both(o, W::add)
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self.both(o, W::sub)
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.both(o, W::mul)
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self.both(o, W::div)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.both(o, W::max)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.both(o, W::min)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Self {
+        self.both(o, W::lt)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self {
+        self.both(o, W::le)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self {
+        self.both(o, W::gt)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> Self {
+        self.both(o, W::eq)
+    }
+    #[inline(always)]
+    fn and(self, o: Self) -> Self {
+        self.both(o, W::and)
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        self.both(o, W::or)
+    }
+    #[inline(always)]
+    fn andnot(self, o: Self) -> Self {
+        self.both(o, W::andnot)
+    }
+    #[inline(always)]
+    fn select(self, a: Self, b: Self) -> Self {
+        Pair(self.0.select(a.0, b.0), self.1.select(a.1, b.1))
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        self.0.bits() | self.1.bits() << W::N
+    }
+    #[inline(always)]
+    fn hmin(self) -> f32 {
+        self.0.min(self.1).hmin()
+    }
+    #[inline(always)]
+    fn hmax(self) -> f32 {
+        self.0.max(self.1).hmax()
+    }
 }
 
 /// Plain arrays (targets other than x86-64).
@@ -179,12 +290,17 @@ pub(super) struct PlainKernel;
 impl Kernel for PlainKernel {
     type Q = Arr<4>;
     type W = Arr<8>;
+    type X = Arr<16>;
     #[inline(always)]
     fn q(self) -> Plain {
         Plain
     }
     #[inline(always)]
     fn w(self) -> Plain {
+        Plain
+    }
+    #[inline(always)]
+    fn x(self) -> Plain {
         Plain
     }
 }
@@ -226,6 +342,12 @@ mod x86 {
             // SAFETY: `a` has room for four values.
             unsafe { _mm_storeu_ps(a.as_mut_ptr(), self.0) };
             a
+        }
+        #[inline(always)]
+        fn store(self, out: &mut [f32]) {
+            assert!(out.len() >= 4);
+            // SAFETY: `out` has room for four values.
+            unsafe { _mm_storeu_ps(out.as_mut_ptr(), self.0) };
         }
         #[inline(always)]
         fn add(self, o: Self) -> Self {
@@ -334,6 +456,11 @@ mod x86 {
             std::array::from_fn(|i| if i < 4 { a[i] } else { b[i - 4] })
         }
         #[inline(always)]
+        fn store(self, out: &mut [f32]) {
+            self.0.store(out);
+            self.1.store(&mut out[4..]);
+        }
+        #[inline(always)]
         fn add(self, o: Self) -> Self {
             self.both(o, Sse4::add)
         }
@@ -427,12 +554,17 @@ mod x86 {
     impl super::Kernel for SseKernel {
         type Q = Sse4;
         type W = Sse8;
+        type X = super::Pair<Sse8>;
         #[inline(always)]
         fn q(self) -> Sse {
             Sse
         }
         #[inline(always)]
         fn w(self) -> Sse {
+            Sse
+        }
+        #[inline(always)]
+        fn x(self) -> Sse {
             Sse
         }
     }
@@ -444,6 +576,7 @@ mod x86 {
     impl super::Kernel for AvxKernel {
         type Q = Sse4;
         type W = Avx8;
+        type X = super::Pair<Avx8>;
         #[inline(always)]
         fn q(self) -> Sse {
             Sse
@@ -451,6 +584,161 @@ mod x86 {
         #[inline(always)]
         fn w(self) -> Avx {
             self.0
+        }
+        #[inline(always)]
+        fn x(self) -> Avx {
+            self.0
+        }
+    }
+
+    /// Proof that the machine runs AVX-512 F and DQ (and AVX2).
+    #[derive(Clone, Copy, Debug)]
+    pub(in crate::geometry) struct Avx512(());
+
+    impl Avx512 {
+        /// # Safety
+        /// The machine must run AVX-512 F and DQ, and AVX2.
+        #[inline(always)]
+        pub(in crate::geometry) unsafe fn new() -> Avx512 {
+            Avx512(())
+        }
+    }
+
+    /// SSE for four lanes, AVX for eight, AVX-512 for sixteen.
+    #[derive(Clone, Copy, Debug)]
+    pub(in crate::geometry) struct Avx512Kernel(pub(in crate::geometry) Avx, pub(in crate::geometry) Avx512);
+
+    impl super::Kernel for Avx512Kernel {
+        type Q = Sse4;
+        type W = Avx8;
+        type X = Zmm16;
+        #[inline(always)]
+        fn q(self) -> Sse {
+            Sse
+        }
+        #[inline(always)]
+        fn w(self) -> Avx {
+            self.0
+        }
+        #[inline(always)]
+        fn x(self) -> Avx512 {
+            self.1
+        }
+    }
+
+    /// Sixteen lanes in an AVX-512 register. Comparisons give vector masks (all-ones
+    /// lanes), as every other vector type's do, rather than mask registers.
+    #[derive(Clone, Copy, Debug)]
+    pub(in crate::geometry) struct Zmm16(__m512);
+
+    impl Zmm16 {
+        /// The mask register of a vector mask.
+        #[inline(always)]
+        fn mask(self) -> __mmask16 {
+            unsafe { _mm512_movepi32_mask(_mm512_castps_si512(self.0)) }
+        }
+
+        /// The vector mask of a mask register.
+        #[inline(always)]
+        fn of_mask(m: __mmask16) -> Zmm16 {
+            Zmm16(unsafe { _mm512_castsi512_ps(_mm512_movm_epi32(m)) })
+        }
+    }
+
+    // SAFETY (every `unsafe` block below): a `Zmm16` exists only where an `Avx512`
+    // token does, so the machine runs AVX-512 F and DQ.
+    impl Lanes for Zmm16 {
+        type Token = Avx512;
+        const N: usize = 16;
+        #[inline(always)]
+        fn splat(_: Avx512, x: f32) -> Self {
+            Zmm16(unsafe { _mm512_set1_ps(x) })
+        }
+        #[inline(always)]
+        fn load(_: Avx512, p: &[f32]) -> Self {
+            assert!(p.len() >= 16);
+            Zmm16(unsafe { _mm512_loadu_ps(p.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f32; 8] {
+            let mut a = [0.0f32; 16];
+            self.store(&mut a);
+            std::array::from_fn(|i| a[i])
+        }
+        #[inline(always)]
+        fn store(self, out: &mut [f32]) {
+            assert!(out.len() >= 16);
+            unsafe { _mm512_storeu_ps(out.as_mut_ptr(), self.0) };
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_add_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_sub_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_mul_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_div_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_max_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_min_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn lt(self, o: Self) -> Self {
+            Zmm16::of_mask(unsafe { _mm512_cmp_ps_mask::<_CMP_LT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn le(self, o: Self) -> Self {
+            Zmm16::of_mask(unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> Self {
+            Zmm16::of_mask(unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn eq(self, o: Self) -> Self {
+            Zmm16::of_mask(unsafe { _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn and(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_and_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_or_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn andnot(self, o: Self) -> Self {
+            Zmm16(unsafe { _mm512_andnot_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn select(self, a: Self, b: Self) -> Self {
+            Zmm16(unsafe { _mm512_mask_blend_ps(self.mask(), b.0, a.0) })
+        }
+        #[inline(always)]
+        fn bits(self) -> u32 {
+            self.mask() as u32
+        }
+        #[inline(always)]
+        fn hmin(self) -> f32 {
+            let (lo, hi) = unsafe { (_mm512_castps512_ps256(self.0), _mm512_extractf32x8_ps::<1>(self.0)) };
+            Avx8(lo).min(Avx8(hi)).hmin()
+        }
+        #[inline(always)]
+        fn hmax(self) -> f32 {
+            let (lo, hi) = unsafe { (_mm512_castps512_ps256(self.0), _mm512_extractf32x8_ps::<1>(self.0)) };
+            Avx8(lo).max(Avx8(hi)).hmax()
         }
     }
 
@@ -473,6 +761,11 @@ mod x86 {
             let mut a = [0.0f32; 8];
             unsafe { _mm256_storeu_ps(a.as_mut_ptr(), self.0) };
             a
+        }
+        #[inline(always)]
+        fn store(self, out: &mut [f32]) {
+            assert!(out.len() >= 8);
+            unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) };
         }
         #[inline(always)]
         fn add(self, o: Self) -> Self {
