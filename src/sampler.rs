@@ -402,6 +402,15 @@ impl<'a, const L: usize> SamplerLanes<'a, L> {
         }
     }
 
+    /// Lane `i` takes up the state of `s`, its own sampler on its own (from
+    /// [`SamplerLanes::lane`]) after the requests it served.
+    #[inline(always)]
+    pub fn set_lane(&mut self, i: usize, s: &Sampler<'a>) {
+        debug_assert_eq!(s.index, self.index[i], "another sample's sampler");
+        self.dim[i] = s.dim;
+        self.rng[i] = s.rng.clone();
+    }
+
     /// Moves the lanes of `mask` past one request.
     #[inline(always)]
     pub fn skip(&mut self, mask: &[bool; L]) {

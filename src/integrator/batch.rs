@@ -9,12 +9,15 @@
 //! to.
 //!
 //! The steps the batch runs side by side are those of a diffuse bounce: a Lambertian,
-//! untextured surface of a scene without mirrors or glass to guide toward, which is
-//! what most vertices of most scenes are. A lane that reaches anything else (a glossy
-//! or delta material, a texture) finishes its path with the scalar steps, and takes
-//! the next sample of the stream. Lanes whose paths end take new samples too, so the
-//! batch stays full until the stream runs out. Light points on triangle lights, camera
-//! rays of a pinhole, and rays through scenes of a few shapes (see
+//! untextured surface where bounces are not guided, which is what most vertices of
+//! most scenes are. A lane at any other surface (glossy, mirror, glass, textured, or
+//! any surface where bounces are guided toward mirrors and glass) takes the scalar
+//! steps of [`super::walk`] there, lane by lane, and stays in the batch: its shadow
+//! ray and its next ray go with the others'. With depositories (`#backandreg`) every
+//! lane looks up the caustics they hold and leaves out the light they already count,
+//! as the scalar tracer does. Lanes whose paths end take new samples, so the batch
+//! stays full until the stream runs out. Light points on triangle lights, camera rays
+//! of a pinhole, and rays through scenes of a few shapes (see
 //! [`crate::geometry::small`]) are computed side by side too; other lights, lenses and
 //! larger scenes lane by lane, with the scalar code.
 //!
@@ -24,8 +27,10 @@
 
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
-use super::path::CameraPath;
-use super::walk::{self, Hit, LastScatter, PathState};
+use super::depository::Depositories;
+use super::guide::CameraScatter;
+use super::path::CausticChain;
+use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
 use crate::base::Rgb;
 #[cfg(target_arch = "x86_64")]
@@ -34,7 +39,7 @@ use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
-use crate::material::TransportMode;
+use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
 use crate::sampling::{Frame, ONE_MINUS_EPS, power_heuristic, sin_cos_quarter};
 use crate::world::World;
@@ -44,39 +49,59 @@ use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 /// Paths per batch.
 pub const LANES: usize = 16;
 
-/// Whether the batch can trace `world` at all: the regular tracer's guided bounces
-/// (scenes with mirrors or glass) have no lane-parallel form, so those scenes are
-/// traced one path at a time.
-pub fn traces(world: &World) -> bool {
-    world.targets.is_empty()
+/// Whether the batch traces `world` faster than single paths do. It traces every scene
+/// (the same bits either way), but where bounces are guided toward mirrors and glass
+/// (no depositories, a scene with targets) every vertex takes the scalar steps lane by
+/// lane, and the batch measured 7% slower than single paths (`cornell-spheres.ray`).
+pub fn is_faster(world: &World, caustics: Option<&Depositories>) -> bool {
+    caustics.is_some() || world.targets.is_empty()
 }
 
 /// Traces the camera samples `samples` with the regular tracer, [`LANES`] at a time;
-/// `out[k]` gets the radiance of `samples[k]`. Only for scenes that [`traces`] accepts.
-pub fn trace_stream(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
+/// `out[k]` gets the radiance of `samples[k]`. With `caustics`, L S+ D paths come from
+/// those depositories instead (`#backandreg`), as [`CameraPath`] takes them.
+pub fn trace_stream(
+    world: &World,
+    samples: &[CameraSample],
+    out: &mut [Rgb],
+    counters: &mut Counters,
+    caustics: Option<&Depositories>,
+) {
     debug_assert_eq!(samples.len(), out.len());
     // The same variant as the traversal kernels (`RAYFILE_ISA` chooses it for both).
     #[cfg(target_arch = "x86_64")]
     match Isa::selected() {
         // SAFETY: `selected` gives only variants whose features the processor has.
-        Isa::Avx512 => return unsafe { stream_avx512(world, samples, out, counters) },
+        Isa::Avx512 => return unsafe { stream_avx512(world, samples, out, counters, caustics) },
         // SAFETY: as above.
-        Isa::Avx2 => return unsafe { stream_avx2(world, samples, out, counters) },
+        Isa::Avx2 => return unsafe { stream_avx2(world, samples, out, counters, caustics) },
         Isa::Baseline => {}
     }
-    stream(world, samples, out, counters)
+    stream(world, samples, out, counters, caustics)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-unsafe fn stream_avx512(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
-    stream(world, samples, out, counters)
+unsafe fn stream_avx512(
+    world: &World,
+    samples: &[CameraSample],
+    out: &mut [Rgb],
+    counters: &mut Counters,
+    caustics: Option<&Depositories>,
+) {
+    stream(world, samples, out, counters, caustics)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-unsafe fn stream_avx2(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
-    stream(world, samples, out, counters)
+unsafe fn stream_avx2(
+    world: &World,
+    samples: &[CameraSample],
+    out: &mut [Rgb],
+    counters: &mut Counters,
+    caustics: Option<&Depositories>,
+) {
+    stream(world, samples, out, counters, caustics)
 }
 
 type F = [f32; LANES];
@@ -228,6 +253,8 @@ struct Lanes<'s> {
     /// The pixel (y * width + x) and sample number of each lane's sample, to tell the
     /// ray log ([`record`]) whose rays it is given.
     sample_of: [(u32, u32); LANES],
+    /// Whether the path's light is now a caustic, which depositories hold.
+    chain: [CausticChain; LANES],
 }
 
 impl<'s> Lanes<'s> {
@@ -251,6 +278,7 @@ impl<'s> Lanes<'s> {
             prim: [0; LANES],
             tri: [0; LANES],
             sample_of: [(0, 0); LANES],
+            chain: [CausticChain::default(); LANES],
         }
     }
 
@@ -261,6 +289,18 @@ impl<'s> Lanes<'s> {
         let last =
             LastScatter { from: self.last_from.get(i), pdf: self.last_pdf[i], delta: self.last_delta[i] };
         PathState { ray, beta: self.beta.get(i), depth: self.depth[i], mode: TransportMode::Radiance, last }
+    }
+
+    /// Lane `i` takes up the path `p` (after the scalar steps moved it on).
+    #[inline(always)]
+    fn set_path(&mut self, i: usize, p: &PathState) {
+        self.o.set(i, p.ray.o);
+        self.d.set(i, p.ray.d);
+        self.beta.set(i, p.beta);
+        self.depth[i] = p.depth;
+        self.last_from.set(i, p.last.from);
+        self.last_pdf[i] = p.last.pdf;
+        self.last_delta[i] = p.last.delta;
     }
 
     /// Lane `i`'s surface point.
@@ -288,10 +328,27 @@ impl<'s> Lanes<'s> {
     }
 }
 
+/// How a stream's paths run.
+#[derive(Clone, Copy)]
+struct Mode<'d> {
+    /// Depositories that hold the caustics (`#backandreg`).
+    caustics: Option<&'d Depositories>,
+    /// Whether bounces are guided toward the targets (without depositories, in a scene
+    /// with mirrors or glass): then every surface takes the scalar steps.
+    guided: bool,
+}
+
 #[inline(always)]
-fn stream(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &mut Counters) {
+fn stream(
+    world: &World,
+    samples: &[CameraSample],
+    out: &mut [Rgb],
+    counters: &mut Counters,
+    caustics: Option<&Depositories>,
+) {
     let Some(first) = samples.first() else { return };
     let tables = Tables::new(world);
+    let mode = Mode { caustics, guided: caustics.is_none() && !world.targets.is_empty() };
     let mut lanes = Lanes::new(first);
     let mut next = 0;
     loop {
@@ -300,9 +357,9 @@ fn stream(world: &World, samples: &[CameraSample], out: &mut [Rgb], counters: &m
             return;
         }
         intersect(world, &tables, &mut lanes, out, counters);
-        let diffuse = diffuse_surfaces(world, &tables, &mut lanes, out, counters);
-        direct_light(world, &tables, &mut lanes, &diffuse, counters);
-        bounce(world, &mut lanes, &diffuse, out);
+        let (diffuse, general) = surfaces(world, &tables, &mut lanes, &mode, out, counters);
+        direct_light(world, &tables, &mut lanes, &diffuse, &general, counters);
+        bounce(world, &mut lanes, &diffuse, &general, out);
     }
 }
 
@@ -321,6 +378,7 @@ fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSamp
         lanes.busy[i] = true;
         lanes.job[i] = *next;
         lanes.sample_of[i] = (s.y * world.camera.width + s.x, s.index as u32);
+        lanes.chain[i] = CausticChain::default();
         *next += 1;
         fresh[i] = true;
         let strata_x = world.settings.strata_x as u64;
@@ -444,17 +502,30 @@ struct Diffuse {
     colour: V3,
 }
 
-/// Sorts the busy lanes: those at a plain Lambertian surface gather its emission and
-/// get their frames for the batch's diffuse bounce; the others finish their paths with
-/// the scalar steps and leave the batch. Paths at their last vertex end here.
+/// What a lane at a surface that the scalar steps serve carries from the surface to
+/// its bounce.
+#[derive(Clone, Copy)]
+struct General {
+    hit: Hit,
+    bsdf: Bsdf,
+    scatter: CameraScatter,
+    /// Next-event estimation's share, waiting on its shadow ray.
+    light: Option<LightShare>,
+}
+
+/// Sorts the busy lanes: those at a plain Lambertian surface (where bounces are not
+/// guided) gather its emission and get their frames for the batch's diffuse bounce;
+/// the others take the scalar steps at their surface, lane by lane, and stay in the
+/// batch. Paths at their last vertex end here.
 #[inline(always)]
-fn diffuse_surfaces(
+fn surfaces(
     world: &World,
     tables: &Tables,
     lanes: &mut Lanes,
+    mode: &Mode,
     out: &mut [Rgb],
     counters: &mut Counters,
-) -> Diffuse {
+) -> (Diffuse, [Option<General>; LANES]) {
     let mut colour = V3::ZERO;
     let mut plain = [false; LANES];
     let mut outside = [false; LANES];
@@ -462,7 +533,7 @@ fn diffuse_surfaces(
         let wo = -lanes.d.get(i);
         outside[i] = wo.dot(lanes.ng.get(i)) >= 0.0;
         // Free lanes hold no shape (a scene may have none): they look up nothing.
-        let c = match lanes.busy[i] {
+        let c = match lanes.busy[i] && !mode.guided {
             true => {
                 let m = world.geometry.material[lanes.prim[i] as usize] as usize;
                 tables.lambert[m][usize::from(!outside[i])]
@@ -472,43 +543,13 @@ fn diffuse_surfaces(
         plain[i] = lanes.busy[i] && c.is_some();
         colour.set(i, c.unwrap_or(Rgb::ZERO));
     }
-    // Emission is rare, and so are surfaces the batch leaves to the scalar steps: the
-    // lanes of either are sorted out side by side, then served one by one.
-    let (mut scalar, mut emits, mut last) = ([false; LANES], [false; LANES], [false; LANES]);
+    let mut general = [None; LANES];
     for i in 0..LANES {
-        let wo = -lanes.d.get(i);
-        let busy = lanes.busy[i];
-        scalar[i] = busy && !plain[i];
-        emits[i] = plain[i] && tables.emitter[lanes.prim[i] as usize] && wo.dot(lanes.ng.get(i)) > 0.0;
-        last[i] = busy && plain[i] && lanes.depth[i] >= world.path.max_depth;
-    }
-    for i in 0..LANES {
-        if scalar[i] {
-            // The scalar steps from this surface on, its emission included.
-            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
-            record::sample(lanes.sample_of[i].0, lanes.sample_of[i].1);
-            let mut p = CameraPath::resume(world, lanes.path(i), lanes.l.get(i));
-            let mut rng = lanes.rng.lane(i);
-            let l = if p.bounce(world, &hit, None, &mut rng, counters) {
-                p.finish(world, None, &mut rng, counters)
-            } else {
-                p.l
-            };
-            lanes.l.set(i, l);
-            lanes.finish(i, out);
+        if lanes.busy[i] && !plain[i] {
+            general_surface(world, lanes, i, mode, &mut general[i], out, counters);
         }
     }
-    for i in 0..LANES {
-        if emits[i] {
-            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
-            lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
-        }
-    }
-    for i in 0..LANES {
-        if last[i] {
-            lanes.finish(i, out);
-        }
-    }
+    plain_surfaces(world, tables, lanes, mode, &plain, &colour, out);
     let mut d = Diffuse { on: [false; LANES], s: V3::ZERO, t: V3::ZERO, n: V3::ZERO, ng: V3::ZERO, colour };
     for i in 0..LANES {
         // `Bsdf::placed`: the frame about the shading normal of the side arrived from.
@@ -520,7 +561,93 @@ fn diffuse_surfaces(
         d.n.set(i, frame.n);
         d.ng.set(i, lanes.ng.get(i) * sign);
     }
-    d
+    (d, general)
+}
+
+/// `CameraPath::bounce` up to its bounce, for lane `i`: emission, the depositories'
+/// caustics, next-event estimation but for its shadow ray, into `general` (left None
+/// when the path ends here).
+#[inline(always)]
+fn general_surface(
+    world: &World,
+    lanes: &mut Lanes,
+    i: usize,
+    mode: &Mode,
+    general: &mut Option<General>,
+    out: &mut [Rgb],
+    counters: &mut Counters,
+) {
+    let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+    let path = lanes.path(i);
+    let mut l = lanes.l.get(i);
+    if !(mode.caustics.is_some() && lanes.chain[i].active) {
+        l += walk::emitted(world, &path, &hit);
+    }
+    let bsdf = (path.depth < world.path.max_depth).then(|| walk::bsdf_at(world, &hit));
+    let Some(bsdf) = bsdf.filter(|b| !b.is_black()) else {
+        lanes.l.set(i, l);
+        lanes.finish(i, out);
+        return;
+    };
+    let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, mode.guided);
+    let mut light = None;
+    if !bsdf.is_delta_only() {
+        if let Some(deps) = mode.caustics {
+            l += deps.reflected(&world.geometry, path.beta, &hit.sp, &bsdf, hit.wo);
+        }
+        record::sample(lanes.sample_of[i].0, lanes.sample_of[i].1);
+        let mut rng = lanes.rng.lane(i);
+        light = walk::light_share(world, &path, &hit, &bsdf, &scatter, &mut rng);
+        lanes.rng.set_lane(i, &rng);
+        counters.rays += u64::from(light.is_some());
+    }
+    lanes.l.set(i, l);
+    *general = Some(General { hit, bsdf, scatter, light });
+}
+
+/// The plain Lambertian lanes of `plain` (colour `colour`): their emission (unless it
+/// is a caustic the depositories hold), the depositories' caustics, and the end of the
+/// paths at their last vertex.
+#[inline(always)]
+fn plain_surfaces(
+    world: &World,
+    tables: &Tables,
+    lanes: &mut Lanes,
+    mode: &Mode,
+    plain: &Mask,
+    colour: &V3,
+    out: &mut [Rgb],
+) {
+    // Emission is rare: its lanes are sorted out side by side, then served one by one.
+    let (mut emits, mut last) = ([false; LANES], [false; LANES]);
+    let caustic_light = mode.caustics.is_some();
+    for i in 0..LANES {
+        let wo = -lanes.d.get(i);
+        let front = wo.dot(lanes.ng.get(i)) > 0.0;
+        emits[i] = plain[i] && tables.emitter[lanes.prim[i] as usize] && front;
+        emits[i] &= !(caustic_light && lanes.chain[i].active);
+        last[i] = plain[i] && lanes.depth[i] >= world.path.max_depth;
+    }
+    for i in 0..LANES {
+        if emits[i] {
+            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+            lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
+        }
+    }
+    if let Some(deps) = mode.caustics {
+        for i in 0..LANES {
+            if plain[i] && !last[i] {
+                let (sp, wo, beta) = (lanes.surface(i), -lanes.d.get(i), lanes.beta.get(i));
+                let r = deps.reflected_by(&world.geometry, beta, colour.get(i), &sp, wo);
+                lanes.l.set(i, lanes.l.get(i) + r);
+            }
+        }
+    }
+    for i in 0..LANES {
+        if last[i] {
+            lanes.finish(i, out);
+        }
+    }
 }
 
 /// A light point chosen for each lane of `on` (see `Lights::sample`): the direction,
@@ -618,13 +745,22 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: &Mask) -
     lp
 }
 
-/// Next-event estimation at every diffuse lane: a light point, its shadow ray, and the
-/// contribution weighted against the bounce's cosine sampling.
+/// The diffuse lanes' light points, their BSDF toward them, and the shadow rays.
+struct DiffuseLight {
+    lp: LightPoints,
+    f: V3,
+    /// Lanes whose light point adds something if visible.
+    lit: Mask,
+    shadow: [Ray; LANES],
+    /// Lanes whose shadow ray is traced.
+    tested: Mask,
+}
+
+/// `Lights::sample` at every diffuse lane, the Lambertian BSDF toward the light, and the
+/// shadow ray between the two points (`World::shadow_ray`), side by side.
 #[inline(always)]
-fn direct_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse, counters: &mut Counters) {
+fn diffuse_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse) -> DiffuseLight {
     let lp = sample_lights(world, tables, lanes, &d.on);
-    // The Lambertian BSDF toward the light, and the shadow ray between the two points
-    // (`World::shadow_ray`), side by side.
     let mut f = V3::ZERO;
     let mut lit = [false; LANES];
     let mut shadow = [Ray::new(Vec3::ZERO, Vec3::Z); LANES];
@@ -645,7 +781,39 @@ fn direct_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse, 
         shadow[i] = Ray { o, d: seg / len, t_max: len * (1.0 - 1e-5) };
         tested[i] = lit[i] && len > 0.0;
     }
-    counters.rays += lit.iter().filter(|&&l| l).count() as u64;
+    DiffuseLight { lp, f, lit, shadow, tested }
+}
+
+/// Next-event estimation at every diffuse lane (weighted against the bounce's cosine
+/// sampling), and the shadow rays of the other lanes' light points: all traced side by
+/// side.
+#[inline(always)]
+fn direct_light(
+    world: &World,
+    tables: &Tables,
+    lanes: &mut Lanes,
+    d: &Diffuse,
+    general: &[Option<General>; LANES],
+    counters: &mut Counters,
+) {
+    let diffuse = d.on.iter().any(|&b| b).then(|| diffuse_light(world, tables, lanes, d));
+    let (mut shadow, mut tested) = match &diffuse {
+        Some(dl) => (dl.shadow, dl.tested),
+        None => ([Ray::new(Vec3::ZERO, Vec3::Z); LANES], [false; LANES]),
+    };
+    if let Some(dl) = &diffuse {
+        counters.rays += dl.lit.iter().filter(|&&l| l).count() as u64;
+    }
+    let mut waiting = [false; LANES];
+    for i in 0..LANES {
+        if let Some(share) = general[i].as_ref().and_then(|g| g.light) {
+            waiting[i] = share.shadow.is_some();
+            if let Some(ray) = share.shadow {
+                shadow[i] = ray;
+            }
+        }
+        tested[i] |= waiting[i];
+    }
     let blocked = match &world.small {
         Some(small) => small.occluded(&Rays::new(&shadow), &tested),
         None => std::array::from_fn(|i| {
@@ -656,15 +824,24 @@ fn direct_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse, 
             tested[i] && world.blocked(&shadow[i])
         }),
     };
+    if let Some(DiffuseLight { lp, f, lit, .. }) = &diffuse {
+        for i in 0..LANES {
+            let w = lp.wi.get(i);
+            let n = d.n.get(i);
+            let cos = w.dot(n);
+            let bsdf_pdf = if w.dot(d.ng.get(i)) > 0.0 && cos > 0.0 { cos * FRAC_1_PI } else { 0.0 };
+            let weight = power_heuristic(lp.pdf[i], bsdf_pdf);
+            let c = lanes.beta.get(i) * f.get(i) * lp.radiance.get(i) * (w.dot(n).abs() * weight / lp.pdf[i]);
+            let add = lit[i] && !blocked[i];
+            lanes.l.set_if(add, i, lanes.l.get(i) + c);
+        }
+    }
     for i in 0..LANES {
-        let w = lp.wi.get(i);
-        let n = d.n.get(i);
-        let cos = w.dot(n);
-        let bsdf_pdf = if w.dot(d.ng.get(i)) > 0.0 && cos > 0.0 { cos * FRAC_1_PI } else { 0.0 };
-        let weight = power_heuristic(lp.pdf[i], bsdf_pdf);
-        let c = lanes.beta.get(i) * f.get(i) * lp.radiance.get(i) * (w.dot(n).abs() * weight / lp.pdf[i]);
-        let add = lit[i] && !blocked[i];
-        lanes.l.set_if(add, i, lanes.l.get(i) + c);
+        if let Some(share) = general[i].as_ref().and_then(|g| g.light)
+            && !(waiting[i] && blocked[i])
+        {
+            lanes.l.set(i, lanes.l.get(i) + share.value);
+        }
     }
 }
 
@@ -689,10 +866,29 @@ fn cosine_hemisphere(u: Vec2) -> Vec3 {
     Vec3::new(disk.x, disk.y, (1.0 - disk.length_squared()).max(0.0).sqrt())
 }
 
+/// Every lane bounces: the diffuse ones side by side, the others lane by lane.
+#[inline(always)]
+fn bounce(
+    world: &World,
+    lanes: &mut Lanes,
+    d: &Diffuse,
+    general: &[Option<General>; LANES],
+    out: &mut [Rgb],
+) {
+    if d.on.iter().any(|&b| b) {
+        diffuse_bounce(world, lanes, d, out);
+    }
+    for i in 0..LANES {
+        if let Some(g) = &general[i] {
+            general_bounce(world, lanes, i, g, out);
+        }
+    }
+}
+
 /// The diffuse lanes bounce: a cosine-distributed direction, the throughput, roulette
 /// and the next ray.
 #[inline(always)]
-fn bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]) {
+fn diffuse_bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]) {
     // A Lambertian bounce has no lobe to choose: its number is skipped.
     lanes.rng.skip(&d.on);
     let (ux, uy) = lanes.rng.uniform2(&d.on);
@@ -731,9 +927,34 @@ fn bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]) {
         lanes.d.set_if(go[i], i, w);
     }
     for i in 0..LANES {
+        // A diffuse scattering breaks a chain of delta ones.
+        if d.on[i] {
+            lanes.chain[i] = lanes.chain[i].after(false, false);
+        }
         if d.on[i] && !go[i] {
             lanes.finish(i, out);
         }
+    }
+}
+
+/// `CameraPath::bounce` from its bounce on, for lane `i` at the surface of `g`: a
+/// direction by its sampling, the throughput, roulette and the next ray.
+#[inline(always)]
+fn general_bounce(world: &World, lanes: &mut Lanes, i: usize, g: &General, out: &mut [Rgb]) {
+    let mut rng = lanes.rng.lane(i);
+    let mut path = lanes.path(i);
+    let go = match walk::sample_direction(&path, &g.hit, &g.bsdf, &g.scatter, &mut rng) {
+        Some(s) => {
+            lanes.chain[i] = lanes.chain[i].after(s.delta, path.last.delta);
+            walk::scatter_onward(world, &mut path, &g.hit, &s, &mut rng)
+        }
+        None => false,
+    };
+    lanes.rng.set_lane(i, &rng);
+    if go {
+        lanes.set_path(i, &path);
+    } else {
+        lanes.finish(i, out);
     }
 }
 
@@ -757,20 +978,88 @@ mod tests {
             .map(|s| CameraSample { x: s as u32 % 8, y: 0, cell: 0, index: s, seeds: &seeds })
             .collect();
         let mut out = vec![Rgb::ONE; samples.len()];
-        trace_stream(&world, &samples, &mut out, &mut Counters::default());
+        trace_stream(&world, &samples, &mut out, &mut Counters::default(), None);
         assert!(out.iter().all(|v| *v == Rgb::ZERO));
     }
 
-    /// Every sample of the batch is the bits of the same sample traced alone, on scenes
-    /// whose surfaces are all diffuse (the batch's own steps), with glossy and textured
-    /// surfaces (lanes that finish with the scalar steps), and with a lens.
+    /// A room whose light also reflects diffusely, seen in a mirror: plain Lambertian
+    /// lanes that reach an emitter after a delta chain (a caustic the depositories hold).
+    fn reflecting_light() -> World {
+        let text = "#resolution 24 18\n#camera 0 0 3.9  0 0 -1  0 1 0  0.6\n\
+            #material 0.7 0.7 0.7 0 0 0 0  0 0 0  0.7 0.7 0.7 0 0 0 0  0 0 0 0 0 0 0  0 1 -1\n\
+            #material 0.5 0.5 0.5 0 0 0 0  4 4 4  0.5 0.5 0.5 0 0 0 0  0 0 0 0 0 0 0  0 1 -1\n\
+            #material 0 0 0 0.95 0.95 0.95 100000  0 0 0  0 0 0 0.95 0.95 0.95 100000  0 0 0 0 0 0 0  0 1 -1\n\
+            #vertex -2 -1 -2  0 1 0  0 0\n#vertex 2 -1 -2  0 1 0  0 0\n\
+            #vertex 2 -1 2  0 1 0  0 0\n#vertex -2 -1 2  0 1 0  0 0\n\
+            #vertex -1 1.2 -1  0 -1 0  0 0\n#vertex 1 1.2 -1  0 -1 0  0 0\n\
+            #vertex 1 1.2 1  0 -1 0  0 0\n#vertex -1 1.2 1  0 -1 0  0 0\n\
+            #shape_triangle 0 0 2 1 0\n#shape_triangle 0 0 3 2 0\n\
+            #shape_trianglelight 1 4 5 6 0\n#shape_trianglelight 1 4 6 7 0\n\
+            #shape_sphere 2 0.5 -0.5 0 0.5\n#shape_sphere 0 -0.6 -0.6 0.4 0.4\n";
+        let scene = crate::scene::parse(text, std::path::Path::new(".")).expect("a valid scene");
+        let file = crate::scene::SceneFile { path: "t.ray".into(), source: text.into(), scene };
+        let loaded = crate::world::LoadedScene { file, assets: Default::default() };
+        World::new(&loaded, 24, 18, crate::world::PathSettings { max_depth: 8, russian_roulette: 0.0 })
+    }
+
+    /// Depositories over `world` holding made-up flux on every shape's texels.
+    fn made_up_depositories(world: &World) -> Depositories {
+        let layout = crate::integrator::depository::Layout::new(&world.geometry, 16, 16);
+        let mut deps = Depositories::new(layout);
+        for prim in 0..world.geometry.prims.len() as u32 {
+            for texel in 0..256 {
+                let f = (prim * 256 + texel) as f32 * 1e-3;
+                for outside in [true, false] {
+                    deps.add(
+                        crate::integrator::depository::key(prim, outside, texel),
+                        Rgb::new(f, 0.5 * f, 2.0),
+                    );
+                }
+            }
+        }
+        deps.paths = 100;
+        deps
+    }
+
+    type Stream = fn(&World, &[CameraSample], &mut [Rgb], &mut Counters, Option<&Depositories>);
+
+    /// The batch's builds this processor runs, and the baseline.
+    fn widths() -> Vec<(&'static str, Stream)> {
+        let mut widths: Vec<(&str, Stream)> = vec![("baseline", stream)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::geometry::Isa::Avx2.is_available() {
+                // SAFETY: the processor has AVX2 and FMA.
+                widths.push(("avx2", |w, s, o, c, d| unsafe { stream_avx2(w, s, o, c, d) }));
+            }
+            if crate::geometry::Isa::Avx512.is_available() {
+                // SAFETY: the processor has these AVX-512 subsets.
+                widths.push(("avx512", |w, s, o, c, d| unsafe { stream_avx512(w, s, o, c, d) }));
+            }
+        }
+        widths
+    }
+
+    /// Every sample of the batch is the bits of the same sample traced alone, on every
+    /// test scene: all-diffuse ones (the batch's own steps), glossy and textured
+    /// surfaces, mirrors and glass with guided bounces (lanes that take the scalar
+    /// steps), a lens; with depositories for the caustics and without.
     #[test]
     fn batch_samples_are_the_scalar_samples_bit_for_bit() {
-        for scene in ["cornell.ray", "textured.ray", "glossy-glass.ray"] {
-            let world = World::of_test_scene(scene, 24, 18, 8);
-            if !traces(&world) {
-                continue;
-            }
+        let scenes = [
+            "cornell.ray",
+            "textured.ray",
+            "glossy-glass.ray",
+            "cornell-spheres.ray",
+            "cornell-mesh.ray",
+            "",
+        ];
+        for scene in scenes {
+            let world = match scene {
+                "" => reflecting_light(),
+                _ => World::of_test_scene(scene, 24, 18, 8),
+            };
+            let deps = made_up_depositories(&world);
             let seeds: Vec<PixelSeeds> = (0..24 * 18).map(|p| PixelSeeds::new(3, p)).collect();
             let samples: Vec<CameraSample> = (0..24 * 18u32)
                 .flat_map(|p| {
@@ -778,48 +1067,34 @@ mod tests {
                     (0..5).map(move |s| CameraSample { x: p % 24, y: p / 24, cell: s % 3, index: s, seeds })
                 })
                 .collect();
-            // Every vector width the processor has, and the baseline.
-            let mut runs = Vec::new();
-            type Stream = fn(&World, &[CameraSample], &mut [Rgb], &mut Counters);
-            let mut widths: Vec<(&str, Stream)> = vec![("baseline", stream)];
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-                    // SAFETY: the processor has AVX2 and FMA.
-                    widths.push(("avx2", |w, s, o, c| unsafe { stream_avx2(w, s, o, c) }));
+            for caustics in [None, Some(&deps)] {
+                let runs: Vec<_> = widths()
+                    .into_iter()
+                    .map(|(name, run)| {
+                        let mut out = vec![Rgb::ZERO; samples.len()];
+                        let mut counters = Counters::default();
+                        run(&world, &samples, &mut out, &mut counters, caustics);
+                        (name, out, counters)
+                    })
+                    .collect();
+                let mut scalar_counters = Counters::default();
+                let mut splats = Vec::new();
+                for (k, s) in samples.iter().enumerate() {
+                    let mut rng = Sampler::of_pixel(s.seeds, s.index);
+                    let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
+                    let mut ctx =
+                        SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut scalar_counters };
+                    let want = crate::integrator::path::trace(&world, ray, &mut ctx, caustics);
+                    for (name, out, _) in &runs {
+                        let (got, want) =
+                            (out[k].to_array().map(f32::to_bits), want.to_array().map(f32::to_bits));
+                        assert_eq!(got, want, "{scene}, {name}, caustics {}: sample {k}", caustics.is_some());
+                    }
                 }
-                if std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-                    && std::arch::is_x86_feature_detected!("avx512bw")
-                {
-                    // SAFETY: the processor has these AVX-512 subsets.
-                    widths.push(("avx512", |w, s, o, c| unsafe { stream_avx512(w, s, o, c) }));
+                for (name, out, counters) in &runs {
+                    assert_eq!(counters.rays, scalar_counters.rays, "{scene}, {name}");
+                    assert!(out.iter().any(|v| *v != Rgb::ZERO));
                 }
-            }
-            for (name, run) in widths {
-                let mut out = vec![Rgb::ZERO; samples.len()];
-                let mut counters = Counters::default();
-                run(&world, &samples, &mut out, &mut counters);
-                runs.push((name, out, counters));
-            }
-            let mut scalar_counters = Counters::default();
-            let mut splats = Vec::new();
-            for (k, s) in samples.iter().enumerate() {
-                let mut rng = Sampler::of_pixel(s.seeds, s.index);
-                let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
-                let mut ctx =
-                    SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut scalar_counters };
-                let want = crate::integrator::path::trace(&world, ray, &mut ctx, None);
-                for (name, out, _) in &runs {
-                    let (got, want) =
-                        (out[k].to_array().map(f32::to_bits), want.to_array().map(f32::to_bits));
-                    assert_eq!(got, want, "{scene}, {name}: sample {k}");
-                }
-            }
-            for (name, out, counters) in &runs {
-                assert_eq!(counters.rays, scalar_counters.rays, "{scene}, {name}");
-                assert!(out.iter().any(|v| *v != Rgb::ZERO));
             }
         }
     }

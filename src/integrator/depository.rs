@@ -312,7 +312,20 @@ impl Depositories {
     /// The radiance that `bsdf`'s diffuse reflection at `sp` sends toward `wo` of the
     /// irradiance stored there, (1 - kt) D / pi E, times a path's throughput `beta`.
     pub fn reflected(&self, geo: &Geometry, beta: Rgb, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3) -> Rgb {
-        beta * bsdf.diffuse_reflectance() * std::f32::consts::FRAC_1_PI * self.irradiance(geo, sp, wo)
+        self.reflected_by(geo, beta, bsdf.diffuse_reflectance(), sp, wo)
+    }
+
+    /// [`Depositories::reflected`] of a BSDF whose diffuse reflectance (1 - kt) D is
+    /// `reflectance`.
+    pub fn reflected_by(
+        &self,
+        geo: &Geometry,
+        beta: Rgb,
+        reflectance: Rgb,
+        sp: &SurfacePoint,
+        wo: Vec3,
+    ) -> Rgb {
+        beta * reflectance * std::f32::consts::FRAC_1_PI * self.irradiance(geo, sp, wo)
     }
 
     /// Irradiance at `sp` on the side that direction `w` points to: the texel's flux

@@ -16,16 +16,17 @@ use crate::world::World;
 /// Whether a camera path's last vertices are delta vertices after a non-delta one: the
 /// light it finds then is a caustic (L S+ D), which depositories already hold.
 #[derive(Clone, Copy, Debug, Default)]
-struct CausticChain {
+pub struct CausticChain {
     /// A non-delta vertex has been seen.
     seen_non_delta: bool,
-    /// Since the last non-delta vertex, only delta vertices (and at least one).
-    active: bool,
+    /// Since the last non-delta vertex, only delta vertices (and at least one): the
+    /// light found now is a caustic.
+    pub active: bool,
 }
 
 impl CausticChain {
     /// After a scattering that was `delta`, following one that was `last_delta`.
-    fn after(self, delta: bool, last_delta: bool) -> CausticChain {
+    pub fn after(self, delta: bool, last_delta: bool) -> CausticChain {
         if delta {
             CausticChain { active: self.seen_non_delta && (self.active || !last_delta), ..self }
         } else {
@@ -52,12 +53,6 @@ impl CameraPath {
         // Depositories hold the caustics that guided bounces would find.
         let guided = caustics.is_none() && !world.targets.is_empty();
         CameraPath { path: PathState::camera(ray), l: Rgb::ZERO, chain: CausticChain::default(), guided }
-    }
-
-    /// A regular (depository-free) path in progress, handed over with its radiance
-    /// so far (by a batch lane that leaves the batch).
-    pub fn resume(world: &World, path: PathState, l: Rgb) -> CameraPath {
-        CameraPath { path, l, chain: CausticChain::default(), guided: !world.targets.is_empty() }
     }
 
     /// What the path does at the surface it reached: gathers the emission and the

@@ -1,6 +1,7 @@
-//! The regular integrator: forward path tracing ([`super::path`]), in batches of paths
-//! side by side ([`super::batch`]) where the scene allows, one path at a time elsewhere
-//! and wherever depositories take the caustics (`#backandreg`).
+//! The regular integrator: forward path tracing ([`super::path`]), its camera samples
+//! traced in batches of paths side by side ([`super::batch`]), with or without
+//! depositories for the caustics (`#backandreg`), except where guided bounces make
+//! every vertex take the scalar steps (see [`batch::is_faster`]).
 
 use super::depository::Depositories;
 use super::path::trace;
@@ -28,8 +29,8 @@ impl Integrator for PathTracer<'_> {
         splats: &mut Vec<Splat>,
         counters: &mut Counters,
     ) {
-        if self.caustics.is_none() && batch::traces(world) {
-            return batch::trace_stream(world, samples, out, counters);
+        if batch::is_faster(world, self.caustics) {
+            return batch::trace_stream(world, samples, out, counters, self.caustics);
         }
         super::one_at_a_time(world, samples, out, splats, counters, |ray, ctx| {
             trace(world, ray, ctx, self.caustics)

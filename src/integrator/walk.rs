@@ -130,24 +130,49 @@ pub fn direct_light(
     rng: &mut impl Random,
     counters: &mut Counters,
 ) -> Rgb {
-    let (u_light, u_pos) = (rng.uniform(), rng.uniform2());
-    let Some(ls) = world.lights.sample(&world.geometry, hit.sp.p, u_light, u_pos) else {
-        return Rgb::ZERO;
-    };
-    let f = bsdf.eval(hit.wo, ls.wi, TransportMode::Radiance);
-    if f == Rgb::ZERO {
-        return Rgb::ZERO;
-    }
+    let Some(share) = light_share(world, path, hit, bsdf, scatter, rng) else { return Rgb::ZERO };
     counters.rays += 1;
     // `World::occluded`, with the ray noted.
-    if let Some(ray) = world.shadow_ray(&hit.sp, &ls.point) {
-        record::note(RayKind::Shadow, path.depth, &ray);
-        if world.blocked(&ray) {
+    if let Some(ray) = &share.shadow {
+        record::note(RayKind::Shadow, path.depth, ray);
+        if world.blocked(ray) {
             return Rgb::ZERO;
         }
     }
+    share.value
+}
+
+/// What next-event estimation adds at a vertex if its light point is visible.
+#[derive(Clone, Copy, Debug)]
+pub struct LightShare {
+    /// The contribution, times the throughput and the MIS weight.
+    pub value: Rgb,
+    /// The shadow ray between the vertex and the light point (None when they
+    /// coincide, and nothing can block them).
+    pub shadow: Option<Ray>,
+}
+
+/// Step 4 before the shadow ray is traced ([`direct_light`] is this and the test): the
+/// light point's share, or None when it adds nothing (no point, or a BSDF that is zero
+/// toward it). Draws a 1D and a 2D number.
+#[inline(always)]
+pub fn light_share(
+    world: &World,
+    path: &PathState,
+    hit: &Hit,
+    bsdf: &Bsdf,
+    scatter: &CameraScatter,
+    rng: &mut impl Random,
+) -> Option<LightShare> {
+    let (u_light, u_pos) = (rng.uniform(), rng.uniform2());
+    let ls = world.lights.sample(&world.geometry, hit.sp.p, u_light, u_pos)?;
+    let f = bsdf.eval(hit.wo, ls.wi, TransportMode::Radiance);
+    if f == Rgb::ZERO {
+        return None;
+    }
     let w = light_sample_weight(scatter, bsdf, hit.wo, ls.wi, ls.pdf);
-    path.beta * f * ls.radiance * (ls.wi.dot(bsdf.normal()).abs() * w / ls.pdf)
+    let value = path.beta * f * ls.radiance * (ls.wi.dot(bsdf.normal()).abs() * w / ls.pdf);
+    Some(LightShare { value, shadow: world.shadow_ray(&hit.sp, &ls.point) })
 }
 
 /// Step 5: a new direction by `scatter` (the BSDF's own sampling, or a camera
