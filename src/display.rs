@@ -215,6 +215,15 @@ impl Display {
         Ok(())
     }
 
+    /// Gives the image the channels `channels` instead of those it had: the next update
+    /// creates it again with them, replacing the image of that name in the viewer.
+    pub fn set_channels(&mut self, channels: &[String]) -> Result<(), DisplayError> {
+        check_image(&self.image_name, self.width, self.height, channels)?;
+        self.channels = channels.to_vec();
+        self.created = false;
+        Ok(())
+    }
+
     /// Closes the connection (if open) and opens a new one; the next update creates the
     /// image again, so a viewer that was restarted shows it whole.
     pub fn reconnect(&mut self) -> Result<(), DisplayError> {
@@ -503,6 +512,16 @@ impl DisplaySink {
     pub fn show_region(&mut self, x: u32, y: u32, width: u32, height: u32, planes: &[&[f32]]) {
         if let Some(display) = self.display.as_mut()
             && let Err(e) = display.update_region(x, y, width, height, planes)
+        {
+            self.give_up(e);
+        }
+    }
+
+    /// Shows the whole image with the channels `channels`, which replace those it had
+    /// (see [`Display::set_channels`]), if the viewer is still there; never fails.
+    pub fn show_with_channels(&mut self, channels: &[String], planes: &[&[f32]]) {
+        if let Some(display) = self.display.as_mut()
+            && let Err(e) = display.set_channels(channels).and_then(|()| display.update(planes))
         {
             self.give_up(e);
         }

@@ -131,6 +131,16 @@ pub enum ImageError {
         /// What is wrong with it.
         reason: &'static str,
     },
+    /// A file the decoder of its format refused.
+    #[error("`{}` is not a valid {format} file: {message}", path.display())]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The format's name.
+        format: &'static str,
+        /// What the decoder said.
+        message: String,
+    },
 }
 
 /// Image file formats, chosen by extension.
@@ -277,6 +287,41 @@ pub fn encode_exr_channels(width: u32, height: u32, channels: &[Channel]) -> Res
     let mut cursor = std::io::Cursor::new(Vec::new());
     exr::prelude::Image::from_layer(layer).write().to_buffered(&mut cursor).map_err(|e| fail(&e))?;
     Ok(cursor.into_inner())
+}
+
+/// Reads the channels of an OpenEXR file (every layer, the largest resolution level),
+/// each named as [`encode_exr_channels`] names them: a layer's name, a dot, then the
+/// channel's (`albedo.R`), or the channel's alone in a layer without a name. Returns
+/// the width, the height and the channels.
+pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Vec<Channel>), ImageError> {
+    use exr::prelude::*;
+    let bytes = crate::base::fs::read(path)?;
+    let fail = |message: String| ImageError::Decode { path: path.to_path_buf(), format: "EXR", message };
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| fail(e.to_string()))?;
+    let size = image.layer_data.first().map(|l| l.size).ok_or_else(|| fail("it holds no layer".into()))?;
+    let mut channels = Vec::new();
+    for layer in &image.layer_data {
+        if layer.size != size {
+            return Err(fail("its layers differ in size".into()));
+        }
+        let prefix = layer.attributes.layer_name.as_ref().map(|n| format!("{n}.")).unwrap_or_default();
+        for c in &layer.channel_data.list {
+            let values: Vec<f32> = c.sample_data.values_as_f32().collect();
+            if values.len() != size.area() {
+                return Err(fail(format!("its channel {} is subsampled", c.name)));
+            }
+            channels.push(Channel { name: format!("{prefix}{}", c.name), values });
+        }
+    }
+    let dim = |v: usize| u32::try_from(v).map_err(|_| fail(format!("a size of {v} pixels is too large")));
+    Ok((dim(size.width())?, dim(size.height())?, channels))
 }
 
 /// Encodes one channel of a `width x height` image as a greyscale PFM file (`Pf`).

@@ -13,6 +13,7 @@ pub mod base;
 pub mod camera;
 pub mod checkpoint;
 pub mod convergence;
+pub mod denoise;
 pub mod display;
 pub mod film;
 pub mod geometry;

@@ -1,14 +1,16 @@
 //! The `rayfile` command line: check a scene, render it.
 
 use clap::{Parser, Subcommand};
-use rayfile::aov::AovSet;
+use rayfile::aov::{Aov, AovSet};
 use rayfile::base::fs::{FileError, write_atomically};
 use rayfile::checkpoint::{PART_EXTENSION, StateError};
+use rayfile::denoise::{DenoiseError, Denoised, Denoiser, Inputs};
 use rayfile::display::DisplaySink;
 use rayfile::film::{Format, Image, ImageError};
 use rayfile::interrupt::{SignalError, StopFlag};
 use rayfile::merge::MergeError;
 use rayfile::passes::Subset;
+use rayfile::render::Accumulator;
 use rayfile::scene::{self, IntegratorKind, SceneError};
 use rayfile::session::{
     self, CheckpointOptions, PassObserver, PassReport, ProgressSink, RenderError, RenderOptions, RenderStats,
@@ -37,6 +39,9 @@ enum Command {
     Render(Box<RenderArgs>),
     /// Merge part files (written by `render --passes I/N`) into one image.
     Merge(MergeArgs),
+    /// Denoise a render's image (EXR with albedo and normal layers, or PFM with its
+    /// .albedo.pfm and .normal.pfm files) with Open Image Denoise.
+    Denoise(DenoiseArgs),
     /// Write a mesh file (OBJ or PLY) as #vertex and #shape_triangle commands.
     Import(ImportArgs),
     /// Compare two images (PFM): mean, relative MSE, block error.
@@ -118,7 +123,26 @@ struct RenderArgs {
     /// PORT on 127.0.0.1); a viewer that is not there costs a warning, not the render.
     #[arg(long, value_name = "HOST:PORT")]
     display_server: Option<String>,
+    /// Denoise the image with Open Image Denoise, guided by the albedo and normal AOVs
+    /// (kept for it); the noisy image stays beside it (OUT.noisy.EXT, or an EXR layer).
+    #[arg(long)]
+    denoise: bool,
     /// No progress bar, no summary.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct DenoiseArgs {
+    /// The render's image (.exr or .pfm), with its albedo and normal.
+    input: PathBuf,
+    /// The denoised image; its extension picks the format (.png, .exr or .pfm).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Threads of the denoiser on the CPU (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No summary.
     #[arg(short, long)]
     quiet: bool,
 }
@@ -150,6 +174,13 @@ struct MergeArgs {
     /// by default missing or stopped parts only give warnings.
     #[arg(long)]
     require_all: bool,
+    /// Denoise the merged image (the parts must hold the albedo and normal AOVs:
+    /// render them with --denoise or --aov albedo,normal).
+    #[arg(long)]
+    denoise: bool,
+    /// Threads of the denoiser on the CPU (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
     /// No summary (warnings are still printed).
     #[arg(short, long)]
     quiet: bool,
@@ -190,6 +221,20 @@ enum CliError {
     /// The arguments ask for what cannot be done; nothing was started.
     #[error("{0}")]
     Refused(String),
+    /// The denoiser could not be loaded, or failed before anything was written.
+    #[error(transparent)]
+    Denoise(#[from] DenoiseError),
+    /// A render's files could not be read back for the denoiser.
+    #[error(transparent)]
+    Read(#[from] rayfile::output::ReadError),
+    /// Denoising failed after the render: the noisy image was written.
+    #[error("{source}; the image was not denoised: the noisy image is in `{}`", noisy.display())]
+    DenoiseFailed {
+        /// Where the noisy image is.
+        noisy: PathBuf,
+        /// Why.
+        source: DenoiseError,
+    },
 }
 
 /// An argument that does not parse.
@@ -229,6 +274,7 @@ fn main() -> ExitCode {
         Command::Check { scene } => check(&scene).map(|()| ExitCode::SUCCESS),
         Command::Render(args) => render(*args),
         Command::Merge(args) => merge(args).map(|()| ExitCode::SUCCESS),
+        Command::Denoise(args) => denoise(args).map(|()| ExitCode::SUCCESS),
         Command::Import(args) => import(args).map(|()| ExitCode::SUCCESS),
         Command::Compare { image, reference } => compare(&image, &reference).map(|()| ExitCode::SUCCESS),
     };
@@ -398,6 +444,7 @@ fn render_options(args: &RenderArgs, started: Instant, stop: &StopFlag) -> Rende
             .display_server
             .as_deref()
             .map(|addr| DisplayObserver::shared(addr, &output_name(args))),
+        denoise: args.denoise,
     }
 }
 
@@ -443,6 +490,22 @@ impl PassObserver for DisplayObserver {
             eprintln!("warning: {w}");
         }
     }
+
+    /// The denoised image replaces the one shown, with the noisy one as a layer, as
+    /// the EXR file holds them.
+    fn denoised(&self, acc: &Accumulator, denoised: &Image) {
+        let mut channels = denoised.planes(["R", "G", "B"]);
+        channels.extend(acc.image().planes(["noisy.R", "noisy.G", "noisy.B"]));
+        channels.extend(acc.aov_channels().into_iter().flat_map(|(_, c)| c));
+        let mut sink = self.sink.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(sink) = sink.as_mut() else { return };
+        let names: Vec<String> = channels.iter().map(|c| c.name.clone()).collect();
+        let planes: Vec<&[f32]> = channels.iter().map(|c| c.values.as_slice()).collect();
+        sink.show_with_channels(&names, &planes);
+        for w in sink.take_warnings() {
+            eprintln!("warning: {w}");
+        }
+    }
 }
 
 fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
@@ -459,7 +522,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
         }
     }
     let opts = render_options(&args, started, &stop);
-    let rendered = session::render_sums(&loaded, &opts)
+    let mut rendered = session::render_sums(&loaded, &opts)
         .map_err(|source| CliError::Render { scene: args.scene.clone(), source })?;
     let stats = &rendered.stats;
     let interrupted = stats.stop == StopReason::Interrupted;
@@ -467,19 +530,57 @@ fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
         eprintln!("interrupted before the first pass was finished: nothing was written");
         return Ok(ExitCode::from(stop.exit_status()));
     }
-    if is_part(&output) {
+    let failed = if is_part(&output) {
         rendered.write_part(&output)?;
+        None
     } else {
-        rayfile::output::write(&rendered.acc, &output)?;
-    }
+        write_output(&rendered.acc, rendered.denoised.take(), &output)?
+    };
+    let stats = &rendered.stats;
     if let Some(p) = &args.stats {
         write_atomically(p, stats.to_json(parse_seconds).as_bytes())?;
     }
     if stats.dropped > 0 {
         eprintln!("warning: {} samples were NaN or infinite and were dropped", stats.dropped);
     }
-    report(&args, &output, stats);
-    Ok(if interrupted { ExitCode::from(stop.exit_status()) } else { ExitCode::SUCCESS })
+    // A failed denoise wrote the noisy image alone: the summary names that file.
+    let written = match &failed {
+        Some(CliError::DenoiseFailed { noisy, .. }) => noisy.clone(),
+        _ => output,
+    };
+    report(&args, &written, stats);
+    match failed {
+        Some(e) => Err(e),
+        None => Ok(if interrupted { ExitCode::from(stop.exit_status()) } else { ExitCode::SUCCESS }),
+    }
+}
+
+/// What a denoised output's summary adds: the denoiser's time, and where the noisy image is.
+fn denoised_note(output: &Path, seconds: f64, denoiser: &str) -> String {
+    let noisy = match Format::from_path(output) {
+        Ok(Format::Exr) => "its layer `noisy`".to_string(),
+        _ => format!("`{}`", rayfile::output::noisy_path(output).display()),
+    };
+    format!("denoised in {seconds:.2} s by {denoiser}; the noisy image is {noisy}")
+}
+
+/// Writes the image of `acc` to `output`, denoised if `denoised` holds the result. A
+/// failed denoise writes the noisy image where it is not taken for a denoised one, and
+/// is returned, to be reported once everything else is written.
+fn write_output(
+    acc: &Accumulator,
+    denoised: Option<Result<Denoised, DenoiseError>>,
+    output: &Path,
+) -> Result<Option<CliError>, CliError> {
+    match denoised {
+        None => rayfile::output::write(acc, output)?,
+        Some(Ok(d)) => rayfile::output::write_denoised(acc, &d.image, output)?,
+        Some(Err(source)) => {
+            let noisy = rayfile::output::write_noisy(acc, output)?;
+            return Ok(Some(CliError::DenoiseFailed { noisy, source }));
+        }
+    }
+    Ok(None)
 }
 
 /// What the render did, on stderr: a summary line unless `--quiet`, and why it stopped
@@ -521,6 +622,9 @@ fn report(args: &RenderArgs, output: &Path, stats: &RenderStats) {
             stats.samples as f64 / secs / 1e6,
             stats.rays as f64 / secs / 1e6
         );
+        if let (Some(s), Some(d)) = (stats.denoise_seconds, &stats.denoiser) {
+            eprintln!("{}", denoised_note(output, s, d));
+        }
         if stats.stop == StopReason::TimeLimit {
             eprintln!(
                 "stopped by the time limit after {} of {} passes{ck_note}",
@@ -587,14 +691,28 @@ fn report_target(stats: &RenderStats, quiet: bool) {
 
 fn merge(args: MergeArgs) -> Result<(), CliError> {
     Format::from_path(&args.output)?;
+    let denoiser = if args.denoise { Some(Denoiser::find()?) } else { None };
     let m = rayfile::merge::merge_parts(&args.parts)?;
     if args.require_all && !m.warnings.is_empty() {
         return Err(CliError::Refused(format!("not merged (--require-all): {}", m.warnings.join("; "))));
     }
+    let set = m.acc.aovs.set;
+    if denoiser.is_some() && !(set.contains(Aov::Albedo) && set.contains(Aov::Normal)) {
+        return Err(CliError::Refused(format!(
+            "not merged: --denoise needs the albedo and normal AOVs, and the parts hold {set}; render them with --denoise (or --aov albedo,normal)"
+        )));
+    }
     for w in &m.warnings {
         eprintln!("warning: {w}");
     }
-    rayfile::output::write(&m.acc, &args.output)?;
+    let denoised = denoiser.map(|d| d.denoise_sums(&m.acc, args.threads));
+    let note = match &denoised {
+        Some(Ok(d)) => Some(denoised_note(&args.output, d.seconds, &d.denoiser)),
+        _ => None,
+    };
+    if let Some(failed) = write_output(&m.acc, denoised, &args.output)? {
+        return Err(failed);
+    }
     if !args.quiet {
         eprintln!(
             "{}: merged {} of {} parts: {} x {}, {} of {} spp, {}",
@@ -606,6 +724,36 @@ fn merge(args: MergeArgs) -> Result<(), CliError> {
             m.acc.samples,
             m.target_samples_per_pixel,
             m.fingerprint.integrator
+        );
+        if let Some(note) = note {
+            eprintln!("{note}");
+        }
+    }
+    Ok(())
+}
+
+fn denoise(args: DenoiseArgs) -> Result<(), CliError> {
+    Format::from_path(&args.output)?;
+    check_folder(&args.output)?;
+    if args.output == args.input {
+        return Err(CliError::Refused(format!(
+            "`{}` is the image to denoise: give -o another file, so that the noisy image stays",
+            args.output.display()
+        )));
+    }
+    let denoiser = Denoiser::find()?;
+    let guided = rayfile::output::read_guided(&args.input)?;
+    let inputs = Inputs { color: &guided.color, albedo: &guided.albedo, normal: &guided.normal };
+    let d = denoiser.denoise(&inputs, args.threads)?;
+    d.image.write(&args.output)?;
+    if !args.quiet {
+        eprintln!(
+            "{}: {} x {}, denoised in {:.2} s by {}",
+            args.output.display(),
+            d.image.width,
+            d.image.height,
+            d.seconds,
+            d.denoiser
         );
     }
     Ok(())

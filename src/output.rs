@@ -7,10 +7,16 @@
 //! `out.pfm` go `out.albedo.pfm` and `out.normal.pfm` (colour PFM, three channels, as
 //! Open Image Denoise's example tool reads them) and `out.depth.pfm` and `out.spp.pfm`
 //! (greyscale PFM). Every file is written atomically.
+//!
+//! A denoised render ([`write_denoised`]) writes the denoised image where the image goes
+//! and keeps the noisy one beside it: as the layer `noisy.R`, `noisy.G`, `noisy.B` of an
+//! EXR file, or as `out.noisy.png` or `out.noisy.pfm` beside the others. If denoising
+//! failed, [`write_noisy`] writes the noisy image alone under that name, so that it is
+//! not taken for a denoised one.
 
 use crate::aov::Aov;
 use crate::base::fs::write_atomically;
-use crate::film::{Format, Image, ImageError, encode_exr_channels, encode_pfm_grey};
+use crate::film::{Channel, Format, Image, ImageError, encode_exr_channels, encode_pfm_grey};
 use crate::render::Accumulator;
 use std::path::{Path, PathBuf};
 
@@ -30,6 +36,14 @@ pub fn files(path: &Path, aovs: crate::aov::AovSet) -> Result<Vec<PathBuf>, Imag
     Ok(out)
 }
 
+/// The file beside an image `path` that keeps the noisy image of a denoised render:
+/// `out.png` gives `out.noisy.png`.
+pub fn noisy_path(path: &Path) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    path.with_file_name(format!("{stem}.noisy{ext}"))
+}
+
 /// Writes the image of `acc` to `path` (its extension picks the format) with the AOVs it
 /// keeps, as layers of an EXR file or as PFM files beside any other image.
 pub fn write(acc: &Accumulator, path: &Path) -> Result<(), ImageError> {
@@ -43,19 +57,159 @@ pub fn write(acc: &Accumulator, path: &Path) -> Result<(), ImageError> {
         return Ok(write_atomically(path, &bytes)?);
     }
     image.write(path)?;
+    write_aov_files(acc, path)
+}
+
+/// Writes a denoised render: `denoised` to `path`, and the noisy image of `acc` beside
+/// it (an EXR file's `noisy` layer, or [`noisy_path`]), with the AOVs as [`write()`]
+/// writes them. The noisy files are written first.
+pub fn write_denoised(acc: &Accumulator, denoised: &Image, path: &Path) -> Result<(), ImageError> {
+    let noisy = acc.image();
+    if Format::from_path(path)? == Format::Exr {
+        let mut channels = denoised.planes(["R", "G", "B"]);
+        channels.extend(noisy.planes(["noisy.R", "noisy.G", "noisy.B"]));
+        channels.extend(acc.aov_channels().into_iter().flat_map(|(_, c)| c));
+        let bytes = encode_exr_channels(noisy.width, noisy.height, &channels)?;
+        return Ok(write_atomically(path, &bytes)?);
+    }
+    noisy.write(&noisy_path(path))?;
+    write_aov_files(acc, path)?;
+    denoised.write(path)
+}
+
+/// Writes the render of `acc`, whose denoising failed, without passing it off as
+/// denoised: the noisy image to [`noisy_path`] (with an EXR file's AOV layers), the AOVs'
+/// PFM files where [`write_denoised`] puts them. Returns the noisy image's file.
+pub fn write_noisy(acc: &Accumulator, path: &Path) -> Result<PathBuf, ImageError> {
+    let noisy = noisy_path(path);
+    if Format::from_path(path)? == Format::Exr {
+        write(acc, &noisy)?;
+    } else {
+        acc.image().write(&noisy)?;
+        write_aov_files(acc, path)?;
+    }
+    Ok(noisy)
+}
+
+/// An AOV of three channels (albedo, normal) as an image; None if `acc` does not keep it.
+pub fn aov_image(acc: &Accumulator, aov: Aov) -> Option<Image> {
+    let (_, channels) = acc.aov_channels().into_iter().find(|(a, _)| *a == aov)?;
+    Some(three_channels(acc.film.width, acc.film.height, &channels))
+}
+
+/// Up to three channels as the colour channels of an image (missing ones are zero).
+fn three_channels(width: u32, height: u32, channels: &[Channel]) -> Image {
+    let pixels = (0..width as usize * height as usize)
+        .map(|i| std::array::from_fn(|c| channels.get(c).map_or(0.0, |ch| ch.values[i])))
+        .collect();
+    Image { width, height, pixels }
+}
+
+/// Writes the AOVs of `acc` as PFM files beside the image `path`.
+fn write_aov_files(acc: &Accumulator, path: &Path) -> Result<(), ImageError> {
+    let (width, height) = (acc.film.width, acc.film.height);
     for (aov, channels) in acc.aov_channels() {
         let bytes = match channels.as_slice() {
-            [one] => encode_pfm_grey(image.width, image.height, &one.values),
-            three => {
-                let pixels = (0..image.pixels.len())
-                    .map(|i| std::array::from_fn(|c| three.get(c).map_or(0.0, |ch| ch.values[i])))
-                    .collect();
-                Image { width: image.width, height: image.height, pixels }.encode(Format::Pfm)?
-            }
+            [one] => encode_pfm_grey(width, height, &one.values),
+            three => three_channels(width, height, three).encode(Format::Pfm)?,
         };
         write_atomically(&aov_path(path, aov), &bytes)?;
     }
     Ok(())
+}
+
+/// A render's image with the albedo and normal that guide a denoiser, as read back.
+#[derive(Clone, Debug)]
+pub struct GuidedImage {
+    /// The (noisy) image.
+    pub color: Image,
+    /// Its albedo.
+    pub albedo: Image,
+    /// Its normals.
+    pub normal: Image,
+}
+
+/// Why a render's files could not be read back for the denoiser.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// A file could not be read or decoded.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// A PNG file: 8-bit sRGB, not the linear image a denoiser needs.
+    #[error("`{}` is an 8-bit PNG image; the denoiser reads the linear EXR or PFM image of a render", .0.display())]
+    Png(PathBuf),
+    /// An EXR file without an AOV's channels.
+    #[error("`{}` has no {aov} channels ({channels}): render with --aov albedo,normal (or --denoise)", path.display())]
+    MissingChannels {
+        /// The file.
+        path: PathBuf,
+        /// The AOV.
+        aov: &'static str,
+        /// The channels looked for.
+        channels: String,
+    },
+    /// A PFM image without an AOV's file beside it.
+    #[error("`{}` has no {aov} beside it: `{}` does not exist; render with --aov albedo,normal (or --denoise)", image.display(), file.display())]
+    MissingFile {
+        /// The image.
+        image: PathBuf,
+        /// The AOV.
+        aov: &'static str,
+        /// The file looked for.
+        file: PathBuf,
+    },
+}
+
+/// Reads a render's image with its albedo and normal, as [`write()`] writes them: the
+/// channels `R`, `G`, `B` (or `noisy.R`, ... where a denoised render kept its noisy
+/// image), `albedo.*` and `normal.*` of an EXR file, or a PFM image and its
+/// `.albedo.pfm` and `.normal.pfm` files (for `out.noisy.pfm`, those of `out.pfm`).
+pub fn read_guided(path: &Path) -> Result<GuidedImage, ReadError> {
+    match Format::from_path(path)? {
+        Format::Png => Err(ReadError::Png(path.to_path_buf())),
+        Format::Exr => read_guided_exr(path),
+        Format::Pfm => {
+            let aux = |aov: Aov| {
+                let file = aov_path(path, aov);
+                let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let file = match stem.strip_suffix(".noisy") {
+                    Some(base) if !file.exists() => {
+                        aov_path(&path.with_file_name(format!("{base}.pfm")), aov)
+                    }
+                    _ => file,
+                };
+                if !file.exists() {
+                    return Err(ReadError::MissingFile { image: path.to_path_buf(), aov: aov.name(), file });
+                }
+                Ok(Image::read_pfm(&file)?)
+            };
+            Ok(GuidedImage {
+                color: Image::read_pfm(path)?,
+                albedo: aux(Aov::Albedo)?,
+                normal: aux(Aov::Normal)?,
+            })
+        }
+    }
+}
+
+fn read_guided_exr(path: &Path) -> Result<GuidedImage, ReadError> {
+    let (width, height, channels) = crate::film::read_exr_channels(path)?;
+    let find = |prefix: &str, aov: &'static str, names: [&str; 3]| {
+        let full: Vec<String> = names.iter().map(|n| format!("{prefix}{n}")).collect();
+        let found: Option<Vec<Channel>> =
+            full.iter().map(|n| channels.iter().find(|c| &c.name == n).cloned()).collect();
+        found.map(|f| three_channels(width, height, &f)).ok_or_else(|| ReadError::MissingChannels {
+            path: path.to_path_buf(),
+            aov,
+            channels: full.join(", "),
+        })
+    };
+    let color = find("noisy.", "noisy", ["R", "G", "B"]).or_else(|_| find("", "colour", ["R", "G", "B"]))?;
+    Ok(GuidedImage {
+        color,
+        albedo: find("albedo.", "albedo", ["R", "G", "B"])?,
+        normal: find("normal.", "normal", ["X", "Y", "Z"])?,
+    })
 }
 
 #[cfg(test)]
@@ -70,5 +224,7 @@ mod tests {
         let f = files(Path::new("a.png"), set).expect("a format");
         assert_eq!(f, vec![PathBuf::from("a.png"), "a.normal.pfm".into(), "a.depth.pfm".into()]);
         assert_eq!(files(Path::new("a.exr"), set).expect("a format"), vec![PathBuf::from("a.exr")]);
+        assert_eq!(noisy_path(Path::new("dir/out.png")), Path::new("dir/out.noisy.png"));
+        assert_eq!(noisy_path(Path::new("out.v2.exr")), Path::new("out.v2.noisy.exr"));
     }
 }

@@ -1,11 +1,12 @@
 //! One render from start to end: options, the integrator the scene chooses, passes,
 //! timing and statistics. The command line and the tests both go through here.
 
-use crate::aov::AovSet;
+use crate::aov::{Aov, AovSet};
 use crate::base::fs::FileError;
 use crate::base::memory::MemoryShortage;
 use crate::checkpoint::{Fingerprint, Kind, StateError, View};
 use crate::convergence::{ErrorEstimate, Sampling, active_pixels, estimate};
+use crate::denoise::{DenoiseError, Denoised, Denoiser};
 use crate::film::{Image, ImageError};
 use crate::integrator::Integrator;
 use crate::integrator::backward::{
@@ -67,6 +68,10 @@ pub struct RenderOptions {
     pub adaptive: bool,
     /// Told what the render holds after every completed pass (to show it as it goes).
     pub observer: Option<std::sync::Arc<dyn PassObserver>>,
+    /// Denoise the image at the end with Open Image Denoise ([`crate::denoise`]), keeping
+    /// the albedo and normal AOVs it needs; refused before any work if no library is
+    /// found. A part (`subset`) only keeps the AOVs: its merge denoises.
+    pub denoise: bool,
 }
 
 /// What a render holds after a completed pass, for a [`PassObserver`].
@@ -88,6 +93,10 @@ pub struct PassReport<'a> {
 pub trait PassObserver: Send + Sync + std::fmt::Debug {
     /// A pass was completed.
     fn pass_done(&self, report: &PassReport);
+
+    /// The render's image was denoised (after its last pass): `acc` holds the noisy
+    /// image's sums, `denoised` is the result.
+    fn denoised(&self, _acc: &Accumulator, _denoised: &Image) {}
 }
 
 /// Where a render reports its progress: a progress bar, a log. It is told how many
@@ -231,6 +240,12 @@ pub struct RenderStats {
     pub mean_samples_per_pixel: f64,
     /// How samples were spent ("uniform", ...).
     pub sampling: String,
+    /// Seconds the denoiser took, if the image was denoised.
+    pub denoise_seconds: Option<f64>,
+    /// The denoiser's version and device, if the image was denoised.
+    pub denoiser: Option<String>,
+    /// Where the denoiser's library was found, if the image was denoised.
+    pub denoiser_library: Option<String>,
 }
 
 impl RenderStats {
@@ -262,6 +277,7 @@ impl RenderStats {
             ("target_error", number(self.target_error)),
             ("error_estimate", number(self.error_estimate)),
             ("mean_samples_per_pixel", format!("{:.3}", self.mean_samples_per_pixel)),
+            ("denoise_seconds", self.denoise_seconds.map_or("null".to_string(), |s| format!("{s:.6}"))),
         ];
         let settings = [
             ("width", self.width.to_string()),
@@ -273,12 +289,30 @@ impl RenderStats {
             ("threads", self.threads.to_string()),
             ("isa", format!("\"{}\"", self.isa)),
             ("sampling", format!("\"{}\"", self.sampling)),
+            // Words and digits of the library's version: nothing to escape.
+            ("denoiser", self.denoiser.as_ref().map_or("null".to_string(), |d| format!("\"{d}\""))),
+            ("denoiser_library", self.denoiser_library.as_deref().map_or("null".to_string(), json_string)),
         ];
         let join = |f: &[(&str, String)], indent: &str| {
             f.iter().map(|(k, v)| format!("{indent}\"{k}\": {v}")).collect::<Vec<_>>().join(",\n")
         };
         format!("{{\n{},\n  \"settings\": {{\n{}\n  }}\n}}\n", join(&fields, "  "), join(&settings, "    "))
     }
+}
+
+/// `s` as a JSON string, quoted and escaped.
+fn json_string(s: &str) -> String {
+    let mut out = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 => out.push_str(&format!("\\u{:04x}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
 }
 
 /// Why a render could not be done.
@@ -305,6 +339,9 @@ pub enum RenderError {
     /// The integrator was asked for a pass its state does not allow (a bug).
     #[error("the {0} integrator has no depositories to render from")]
     NoDepositories(&'static str),
+    /// The denoiser could not be loaded, or failed.
+    #[error(transparent)]
+    Denoise(#[from] DenoiseError),
 }
 
 /// The effective settings and integrator of a render, checked before any work.
@@ -360,7 +397,7 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
             "--strategy-images cannot be combined with --adaptive: strategy images are normalised by one sample count for every pixel".into(),
         ));
     }
-    check_output_memory(width, height, opts.aovs, sampling)?;
+    check_output_memory(width, height, kept_aovs(opts), sampling)?;
     Ok(Plan { width, height, path, integrator, depositories, spp, sampling })
 }
 
@@ -388,6 +425,11 @@ fn check_output_memory(
     MemoryShortage::exact(" to render", "").check(what, need)
 }
 
+/// The AOVs a render keeps: those asked for, and the denoiser's guides.
+fn kept_aovs(opts: &RenderOptions) -> AovSet {
+    if opts.denoise { opts.aovs.with(Aov::Albedo).with(Aov::Normal) } else { opts.aovs }
+}
+
 /// How the options spend samples; refuses targets that are no number above 0, adaptive
 /// sampling without a target, and targets for a part of the samples.
 fn sampling_of(opts: &RenderOptions) -> Result<Sampling, RenderError> {
@@ -406,10 +448,14 @@ fn sampling_of(opts: &RenderOptions) -> Result<Sampling, RenderError> {
     }
 }
 
-/// Renders a loaded scene; returns the image and statistics.
+/// Renders a loaded scene; returns the image (denoised if the options ask) and
+/// statistics.
 pub fn render(loaded: &LoadedScene, opts: &RenderOptions) -> Result<(Image, RenderStats), RenderError> {
     let r = render_sums(loaded, opts)?;
-    Ok((r.acc.image(), r.stats))
+    match r.denoised {
+        Some(d) => Ok((d?.image, r.stats)),
+        None => Ok((r.acc.image(), r.stats)),
+    }
 }
 
 /// A render's result as sums: what images, part files and merges are made from.
@@ -426,6 +472,9 @@ pub struct Rendered {
     pub seconds: f64,
     /// Light pass counts of all runs.
     pub light: LightPassStats,
+    /// The denoised image, when the options asked for one and a pass was completed; an
+    /// error if denoising failed (the sums above still hold the noisy image).
+    pub denoised: Option<Result<Denoised, DenoiseError>>,
 }
 
 impl Rendered {
@@ -449,6 +498,8 @@ impl Rendered {
 /// until every pass is done, the time limit leaves no room, or a stop is requested.
 pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendered, RenderError> {
     let plan = plan(loaded, opts)?;
+    // Loaded before any work, so that a render that cannot be denoised is not made.
+    let denoiser = if opts.denoise && opts.subset == Subset::ALL { Some(Denoiser::find()?) } else { None };
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(t) = opts.threads {
@@ -456,7 +507,30 @@ pub fn render_sums(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Rendere
         }
         b.build()?
     };
-    pool.install(|| render_planned(loaded, opts, &plan, pool.current_num_threads()))
+    let mut rendered = pool.install(|| render_planned(loaded, opts, &plan, pool.current_num_threads()))?;
+    if let Some(denoiser) = denoiser
+        && rendered.stats.passes_done > 0
+    {
+        rendered.denoise(&denoiser, opts);
+    }
+    Ok(rendered)
+}
+
+impl Rendered {
+    /// Denoises the image of the sums into [`Rendered::denoised`], and tells the
+    /// observer.
+    fn denoise(&mut self, denoiser: &Denoiser, opts: &RenderOptions) {
+        let result = denoiser.denoise_sums(&self.acc, opts.threads);
+        if let Ok(d) = &result {
+            self.stats.denoise_seconds = Some(d.seconds);
+            self.stats.denoiser = Some(d.denoiser.clone());
+            self.stats.denoiser_library = Some(d.library.to_string());
+            if let Some(observer) = &opts.observer {
+                observer.denoised(&self.acc, &d.image);
+            }
+        }
+        self.denoised = Some(result);
+    }
 }
 
 /// The light pass a depository integrator needs: its settings and what it deposits.
@@ -620,7 +694,7 @@ fn render_planned(
         opts.seed,
         schedule.len() as u32,
     )
-    .with_outputs(opts.aovs, plan.sampling);
+    .with_outputs(kept_aovs(opts), plan.sampling);
     let mut progress = Progress::new(&world, plan, crate::checkpoint::keep_of(&fingerprint), light);
     if let Some(ck) = &opts.checkpoint {
         progress.resume(ck, &fingerprint, opts.subset, &schedule)?;
@@ -679,15 +753,11 @@ fn render_planned(
         error_estimate: estimate(&acc).map(|e| e.image),
         mean_samples_per_pixel: acc.total_samples() as f64 / pixels.max(1) as f64,
         sampling: plan.sampling.describe(),
+        // The denoiser's, filled in after the render.
+        ..Default::default()
     };
-    Ok(Rendered {
-        acc,
-        stats,
-        fingerprint,
-        subset: opts.subset,
-        seconds: progress.earlier_seconds + render_seconds,
-        light: light_stats,
-    })
+    let seconds = progress.earlier_seconds + render_seconds;
+    Ok(Rendered { acc, stats, fingerprint, subset: opts.subset, seconds, light: light_stats, denoised: None })
 }
 
 /// The pass loop of one render.

@@ -4,6 +4,8 @@
 //!
 //! The decoder here is written from the protocol, apart from the encoder it checks.
 
+mod common;
+
 use rayfile::display::{Display, DisplayError, DisplaySink, MAX_FLOATS_PER_PACKET};
 use std::io::{ErrorKind, Read};
 use std::net::{TcpListener, TcpStream};
@@ -468,4 +470,45 @@ fn a_render_without_its_viewer_warns_once_and_goes_on() {
     assert_eq!(err, expected);
     let img = rayfile::film::Image::read_pfm(&dir.join("out.pfm")).expect("the image");
     assert!(img.mean() > 0.0);
+}
+
+/// A denoised render shows its passes, then the denoised image last: created again with
+/// the noisy image as a layer, as the EXR file holds them, and equal to the files written.
+#[test]
+fn a_denoised_render_shows_the_denoised_image_last() {
+    if !common::has_denoiser("a_denoised_render_shows_the_denoised_image_last") {
+        return;
+    }
+    let (addr, viewer) = viewer(1);
+    let dir = common::temp_dir("display-denoised");
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cornell.ray");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rayfile"))
+        .arg("render")
+        .arg(&scene)
+        .args(["--resolution", "32x24", "--samples", "1", "-q", "-o", "out.pfm"])
+        .args(["--denoise", "--display-server", &addr])
+        .current_dir(&dir)
+        .output()
+        .expect("run rayfile");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && err.is_empty(), "{err}");
+    let received = viewer.join().expect("viewer thread");
+    let packets = &received[0];
+    let last = packets.iter().rposition(|p| matches!(p, Packet::Create(_))).expect("a CreateImage");
+    assert!(last > 0, "the passes were not shown before the denoised image");
+    let channels = names(&[
+        "R", "G", "B", "noisy.R", "noisy.G", "noisy.B", "albedo.R", "albedo.G", "albedo.B", "normal.X",
+        "normal.Y", "normal.Z",
+    ]);
+    let (image, hits) = reassemble(&packets[last..], "out.pfm", 32, 24, &channels);
+    assert!(hits.iter().all(|&n| n == 1), "{hits:?}");
+    let file = |name: &str| rayfile::film::Image::read_pfm(&dir.join(name)).expect("a written file");
+    for (offset, name) in [(0, "out.pfm"), (3, "out.noisy.pfm"), (6, "out.albedo.pfm"), (9, "out.normal.pfm")]
+    {
+        let written = file(name);
+        for c in 0..3 {
+            let plane: Vec<f32> = written.pixels.iter().map(|p| p[c]).collect();
+            assert!(image[offset + c] == plane, "{} shown is not {name}", channels[offset + c]);
+        }
+    }
 }

@@ -22,6 +22,7 @@ const HIGHER: &[&str] = &[
     "world",
     "interrupt",
     "display",
+    "denoise",
     "aov",
     "convergence",
     "output",

@@ -102,3 +102,20 @@ pub fn inward_cube(h: f32, m: u32, first_vertex: u32) -> String {
     }
     s
 }
+
+/// Whether a test that needs Open Image Denoise can run: the library is looked for as a
+/// user's render looks for it (`RAYFILE_OIDN`, the system's search path, python3's
+/// `pyoidn`). Without one, a run that requires it (`RAYFILE_TEST_OIDN=require`, as
+/// `.ci/run` sets) fails the test; a plain `cargo test` skips it and says so on stderr.
+pub fn has_denoiser(test: &str) -> bool {
+    match rayfile::denoise::Denoiser::find() {
+        Ok(_) => true,
+        Err(e) if std::env::var("RAYFILE_TEST_OIDN").as_deref() == Ok("require") => {
+            panic!("{test} needs Open Image Denoise, and RAYFILE_TEST_OIDN=require: {e}")
+        }
+        Err(e) => {
+            eprintln!("skipped {test}: {e}");
+            false
+        }
+    }
+}
