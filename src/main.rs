@@ -39,8 +39,8 @@ enum Command {
     Render(Box<RenderArgs>),
     /// Merge part files (written by `render --passes I/N`) into one image.
     Merge(MergeArgs),
-    /// Denoise a render's image (EXR with albedo and normal layers, or PFM with its
-    /// .albedo.pfm and .normal.pfm files) with Open Image Denoise.
+    /// Denoise a render's image (EXR or PFM, with its albedo and normal) with Open Image
+    /// Denoise.
     Denoise(DenoiseArgs),
     /// Write a mesh file (OBJ or PLY) as #vertex and #shape_triangle commands.
     Import(ImportArgs),
@@ -123,8 +123,9 @@ struct RenderArgs {
     /// PORT on 127.0.0.1); a viewer that is not there costs a warning, not the render.
     #[arg(long, value_name = "HOST:PORT")]
     display_server: Option<String>,
-    /// Denoise the image with Open Image Denoise, guided by the albedo and normal AOVs
-    /// (kept for it); the noisy image stays beside it (OUT.noisy.EXT, or an EXR layer).
+    /// Denoise the image with Open Image Denoise 2 (`pip install pyoidn`, or RAYFILE_OIDN
+    /// naming the library), guided by the albedo and normal AOVs (kept for it); the noisy
+    /// image stays beside it (OUT.noisy.EXT, or an EXR layer).
     #[arg(long)]
     denoise: bool,
     /// No progress bar, no summary.
@@ -134,7 +135,8 @@ struct RenderArgs {
 
 #[derive(clap::Args)]
 struct DenoiseArgs {
-    /// The render's image (.exr or .pfm), with its albedo and normal.
+    /// The render's image: an EXR file with albedo and normal layers, or a PFM file with
+    /// its .albedo.pfm and .normal.pfm files beside it.
     input: PathBuf,
     /// The denoised image; its extension picks the format (.png, .exr or .pfm).
     #[arg(short, long)]

@@ -328,6 +328,41 @@ fn inputs_that_are_not_finite_are_refused() {
     assert!(!dir.join("out.pfm").exists());
 }
 
+/// The library running out of memory (here, of address space: at most 320 MB, where a
+/// 1280 x 960 image needs more and rayfile's own part of the work less) is an error
+/// that says so, and nothing is written.
+#[test]
+fn running_out_of_memory_is_an_error_that_says_so() {
+    if !has_denoiser("running_out_of_memory_is_an_error_that_says_so") {
+        return;
+    }
+    let dir = temp_dir("denoise-memory");
+    let (w, h) = (1280, 960);
+    for (name, value) in
+        [("in.pfm", [0.3, 0.2, 0.1]), ("in.albedo.pfm", [0.5; 3]), ("in.normal.pfm", [0.0, 0.0, 1.0])]
+    {
+        Image { width: w, height: h, pixels: vec![value; (w * h) as usize] }
+            .write(&dir.join(name))
+            .expect("write");
+    }
+    let mut cmd = rayfile(&dir, &["denoise", "in.pfm", "-o", "out.pfm", "--threads", "1"]);
+    use std::os::unix::process::CommandExt;
+    // SAFETY: between fork and exec the child only calls setrlimit, which is
+    // async-signal-safe, on a value of its own stack.
+    unsafe {
+        cmd.pre_exec(|| {
+            let limit = libc::rlimit { rlim_cur: 320 << 20, rlim_max: 320 << 20 };
+            match libc::setrlimit(libc::RLIMIT_AS, &limit) {
+                0 => Ok(()),
+                _ => Err(std::io::Error::last_os_error()),
+            }
+        });
+    }
+    let err = fails(cmd);
+    assert!(err.starts_with("Open Image Denoise: ") && err.contains("failed: out of memory"), "{err}");
+    assert!(!dir.join("out.pfm").exists());
+}
+
 /// The library folder the tests found, for the lookups below.
 fn library_folder() -> Option<PathBuf> {
     match rayfile::denoise::Denoiser::find().ok()?.source() {
@@ -364,7 +399,8 @@ fn the_library_is_found_on_the_search_path_and_in_pyoidn() {
         });
         assert!(line.contains("(from the system's library search path)"), "{line}");
     }
-    let python = std::env::var_os("RAYFILE_TEST_PYTHON").map(PathBuf::from);
+    // Made absolute: the renders run in another folder.
+    let python = std::env::var_os("RAYFILE_TEST_PYTHON").map(|p| std::path::absolute(p).expect("a path"));
     let Some(bin) = python.as_deref().and_then(Path::parent) else {
         eprintln!("the pyoidn lookup is not tested: RAYFILE_TEST_PYTHON names no python3");
         return;

@@ -97,7 +97,7 @@ impl Api {
 
 /// An error the library reported: its code and message, and what was being done.
 #[derive(Debug, thiserror::Error)]
-#[error("{step} failed: {} ({message})", code_name(*.code))]
+#[error("{step} failed: {}", self.reason())]
 pub struct LibraryError {
     /// What rayfile asked of the library, e.g. "creating the device".
     pub step: &'static str,
@@ -111,6 +111,15 @@ impl LibraryError {
     /// Whether the library ran out of memory.
     pub fn out_of_memory(&self) -> bool {
         self.code == 4
+    }
+
+    /// The code's meaning, with the library's message where it says more.
+    fn reason(&self) -> String {
+        let name = code_name(self.code);
+        match self.message.trim() {
+            m if m.is_empty() || m.eq_ignore_ascii_case(name) => name.to_string(),
+            m => format!("{name} ({m})"),
+        }
     }
 }
 

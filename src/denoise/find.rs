@@ -1,7 +1,8 @@
 //! Where the Open Image Denoise library comes from, in this order:
 //!
-//! 1. `RAYFILE_OIDN`, if set: the library file, or the folder that holds it. It must
-//!    load; nothing else is tried, so that a user who names a library gets that one.
+//! 1. `RAYFILE_OIDN`, if set (and not empty): the library file, or the folder that holds
+//!    it. It must load; nothing else is tried, so that a user who names a library gets
+//!    that one.
 //! 2. The system's library search path (`LD_LIBRARY_PATH`, the loader's cache, `/usr/lib`):
 //!    distributions and applications that ship OIDN put it there.
 //! 3. The `pyoidn` package of the `python3` on the `PATH`, if one is installed
@@ -78,7 +79,9 @@ pub enum FindError {
 
 /// A library loaded from one of the places, and where.
 pub fn find() -> Result<(libloading::Library, Source), FindError> {
-    find_with(std::env::var_os(ENV).map(PathBuf::from), "python3")
+    // Set to nothing is not set, as with most such variables.
+    let env = std::env::var_os(ENV).filter(|v| !v.is_empty()).map(PathBuf::from);
+    find_with(env, "python3")
 }
 
 /// [`find`] with the variable's value and the Python program given.
