@@ -496,9 +496,7 @@ impl PassObserver for DisplayObserver {
     /// The denoised image replaces the one shown, with the noisy one as a layer, as
     /// the EXR file holds them.
     fn denoised(&self, acc: &Accumulator, denoised: &Image) {
-        let mut channels = denoised.planes(["R", "G", "B"]);
-        channels.extend(acc.image().planes(["noisy.R", "noisy.G", "noisy.B"]));
-        channels.extend(acc.aov_channels().into_iter().flat_map(|(_, c)| c));
+        let channels = rayfile::output::denoised_channels(acc, denoised);
         let mut sink = self.sink.lock().unwrap_or_else(|e| e.into_inner());
         let Some(sink) = sink.as_mut() else { return };
         let names: Vec<String> = channels.iter().map(|c| c.name.clone()).collect();

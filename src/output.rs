@@ -64,17 +64,22 @@ pub fn write(acc: &Accumulator, path: &Path) -> Result<(), ImageError> {
 /// it (an EXR file's `noisy` layer, or [`noisy_path`]), with the AOVs as [`write()`]
 /// writes them. The noisy files are written first.
 pub fn write_denoised(acc: &Accumulator, denoised: &Image, path: &Path) -> Result<(), ImageError> {
-    let noisy = acc.image();
     if Format::from_path(path)? == Format::Exr {
-        let mut channels = denoised.planes(["R", "G", "B"]);
-        channels.extend(noisy.planes(["noisy.R", "noisy.G", "noisy.B"]));
-        channels.extend(acc.aov_channels().into_iter().flat_map(|(_, c)| c));
-        let bytes = encode_exr_channels(noisy.width, noisy.height, &channels)?;
+        let bytes = encode_exr_channels(denoised.width, denoised.height, &denoised_channels(acc, denoised))?;
         return Ok(write_atomically(path, &bytes)?);
     }
-    noisy.write(&noisy_path(path))?;
+    acc.image().write(&noisy_path(path))?;
     write_aov_files(acc, path)?;
     denoised.write(path)
+}
+
+/// The channels of a denoised render, as its EXR file holds them: the denoised `R`, `G`,
+/// `B`, the noisy `noisy.R`, `noisy.G`, `noisy.B`, then the AOVs'.
+pub fn denoised_channels(acc: &Accumulator, denoised: &Image) -> Vec<Channel> {
+    let mut channels = denoised.planes(["R", "G", "B"]);
+    channels.extend(acc.image().planes(["noisy.R", "noisy.G", "noisy.B"]));
+    channels.extend(acc.aov_channels().into_iter().flat_map(|(_, c)| c));
+    channels
 }
 
 /// Writes the render of `acc`, whose denoising failed, without passing it off as
