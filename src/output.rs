@@ -47,30 +47,41 @@ pub fn noisy_path(path: &Path) -> PathBuf {
 /// Writes the image of `acc` to `path` (its extension picks the format) with the AOVs it
 /// keeps, as layers of an EXR file or as PFM files beside any other image.
 pub fn write(acc: &Accumulator, path: &Path) -> Result<(), ImageError> {
+    write_image(&acc.image(), &acc.aov_channels(), path)
+}
+
+/// Writes `image` to `path` (its extension picks the format) with the AOVs' channels
+/// `aovs` (as [`Accumulator::aov_channels`] gives them), as [`write()`] does.
+pub fn write_image(image: &Image, aovs: &[(Aov, Vec<Channel>)], path: &Path) -> Result<(), ImageError> {
     let format = Format::from_path(path)?;
-    let image = acc.image();
-    if acc.aovs.set.is_empty() {
+    if aovs.is_empty() {
         return image.write(path);
     }
+    let pixels = image.pixels.len();
+    if let Some(c) = aovs.iter().flat_map(|(_, c)| c).find(|c| c.values.len() != pixels) {
+        let message = format!("channel {} holds {} values, not {pixels}", c.name, c.values.len());
+        return Err(ImageError::Encode { format: format.name(), message });
+    }
     if format == Format::Exr {
-        let bytes = encode_exr_channels(image.width, image.height, &acc.channels())?;
+        let mut channels = image.planes(["R", "G", "B"]);
+        channels.extend(aovs.iter().flat_map(|(_, c)| c.iter().cloned()));
+        let bytes = encode_exr_channels(image.width, image.height, &channels)?;
         return Ok(write_atomically(path, &bytes)?);
     }
     image.write(path)?;
-    write_aov_files(acc, path)
+    write_aov_files(image.width, image.height, aovs, path)
 }
 
 /// Writes a denoised render: `denoised` to `path`, and the noisy image of `acc` beside
 /// it (an EXR file's `noisy` layer, or [`noisy_path`]), with the AOVs as [`write()`]
-/// writes them. The noisy files are written first.
+/// writes them. The noisy image is written first.
 pub fn write_denoised(acc: &Accumulator, denoised: &Image, path: &Path) -> Result<(), ImageError> {
     if Format::from_path(path)? == Format::Exr {
         let bytes = encode_exr_channels(denoised.width, denoised.height, &denoised_channels(acc, denoised))?;
         return Ok(write_atomically(path, &bytes)?);
     }
     acc.image().write(&noisy_path(path))?;
-    write_aov_files(acc, path)?;
-    denoised.write(path)
+    write_image(denoised, &acc.aov_channels(), path)
 }
 
 /// The channels of a denoised render, as its EXR file holds them: the denoised `R`, `G`,
@@ -91,7 +102,7 @@ pub fn write_noisy(acc: &Accumulator, path: &Path) -> Result<PathBuf, ImageError
         write(acc, &noisy)?;
     } else {
         acc.image().write(&noisy)?;
-        write_aov_files(acc, path)?;
+        write_aov_files(acc.film.width, acc.film.height, &acc.aov_channels(), path)?;
     }
     Ok(noisy)
 }
@@ -110,15 +121,20 @@ fn three_channels(width: u32, height: u32, channels: &[Channel]) -> Image {
     Image { width, height, pixels }
 }
 
-/// Writes the AOVs of `acc` as PFM files beside the image `path`.
-fn write_aov_files(acc: &Accumulator, path: &Path) -> Result<(), ImageError> {
-    let (width, height) = (acc.film.width, acc.film.height);
-    for (aov, channels) in acc.aov_channels() {
+/// Writes the AOVs' channels `aovs` of a `width x height` image as PFM files beside the
+/// image `path`.
+fn write_aov_files(
+    width: u32,
+    height: u32,
+    aovs: &[(Aov, Vec<Channel>)],
+    path: &Path,
+) -> Result<(), ImageError> {
+    for (aov, channels) in aovs {
         let bytes = match channels.as_slice() {
             [one] => encode_pfm_grey(width, height, &one.values),
             three => three_channels(width, height, three).encode(Format::Pfm)?,
         };
-        write_atomically(&aov_path(path, aov), &bytes)?;
+        write_atomically(&aov_path(path, *aov), &bytes)?;
     }
     Ok(())
 }
@@ -231,5 +247,21 @@ mod tests {
         assert_eq!(files(Path::new("a.exr"), set).expect("a format"), vec![PathBuf::from("a.exr")]);
         assert_eq!(noisy_path(Path::new("dir/out.png")), Path::new("dir/out.noisy.png"));
         assert_eq!(noisy_path(Path::new("out.v2.exr")), Path::new("out.v2.noisy.exr"));
+    }
+
+    #[test]
+    fn channels_of_another_size_are_refused_before_any_file_is_written() {
+        let dir = std::env::temp_dir().join(format!("rayfile-output-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("a folder");
+        let image = Image { width: 2, height: 1, pixels: vec![[0.5; 3]; 2] };
+        let depth = vec![Channel { name: "depth.Z".into(), values: vec![1.0; 3] }];
+        for name in ["out.pfm", "out.exr"] {
+            let e =
+                write_image(&image, &[(Aov::Depth, depth.clone())], &dir.join(name)).expect_err("refused");
+            assert!(e.to_string().contains("channel depth.Z holds 3 values, not 2"), "{e}");
+        }
+        let left: Vec<_> = std::fs::read_dir(&dir).expect("a listing").collect();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(left.is_empty(), "{left:?}");
     }
 }
