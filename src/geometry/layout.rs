@@ -99,7 +99,7 @@ pub(super) struct Run {
 
 pub(super) const MESH: u32 = 1 << 31;
 
-/// The hierarchy over every shape of a [`Geometry`].
+/// The hierarchy over every shape of a [`Geometry`](super::Geometry).
 #[derive(Clone, Debug)]
 pub struct Bvh {
     /// The binary SAH tree collapsed to [`WIDTH`] children per node, which traversal
