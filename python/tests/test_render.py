@@ -1,6 +1,7 @@
 """Renders from Python are the command line's renders: the same bits, the same AOVs,
 whatever the thread count."""
 
+import os
 import time
 
 import numpy as np
@@ -130,6 +131,18 @@ def test_bad_settings_are_refused_by_name():
             scene.render(**{"progress": False, **settings})
 
 
-def test_denoise_is_refused_by_a_build_without_the_denoiser():
-    with pytest.raises(ValueError, match="denoise=True needs the denoiser"):
-        rayfile.load(DATA / "cornell.ray").render(**SMALL, denoise=True, progress=False)
+def test_denoise_gives_the_command_lines_denoised_image(cli, tmp_path):
+    # The real library, as the command line's tests take it: required where
+    # RAYFILE_TEST_OIDN=require (.ci/run sets it and RAYFILE_OIDN), else found or skipped.
+    if os.environ.get("RAYFILE_TEST_OIDN") != "require" and not os.environ.get("RAYFILE_OIDN"):
+        pytest.skip("no Open Image Denoise named by RAYFILE_OIDN")
+    cli("render", DATA / "cornell.ray", "-o", "out.pfm", "--samples", 1, "--resolution", "96x72",
+        "--denoise", "--quiet")
+    scene = rayfile.load(DATA / "cornell.ray")
+    image = scene.render(**SMALL, denoise=True, progress=False)
+    assert same_bits(image, read_pfm(tmp_path / "out.pfm"))
+    noisy = scene.render(**SMALL, progress=False)
+    assert not same_bits(image, noisy)
+    out = scene.render(**SMALL, denoise=True, aov="depth", progress=False)
+    assert list(out) == ["image", "noisy", "depth"]
+    assert same_bits(out["image"], image) and same_bits(out["noisy"], noisy)

@@ -2,7 +2,7 @@
 //! back to write (`rayfile.write`) or compare (`rayfile.compare`) them.
 
 use super::errors::{file_error, image_error};
-use crate::aov::Aov;
+use crate::aov::{Aov, AovSet};
 use crate::film::{Channel, Format, Image, encode_pfm_grey};
 use crate::render::Accumulator;
 use numpy::ndarray::{ArrayD, IxDyn};
@@ -42,19 +42,34 @@ fn channels_array<'py>(
     }
 }
 
-/// What `Scene.render` returns of a render's sums: the image's array alone, or with
-/// AOVs a dict of arrays keyed "image" and each AOV's name.
-pub fn outputs<'py>(py: Python<'py>, acc: &Accumulator) -> PyResult<Bound<'py, PyAny>> {
-    let image = acc.image();
-    let size = (image.width, image.height);
+/// What `Scene.render` returns of a render's sums: the image's array alone (the
+/// denoised one, when `denoised` holds it), or with the AOVs `asked` a dict of arrays
+/// keyed "image", "noisy" (when denoised) and each AOV's name.
+pub fn outputs<'py>(
+    py: Python<'py>,
+    acc: &Accumulator,
+    asked: AovSet,
+    denoised: Option<Image>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let noisy = acc.image();
+    let size = (noisy.width, noisy.height);
+    let (image, noisy) = match denoised {
+        Some(d) => (d, Some(noisy)),
+        None => (noisy, None),
+    };
     let image = image_array(py, image)?;
-    if acc.aovs.set.is_empty() {
+    if asked.is_empty() {
         return Ok(image);
     }
     let dict = PyDict::new(py);
     dict.set_item("image", image)?;
+    if let Some(n) = noisy {
+        dict.set_item("noisy", image_array(py, n)?)?;
+    }
     for (aov, channels) in acc.aov_channels() {
-        dict.set_item(aov.name(), channels_array(py, size, &channels)?)?;
+        if asked.contains(aov) {
+            dict.set_item(aov.name(), channels_array(py, size, &channels)?)?;
+        }
     }
     Ok(dict.into_any())
 }

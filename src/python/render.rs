@@ -178,13 +178,6 @@ fn options(
     events: Sender<Event>,
 ) -> PyResult<RenderOptions> {
     check(settings)?;
-    // The denoiser is not part of this build: refuse rather than hand back a noisy
-    // image as a denoised one.
-    if settings.denoise {
-        return Err(PyValueError::new_err(
-            "denoise=True needs the denoiser (Open Image Denoise), which this build of rayfile does not have",
-        ));
-    }
     Ok(RenderOptions {
         samples_per_cell: settings.samples,
         resolution: settings.resolution,
@@ -200,6 +193,7 @@ fn options(
         target_error: settings.target_error,
         adaptive: settings.adaptive,
         observer: Some(Arc::new(PassEvents(events))),
+        denoise: settings.denoise,
         ..RenderOptions::default()
     })
 }
@@ -240,7 +234,12 @@ pub fn render<'py>(
         return Err(PyKeyboardInterrupt::new_err("the render was interrupted"));
     }
     warn_of(py, &rendered.stats)?;
-    super::arrays::outputs(py, &rendered.acc)
+    let denoised = match rendered.denoised {
+        Some(Ok(d)) => Some(d.image),
+        Some(Err(e)) => return Err(PyRuntimeError::new_err(format!("the image could not be denoised: {e}"))),
+        None => None,
+    };
+    super::arrays::outputs(py, &rendered.acc, settings.aovs, denoised)
 }
 
 /// Waits for the render to finish, without the GIL but for the moments it runs

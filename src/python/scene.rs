@@ -165,8 +165,9 @@ impl Scene {
     ///     (`--target-error`); the samples per pixel stay the most it renders.
     /// adaptive: with target_error, give each pass's samples only to the pixels
     ///     whose error is above their share of the target (`--adaptive`).
-    /// denoise: denoise the image with Open Image Denoise (`--denoise`); refused
-    ///     with ValueError by a build without the denoiser.
+    /// denoise: denoise the image with Open Image Denoise (`--denoise`; the
+    ///     library as the command line finds it, e.g. `pip install pyoidn`); with
+    ///     aov, the dict holds the noisy image as "noisy" too.
     /// progress: True shows a progress bar on sys.stderr when it is a terminal or a
     ///     notebook's; False shows nothing; a callable is called as
     ///     progress(done, total) with the passes done and the passes in all after
