@@ -59,7 +59,7 @@ pub fn is_faster(world: &World, caustics: Option<&Depositories>) -> bool {
 
 /// Traces the camera samples `samples` with the regular tracer, [`LANES`] at a time;
 /// `out[k]` gets the radiance of `samples[k]`. With `caustics`, L S+ D paths come from
-/// those depositories instead (`#backandreg`), as [`CameraPath`] takes them.
+/// those depositories instead (`#backandreg`), as [`super::path::CameraPath`] takes them.
 pub fn trace_stream(
     world: &World,
     samples: &[CameraSample],
