@@ -131,6 +131,20 @@ pub enum ImageError {
         /// What is wrong with it.
         reason: &'static str,
     },
+    /// A file that is not an EXR image with R, G and B channels.
+    #[error("`{}` is not an EXR image with R, G and B channels: {reason}", path.display())]
+    NotExr {
+        /// The file.
+        path: PathBuf,
+        /// What the decoder said.
+        reason: String,
+    },
+    /// A file to be read as linear colour whose extension names no such format.
+    #[error("cannot read `{}` as a linear image: use a .exr or .pfm file", path.display())]
+    NotLinear {
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 /// Image file formats, chosen by extension.
@@ -247,6 +261,41 @@ impl Image {
         let data = crate::base::fs::read(path)?;
         parse_pfm(&data).map_err(|reason| ImageError::NotPfm { path: path.to_path_buf(), reason })
     }
+
+    /// Reads the R, G and B channels of an EXR file's first layer that has them (at
+    /// its largest resolution level).
+    pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+        use exr::prelude::*;
+        let data = crate::base::fs::read(path)?;
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .rgb_channels(
+                |size, _| crate::film::Image {
+                    width: size.width() as u32,
+                    height: size.height() as u32,
+                    pixels: vec![[0.0; 3]; size.area()],
+                },
+                |img: &mut crate::film::Image, p: Vec2<usize>, (r, g, b): (f32, f32, f32)| {
+                    let i = p.y() * img.width as usize + p.x();
+                    img.pixels[i] = [r, g, b];
+                },
+            )
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(std::io::Cursor::new(data))
+            .map_err(|e| ImageError::NotExr { path: path.to_path_buf(), reason: e.to_string() })?;
+        Ok(image.layer_data.channel_data.pixels)
+    }
+
+    /// Reads a linear image, EXR or PFM by the extension.
+    pub fn read_linear(path: &Path) -> Result<Image, ImageError> {
+        match Format::from_path(path) {
+            Ok(Format::Pfm) => Image::read_pfm(path),
+            Ok(Format::Exr) => Image::read_exr(path),
+            _ => Err(ImageError::NotLinear { path: path.to_path_buf() }),
+        }
+    }
 }
 
 /// One named channel of an image: `width * height` values, rows top to bottom.
@@ -358,6 +407,28 @@ mod tests {
             assert_eq!(to_fixed(Rgb::splat(c)), Some([exact; 3]), "{c}");
         }
         assert_eq!(to_fixed(Rgb::new(f32::NAN, 0.0, 0.0)), None);
+    }
+
+    #[test]
+    fn exr_round_trip_keeps_every_bit() {
+        let dir = std::env::temp_dir().join(format!("rayfile-film-exr-{}", std::process::id()));
+        crate::base::fs::create_dir_all(&dir).unwrap();
+        let img = Image {
+            width: 3,
+            height: 2,
+            pixels: (0..6).map(|i| [i as f32, 0.25, -1e-3 * i as f32]).collect(),
+        };
+        let path = dir.join("x.exr");
+        img.write(&path).unwrap();
+        assert_eq!(Image::read_linear(&path).unwrap(), img);
+        let pfm = dir.join("x.pfm");
+        img.write(&pfm).unwrap();
+        assert_eq!(Image::read_linear(&pfm).unwrap(), img);
+        assert!(matches!(Image::read_linear(&dir.join("x.png")), Err(ImageError::NotLinear { .. })));
+        std::fs::write(dir.join("bad.exr"), b"not an exr").unwrap();
+        let e = Image::read_linear(&dir.join("bad.exr")).unwrap_err().to_string();
+        assert!(e.contains("bad.exr") && e.contains("not an EXR"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

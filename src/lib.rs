@@ -25,6 +25,8 @@ pub mod mesh;
 pub mod metrics;
 pub mod output;
 pub mod passes;
+pub mod plot;
+pub mod race;
 pub mod render;
 pub mod sampler;
 pub mod sampling;

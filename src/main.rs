@@ -9,6 +9,7 @@ use rayfile::film::{Format, Image, ImageError};
 use rayfile::interrupt::{SignalError, StopFlag};
 use rayfile::merge::MergeError;
 use rayfile::passes::Subset;
+use rayfile::race::{GivenReference, Outputs, RaceError, RaceOptions};
 use rayfile::scene::{self, IntegratorKind, SceneError};
 use rayfile::session::{
     self, CheckpointOptions, PassObserver, PassReport, ProgressSink, RenderError, RenderOptions, RenderStats,
@@ -39,6 +40,9 @@ enum Command {
     Merge(MergeArgs),
     /// Write a mesh file (OBJ or PLY) as #vertex and #shape_triangle commands.
     Import(ImportArgs),
+    /// Race integrators on a scene: each renders for the same time, and the error of
+    /// each against a reference is plotted against time.
+    Race(Box<RaceArgs>),
     /// Compare two images (PFM): mean, relative MSE, block error.
     Compare {
         /// The image to judge (.pfm).
@@ -70,6 +74,10 @@ struct RenderArgs {
     /// Use this integrator instead of the scene's: regular, backward, backandreg, bidirectional.
     #[arg(long)]
     integrator: Option<IntegratorKind>,
+    /// Light paths per light of the backward integrators (replaces r of #backward and
+    /// #backandreg).
+    #[arg(long, value_name = "R")]
+    light_paths: Option<u64>,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -119,6 +127,40 @@ struct RenderArgs {
     #[arg(long, value_name = "HOST:PORT")]
     display_server: Option<String>,
     /// No progress bar, no summary.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct RaceArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// The integrators to race, comma separated (default: all four), in the order of
+    /// the table and the legend.
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    integrators: Option<Vec<IntegratorKind>>,
+    /// Seconds for each integrator's last render; its renders at fewer samples before
+    /// take about as long again.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0, value_parser = parse_seconds)]
+    time: f64,
+    /// The reference image (.exr or .pfm, linear); without one, a reference is rendered
+    /// first, for the time of all the raced integrators together.
+    #[arg(long = "ref", value_name = "REF")]
+    reference: Option<PathBuf>,
+    /// The plot (.svg or .png). The table NAME.csv, the images NAME-INTEGRATOR.png and a
+    /// rendered reference NAME-reference.pfm are written beside it.
+    #[arg(short, long, default_value = "race.svg")]
+    output: PathBuf,
+    /// Seed of the raced renders (the reference and its trial use the next three).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads of every render (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Image size WxH (replaces #resolution).
+    #[arg(long, value_parser = parse_resolution)]
+    resolution: Option<(u32, u32)>,
+    /// Only the verdict: no line for each render.
     #[arg(short, long)]
     quiet: bool,
 }
@@ -187,6 +229,9 @@ enum CliError {
     /// Ctrl-C could not be caught.
     #[error(transparent)]
     Signal(#[from] SignalError),
+    /// A race could not be run or written.
+    #[error(transparent)]
+    Race(#[from] RaceError),
     /// The arguments ask for what cannot be done; nothing was started.
     #[error("{0}")]
     Refused(String),
@@ -230,6 +275,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(*args),
         Command::Merge(args) => merge(args).map(|()| ExitCode::SUCCESS),
         Command::Import(args) => import(args).map(|()| ExitCode::SUCCESS),
+        Command::Race(args) => race(*args),
         Command::Compare { image, reference } => compare(&image, &reference).map(|()| ExitCode::SUCCESS),
     };
     match result {
@@ -379,6 +425,7 @@ fn render_options(args: &RenderArgs, started: Instant, stop: &StopFlag) -> Rende
         max_depth: args.max_depth,
         no_russian: args.no_russian,
         integrator: args.integrator,
+        light_paths: args.light_paths,
         seed: args.seed,
         threads: args.threads,
         progress: (!args.quiet).then(ProgressBar::on_stderr),
@@ -539,6 +586,68 @@ fn report(args: &RenderArgs, output: &Path, stats: &RenderStats) {
             stats.target_samples_per_pixel
         );
     }
+}
+
+fn race(args: RaceArgs) -> Result<ExitCode, CliError> {
+    let stop = StopFlag::new();
+    stop.install_signal_handlers()?;
+    let integrators = args.integrators.clone().unwrap_or_else(|| IntegratorKind::ALL.to_vec());
+    let outputs = Outputs::beside(&args.output, &integrators)?;
+    let reference = match &args.reference {
+        Some(path) => Some(GivenReference {
+            image: Image::read_linear(path)?,
+            name: path
+                .file_name()
+                .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        }),
+        None => None,
+    };
+    let (loaded, _) = load(&args.scene)?;
+    if !args.quiet {
+        for w in loaded.rendered_warnings() {
+            eprintln!("{w}");
+        }
+    }
+    let opts = RaceOptions {
+        integrators,
+        seconds: args.time,
+        reference,
+        seed: args.seed,
+        threads: args.threads,
+        resolution: args.resolution,
+        stop: stop.clone(),
+    };
+    let scene_error = |e: RaceError| match e {
+        RaceError::Render(source) => CliError::Render { scene: args.scene.clone(), source },
+        e => CliError::Race(e),
+    };
+    let quiet = args.quiet;
+    let result = rayfile::race::run(&loaded, &opts, &mut |line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    });
+    let race = match result {
+        Err(RaceError::Interrupted) => {
+            eprintln!("{}", RaceError::Interrupted);
+            return Ok(ExitCode::from(stop.exit_status()));
+        }
+        r => r.map_err(scene_error)?,
+    };
+    let name = args.scene.file_stem().map_or("scene".into(), |s| s.to_string_lossy().into_owned());
+    race.write(&name, &outputs)?;
+    for line in race.summary() {
+        println!("{line}");
+    }
+    if !args.quiet {
+        let mut files = vec![outputs.plot.display().to_string(), outputs.table.display().to_string()];
+        files.extend(outputs.images.iter().map(|p| p.display().to_string()));
+        if race.rendered_reference.is_some() {
+            files.push(outputs.reference.display().to_string());
+        }
+        eprintln!("wrote {}", files.join(", "));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn import(args: ImportArgs) -> Result<(), CliError> {

@@ -21,6 +21,23 @@ pub fn rel_mse(img: &Image, reference: &Image) -> f64 {
     sum / (3.0 * img.pixels.len().max(1) as f64)
 }
 
+/// The relative MSE of either of two independent renders of the same image, estimated
+/// from their difference alone (no reference): for unbiased renders with per-pixel
+/// variance s^2, E[(a - b)^2] = 2 s^2, and their mean m stands for the reference in the
+/// denominator, so this is the mean over pixels and channels of
+/// (a - b)^2 / 2 / (m^2 + 0.01). Noise that both share (a bias) is not in it.
+pub fn pair_rel_mse(a: &Image, b: &Image) -> f64 {
+    let mut sum = 0.0;
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        for c in 0..3 {
+            let (x, y) = (p[c] as f64, q[c] as f64);
+            let m = 0.5 * (x + y);
+            sum += 0.5 * (x - y) * (x - y) / (m * m + 0.01);
+        }
+    }
+    sum / (3.0 * a.pixels.len().max(1) as f64)
+}
+
 /// Mean relative error of `block x block` pixel block means (of the channel mean),
 /// over blocks whose reference mean is above `floor`.
 pub fn block_rel_error(img: &Image, reference: &Image, block: u32, floor: f64) -> f64 {
@@ -58,4 +75,37 @@ pub fn summary(img: &Image, reference: &Image) -> String {
         rel_mse(img, reference),
         block_rel_error(img, reference, 8, 1e-3) * 100.0
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two noisy copies of one image: the estimate from their difference matches the
+    /// error each has against the image itself.
+    #[test]
+    fn pair_error_matches_the_error_against_the_truth() {
+        let truth: Vec<[f32; 3]> = (0..4096).map(|i| [0.1 + (i % 7) as f32 * 0.2, 0.5, 2.0]).collect();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut noise = || {
+            // xorshift, uniform in [-0.5, 0.5)
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        let mut noisy = || Image {
+            width: 64,
+            height: 64,
+            pixels: truth.iter().map(|p| p.map(|c| c + 0.2 * c * noise())).collect(),
+        };
+        let (a, b) = (noisy(), noisy());
+        let r = Image { width: 64, height: 64, pixels: truth.clone() };
+        let truth_error = 0.5 * (rel_mse(&a, &r) + rel_mse(&b, &r));
+        let estimate = pair_rel_mse(&a, &b);
+        assert!((estimate / truth_error - 1.0).abs() < 0.1, "{estimate} vs {truth_error}");
+        let one = |v: f32| Image { width: 1, height: 1, pixels: vec![[v; 3]] };
+        assert!((pair_rel_mse(&one(1.0), &one(3.0)) - 2.0 / 4.01).abs() < 1e-12);
+        assert_eq!(pair_rel_mse(&a, &a), 0.0);
+    }
 }

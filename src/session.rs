@@ -37,6 +37,9 @@ pub struct RenderOptions {
     pub no_russian: bool,
     /// Replaces the integrator the scene chooses.
     pub integrator: Option<IntegratorKind>,
+    /// Replaces `r` of `#backward` and `#backandreg` (light paths per light); only for
+    /// those integrators.
+    pub light_paths: Option<u64>,
     /// Seed of every random stream.
     pub seed: u64,
     /// Worker threads (None: all cores).
@@ -344,8 +347,7 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
     }
     let spp = n as u64 * s.strata_x as u64 * s.strata_y as u64;
     let integrator = opts.integrator.unwrap_or(s.integrator);
-    let depositories =
-        integrator.uses_depositories().then(|| s.depositories.unwrap_or(DepositorySettings::DEFAULT));
+    let depositories = depositories_of(integrator, s.depositories, opts.light_paths)?;
     if opts.strategy_images.is_some() && integrator != IntegratorKind::Bidirectional {
         return Err(RenderError::Settings("--strategy-images needs the bidirectional integrator".into()));
     }
@@ -362,6 +364,37 @@ pub fn plan(loaded: &LoadedScene, opts: &RenderOptions) -> Result<Plan, RenderEr
     }
     check_output_memory(width, height, opts.aovs, sampling)?;
     Ok(Plan { width, height, path, integrator, depositories, spp, sampling })
+}
+
+/// The most light paths per light: what `#backward` and `#backandreg` accept.
+pub const MAX_LIGHT_PATHS: u64 = 1 << 48;
+
+/// The depositories an integrator fills (None for those that fill none): the scene's,
+/// or the defaults, with the light paths of `--light-paths` if given.
+fn depositories_of(
+    integrator: IntegratorKind,
+    scene: Option<DepositorySettings>,
+    light_paths: Option<u64>,
+) -> Result<Option<DepositorySettings>, RenderError> {
+    if !integrator.uses_depositories() {
+        return match light_paths {
+            Some(_) => Err(RenderError::Settings(format!(
+                "--light-paths needs a depository integrator (backward or backandreg), not {}",
+                integrator.name()
+            ))),
+            None => Ok(None),
+        };
+    }
+    let mut d = scene.unwrap_or(DepositorySettings::DEFAULT);
+    if let Some(r) = light_paths {
+        if !(1..=MAX_LIGHT_PATHS).contains(&r) {
+            return Err(RenderError::Settings(format!(
+                "--light-paths must be 1 to 2^48 ({MAX_LIGHT_PATHS}), not {r}"
+            )));
+        }
+        d.rays_per_light = r;
+    }
+    Ok(Some(d))
 }
 
 /// Refuses an image whose sums, with those its AOVs and error estimates add, would not

@@ -25,6 +25,8 @@ const HIGHER: &[&str] = &[
     "aov",
     "convergence",
     "output",
+    "plot",
+    "race",
 ];
 
 /// Every `.rs` file under `dir`.
