@@ -9,8 +9,15 @@
 //! (`nx ny nz`) and texture coordinates (`u v`, `s t`, `texture_u texture_v` or
 //! `texture_s texture_t`), each of any numeric type; the `face` element gives polygons
 //! as a list `vertex_indices` (or `vertex_index`) of integers, split into triangles as
-//! the [module documentation](crate::mesh) says. Every other property and element is
-//! skipped, whatever its type, with a note.
+//! the [module documentation](crate::mesh) says; the `tristrips` element (as scanners
+//! of the 1990s wrote, Stanford's and Cyberware's among them) gives triangle strips in
+//! the same list, strips separated by -1. Every other property and element is skipped,
+//! whatever its type, with a note.
+//!
+//! A strip `a b c d e ...` is the triangles `a b c`, `c b d`, `c d e`, ...: every
+//! second one turned back, so that all keep the first one's winding. A triangle with a
+//! repeated corner (how writers join strips without a -1) is skipped; it still counts
+//! in the alternation.
 //!
 //! Element numbers in messages count from 0, as face indices count vertices.
 //!
@@ -126,7 +133,7 @@ pub enum HeaderProblem {
         /// The count as written.
         found: String,
     },
-    /// A second `vertex` or `face` element.
+    /// A second `vertex`, `face` or `tristrips` element.
     #[error("a second `{element}` element: a mesh file has only one")]
     SecondElement {
         /// `vertex` or `face`.
@@ -144,14 +151,19 @@ pub enum HeaderProblem {
         /// The property's name.
         property: String,
     },
-    /// The face element has no index list.
-    #[error("the `face` element has no `vertex_indices` (or `vertex_index`) list")]
-    NoIndexList,
-    /// The face index property is not a list of integers.
+    /// The face or strip element has no index list.
+    #[error("the `{element}` element has no `vertex_indices` (or `vertex_index`) list")]
+    NoIndexList {
+        /// `face` or `tristrips`.
+        element: &'static str,
+    },
+    /// The face or strip index property is not a list of integers.
     #[error(
-        "the face property `{property}` must be a list of integers (for example `property list uchar int {property}`)"
+        "the {element} property `{property}` must be a list of integers (for example `property list uchar int {property}`)"
     )]
     BadIndexList {
+        /// `face` or `tristrips`.
+        element: &'static str,
         /// The property's name.
         property: String,
     },
@@ -200,7 +212,7 @@ pub enum PlyProblem {
         /// The length as read.
         length: i64,
     },
-    /// A negative vertex index.
+    /// A negative vertex index (other than a strip's -1).
     #[error("index {index} is negative: PLY indices count vertices from 0")]
     NegativeIndex {
         /// The index as read.
@@ -233,6 +245,8 @@ pub fn read_ply(bytes: &[u8]) -> Result<MeshData, PlyError> {
             reader.vertices(element)?;
         } else if Some(e) == header.face {
             reader.faces(element)?;
+        } else if Some(e) == header.strips {
+            reader.strips(element)?;
         } else {
             reader.skip(element)?;
         }
@@ -434,13 +448,15 @@ struct Header {
     data_start: usize,
     /// How many lines the header has.
     lines: usize,
-    /// Which element is `vertex`, and which `face`.
+    /// Which element is `vertex`, which `face`, and which `tristrips`.
     vertex: Option<usize>,
     face: Option<usize>,
+    strips: Option<usize>,
     /// For each property of the vertex element, what it is for.
     roles: Vec<Option<Role>>,
-    /// The index list among the face element's properties.
+    /// The index list among the face element's properties, and among the strips'.
     index_list: usize,
+    strip_list: usize,
     notes: Notes,
 }
 
@@ -560,8 +576,10 @@ impl Header {
             lines: number,
             vertex: None,
             face: None,
+            strips: None,
             roles: Vec::new(),
             index_list: 0,
+            strip_list: 0,
             notes: Notes::default(),
         };
         header.check()?;
@@ -575,6 +593,7 @@ impl Header {
             let slot = match element.name.as_str() {
                 "vertex" => &mut self.vertex,
                 "face" => &mut self.face,
+                "tristrips" => &mut self.strips,
                 _ => {
                     let (name, count, line) = (&element.name, element.count, element.line);
                     self.notes.once("element", name.as_bytes(), || {
@@ -584,7 +603,8 @@ impl Header {
                 }
             };
             if slot.is_some() {
-                let element = if element.name == "vertex" { "vertex" } else { "face" };
+                let element = ["vertex", "face", "tristrips"].into_iter().find(|n| *n == element.name);
+                let element = element.unwrap_or("face");
                 return Err(err(self.elements[e].line, HeaderProblem::SecondElement { element }));
             }
             *slot = Some(e);
@@ -596,35 +616,16 @@ impl Header {
             }
             self.roles = vertex_roles(element)?;
         }
-        match self.face {
-            Some(f) => {
-                let element = &self.elements[f];
-                let found = element.properties.iter().position(|p| p.name == "vertex_indices");
-                let found =
-                    found.or_else(|| element.properties.iter().position(|p| p.name == "vertex_index"));
-                let Some(index) = found else { return Err(err(element.line, HeaderProblem::NoIndexList)) };
-                let property = &element.properties[index];
-                if !matches!(property.kind, Kind::List { item, .. } if item.is_integer()) {
-                    let problem = HeaderProblem::BadIndexList { property: property.name.clone() };
-                    return Err(err(property.line, problem));
-                }
-                self.index_list = index;
-                let others: Vec<&str> = element
-                    .properties
-                    .iter()
-                    .filter(|p| p.name != property.name)
-                    .map(|p| p.name.as_str())
-                    .collect();
-                if !others.is_empty() {
-                    let line = element.line;
-                    self.notes.once("face-properties", b"", || {
-                        format!("Face properties {} are ignored (header line {line}).", quoted_list(&others))
-                    });
-                }
-            }
-            None => self.notes.once("no-faces", b"", || {
-                "The file has no `face` element, so the mesh has no triangles.".to_string()
-            }),
+        if let Some(f) = self.face {
+            self.index_list = self.index_list_of(f, "face")?;
+        }
+        if let Some(t) = self.strips {
+            self.strip_list = self.index_list_of(t, "tristrips")?;
+        }
+        if self.face.is_none() && self.strips.is_none() {
+            self.notes.once("no-faces", b"", || {
+                "The file has no `face` element (nor `tristrips`), so the mesh has no triangles.".to_string()
+            });
         }
         if let Some(v) = self.vertex {
             let element = &self.elements[v];
@@ -651,6 +652,35 @@ impl Header {
             }
         }
         Ok(())
+    }
+}
+
+impl Header {
+    /// The index list of element `e` (`face` or `tristrips`, its `kind`), with a note
+    /// on the element's other properties, which are skipped.
+    fn index_list_of(&mut self, e: usize, kind: &'static str) -> Result<usize, PlyError> {
+        let element = &self.elements[e];
+        let err = |line, problem| PlyError::Header { line, problem };
+        let found = element.properties.iter().position(|p| p.name == "vertex_indices");
+        let found = found.or_else(|| element.properties.iter().position(|p| p.name == "vertex_index"));
+        let Some(index) = found else {
+            return Err(err(element.line, HeaderProblem::NoIndexList { element: kind }));
+        };
+        let property = &element.properties[index];
+        if !matches!(property.kind, Kind::List { item, .. } if item.is_integer()) {
+            let problem = HeaderProblem::BadIndexList { element: kind, property: property.name.clone() };
+            return Err(err(property.line, problem));
+        }
+        let others: Vec<&str> =
+            element.properties.iter().filter(|p| p.name != property.name).map(|p| p.name.as_str()).collect();
+        if !others.is_empty() {
+            let line = element.line;
+            let whose = if kind == "face" { "Face" } else { "Strip" };
+            self.notes.once(kind, b"properties", || {
+                format!("{whose} properties {} are ignored (header line {line}).", quoted_list(&others))
+            });
+        }
+        Ok(index)
     }
 }
 
@@ -695,6 +725,30 @@ fn quoted_list(names: &[&str]) -> String {
     match quoted.split_last() {
         Some((last, rest)) if !rest.is_empty() => format!("{} and {last}", rest.join(", ")),
         _ => quoted.concat(),
+    }
+}
+
+/// A triangle strip being read: its last two corners, and whether its next triangle is
+/// one that is turned back.
+#[derive(Default)]
+struct Strip {
+    last: [Option<u32>; 2],
+    odd: bool,
+}
+
+impl Strip {
+    /// Adds a corner; returns the triangle it closes, unless it has a repeated corner.
+    fn push(&mut self, c: u32) -> Option<[u32; 3]> {
+        let closed = match self.last {
+            [Some(a), Some(b)] => {
+                let t = if self.odd { [b, a, c] } else { [a, b, c] };
+                self.odd = !self.odd;
+                (a != b && b != c && a != c).then_some(t)
+            }
+            _ => None,
+        };
+        self.last = [self.last[1], Some(c)];
+        closed
     }
 }
 
@@ -1073,6 +1127,41 @@ impl<'a> Reader<'a> {
             self.face(element, number)?;
         }
         self.src.pos = pos;
+        Ok(())
+    }
+
+    /// Reads the tristrips element: each of its lists is strips separated by -1.
+    fn strips(&mut self, element: &Element) -> Result<(), PlyError> {
+        let strip_list = self.header.strip_list;
+        for number in 0..element.count {
+            for (i, p) in element.properties.iter().enumerate() {
+                match p.kind {
+                    Kind::Scalar(ty) => {
+                        self.src.skip(ty, 1).map_err(|f| self.failed(element, number, p, f))?
+                    }
+                    Kind::List { count, item } => {
+                        let n = self.list_length(element, number, p, count)?;
+                        if i != strip_list {
+                            self.src.skip(item, n).map_err(|f| self.failed(element, number, p, f))?;
+                            continue;
+                        }
+                        let mut strip = Strip::default();
+                        for _ in 0..n {
+                            let v = self.src.value(item).map_err(|f| self.failed(element, number, p, f))?;
+                            // Integer types only (the header says so): exact in an f64.
+                            if v == -1.0 {
+                                strip = Strip::default();
+                                continue;
+                            }
+                            let index = self.index(element, number, v as i64)?;
+                            if let Some(t) = strip.push(index) {
+                                self.triangles.push(t);
+                            }
+                        }
+                    }
+                }
+            }
+        }
         Ok(())
     }
 

@@ -1068,3 +1068,86 @@ fn fuzz_seeds_are_valid_files() {
     }
     assert!(seen >= 8, "found {seen} seeds");
 }
+
+/// A 4 x 3 grid of vertices in the plane z = 0 (vertex y * 4 + x at (x, y)), and the
+/// tristrips element of the given lists.
+fn grid_with_strips(lists: &[Vec<f64>], count: &'static str, item: &'static str) -> (MeshData, Elem) {
+    let positions = (0..12).map(|i| Vec3::new((i % 4) as f32, (i / 4) as f32, 0.0)).collect();
+    let grid = MeshData { positions, ..Default::default() };
+    let strips = Elem {
+        name: "tristrips",
+        props: vec![Prop::List("vertex_indices", count, item)],
+        rows: lists.iter().map(|l| vec![Val::L(l.clone())]).collect(),
+    };
+    (grid, strips)
+}
+
+#[test]
+fn ply_tristrips_read_as_the_same_triangles_written_as_faces() {
+    // The two rows of quads as two strips, separated by -1; then the same strips joined
+    // by repeated corners (the degenerate triangles between them are skipped, and the
+    // second strip keeps its turn: two repeats keep the count even).
+    let rows = [[4.0, 0.0, 5.0, 1.0, 6.0, 2.0, 7.0, 3.0], [8.0, 4.0, 9.0, 5.0, 10.0, 6.0, 11.0, 7.0]];
+    let restarted: Vec<f64> = [&rows[0][..], &[-1.0], &rows[1][..]].concat();
+    let joined: Vec<f64> = [&rows[0][..], &[3.0, 8.0], &rows[1][..]].concat();
+    let mut faces: Vec<Vec<u32>> = Vec::new();
+    for row in rows {
+        let ix: Vec<u32> = row.iter().map(|&v| v as u32).collect();
+        for k in 0..ix.len() - 2 {
+            let (a, b, c) = (ix[k], ix[k + 1], ix[k + 2]);
+            faces.push(if k % 2 == 0 { vec![a, b, c] } else { vec![b, a, c] });
+        }
+    }
+    let twice: Vec<Vec<u32>> = faces.iter().chain(&faces).cloned().collect();
+    for enc in ENCODINGS {
+        for (count, item) in [("int", "int"), ("uchar", "int"), ("uint", "short")] {
+            let (grid, strips) = grid_with_strips(&[restarted.clone(), joined.clone()], count, item);
+            let m = ply(&ply_file(enc, &[vertex_element(&grid, ("u", "v")), strips.clone()]));
+            let as_faces = ply(&mesh_ply(enc, &grid, &twice));
+            assert_eq!(m.triangles, as_faces.triangles, "{enc:?} {count} {item}");
+            assert_eq!(m.triangles.len(), 24);
+            // Every triangle keeps the first one's winding: all face +z.
+            for t in &m.triangles {
+                let p = t.map(|i| m.positions[i as usize]);
+                assert!((p[1] - p[0]).cross(p[2] - p[0]).z > 0.0, "{t:?} is turned over ({enc:?})");
+            }
+            // Strips before the vertices read the same.
+            let swapped = ply(&ply_file(enc, &[strips, vertex_element(&grid, ("u", "v"))]));
+            assert_eq!(swapped.triangles, m.triangles);
+        }
+    }
+}
+
+#[test]
+fn ply_tristrips_errors_name_the_element() {
+    for enc in ENCODINGS {
+        let (grid, strips) = grid_with_strips(&[vec![0.0, 1.0, 4.0, -1.0, 5.0, 12.0, 6.0]], "int", "int");
+        let e = ply_err(&ply_file(enc, &[vertex_element(&grid, ("u", "v")), strips]));
+        assert_eq!(
+            data_error(&e),
+            ("tristrips", 0, &PlyProblem::IndexOutOfRange { index: 12, vertices: 12 }),
+            "{enc:?}"
+        );
+        let (grid, strips) = grid_with_strips(&[vec![0.0, 1.0, -2.0]], "int", "int");
+        let e = ply_err(&ply_file(enc, &[vertex_element(&grid, ("u", "v")), strips]));
+        assert_eq!(data_error(&e), ("tristrips", 0, &PlyProblem::NegativeIndex { index: -2 }), "{enc:?}");
+        // A strip cut short by the end of the file.
+        let (grid, strips) = grid_with_strips(&[vec![4.0, 0.0, 5.0, 1.0]], "int", "int");
+        let file = ply_file(enc, &[vertex_element(&grid, ("u", "v")), strips]);
+        let e = ply_err(&file[..file.len() - 3]);
+        assert!(matches!(data_error(&e), ("tristrips", 0, PlyProblem::Truncated { count: 1 })), "{e}");
+    }
+    let (grid, mut strips) = grid_with_strips(&[vec![4.0, 0.0, 5.0]], "int", "int");
+    strips.props = vec![Prop::List("corners", "int", "int")];
+    let e = ply_err(&ply_file(Enc::Ascii, &[vertex_element(&grid, ("u", "v")), strips.clone()]));
+    assert!(e.to_string().contains("the `tristrips` element has no `vertex_indices`"), "{e}");
+    strips.props = vec![Prop::List("vertex_indices", "int", "float")];
+    let e = ply_err(&ply_file(Enc::Ascii, &[vertex_element(&grid, ("u", "v")), strips.clone()]));
+    assert!(
+        e.to_string().contains("the tristrips property `vertex_indices` must be a list of integers"),
+        "{e}"
+    );
+    strips.props = vec![Prop::List("vertex_indices", "int", "int")];
+    let e = ply_err(&ply_file(Enc::Ascii, &[vertex_element(&grid, ("u", "v")), strips.clone(), strips]));
+    assert!(e.to_string().contains("a second `tristrips` element"), "{e}");
+}
