@@ -563,14 +563,16 @@ impl Race {
             v.best.seconds
         )];
         for l in &v.leads {
-            let when = if l.by_first_point {
-                format!(
-                    "by its first point, after {:.2} s: {:.1} times sooner or more",
-                    l.reached_after,
-                    l.times_sooner()
-                )
+            let r = l.times_sooner();
+            let ratio = if r >= 1.0 {
+                format!("{} times sooner", two_digits(r))
             } else {
-                format!("after {:.2} s: {:.1} times sooner", l.reached_after, l.times_sooner())
+                format!("later, in {} times its time", two_digits(1.0 / r))
+            };
+            let when = if l.by_first_point {
+                format!("by its first point, after {:.2} s: {ratio} or more", l.reached_after)
+            } else {
+                format!("after {:.2} s: {ratio}", l.reached_after)
             };
             lines.push(format!(
                 "  {} reached the final error of {} ({:.3e} after {:.2} s) {when}",
@@ -612,6 +614,14 @@ impl Race {
             series: &series,
         };
         Ok(crate::plot::write(&plot, &outputs.plot)?)
+    }
+}
+
+/// A ratio in two significant digits (1.04, 2.7, 14).
+fn two_digits(r: f64) -> String {
+    match r {
+        r if r < 10.0 => format!("{:.1$}", r, if r < 2.0 { 2 } else { 1 }),
+        r => format!("{r:.0}"),
     }
 }
 
@@ -670,6 +680,57 @@ mod tests {
         assert_eq!(next_samples(1, 3.0, 4.0), None);
         assert_eq!(next_samples(1, 1.5, 4.0), Some((2, true)));
         assert_eq!(next_samples(MAX_SAMPLES_PER_CELL, 1e-6, 4.0), None);
+    }
+
+    fn lane(integrator: IntegratorKind, points: &[(f64, f64)]) -> Lane {
+        let points = points
+            .iter()
+            .map(|&(t, e)| Point { spec: PointSpec { integrator, ..point(t, e).spec }, ..point(t, e) })
+            .collect();
+        Lane { integrator, points, image: Image { width: 1, height: 1, pixels: vec![[0.0; 3]] } }
+    }
+
+    #[test]
+    fn the_verdict_names_the_lowest_error_and_its_lead() {
+        let race = Race {
+            lanes: vec![
+                lane(IntegratorKind::Regular, &[(1.0, 4e-2), (3.0, 1e-2)]),
+                lane(IntegratorKind::Bidirectional, &[(0.5, 2e-2), (1.0, 1e-2), (2.0, 5e-3)]),
+                lane(IntegratorKind::Backward, &[(2.0, 3e-2)]),
+            ],
+            reference: Image { width: 1, height: 1, pixels: vec![[0.0; 3]] },
+            rendered_reference: None,
+            reference_name: Some("ref.exr".into()),
+            seed: 0,
+            threads: 2,
+            seconds: 2.0,
+        };
+        let v = race.verdict().unwrap();
+        assert_eq!(v.winner, IntegratorKind::Bidirectional);
+        assert_eq!(v.best.rel_mse, 5e-3);
+        let [regular, backward] = [&v.leads[0], &v.leads[1]];
+        // Regular's last error, 1e-2, is the winner's second point: 3 times sooner.
+        assert_eq!((regular.reached_after, regular.by_first_point), (1.0, false));
+        assert_eq!(regular.times_sooner(), 3.0);
+        // Backward's, 3e-2, was beaten by the first point already.
+        assert_eq!((backward.reached_after, backward.by_first_point), (0.5, true));
+        let lines = race.summary();
+        assert_eq!(lines[0], "lowest error: bidirectional, relMSE 5.000e-3 at 1 spp after 2.00 s");
+        assert!(lines[1].ends_with("(1.000e-2 after 3.00 s) after 1.00 s: 3.0 times sooner"), "{}", lines[1]);
+        assert!(
+            lines[2].ends_with("by its first point, after 0.50 s: 4.0 times sooner or more"),
+            "{}",
+            lines[2]
+        );
+        assert!(race.reference_note().starts_with("against ref.exr; 2 s each, 2 threads"));
+        assert!(race.csv().lines().nth(1).unwrap().starts_with("regular,1.000000,1,4.000000e-2,1,,0"));
+    }
+
+    #[test]
+    fn ratios_read_in_two_digits() {
+        assert_eq!(two_digits(1.04), "1.04");
+        assert_eq!(two_digits(2.74), "2.7");
+        assert_eq!(two_digits(13.9), "14");
     }
 
     #[test]
