@@ -248,3 +248,31 @@ fn light_paths_replace_the_scenes_and_only_for_depositories() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_stopped_race_writes_nothing() {
+    use std::process::Stdio;
+    let dir = common::temp_dir("race-stop");
+    let scene = small_scene(&dir);
+    let child = Command::new(env!("CARGO_BIN_EXE_rayfile"))
+        .args(["race", scene.to_str().unwrap(), "--time", "60", "-o", "race.svg"])
+        .current_dir(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start rayfile");
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let pid = i32::try_from(child.id()).expect("pid");
+    // SAFETY: kill() has no memory effects; the pid is our own live child.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    let o = child.wait_with_output().expect("wait for rayfile");
+    assert_eq!(o.status.code(), Some(128 + libc::SIGTERM), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("interrupted: the race was stopped"), "{}", text(&o.stderr));
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["small.ray"], "a stopped race left files");
+    let _ = std::fs::remove_dir_all(&dir);
+}
