@@ -276,3 +276,24 @@ fn a_stopped_race_writes_nothing() {
     assert_eq!(names, ["small.ray"], "a stopped race left files");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_example_scene_loads() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut scenes: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("examples/")
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ray"))
+        .collect();
+    scenes.sort();
+    assert!(scenes.len() >= 5, "{scenes:?}");
+    for scene in &scenes {
+        let loaded = rayfile::world::load(scene).unwrap_or_else(|e| panic!("{e}"));
+        assert!(loaded.rendered_warnings().is_empty(), "{}", scene.display());
+        for mesh in &loaded.assets.meshes {
+            // The knot's file is triangle strips: 160 bands of 24 triangles.
+            assert_eq!(mesh.triangles.len(), 3840, "{}", scene.display());
+        }
+    }
+}
