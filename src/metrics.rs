@@ -23,16 +23,18 @@ pub fn rel_mse(img: &Image, reference: &Image) -> f64 {
 
 /// The relative MSE of either of two independent renders of the same image, estimated
 /// from their difference alone (no reference): for unbiased renders with per-pixel
-/// variance s^2, E[(a - b)^2] = 2 s^2, and their mean m stands for the reference in the
-/// denominator, so this is the mean over pixels and channels of
-/// (a - b)^2 / 2 / (m^2 + 0.01). Noise that both share (a bias) is not in it.
+/// variance s^2, E[(a - b)^2] = 2 s^2, and their product stands for the reference's
+/// square (E[a b] = ref^2), so this is the mean over pixels and channels of
+/// (a - b)^2 / 2 / (max(a b, 0) + 0.01). The product, not the mean's square: where one
+/// render holds a rare bright sample, the mean's square grows with it and would hide
+/// most of the error it makes (as in [`crate::convergence`]). Noise that both share (a
+/// bias) is not in it.
 pub fn pair_rel_mse(a: &Image, b: &Image) -> f64 {
     let mut sum = 0.0;
     for (p, q) in a.pixels.iter().zip(&b.pixels) {
         for c in 0..3 {
             let (x, y) = (p[c] as f64, q[c] as f64);
-            let m = 0.5 * (x + y);
-            sum += 0.5 * (x - y) * (x - y) / (m * m + 0.01);
+            sum += 0.5 * (x - y) * (x - y) / ((x * y).max(0.0) + 0.01);
         }
     }
     sum / (3.0 * a.pixels.len().max(1) as f64)
@@ -105,7 +107,18 @@ mod tests {
         let estimate = pair_rel_mse(&a, &b);
         assert!((estimate / truth_error - 1.0).abs() < 0.1, "{estimate} vs {truth_error}");
         let one = |v: f32| Image { width: 1, height: 1, pixels: vec![[v; 3]] };
-        assert!((pair_rel_mse(&one(1.0), &one(3.0)) - 2.0 / 4.01).abs() < 1e-12);
+        assert!((pair_rel_mse(&one(1.0), &one(3.0)) - 2.0 / 3.01).abs() < 1e-12);
+        // Renders whose pixels are 0 but now and then 20 times their value (unbiased,
+        // with rare bright samples): their error is not hidden, as it would be with the
+        // mean's square for the reference's (which gives about 1% of the truth here).
+        let mut sparse = || Image {
+            width: 64,
+            height: 64,
+            pixels: truth.iter().map(|p| p.map(|c| if noise() < -0.45 { 20.0 * c } else { 0.0 })).collect(),
+        };
+        let (a, b) = (sparse(), sparse());
+        let truth_error = 0.5 * (rel_mse(&a, &r) + rel_mse(&b, &r));
+        assert!(pair_rel_mse(&a, &b) > truth_error, "{} vs {truth_error}", pair_rel_mse(&a, &b));
         assert_eq!(pair_rel_mse(&a, &a), 0.0);
     }
 }
