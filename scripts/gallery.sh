@@ -6,9 +6,9 @@
 #   scripts/gallery.sh                 # 3 s for each integrator's last render, 240x180
 #   GALLERY_TIME=10 GALLERY_RESOLUTION=320x240 scripts/gallery.sh
 #
-# Each scene takes about 9 times GALLERY_TIME: a reference for 4 times it, then each
-# integrator's renders (about twice it each, less for those whose first render is
-# already long).
+# Each scene takes about 13 times GALLERY_TIME: a short trial, a reference for 4 times
+# it, then each integrator's renders (about twice it each); five scenes at the defaults
+# take about 3.5 minutes on two cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

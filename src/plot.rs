@@ -29,8 +29,8 @@ pub struct Series {
 pub struct LogLogPlot<'a> {
     /// The title, above the plot.
     pub title: &'a str,
-    /// A line of smaller text under the title (what the values were measured against).
-    pub note: &'a str,
+    /// Lines of smaller text under the title (what the values were measured against).
+    pub notes: &'a [String],
     /// The x axis's label.
     pub x_label: &'a str,
     /// The y axis's label.
@@ -142,10 +142,12 @@ fn draw<DB: DrawingBackend>(plot: &LogLogPlot, area: DrawingArea<DB, Shift>) -> 
     let fail = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
     let ((x0, x1), (y0, y1)) = bounds(plot.series).ok_or(PlotError::Empty)?;
     area.fill(&WHITE).map_err(|e| fail(&e))?;
-    let (top, body) = area.split_vertically(64);
+    let (top, body) = area.split_vertically(44 + 20 * plot.notes.len() as u32);
     top.draw(&Text::new(plot.title, (20, 12), ("sans-serif", 22).into_font())).map_err(|e| fail(&e))?;
-    top.draw(&Text::new(plot.note, (20, 40), ("sans-serif", 14).into_font().color(&RGBColor(80, 80, 80))))
-        .map_err(|e| fail(&e))?;
+    let grey = ("sans-serif", 14).into_font().color(&RGBColor(80, 80, 80));
+    for (i, line) in plot.notes.iter().enumerate() {
+        top.draw(&Text::new(line.as_str(), (20, 40 + 20 * i as i32), grey.clone())).map_err(|e| fail(&e))?;
+    }
     let mut chart = ChartBuilder::on(&body)
         .margin(16)
         .x_label_area_size(44)
@@ -234,8 +236,9 @@ fn png_bytes(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, PlotError> {
 const PREFERRED: [&str; 6] =
     ["DejaVu Sans", "Liberation Sans", "Noto Sans", "Arial", "Helvetica", "FreeSans"];
 
-/// Registers a system font as plotters' "sans-serif", once per process.
-fn register_font() -> Result<(), PlotError> {
+/// Registers a system font as plotters' "sans-serif", once per process: a plot can be
+/// drawn after this succeeds (callers check it before the work whose result they plot).
+pub fn register_font() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         system_font().is_some_and(|bytes| {
@@ -320,13 +323,13 @@ mod tests {
         let series = example();
         let plot = LogLogPlot {
             title: "t1tle",
-            note: "n0te",
+            notes: &["n0te".to_string(), "sec0nd".to_string()],
             x_label: "seconds",
             y_label: "relMSE",
             series: &series,
         };
         let svg = String::from_utf8(encode(&plot, PlotFormat::Svg).unwrap()).unwrap();
-        for text in ["<svg", "t1tle", "n0te", "seconds", "relMSE", "<polyline"] {
+        for text in ["<svg", "t1tle", "n0te", "sec0nd", "seconds", "relMSE", "<polyline"] {
             assert!(svg.contains(text), "{text} missing");
         }
         let texts: Vec<&str> =
@@ -337,6 +340,12 @@ mod tests {
         let decoder = png::Decoder::new(std::io::Cursor::new(png));
         let reader = decoder.read_info().unwrap();
         assert_eq!((reader.info().width, reader.info().height), SIZE);
+        let dir = std::env::temp_dir().join(format!("rayfile-plot-{}", std::process::id()));
+        crate::base::fs::create_dir_all(&dir).unwrap();
+        write(&plot, &dir.join("p.svg")).unwrap();
+        assert_eq!(std::fs::read(dir.join("p.svg")).unwrap(), svg.as_bytes());
+        assert!(matches!(write(&plot, &dir.join("p.gif")), Err(PlotError::UnknownFormat { .. })));
+        let _ = std::fs::remove_dir_all(&dir);
         let empty = [Series { name: "z".into(), points: vec![] }];
         let plot = LogLogPlot { series: &empty, ..plot };
         assert!(matches!(encode(&plot, PlotFormat::Svg), Err(PlotError::Empty)));

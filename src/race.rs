@@ -533,13 +533,14 @@ impl Race {
         out
     }
 
-    /// What the errors were measured against, for the plot.
-    pub fn reference_note(&self) -> String {
+    /// What the errors were measured against, and how the race ran: the plot's lines
+    /// under its title.
+    pub fn notes(&self) -> Vec<String> {
         let against = match (&self.rendered_reference, &self.reference_name) {
             (Some(r), _) => {
                 let names: Vec<&str> = r.trials.iter().map(|t| t.integrator.name()).collect();
                 format!(
-                    "against a reference by {} ({} spp, {:.1} s; of {}, least error per time on a trial)",
+                    "against a reference by {}, {} spp in {:.1} s (of {}, least error per time on a trial)",
                     r.spec.integrator.name(),
                     r.samples_per_pixel,
                     r.seconds,
@@ -549,7 +550,11 @@ impl Race {
             (None, Some(name)) => format!("against {name}"),
             (None, None) => "against the reference given".to_string(),
         };
-        format!("{against}; {} s each, {} threads, seed {}", self.seconds, self.threads, self.seed)
+        let how = format!(
+            "each integrator's last render {} s; every point a render of its own; {} threads, seed {}",
+            self.seconds, self.threads, self.seed
+        );
+        vec![against, how]
     }
 
     /// The verdict in sentences, one a line.
@@ -586,8 +591,10 @@ impl Race {
     }
 
     /// Writes every output: the plot, the table, each integrator's last image and, if the
-    /// race rendered it, the reference.
+    /// race rendered it, the reference. The plot is drawn first, so that a plot that
+    /// cannot be drawn leaves no file.
     pub fn write(&self, scene_name: &str, outputs: &Outputs) -> Result<(), RaceError> {
+        let plot = self.plot(scene_name, PlotFormat::from_path(&outputs.plot)?)?;
         for (lane, path) in self.lanes.iter().zip(&outputs.images) {
             lane.image.write(path)?;
         }
@@ -595,6 +602,11 @@ impl Race {
             self.reference.write(&outputs.reference)?;
         }
         crate::base::fs::write_atomically(&outputs.table, self.csv().as_bytes())?;
+        Ok(crate::base::fs::write_atomically(&outputs.plot, &plot)?)
+    }
+
+    /// The plot's file, in `format`.
+    pub fn plot(&self, scene_name: &str, format: PlotFormat) -> Result<Vec<u8>, RaceError> {
         let series: Vec<Series> = self
             .lanes
             .iter()
@@ -605,15 +617,15 @@ impl Race {
             })
             .collect();
         let title = format!("{scene_name}: relative MSE against render time");
-        let note = self.reference_note();
+        let notes = self.notes();
         let plot = LogLogPlot {
             title: &title,
-            note: &note,
+            notes: &notes,
             x_label: "seconds",
             y_label: "relative MSE",
             series: &series,
         };
-        Ok(crate::plot::write(&plot, &outputs.plot)?)
+        Ok(crate::plot::encode(&plot, format)?)
     }
 }
 
@@ -639,10 +651,11 @@ pub struct Outputs {
 }
 
 impl Outputs {
-    /// The outputs beside `plot`; refuses a plot of no known format, or in a folder
-    /// that does not exist, before any work.
+    /// The outputs beside `plot`; refuses a plot of no known format, in a folder that
+    /// does not exist, or that no font is there to draw, before any work.
     pub fn beside(plot: &Path, integrators: &[IntegratorKind]) -> Result<Outputs, RaceError> {
         PlotFormat::from_path(plot)?;
+        crate::plot::register_font()?;
         let dir = plot.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
         if !dir.is_dir() {
             return Err(RaceError::Settings(format!(
@@ -722,7 +735,8 @@ mod tests {
             "{}",
             lines[2]
         );
-        assert!(race.reference_note().starts_with("against ref.exr; 2 s each, 2 threads"));
+        assert_eq!(race.notes()[0], "against ref.exr");
+        assert!(race.notes()[1].starts_with("each integrator's last render 2 s;"), "{:?}", race.notes());
         assert!(race.csv().lines().nth(1).unwrap().starts_with("regular,1.000000,1,4.000000e-2,1,,0"));
     }
 
