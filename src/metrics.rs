@@ -27,8 +27,8 @@ pub fn rel_mse(img: &Image, reference: &Image) -> f64 {
 /// square (E[a b] = ref^2), so this is the mean over pixels and channels of
 /// (a - b)^2 / 2 / (max(a b, 0) + 0.01). The product, not the mean's square: where one
 /// render holds a rare bright sample, the mean's square grows with it and would hide
-/// most of the error it makes (as in [`crate::convergence`]). Noise that both share (a
-/// bias) is not in it.
+/// most of the error it makes (the estimates of `--target-error` choose the same). Noise
+/// that both share (a bias) is not in it.
 pub fn pair_rel_mse(a: &Image, b: &Image) -> f64 {
     let mut sum = 0.0;
     for (p, q) in a.pixels.iter().zip(&b.pixels) {
