@@ -336,7 +336,6 @@ mod tests {
             svg.split("</text>").filter_map(|t| t.rsplit('>').next()).map(str::trim).collect();
         assert!(texts.contains(&"a") && texts.contains(&"b"), "the legend: {texts:?}");
         let png = encode(&plot, PlotFormat::Png).unwrap();
-        std::fs::write("/tmp/plot-test.png", &png).unwrap();
         let decoder = png::Decoder::new(std::io::Cursor::new(png));
         let reader = decoder.read_info().unwrap();
         assert_eq!((reader.info().width, reader.info().height), SIZE);
