@@ -141,6 +141,20 @@ pub enum ImageError {
         /// What the decoder said.
         message: String,
     },
+    /// An EXR file without the R, G and B channels of an image.
+    #[error("`{}` is not an EXR image with R, G and B channels: {reason}", path.display())]
+    NotExr {
+        /// The file.
+        path: PathBuf,
+        /// What is missing.
+        reason: String,
+    },
+    /// A file to be read as linear colour whose extension names no such format.
+    #[error("cannot read `{}` as a linear image: use a .exr or .pfm file", path.display())]
+    NotLinear {
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 /// Image file formats, chosen by extension.
@@ -256,6 +270,30 @@ impl Image {
     pub fn read_pfm(path: &Path) -> Result<Image, ImageError> {
         let data = crate::base::fs::read(path)?;
         parse_pfm(&data).map_err(|reason| ImageError::NotPfm { path: path.to_path_buf(), reason })
+    }
+
+    /// Reads the R, G and B channels of an EXR file (of its layer without a name, at
+    /// its largest resolution level), as [`read_exr_channels`] reads them.
+    pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+        let (width, height, channels) = read_exr_channels(path)?;
+        let find = |name: &str| {
+            channels.iter().find(|c| c.name == name).ok_or_else(|| ImageError::NotExr {
+                path: path.to_path_buf(),
+                reason: format!("it has no {name} channel"),
+            })
+        };
+        let (r, g, b) = (find("R")?, find("G")?, find("B")?);
+        let pixels = (0..r.values.len()).map(|i| [r.values[i], g.values[i], b.values[i]]).collect();
+        Ok(Image { width, height, pixels })
+    }
+
+    /// Reads a linear image, EXR or PFM by the extension.
+    pub fn read_linear(path: &Path) -> Result<Image, ImageError> {
+        match Format::from_path(path) {
+            Ok(Format::Pfm) => Image::read_pfm(path),
+            Ok(Format::Exr) => Image::read_exr(path),
+            _ => Err(ImageError::NotLinear { path: path.to_path_buf() }),
+        }
     }
 }
 
@@ -403,6 +441,28 @@ mod tests {
             assert_eq!(to_fixed(Rgb::splat(c)), Some([exact; 3]), "{c}");
         }
         assert_eq!(to_fixed(Rgb::new(f32::NAN, 0.0, 0.0)), None);
+    }
+
+    #[test]
+    fn exr_round_trip_keeps_every_bit() {
+        let dir = std::env::temp_dir().join(format!("rayfile-film-exr-{}", std::process::id()));
+        crate::base::fs::create_dir_all(&dir).unwrap();
+        let img = Image {
+            width: 3,
+            height: 2,
+            pixels: (0..6).map(|i| [i as f32, 0.25, -1e-3 * i as f32]).collect(),
+        };
+        let path = dir.join("x.exr");
+        img.write(&path).unwrap();
+        assert_eq!(Image::read_linear(&path).unwrap(), img);
+        let pfm = dir.join("x.pfm");
+        img.write(&pfm).unwrap();
+        assert_eq!(Image::read_linear(&pfm).unwrap(), img);
+        assert!(matches!(Image::read_linear(&dir.join("x.png")), Err(ImageError::NotLinear { .. })));
+        std::fs::write(dir.join("bad.exr"), b"not an exr").unwrap();
+        let e = Image::read_linear(&dir.join("bad.exr")).unwrap_err().to_string();
+        assert!(e.contains("bad.exr") && e.contains("not a valid EXR file"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -27,8 +27,10 @@ pub mod mesh;
 pub mod metrics;
 pub mod output;
 pub mod passes;
+pub mod plot;
 #[cfg(feature = "python")]
 mod python;
+pub mod race;
 pub mod render;
 pub mod sampler;
 pub mod sampling;

@@ -27,6 +27,8 @@ const HIGHER: &[&str] = &[
     "convergence",
     "output",
     "python",
+    "plot",
+    "race",
 ];
 
 /// Every `.rs` file under `dir`.
