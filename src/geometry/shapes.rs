@@ -3,6 +3,7 @@
 
 use super::mesh::{MeshShape, triangle_area};
 use super::ray::{Aabb, Ray};
+use super::simd::Plain;
 use crate::mesh::MeshData;
 use crate::scene::{Scene, ShapeKind};
 use glam::{Vec2, Vec3};
@@ -87,51 +88,57 @@ pub struct RayPre {
 }
 
 impl RayPre {
-    /// Precomputes the permutation and shear of `ray`.
-    #[inline]
+    /// Precomputes the permutation and shear of `ray`: the largest component of the
+    /// direction (the first of equal x and y, z of equal others) is the shear's z axis,
+    /// the other two follow it cyclically, swapped when the ray points down that axis.
+    /// All by selection rather than branches or indexing: directions are random to the
+    /// branch predictor, and a loop of these over many rays is vectorized.
+    #[inline(always)]
     pub fn new(ray: &Ray) -> RayPre {
-        // The largest component (the first of equal x and y, z of equal others), by
-        // selects rather than branches: directions are random to the branch predictor.
-        let a = ray.d.abs();
-        let x_over_y = a.x > a.y;
-        let (m, i) = if x_over_y { (a.x, 0) } else { (a.y, 1) };
-        let kz = if m > a.z { i } else { 2 };
-        let dz = ray.d[kz];
-        let (kx, ky) = ([1, 2, 0][kz], [2, 0, 1][kz]);
+        let (d, a) = (ray.d, ray.d.abs());
+        let kz: u32 = if a.x > a.y {
+            if a.x > a.z { 0 } else { 2 }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let (kx, ky) = (next_axis(kz), next_axis(next_axis(kz)));
+        let dz = axis(d, kz);
         let (kx, ky) = if dz < 0.0 { (ky, kx) } else { (kx, ky) };
-        RayPre { kx, ky, kz, s: Vec3::new(ray.d[kx] / dz, ray.d[ky] / dz, 1.0 / dz), inv_d: ray.d.recip() }
+        RayPre {
+            kx: kx as usize,
+            ky: ky as usize,
+            kz: kz as usize,
+            s: Vec3::new(axis(d, kx) / dz, axis(d, ky) / dz, 1.0 / dz),
+            inv_d: d.recip(),
+        }
     }
 }
 
+/// The axis after `k` (0, 1, 2 for x, y, z), cyclically.
+#[inline(always)]
+fn next_axis(k: u32) -> u32 {
+    if k == 2 { 0 } else { k + 1 }
+}
+
+/// Component `k` (0, 1, 2) of `v`, by selection rather than indexing, so that lanes of
+/// different axes stay in vector registers.
+#[inline(always)]
+pub(super) fn axis(v: Vec3, k: u32) -> f32 {
+    let xy = if k == 0 { v.x } else { v.y };
+    if k == 2 { v.z } else { xy }
+}
+
 /// Watertight ray-triangle test; returns distance and barycentrics of corners 1, 2.
+/// It is `watertight` with one lane: the corners and the origin on the ray's axes.
 #[inline]
 pub fn intersect_triangle(p: &[Vec3; 3], ray: &Ray, pre: &RayPre) -> Option<(f32, Vec2)> {
-    let (kx, ky, kz, s) = (pre.kx, pre.ky, pre.kz, pre.s);
-    let a = p[0] - ray.o;
-    let b = p[1] - ray.o;
-    let c = p[2] - ray.o;
-    let ax = a[kx] - s.x * a[kz];
-    let ay = a[ky] - s.y * a[kz];
-    let bx = b[kx] - s.x * b[kz];
-    let by = b[ky] - s.y * b[kz];
-    let cx = c[kx] - s.x * c[kz];
-    let cy = c[ky] - s.y * c[kz];
-    let u = cx * by - cy * bx;
-    let v = ax * cy - ay * cx;
-    let w = bx * ay - by * ax;
-    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-        return None;
-    }
-    let det = u + v + w;
-    if det == 0.0 {
-        return None;
-    }
-    let t_scaled = s.z * (u * a[kz] + v * b[kz] + w * c[kz]);
-    let t = t_scaled / det;
-    if !(t > 0.0 && t < ray.t_max) {
-        return None;
-    }
-    Some((t, Vec2::new(v / det, w / det)))
+    let axes = [pre.kx, pre.ky, pre.kz];
+    let corners = p.map(|c| axes.map(|k| c[k]));
+    let o = axes.map(|k| ray.o[k]);
+    let h = watertight::<f32, false>(Plain, &corners, &o, &pre.s.to_array(), ray.t_max);
+    (h.mask != 0).then(|| (h.t, Vec2::new(h.v / h.det, h.w / h.det)))
 }
 
 /// One ray against the triangles of a packet, one per lane: the distance (infinity
@@ -181,11 +188,11 @@ pub(super) fn triangle_lanes<V: super::simd::Lanes, const CLOSED: bool>(
 
 /// The watertight test lane by lane: triangle corners `p[corner][i]`, ray origins `o`
 /// and shears `s` in the ray's axis order (`kx`, `ky`, `kz`), limits `t_max`. Lanes may
-/// be triangles (one ray, its values in every lane) or rays (one triangle). Lane by
-/// lane this is [`intersect_triangle`], operation for operation, so both give the same
-/// bits whatever the vector width. (The zero determinant that it refuses gives an
-/// infinite or NaN distance here, which no test accepts as a hit nearer than another.)
-/// NaN corners, which fill unused lanes, are never hit.
+/// be triangles (one ray, its values in every lane) or rays (one triangle, each ray
+/// with its own axes); one lane is [`intersect_triangle`]. It is the crate's one
+/// triangle test, so every traversal gives the same bits whatever the vector width. A
+/// zero determinant gives an infinite or NaN distance, which no test accepts as a hit
+/// nearer than another; NaN corners, which fill unused lanes, are never hit.
 #[inline(always)]
 pub(super) fn watertight<V: super::simd::Lanes, const CLOSED: bool>(
     k: V::Token,

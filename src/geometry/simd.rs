@@ -51,6 +51,104 @@ pub(super) trait Lanes: Copy {
     fn hmax(self) -> f32;
 }
 
+/// One lane, a plain number: what a test written for lanes is for a single ray, and
+/// for one ray at a time in a loop that the compiler vectorizes across rays. A mask
+/// lane is all bits set or none.
+impl Lanes for f32 {
+    type Token = Plain;
+    const N: usize = 1;
+    #[inline(always)]
+    fn splat(_: Plain, x: f32) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn load(_: Plain, p: &[f32]) -> Self {
+        p[0]
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; 8] {
+        [self, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    }
+    #[inline(always)]
+    fn store(self, out: &mut [f32]) {
+        out[0] = self;
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self * o
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self / o
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        if self > o { self } else { o }
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        if self < o { self } else { o }
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Self {
+        mask(self < o)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self {
+        mask(self <= o)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self {
+        mask(self > o)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> Self {
+        mask(self == o)
+    }
+    #[inline(always)]
+    fn and(self, o: Self) -> Self {
+        f32::from_bits(self.to_bits() & o.to_bits())
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        f32::from_bits(self.to_bits() | o.to_bits())
+    }
+    #[inline(always)]
+    fn andnot(self, o: Self) -> Self {
+        f32::from_bits(!self.to_bits() & o.to_bits())
+    }
+    #[inline(always)]
+    fn select(self, a: Self, b: Self) -> Self {
+        if self.to_bits() >> 31 != 0 { a } else { b }
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        self.to_bits() >> 31
+    }
+    #[inline(always)]
+    fn hmin(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn hmax(self) -> f32 {
+        self
+    }
+}
+
+/// A mask lane: all bits set where `c` holds.
+#[inline(always)]
+fn mask(c: bool) -> f32 {
+    f32::from_bits(if c { u32::MAX } else { 0 })
+}
+
 /// Plain arrays: the lanes one by one.
 #[cfg_attr(all(target_arch = "x86_64", not(test)), allow(dead_code))]
 #[derive(Clone, Copy, Debug)]

@@ -4,15 +4,16 @@
 //! the rays, as vector instructions.
 //!
 //! Each ray's test against each shape is the scalar test's arithmetic, operation for
-//! operation ([`intersect_triangle`](super::shapes::intersect_triangle), the sphere and
-//! box tests), so a ray finds the hit it would find alone: the same distance and
+//! operation (the one triangle test, `shapes::watertight`, on the ray's own axes; the sphere
+//! and box tests), so a ray finds the hit it would find alone: the same distance and
 //! barycentrics, the nearest shape winning (ties, which need a ray through a shared
 //! edge, go to the shape declared first).
 
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
 use super::ray::{Aabb, Ray};
-use super::shapes::{Geometry, Hit, Prim};
+use super::shapes::{Geometry, Hit, Prim, RayPre, axis, watertight};
+use super::simd::Plain;
 use glam::{Vec2, Vec3};
 
 /// Shapes in a scene at most this large are tested one by one.
@@ -53,35 +54,18 @@ impl<const L: usize> Rays<L> {
         };
         for i in 0..L {
             let (o, d) = (rays[i].o, rays[i].d);
-            let a = d.abs();
-            // `RayPre::new`'s choice of axes, by selections: the largest component is
-            // the z axis of the shear, the other two follow it cyclically, swapped when
-            // the ray points down that axis.
-            let kz: u32 = if a.x > a.y {
-                if a.x > a.z { 0 } else { 2 }
-            } else if a.y > a.z {
-                1
-            } else {
-                2
-            };
-            let next = |k: u32| if k == 2 { 0 } else { k + 1 };
-            let (kx, ky) = (next(kz), next(next(kz)));
-            let dz = axis(d.x, d.y, d.z, kz);
-            let swap = dz < 0.0;
-            let (kx, ky) = (if swap { ky } else { kx }, if swap { kx } else { ky });
-            let inv = d.recip();
+            // The single-ray test's axes and shear.
+            let pre = RayPre::new(&rays[i]);
             for c in 0..3 {
                 r.o[c][i] = o[c];
                 r.d[c][i] = d[c];
-                r.inv_d[c][i] = inv[c];
+                r.inv_d[c][i] = pre.inv_d[c];
+                r.s[c][i] = pre.s[c];
             }
             r.t_max[i] = rays[i].t_max;
-            r.k[0][i] = kx;
-            r.k[1][i] = ky;
-            r.k[2][i] = kz;
-            r.s[0][i] = axis(d.x, d.y, d.z, kx) / dz;
-            r.s[1][i] = axis(d.x, d.y, d.z, ky) / dz;
-            r.s[2][i] = 1.0 / dz;
+            r.k[0][i] = pre.kx as u32;
+            r.k[1][i] = pre.ky as u32;
+            r.k[2][i] = pre.kz as u32;
         }
         r
     }
@@ -174,17 +158,10 @@ impl SmallScene {
     }
 }
 
-/// The component `k` of (x, y, z) (0, 1, 2), by selection rather than indexing, so
-/// that the lanes' different axes stay in vector registers.
-#[inline(always)]
-fn axis(x: f32, y: f32, z: f32, k: u32) -> f32 {
-    let xy = if k == 0 { x } else { y };
-    if k == 2 { z } else { xy }
-}
-
 /// Ray `i` against the triangle of corners `p`: whether it hits before `t_max`, the
 /// distance, and the numerators and denominator of the barycentrics of corners 1 and 2.
-/// The arithmetic of the scalar watertight test, without its early returns.
+/// It is [`watertight`] with one lane, the corners and the origin put on the ray's axes
+/// by selection (the loops over the rays that call it are what is vectorized).
 #[inline(always)]
 fn triangle<const L: usize>(
     p: &[Vec3; 3],
@@ -193,32 +170,12 @@ fn triangle<const L: usize>(
     t_max: f32,
 ) -> (bool, f32, f32, f32, f32) {
     let (kx, ky, kz) = (rays.k[0][i], rays.k[1][i], rays.k[2][i]);
-    let (sx, sy, sz) = (rays.s[0][i], rays.s[1][i], rays.s[2][i]);
-    let (ox, oy, oz) = (rays.o[0][i], rays.o[1][i], rays.o[2][i]);
-    // Corner minus origin, component by component (as `Vec3` subtraction), then its
-    // coordinates on the ray's permuted axes.
-    let corner = |c: Vec3| {
-        let (x, y, z) = (c.x - ox, c.y - oy, c.z - oz);
-        (axis(x, y, z, kx), axis(x, y, z, ky), axis(x, y, z, kz))
-    };
-    let (a_x, a_y, az) = corner(p[0]);
-    let (b_x, b_y, bz) = corner(p[1]);
-    let (c_x, c_y, cz) = corner(p[2]);
-    let ax = a_x - sx * az;
-    let ay = a_y - sy * az;
-    let bx = b_x - sx * bz;
-    let by = b_y - sy * bz;
-    let cx = c_x - sx * cz;
-    let cy = c_y - sy * cz;
-    let u = cx * by - cy * bx;
-    let v = ax * cy - ay * cx;
-    let w = bx * ay - by * ax;
-    let outside = ((u < 0.0) | (v < 0.0) | (w < 0.0)) & ((u > 0.0) | (v > 0.0) | (w > 0.0));
-    let det = u + v + w;
-    let t_scaled = sz * (u * az + v * bz + w * cz);
-    let t = t_scaled / det;
-    let hit = !outside & (det != 0.0) & (t > 0.0) & (t < t_max);
-    (hit, t, v, w, det)
+    let on_axes = |v: Vec3| [axis(v, kx), axis(v, ky), axis(v, kz)];
+    let corners = [on_axes(p[0]), on_axes(p[1]), on_axes(p[2])];
+    let o = on_axes(Vec3::new(rays.o[0][i], rays.o[1][i], rays.o[2][i]));
+    let s = [rays.s[0][i], rays.s[1][i], rays.s[2][i]];
+    let h = watertight::<f32, false>(Plain, &corners, &o, &s, t_max);
+    (h.hit.to_bits() >> 31 != 0, h.t, h.v, h.w, h.det)
 }
 
 /// Ray `i` against a sphere: the scalar sphere test's arithmetic, without its early
