@@ -351,13 +351,16 @@ fn stream(
     let mode = Mode { caustics, guided: caustics.is_none() && !world.targets.is_empty() };
     let mut lanes = Lanes::new(first);
     let mut next = 0;
+    // Kept across steps and filled in place: the array is large (a BSDF per lane), and
+    // returning it by value copied it at every step.
+    let mut general = [None; LANES];
     loop {
         start_samples(world, &mut lanes, samples, &mut next);
         if !lanes.busy.iter().any(|&b| b) {
             return;
         }
         intersect(world, &tables, &mut lanes, out, counters);
-        let (diffuse, general) = surfaces(world, &tables, &mut lanes, &mode, out, counters);
+        let diffuse = surfaces(world, &tables, &mut lanes, &mode, &mut general, out, counters);
         direct_light(world, &tables, &mut lanes, &diffuse, &general, counters);
         bounce(world, &mut lanes, &diffuse, &general, out);
     }
@@ -523,9 +526,10 @@ fn surfaces(
     tables: &Tables,
     lanes: &mut Lanes,
     mode: &Mode,
+    general: &mut [Option<General>; LANES],
     out: &mut [Rgb],
     counters: &mut Counters,
-) -> (Diffuse, [Option<General>; LANES]) {
+) -> Diffuse {
     let mut colour = V3::ZERO;
     let mut plain = [false; LANES];
     let mut outside = [false; LANES];
@@ -543,8 +547,8 @@ fn surfaces(
         plain[i] = lanes.busy[i] && c.is_some();
         colour.set(i, c.unwrap_or(Rgb::ZERO));
     }
-    let mut general = [None; LANES];
     for i in 0..LANES {
+        general[i] = None;
         if lanes.busy[i] && !plain[i] {
             general_surface(world, lanes, i, mode, &mut general[i], out, counters);
         }
@@ -561,7 +565,7 @@ fn surfaces(
         d.n.set(i, frame.n);
         d.ng.set(i, lanes.ng.get(i) * sign);
     }
-    (d, general)
+    d
 }
 
 /// `CameraPath::bounce` up to its bounce, for lane `i`: emission, the depositories'
