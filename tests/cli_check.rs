@@ -2,23 +2,13 @@
 //! the warnings, and refuses a bad scene; `rayfile render` refuses it the same way,
 //! before any work, leaving no file behind.
 
+mod common;
+
+use common::{rayfile, text};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 const CAM: &str = "#camera 0 0 4  0 0 -1  0 1 0  0.5\n";
 const MAT: &str = "#material 0.5 0.5 0.5 0 0 0 0  0 0 0  0.5 0.5 0.5 0 0 0 0  0 0 0 0 0 0 0  0 1 -1\n";
-
-fn rayfile(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rayfile"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run rayfile: {e}"))
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
 
 /// A fresh, empty folder under the system's temporary folder.
 fn temp_dir(tag: &str) -> PathBuf {

@@ -149,36 +149,8 @@ fn modules_import_one_another_without_a_circle() {
         let edges = graph.entry(module.clone()).or_default();
         edges.extend(named_modules(&text).into_iter().filter(|n| *n != module));
     }
-    // Depth-first search; a module met again while on the current path closes a circle.
-    fn visit(
-        m: &str,
-        graph: &BTreeMap<String, BTreeSet<String>>,
-        done: &mut BTreeSet<String>,
-        path: &mut Vec<String>,
-    ) -> Option<Vec<String>> {
-        if let Some(at) = path.iter().position(|p| p == m) {
-            let mut circle = path[at..].to_vec();
-            circle.push(m.to_string());
-            return Some(circle);
-        }
-        if done.contains(m) {
-            return None;
-        }
-        path.push(m.to_string());
-        for next in graph.get(m).into_iter().flatten() {
-            if let Some(c) = visit(next, graph, done, path) {
-                return Some(c);
-            }
-        }
-        path.pop();
-        done.insert(m.to_string());
-        None
-    }
-    let mut done = BTreeSet::new();
-    for m in graph.keys() {
-        if let Some(circle) = visit(m, &graph, &mut done, &mut Vec::new()) {
-            panic!("modules import one another in a circle: {}", circle.join(" -> "));
-        }
+    if let Some(circle) = find_circle(&graph) {
+        panic!("modules import one another in a circle: {}", circle.join(" -> "));
     }
 }
 
@@ -395,7 +367,8 @@ fn named_siblings(folder: &str, me: &str, text: &str, siblings: &BTreeSet<String
     out
 }
 
-/// A circle in `graph`, if it has one.
+/// A circle in `graph`, if it has one: a depth-first search, in which a node met again
+/// while on the current path closes a circle.
 fn find_circle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
     fn visit(
         m: &str,

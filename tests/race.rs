@@ -5,22 +5,11 @@
 
 mod common;
 
+use common::{rayfile, text};
 use rayfile::film::Image;
 use rayfile::metrics::rel_mse;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn rayfile(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rayfile"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run rayfile: {e}"))
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
+use std::process::Command;
 
 /// The glass and mirror spheres' scene, small: 32 x 24 pixels, 2 x 2 cells of one
 /// sample, depositories of 16 x 16 texels and 4,000 light paths per light at that

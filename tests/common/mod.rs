@@ -5,10 +5,25 @@ use rayfile::film::Image;
 use rayfile::session::{self, RenderOptions};
 use rayfile::world::{self, LoadedScene};
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 /// The folder of the test data (scenes, textures, references).
 pub fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+/// Runs the `rayfile` binary with `args` in folder `dir`.
+pub fn rayfile(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rayfile"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run rayfile: {e}"))
+}
+
+/// A process's output as text.
+pub fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
 }
 
 /// A fresh folder for one test's files.
