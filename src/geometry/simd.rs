@@ -168,7 +168,7 @@ impl<const N: usize> Arr<N> {
 
     #[inline(always)]
     fn test(self, o: Self, f: impl Fn(f32, f32) -> bool) -> Self {
-        Arr(std::array::from_fn(|i| if f(self.0[i], o.0[i]) { f32::from_bits(u32::MAX) } else { 0.0 }))
+        Arr(std::array::from_fn(|i| mask(f(self.0[i], o.0[i]))))
     }
 
     #[inline(always)]
