@@ -4,10 +4,12 @@
 
 use glam::{Vec2, Vec3};
 use rayfile::base::Rgb;
-use rayfile::geometry::{Bvh, Geometry, Prim, Ray, SurfacePoint};
+use rayfile::geometry::{Bvh, Geometry, MeshShape, Prim, Ray, SurfacePoint};
 use rayfile::material::{Bsdf, TransportMode};
+use rayfile::mesh::MeshData;
 use rayfile::sampler::Rng;
 use rayfile::scene::{Material, SideCoefficients};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// A sphere tessellated into about `n` triangles (a latitude-longitude grid).
@@ -42,12 +44,41 @@ fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, out.expect("at least one run"))
 }
 
+/// The triangles of `sphere_mesh(n)` as one mesh: shared vertices, an index per corner.
+fn sphere_mesh_data(n: usize) -> MeshData {
+    let mut data = MeshData::default();
+    for p in sphere_mesh(n) {
+        if let Prim::Triangle(c) = p {
+            let first = data.positions.len() as u32;
+            data.positions.extend(c);
+            data.triangles.push([first, first + 1, first + 2]);
+        }
+    }
+    data
+}
+
 fn bvh_build() {
     println!("BVH build (binned SAH, all threads; best of 3)");
-    for n in [1_000usize, 10_000, 100_000, 1_000_000] {
+    let sizes = std::env::var("BUILD_SIZES").map_or_else(
+        |_| vec![1_000, 10_000, 100_000, 1_000_000, 4_000_000],
+        |v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect(),
+    );
+    for &n in &sizes {
         let geo = Geometry::from_prims(sphere_mesh(n));
         let (t, bvh) = best_of(3, || Bvh::build(&geo));
         println!("  {:>9} triangles: {:>8.3} s  ({} wide nodes)", geo.prims.len(), t, bvh.node_count());
+    }
+    // The same triangles as one mesh, as `#mesh` files give them.
+    for &n in sizes.iter().filter(|&&n| n >= 1_000_000) {
+        let data = sphere_mesh_data(n);
+        let count = data.triangles.len();
+        let mut geo = Geometry::from_prims(vec![Prim::Mesh(0)]);
+        geo.meshes = vec![MeshShape::new(Arc::new(data), Vec3::ZERO, false)];
+        let (t, bvh) = best_of(3, || Bvh::build(&geo));
+        println!(
+            "  {count:>9} triangles, one mesh: {t:>8.3} s  ({:.1} bytes per triangle)",
+            bvh.memory_bytes() as f64 / count as f64
+        );
     }
 }
 

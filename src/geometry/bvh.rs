@@ -42,8 +42,8 @@ impl Bvh {
         let single = first_ids.last().map_or(0, |&(_, end)| end as usize) <= SINGLE_SHAPE_LEAVES;
         let (nodes, refs) = sah::build_binary(geo, single);
         let mut bvh = Bvh {
-            wide: Vec::with_capacity(nodes.len() / 3 + 1),
-            blocks: Vec::with_capacity(refs.len() * 5 / 12),
+            wide: Vec::new(),
+            blocks: Vec::new(),
             leaves: Vec::new(),
             others: Vec::new(),
             other_ids: Vec::new(),
@@ -55,46 +55,15 @@ impl Bvh {
         if refs.is_empty() {
             return bvh;
         }
-        let mut tris = Vec::new();
-        let mut make_leaf = |bvh: &mut Bvh, first: u32, count: u32| {
-            tris.clear();
-            let (first_other, first_block) = (bvh.others.len(), bvh.blocks.len());
-            for r in &refs[first as usize..(first + count) as usize] {
-                let id = first_ids[r.index as usize].0 + r.tri;
-                match geo.prims[r.index as usize] {
-                    Prim::Triangle(_) | Prim::Mesh(_) => {
-                        let p = geo.triangle_corners(r.index as usize, r.tri).unwrap_or([Vec3::NAN; 3]);
-                        tris.push((p, id));
-                    }
-                    Prim::Sphere { center, radius } => {
-                        bvh.others.push(Other::Sphere { center, radius });
-                        bvh.other_ids.push(id);
-                    }
-                    Prim::Box(b) => {
-                        bvh.others.push(Other::Box(b));
-                        bvh.other_ids.push(id);
-                    }
-                }
-            }
-            bvh.triangles += tris.len();
-            if bvh.others.len() == first_other && tris.len() <= MAX_LEAF {
-                let packets = tris.len().div_ceil(PACKET);
-                push_packet(&mut bvh.blocks, &tris, packets * PACKET);
-                return LEAF | ((packets as u32 - 1) << PACKETS) | first_block as u32;
-            }
-            for chunk in tris.chunks(PACKET) {
-                push_packet(&mut bvh.blocks, chunk, PACKET);
-            }
-            bvh.leaves.push(Leaf {
-                packets: first_block as u32,
-                packet_count: tris.len().div_ceil(PACKET) as u32,
-                others: first_other as u32,
-                other_count: (bvh.others.len() - first_other) as u32,
-            });
-            LEAF | GENERAL | (bvh.leaves.len() - 1) as u32
-        };
         let plan = Plan::new(&nodes, single);
-        bvh.depth = collapse(&nodes, &plan, 0, &mut bvh, &mut make_leaf).1;
+        let wide = Collapse { geo, first_ids: &first_ids, refs: &refs, bin: &nodes, plan: &plan };
+        let mut part = Part::default();
+        let root = wide.node(0, &mut part);
+        debug_assert_eq!(root, 0);
+        bvh.depth = part.depth;
+        bvh.triangles = part.triangles;
+        (bvh.wide, bvh.blocks, bvh.leaves, bvh.others, bvh.other_ids) =
+            (part.wide, part.blocks, part.leaves, part.others, part.other_ids);
         bvh.wide.shrink_to_fit();
         bvh.blocks.shrink_to_fit();
         assert!(
@@ -234,49 +203,180 @@ fn push_packet(blocks: &mut Vec<Block>, tris: &[([Vec3; 3], u32)], lanes: usize)
     }
 }
 
-/// Makes the wide node of binary node `b` (interior, and not a leaf in `plan`) and the
-/// subtree below it; returns its index in `bvh.wide` and its depth in wide nodes.
-/// `leaf(bvh, first, count)` makes a leaf of shapes `first..first + count` (in leaf
-/// order) and returns its child word.
-fn collapse(
-    bin: &[Node],
-    plan: &Plan,
-    b: usize,
-    bvh: &mut Bvh,
-    leaf: &mut impl FnMut(&mut Bvh, u32, u32) -> u32,
-) -> (u32, u32) {
-    let me = bvh.wide.len();
-    bvh.wide.push(WideNode {
-        planes: [
-            [f32::INFINITY; WIDTH],
-            [f32::INFINITY; WIDTH],
-            [f32::INFINITY; WIDTH],
-            [f32::NEG_INFINITY; WIDTH],
-            [f32::NEG_INFINITY; WIDTH],
-            [f32::NEG_INFINITY; WIDTH],
-        ],
-        child: [EMPTY; WIDTH],
-    });
-    // The root of a tree that is one leaf is a node with that leaf alone.
-    let kids = if plan.leaf(b).is_some() { vec![b] } else { plan.children(bin, b) };
-    let mut depth = 1;
-    for (slot, &k) in kids.iter().enumerate() {
-        let n = &bin[k];
-        for axis in 0..3 {
-            bvh.wide[me].planes[axis][slot] = n.min[axis];
-            bvh.wide[me].planes[3 + axis][slot] = n.max[axis];
-        }
-        let word = match plan.leaf(k) {
-            Some((first, count)) => leaf(bvh, first, count),
-            None => {
-                let (c, d) = collapse(bin, plan, k, bvh, leaf);
-                depth = depth.max(d + 1);
-                c
-            }
-        };
-        bvh.wide[me].child[slot] = word;
+/// A tree over at least this many primitives is collapsed in parallel: the subtree of
+/// each of the root's children is a task (one level only, as each level of pieces costs
+/// a copy of what they hold).
+const PARALLEL_COLLAPSE: u32 = 32 * 1024;
+
+/// A piece of the wide tree: its nodes, leaves and shapes, with indices from 0. Pieces
+/// made in parallel are appended in order, which gives the arrays one piece made by
+/// one thread would.
+#[derive(Default)]
+struct Part {
+    wide: Vec<WideNode>,
+    blocks: Vec<Block>,
+    leaves: Vec<Leaf>,
+    others: Vec<Other>,
+    other_ids: Vec<u32>,
+    triangles: usize,
+    /// Most wide nodes on a path from the piece's root to a leaf.
+    depth: u32,
+}
+
+impl Part {
+    /// Makes room for `pieces`.
+    fn reserve(&mut self, pieces: &[(Part, u32)]) {
+        let sum = |f: fn(&Part) -> usize| pieces.iter().map(|(p, _)| f(p)).sum::<usize>();
+        self.wide.reserve(sum(|p| p.wide.len()));
+        self.blocks.reserve(sum(|p| p.blocks.len()));
+        self.leaves.reserve(sum(|p| p.leaves.len()));
+        self.others.reserve(sum(|p| p.others.len()));
+        self.other_ids.reserve(sum(|p| p.other_ids.len()));
     }
-    (me as u32, depth)
+
+    /// Appends `p`, shifting the indices in its child words and leaf records; returns
+    /// `word` (a child word of `p`'s) shifted alike.
+    fn append(&mut self, p: Part, word: u32) -> u32 {
+        let (nodes, blocks, leaves, others) = (
+            self.wide.len() as u32,
+            self.blocks.len() as u32,
+            self.leaves.len() as u32,
+            self.others.len() as u32,
+        );
+        let shift = |w: u32| match w {
+            EMPTY => EMPTY,
+            w if w & LEAF == 0 => w + nodes,
+            w if w & GENERAL != 0 => w + leaves,
+            w => w + blocks,
+        };
+        self.wide.extend(p.wide.into_iter().map(|mut n| {
+            n.child = n.child.map(shift);
+            n
+        }));
+        self.blocks.extend(p.blocks);
+        self.leaves.extend(p.leaves.into_iter().map(|l| Leaf {
+            packets: l.packets + blocks,
+            others: l.others + others,
+            ..l
+        }));
+        self.others.extend(p.others);
+        self.other_ids.extend(p.other_ids);
+        self.triangles += p.triangles;
+        self.depth = self.depth.max(p.depth);
+        shift(word)
+    }
+}
+
+/// What the collapse of the binary tree reads.
+struct Collapse<'a> {
+    geo: &'a Geometry,
+    /// Each shape's first primitive number.
+    first_ids: &'a [(u32, u32)],
+    /// The primitives in leaf order.
+    refs: &'a [sah::Ref],
+    bin: &'a [Node],
+    plan: &'a Plan,
+}
+
+impl Collapse<'_> {
+    /// Makes the wide node of binary node `b` (interior, unless the whole tree is one
+    /// leaf) and the subtree below it into `part`; returns its index there.
+    fn node(&self, b: usize, part: &mut Part) -> u32 {
+        let me = part.wide.len();
+        part.wide.push(WideNode {
+            planes: [
+                [f32::INFINITY; WIDTH],
+                [f32::INFINITY; WIDTH],
+                [f32::INFINITY; WIDTH],
+                [f32::NEG_INFINITY; WIDTH],
+                [f32::NEG_INFINITY; WIDTH],
+                [f32::NEG_INFINITY; WIDTH],
+            ],
+            child: [EMPTY; WIDTH],
+        });
+        // The root of a tree that is one leaf is a node with that leaf alone.
+        let kids = if self.plan.leaf(b).is_some() { vec![b] } else { self.plan.children(self.bin, b) };
+        for (slot, &k) in kids.iter().enumerate() {
+            let n = &self.bin[k];
+            for axis in 0..3 {
+                part.wide[me].planes[axis][slot] = n.min[axis];
+                part.wide[me].planes[3 + axis][slot] = n.max[axis];
+            }
+        }
+        let depth = part.depth;
+        part.depth = 0;
+        if b == 0 && self.plan.count(b) >= PARALLEL_COLLAPSE {
+            use rayon::prelude::*;
+            let pieces: Vec<(Part, u32)> = kids
+                .par_iter()
+                .map(|&k| {
+                    let mut p = Part::default();
+                    let word = self.child(k, &mut p);
+                    (p, word)
+                })
+                .collect();
+            part.reserve(&pieces);
+            for (slot, (p, word)) in pieces.into_iter().enumerate() {
+                part.wide[me].child[slot] = part.append(p, word);
+            }
+        } else {
+            for (slot, &k) in kids.iter().enumerate() {
+                part.wide[me].child[slot] = self.child(k, part);
+            }
+        }
+        part.depth = depth.max(part.depth + 1);
+        me as u32
+    }
+
+    /// Makes child `k` of a wide node into `part`: a leaf, or a wide node and its
+    /// subtree; returns its child word.
+    fn child(&self, k: usize, part: &mut Part) -> u32 {
+        match self.plan.leaf(k) {
+            Some((first, count)) => self.leaf(first, count, part),
+            None => self.node(k, part),
+        }
+    }
+
+    /// Makes a leaf of primitives `first..first + count` (in leaf order); returns its
+    /// child word.
+    fn leaf(&self, first: u32, count: u32, part: &mut Part) -> u32 {
+        let mut tris = Vec::with_capacity(count as usize);
+        let (first_other, first_block) = (part.others.len(), part.blocks.len());
+        for r in &self.refs[first as usize..(first + count) as usize] {
+            let (index, tri) = (r.index(), r.tri());
+            let id = self.first_ids[index as usize].0 + tri;
+            match self.geo.prims[index as usize] {
+                Prim::Triangle(_) | Prim::Mesh(_) => {
+                    let p = self.geo.triangle_corners(index as usize, tri).unwrap_or([Vec3::NAN; 3]);
+                    tris.push((p, id));
+                }
+                Prim::Sphere { center, radius } => {
+                    part.others.push(Other::Sphere { center, radius });
+                    part.other_ids.push(id);
+                }
+                Prim::Box(b) => {
+                    part.others.push(Other::Box(b));
+                    part.other_ids.push(id);
+                }
+            }
+        }
+        part.triangles += tris.len();
+        if part.others.len() == first_other && tris.len() <= MAX_LEAF {
+            let packets = tris.len().div_ceil(PACKET);
+            push_packet(&mut part.blocks, &tris, packets * PACKET);
+            return LEAF | ((packets as u32 - 1) << PACKETS) | first_block as u32;
+        }
+        for chunk in tris.chunks(PACKET) {
+            push_packet(&mut part.blocks, chunk, PACKET);
+        }
+        part.leaves.push(Leaf {
+            packets: first_block as u32,
+            packet_count: tris.len().div_ceil(PACKET) as u32,
+            others: first_other as u32,
+            other_count: (part.others.len() - first_other) as u32,
+        });
+        LEAF | GENERAL | (part.leaves.len() - 1) as u32
+    }
 }
 
 #[cfg(test)]
@@ -539,6 +639,34 @@ pub(super) mod tests {
             let hit = bvh.intersect(&ray).expect("hit");
             assert_eq!((hit.t, hit.prim), (2.0, 1));
             assert_eq!(bits(Some(hit)), bits(brute_force(&geo, &ray)));
+        }
+    }
+
+    /// The hierarchy of a mesh large enough to be built and collapsed in parallel is
+    /// the same, bit for bit, whatever the number of threads.
+    #[test]
+    fn hierarchy_does_not_depend_on_threads() {
+        let data = lumpy_sphere(Vec3::ZERO, 1.0, 160, 160);
+        assert!(data.triangles.len() > 32 * 1024);
+        let mut geo =
+            Geometry::from_prims(vec![Prim::Mesh(0), Prim::Sphere { center: Vec3::X, radius: 0.1 }]);
+        geo.meshes = vec![MeshShape::new(Arc::new(data), Vec3::ZERO, false)];
+        let built = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+            pool.install(|| Bvh::build(&geo))
+        };
+        let bits = |bvh: &Bvh| {
+            let nodes: Vec<u32> = bvh
+                .wide
+                .iter()
+                .flat_map(|n| n.planes.iter().flatten().map(|f| f.to_bits()).chain(n.child))
+                .collect();
+            let blocks: Vec<u32> = bvh.floats().iter().map(|f| f.to_bits()).collect();
+            (nodes, blocks, bvh.leaves.len(), bvh.others.len(), bvh.depth, bvh.triangles)
+        };
+        let one = bits(&built(1));
+        for threads in [2, 3] {
+            assert!(bits(&built(threads)) == one, "{threads} threads build another hierarchy");
         }
     }
 

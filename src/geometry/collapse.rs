@@ -82,6 +82,11 @@ impl Plan {
         (self.pick[b][0] == 0).then_some(self.range[b])
     }
 
+    /// The number of primitives under binary node `b`.
+    pub(super) fn count(&self, b: usize) -> u32 {
+        self.range[b].1
+    }
+
     /// The binary nodes that become the children of the wide node made of binary
     /// interior node `b` (not a leaf), in order.
     pub(super) fn children(&self, bin: &[Node], b: usize) -> Vec<usize> {

@@ -4,7 +4,7 @@
 
 use super::ray::Aabb;
 use super::shapes::{Geometry, Prim};
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 const BINS: usize = 16;
 /// Triangles per packet: the leaves store their triangles in packets of four lanes.
@@ -56,26 +56,114 @@ impl Node {
     }
 }
 
-/// One primitive of the build: a shape, or one triangle of a mesh.
+/// One primitive of the build: its box as two four-lane corners, with the shape number
+/// in the fourth lane of `lo` and the triangle of a mesh (0 for other shapes) in that of
+/// `hi`, so that a box's union, its centroid and its bin each take a few vector
+/// instructions. The fourth lanes are bits, never read as numbers.
 #[derive(Clone, Copy)]
 pub(super) struct Ref {
-    bounds: Aabb,
-    centroid: Vec3,
+    lo: Vec4,
+    hi: Vec4,
+}
+
+impl Ref {
+    fn new(bounds: Aabb, index: u32, tri: u32) -> Ref {
+        Ref { lo: bounds.min.extend(f32::from_bits(index)), hi: bounds.max.extend(f32::from_bits(tri)) }
+    }
+
     /// Shape number.
-    pub(super) index: u32,
+    pub(super) fn index(&self) -> u32 {
+        self.lo.w.to_bits()
+    }
+
     /// Triangle of a mesh (0 for other shapes).
-    pub(super) tri: u32,
+    pub(super) fn tri(&self) -> u32 {
+        self.hi.w.to_bits()
+    }
+
+    /// Twice the box's centre: the build bins doubled centroids, which saves a product.
+    #[inline(always)]
+    fn centroid2(&self) -> Vec4 {
+        self.lo + self.hi
+    }
+}
+
+/// A box of four-lane corners (the fourth lanes unused): the build's boxes of shapes and
+/// of centroids.
+#[derive(Clone, Copy)]
+struct Box4 {
+    lo: Vec4,
+    hi: Vec4,
+}
+
+impl Box4 {
+    const EMPTY: Box4 = Box4 { lo: Vec4::splat(f32::INFINITY), hi: Vec4::splat(f32::NEG_INFINITY) };
+
+    #[inline(always)]
+    fn union(self, o: Box4) -> Box4 {
+        Box4 { lo: self.lo.min(o.lo), hi: self.hi.max(o.hi) }
+    }
+
+    #[inline(always)]
+    fn grow(self, p: Vec4) -> Box4 {
+        Box4 { lo: self.lo.min(p), hi: self.hi.max(p) }
+    }
+
+    #[inline(always)]
+    fn of(r: &Ref) -> Box4 {
+        Box4 { lo: r.lo, hi: r.hi }
+    }
+
+    fn aabb(&self) -> Aabb {
+        Aabb { min: self.lo.truncate(), max: self.hi.truncate() }
+    }
+
+    #[inline(always)]
+    fn half_area(&self) -> f32 {
+        let d = (self.hi - self.lo).max(Vec4::ZERO);
+        d.x * d.y + d.y * d.z + d.z * d.x
+    }
+}
+
+/// Bounds of a set of refs and of their doubled centroids.
+#[derive(Clone, Copy)]
+struct Extent {
+    bounds: Box4,
+    centroids: Box4,
+}
+
+impl Extent {
+    const EMPTY: Extent = Extent { bounds: Box4::EMPTY, centroids: Box4::EMPTY };
+
+    #[inline(always)]
+    fn add(&mut self, r: &Ref) {
+        self.bounds = self.bounds.union(Box4::of(r));
+        self.centroids = self.centroids.grow(r.centroid2());
+    }
+
+    fn join(self, o: Extent) -> Extent {
+        Extent { bounds: self.bounds.union(o.bounds), centroids: self.centroids.union(o.centroids) }
+    }
+
+    fn of(refs: &[Ref]) -> Extent {
+        let mut e = Extent::EMPTY;
+        refs.iter().for_each(|r| e.add(r));
+        e
+    }
 }
 
 /// The binary tree over every shape of `geo`, each triangle of a mesh on its own, in
 /// shape order (so that a mesh and the same triangles as shapes give the same tree):
 /// its nodes, root first, and the primitives in leaf order. With `single`, every leaf
-/// holds one shape (unless their centroids coincide).
+/// holds one shape (unless their centroids coincide). The tree is the same for any
+/// number of threads.
 pub(super) fn build_binary(geo: &Geometry, single: bool) -> (Vec<Node>, Vec<Ref>) {
+    use rayon::prelude::*;
     let mut refs = primitives(geo);
     let mut nodes = Vec::with_capacity(refs.len() / 2 + 1);
     if !refs.is_empty() {
-        build(&mut refs, 0, &mut nodes, 0, single);
+        let extent = refs.par_chunks(CHUNK).map(Extent::of).reduce(|| Extent::EMPTY, Extent::join);
+        build(&mut refs, 0, extent, &mut nodes, 0, single);
     }
     (nodes, refs)
 }
@@ -87,62 +175,74 @@ pub(super) fn leaf_cost(n: u32, single: bool) -> f32 {
     PACKET_COST * packets
 }
 
+/// Refs per task of the parallel passes (fixed, so that results do not depend on the
+/// number of threads).
+const CHUNK: usize = PARALLEL_MIN / 4;
+
 /// The build's primitives: every shape, meshes as their triangles, in shape order.
 fn primitives(geo: &Geometry) -> Vec<Ref> {
     use rayon::prelude::*;
-    let of_shape = |i: usize| -> Vec<Ref> {
-        let index = i as u32;
-        match geo.prims[i] {
-            Prim::Mesh(m) => {
-                let mesh = &geo.meshes[m as usize];
-                (0..mesh.len())
-                    .map(|k| {
-                        let p = mesh.corners(k);
-                        let bounds = Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) };
-                        Ref { bounds, centroid: bounds.center(), index, tri: k as u32 }
-                    })
-                    .collect()
+    // First ref of each shape, so that chunks of refs can be filled in parallel.
+    let mut first = Vec::with_capacity(geo.prims.len() + 1);
+    let mut total = 0usize;
+    for p in &geo.prims {
+        first.push(total);
+        total += match p {
+            Prim::Mesh(m) => geo.meshes[*m as usize].len(),
+            _ => 1,
+        };
+    }
+    first.push(total);
+    let mut refs = vec![Ref { lo: Vec4::ZERO, hi: Vec4::ZERO }; total];
+    refs.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
+        let start = c * CHUNK;
+        // The shape holding ref `start`: the last one that begins at or before it.
+        let mut shape = first.partition_point(|&f| f <= start) - 1;
+        for (k, r) in chunk.iter_mut().enumerate() {
+            let id = start + k;
+            while first[shape + 1] <= id {
+                shape += 1;
             }
-            _ => {
-                let bounds = geo.bounds(i);
-                vec![Ref { bounds, centroid: bounds.center(), index, tri: 0 }]
-            }
+            let tri = id - first[shape];
+            let bounds = match geo.prims[shape] {
+                Prim::Mesh(m) => {
+                    let p = geo.meshes[m as usize].corners(tri);
+                    Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) }
+                }
+                _ => geo.bounds(shape),
+            };
+            *r = Ref::new(bounds, shape as u32, tri as u32);
         }
-    };
-    // Shapes in parallel, each mesh's triangles in order within it.
-    (0..geo.prims.len()).into_par_iter().flat_map_iter(of_shape).collect()
+    });
+    refs
 }
 
-/// Builds the subtree over `refs` (which start at `offset` in the whole array) into
-/// `nodes`; returns nothing, the subtree's root is the first node it pushes.
-fn build(refs: &mut [Ref], offset: usize, nodes: &mut Vec<Node>, depth: usize, single: bool) {
-    use rayon::prelude::*;
-    // Bounds of the shapes and of their centroids, in one pass (by all threads when large).
-    let grow = |(b, c): (Aabb, Aabb), r: &Ref| (b.union(r.bounds), c.grow(r.centroid));
-    let join = |(b1, c1): (Aabb, Aabb), (b2, c2): (Aabb, Aabb)| (b1.union(b2), c1.union(c2));
-    let (bounds, cbounds) = if refs.len() >= PARALLEL_MIN {
-        refs.par_chunks(PARALLEL_MIN / 4)
-            .map(|c| c.iter().fold((Aabb::EMPTY, Aabb::EMPTY), grow))
-            .reduce(|| (Aabb::EMPTY, Aabb::EMPTY), join)
-    } else {
-        refs.iter().fold((Aabb::EMPTY, Aabb::EMPTY), grow)
-    };
+/// Builds the subtree over `refs` (which start at `offset` in the whole array and have
+/// the given extent) into `nodes`; the subtree's root is the first node it pushes.
+fn build(refs: &mut [Ref], offset: usize, extent: Extent, nodes: &mut Vec<Node>, depth: usize, single: bool) {
+    let bounds = extent.bounds.aabb();
     let n = refs.len();
     if n <= 1 || depth >= MAX_DEPTH {
         nodes.push(Node::leaf(bounds, offset, n));
         return;
     }
-    let extent = cbounds.max - cbounds.min;
-    let split = best_split(refs, &cbounds, bounds.half_area(), single);
-    let mid = match split {
+    let cb = extent.centroids;
+    let (axis, m, left, right) = match best_split(refs, &cb, extent.bounds.half_area(), single) {
         Some((axis, bin, cost)) => {
             if n <= MAX_LEAF && cost >= leaf_cost(n as u32, false) && !single {
                 nodes.push(Node::leaf(bounds, offset, n));
                 return;
             }
-            let scale = BINS as f32 / extent[axis];
-            let m = partition(refs, |r| bin_of(r.centroid[axis], cbounds.min[axis], scale) <= bin);
-            (axis, m)
+            let (min, scale) = bin_frame(&cb);
+            match partition(refs, |r| in_left(r.centroid2(), min, scale, axis, bin)) {
+                // Binning and partition classify alike, so neither side is empty; this
+                // only guards the tree's shape.
+                (m, ..) if m == 0 || m == n => {
+                    let m = n / 2;
+                    (axis, m, Extent::of(&refs[..m]), Extent::of(&refs[m..]))
+                }
+                (m, left, right) => (axis, m, left, right),
+            }
         }
         None => {
             // All centroids coincide: split by count so the tree stays shallow.
@@ -150,28 +250,27 @@ fn build(refs: &mut [Ref], offset: usize, nodes: &mut Vec<Node>, depth: usize, s
                 nodes.push(Node::leaf(bounds, offset, n));
                 return;
             }
-            let axis = extent.max_position();
-            (axis, n / 2)
+            let m = n / 2;
+            let extent = (cb.hi - cb.lo).truncate();
+            (extent.max_position(), m, Extent::of(&refs[..m]), Extent::of(&refs[m..]))
         }
     };
-    let (axis, m) = mid;
-    let m = if m == 0 || m == n { n / 2 } else { m };
     let me = nodes.len();
     nodes.push(Node { min: bounds.min, a: 0, max: bounds.max, b: INTERIOR | axis as u32 });
-    let (left, right) = refs.split_at_mut(m);
+    let (lrefs, rrefs) = refs.split_at_mut(m);
     if n >= PARALLEL_MIN {
         let (mut ln, mut rn) = (Vec::new(), Vec::new());
         rayon::join(
-            || build(left, offset, &mut ln, depth + 1, single),
-            || build(right, offset + m, &mut rn, depth + 1, single),
+            || build(lrefs, offset, left, &mut ln, depth + 1, single),
+            || build(rrefs, offset + m, right, &mut rn, depth + 1, single),
         );
         append_subtree(nodes, ln);
         nodes[me].a = nodes.len() as u32;
         append_subtree(nodes, rn);
     } else {
-        build(left, offset, nodes, depth + 1, single);
+        build(lrefs, offset, left, nodes, depth + 1, single);
         nodes[me].a = nodes.len() as u32;
-        build(right, offset + m, nodes, depth + 1, single);
+        build(rrefs, offset + m, right, nodes, depth + 1, single);
     }
 }
 
@@ -186,34 +285,60 @@ fn append_subtree(nodes: &mut Vec<Node>, sub: Vec<Node>) {
     }));
 }
 
-#[inline]
-fn bin_of(c: f32, min: f32, scale: f32) -> usize {
-    (((c - min) * scale) as usize).min(BINS - 1)
+/// The binning of a node's centroids: the lowest doubled centroid and the bins per unit
+/// on each axis (0 on an axis where the centroids do not spread).
+fn bin_frame(cb: &Box4) -> (Vec4, Vec4) {
+    let extent = cb.hi - cb.lo;
+    let scale = Vec4::select(extent.cmpgt(Vec4::ZERO), Vec4::splat(BINS as f32) / extent, Vec4::ZERO);
+    (cb.lo, scale * Vec4::new(1.0, 1.0, 1.0, 0.0))
+}
+
+/// The bins of a doubled centroid on the three axes (and 0 in the fourth lane).
+#[inline(always)]
+fn bin_of(c2: Vec4, min: Vec4, scale: Vec4) -> [usize; 4] {
+    // Clamped as floats, then truncated. The clamp maps NaN to 0 (a lane's `max` keeps
+    // its second operand when the first is NaN; the fourth lane's scale is 0).
+    let k = ((c2 - min) * scale).max(Vec4::ZERO).min(Vec4::splat((BINS - 1) as f32));
+    // SAFETY: each lane is a number in [0, BINS - 1], which a u32 holds.
+    let lane = |x: f32| unsafe { x.to_int_unchecked::<u32>() } as usize;
+    [lane(k.x), lane(k.y), lane(k.z), 0]
+}
+
+/// Whether a doubled centroid falls in bin `bin` or below on `axis`: [`bin_of`]'s
+/// answer (truncation to at most `bin` is being below `bin + 1`, and NaN bins to 0),
+/// for one axis only.
+#[inline(always)]
+fn in_left(c2: Vec4, min: Vec4, scale: Vec4, axis: usize, bin: usize) -> bool {
+    !((c2[axis] - min[axis]) * scale[axis] >= (bin + 1) as f32)
 }
 
 /// Shape counts and bounds per bin, on all three axes.
 #[derive(Clone, Copy)]
 struct Bins {
     counts: [[u32; BINS]; 3],
-    boxes: [[Aabb; BINS]; 3],
+    boxes: [[Box4; BINS]; 3],
 }
 
 impl Bins {
     fn empty() -> Bins {
-        Bins { counts: [[0; BINS]; 3], boxes: [[Aabb::EMPTY; BINS]; 3] }
+        Bins { counts: [[0; BINS]; 3], boxes: [[Box4::EMPTY; BINS]; 3] }
     }
 
     /// Bins `refs` along all three axes in one pass.
-    fn fill(refs: &[Ref], min: Vec3, scale: Vec3) -> Bins {
+    fn fill(refs: &[Ref], min: Vec4, scale: Vec4) -> Bins {
         let mut b = Bins::empty();
-        for r in refs {
-            for axis in 0..3 {
-                let k = bin_of(r.centroid[axis], min[axis], scale[axis]);
-                b.counts[axis][k] += 1;
-                b.boxes[axis][k] = b.boxes[axis][k].union(r.bounds);
-            }
-        }
+        refs.iter().for_each(|r| b.add(r, min, scale));
         b
+    }
+
+    #[inline(always)]
+    fn add(&mut self, r: &Ref, min: Vec4, scale: Vec4) {
+        let k = bin_of(r.centroid2(), min, scale);
+        let rb = Box4::of(r);
+        for (axis, &k) in k[..3].iter().enumerate() {
+            self.counts[axis][k] += 1;
+            self.boxes[axis][k] = self.boxes[axis][k].union(rb);
+        }
     }
 
     fn merge(mut self, o: Bins) -> Bins {
@@ -229,35 +354,32 @@ impl Bins {
 
 /// The cheapest binned split: (axis, last bin of the left side, SAH cost in units of
 /// one node visit), or None when the centroids do not spread on any axis.
-fn best_split(refs: &[Ref], cb: &Aabb, parent_area: f32, single: bool) -> Option<(usize, usize, f32)> {
+fn best_split(refs: &[Ref], cb: &Box4, parent_area: f32, single: bool) -> Option<(usize, usize, f32)> {
     use rayon::prelude::*;
-    let extent = cb.max - cb.min;
-    let scale = Vec3::select(extent.cmpgt(Vec3::ZERO), Vec3::splat(BINS as f32) / extent, Vec3::ZERO);
+    let (min, scale) = bin_frame(cb);
     // Large nodes are binned by all threads, in chunks merged in order.
     let bins = if refs.len() >= PARALLEL_MIN {
-        refs.par_chunks(PARALLEL_MIN / 4)
-            .map(|c| Bins::fill(c, cb.min, scale))
-            .reduce(Bins::empty, Bins::merge)
+        refs.par_chunks(CHUNK).map(|c| Bins::fill(c, min, scale)).reduce(Bins::empty, Bins::merge)
     } else {
-        Bins::fill(refs, cb.min, scale)
+        Bins::fill(refs, min, scale)
     };
     let mut best: Option<(usize, usize, f32)> = None;
     for axis in 0..3 {
-        if !(extent[axis] > 0.0) {
+        if scale[axis] == 0.0 {
             continue;
         }
         let (counts, boxes) = (&bins.counts[axis], &bins.boxes[axis]);
         // Sweep from the right to get the right-hand areas and counts.
         let mut right_area = [0.0f32; BINS];
         let mut right_count = [0u32; BINS];
-        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
+        let (mut acc, mut cnt) = (Box4::EMPTY, 0);
         for i in (1..BINS).rev() {
             acc = acc.union(boxes[i]);
             cnt += counts[i];
             right_area[i] = acc.half_area();
             right_count[i] = cnt;
         }
-        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
+        let (mut acc, mut cnt) = (Box4::EMPTY, 0);
         for i in 0..BINS - 1 {
             acc = acc.union(boxes[i]);
             cnt += counts[i];
@@ -278,17 +400,21 @@ fn best_split(refs: &[Ref], cb: &Aabb, parent_area: f32, single: bool) -> Option
     best
 }
 
-/// Moves the refs for which `left` holds to the front; returns how many there are.
-fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> usize {
-    let mut i = 0;
-    let mut j = refs.len();
-    while i < j {
-        if left(&refs[i]) {
-            i += 1;
-        } else {
-            j -= 1;
-            refs.swap(i, j);
-        }
+/// Moves the refs for which `left` holds to the front; returns how many there are and
+/// the extents of both sides, gathered as each ref is placed.
+fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Extent, Extent) {
+    // Without branches (which the split's sides would mispredict half the time):
+    // refs[..m] are the left ones, refs[m..k] the right ones, and each step swaps the
+    // k-th with the m-th, which keeps both true.
+    let mut sides = [Extent::EMPTY; 2];
+    let mut m = 0;
+    for k in 0..refs.len() {
+        let r = refs[k];
+        let is_left = left(&r);
+        sides[is_left as usize].add(&r);
+        refs[k] = refs[m];
+        refs[m] = r;
+        m += is_left as usize;
     }
-    i
+    (m, sides[1], sides[0])
 }
