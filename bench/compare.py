@@ -2,8 +2,8 @@
 
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
            (scenes: cornell, cornell-mesh, cornell-mesh1m (made by mkmesh.py 1000000 the
-           first time, into bench/.cache), cornell-spheres, objects (bench/mkscenes.py,
-           with a reference rendered once by Mitsuba))
+           first time, into bench/.cache), cornell-spheres, objects, bunny, ogre
+           (bench/mkscenes.py, with a reference rendered once by Mitsuba))
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
            [--mitsuba-only] [--mitsuba-scalar] [--isa native|avx2] [--json OUT] [--keep DIR]
 
@@ -24,10 +24,14 @@ DEFAULT_INTEGRATORS = {'cornell': ['regular'],
                        'cornell-mesh': ['regular'],
                        'cornell-mesh1m': ['regular'],
                        'cornell-spheres': ['regular', 'bidirectional', 'backandreg'],
-                       'objects': ['regular']}
+                       'objects': ['regular'],
+                       'bunny': ['regular'],
+                       'ogre': ['regular']}
 # Scenes made by a tool rather than stored: name -> (tool, its arguments before OUT.ray).
 GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['1000000']),
-             'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects'])}
+             'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects']),
+             'bunny': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['bunny']),
+             'ogre': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['ogre'])}
 CACHE = os.path.join(ROOT, 'bench', '.cache')
 # A generated scene without a stored reference gets one from Mitsuba, once: REF_PASSES
 # passes of REF_SPP samples, with seeds of their own (REF_SEED), so that its noise is

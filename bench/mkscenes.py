@@ -1,16 +1,26 @@
 """Benchmark scenes that are generated rather than stored.
 
-usage: python3 bench/mkscenes.py objects OUT.ray
+usage: python3 bench/mkscenes.py objects|bunny|ogre OUT.ray
 
 `objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
 triangles) with 35 small meshes on its floor, loaded by `#mesh` from two OBJ files
 written beside OUT.ray (an icosphere of 320 triangles with vertex normals, and a cube of
 quads) and placed by `#translate`, in six diffuse materials. Many small shapes of a few
 hundred triangles each, several materials: the kind of scene the fixed benchmarks do
-not cover. Deterministic: the same files every time."""
+not cover.
+
+`bunny`, `ogre`: the same room around one real model from bench/models (the scanned
+Stanford Bunny, 69,451 triangles; the modelled Ogre, 124,008 triangles), scaled to
+stand 1.1 units tall on the floor in the middle, flat-shaded and diffuse white,
+loaded by `#mesh` from a binary PLY written beside OUT.ray (the format has no scale).
+
+Deterministic: the same files every time."""
 import math
 import os
+import struct
 import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 ROOM = """#resolution 320 240
 #SW 4
@@ -89,14 +99,9 @@ def cube_obj(half):
     return '\n'.join(lines) + '\n'
 
 
-def objects(out):
-    base = os.path.dirname(os.path.abspath(out))
-    radius, half = 0.09, 0.075
-    with open(os.path.join(base, 'objects-sphere.obj'), 'w') as f:
-        f.write(sphere_obj(radius))
-    with open(os.path.join(base, 'objects-cube.obj'), 'w') as f:
-        f.write(cube_obj(half))
-    text = [ROOM] + [material(d, e) for d, e in MATERIALS]
+def room(materials=MATERIALS):
+    """The room's text (settings, `materials`, walls and light) and its shape count."""
+    text = [ROOM] + [material(d, e) for d, e in materials]
     vertex, shape = 0, 0
     for m, corners, n in WALLS + [(3, LIGHT, (0, -1, 0))]:
         uvs = [(0, 0), (1, 0), (1, 1), (0, 1)]
@@ -106,6 +111,17 @@ def objects(out):
         text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 1, vertex + 2))
         text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 2, vertex + 3))
         vertex, shape = vertex + 4, shape + 2
+    return text, shape
+
+
+def objects(out):
+    base = os.path.dirname(os.path.abspath(out))
+    radius, half = 0.09, 0.075
+    with open(os.path.join(base, 'objects-sphere.obj'), 'w') as f:
+        f.write(sphere_obj(radius))
+    with open(os.path.join(base, 'objects-cube.obj'), 'w') as f:
+        f.write(cube_obj(half))
+    text, shape = room()
     k = 0
     for row in range(5):
         for col in range(7):
@@ -121,7 +137,49 @@ def objects(out):
         f.write(''.join(text))
 
 
-SCENES = {'objects': objects}
+def read_ply(path):
+    """Vertices and triangles of a binary little-endian PLY of float x, y, z and
+    uchar-counted int triangles, as bench/models holds."""
+    with open(path, 'rb') as f:
+        data = f.read()
+    end = data.index(b'end_header\n') + len(b'end_header\n')
+    header = data[:end].decode().split('\n')
+    nv = next(int(l.split()[2]) for l in header if l.startswith('element vertex'))
+    nf = next(int(l.split()[2]) for l in header if l.startswith('element face'))
+    verts = list(struct.iter_unpack('<3f', data[end:end + 12 * nv]))
+    faces = [t[1:] for t in struct.iter_unpack('<B3i', data[end + 12 * nv:end + 12 * nv + 13 * nf])]
+    return verts, faces
+
+
+def write_ply(path, verts, faces):
+    head = ('ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\n'
+            'property float y\nproperty float z\nelement face %d\n'
+            'property list uchar int vertex_indices\nend_header\n') % (len(verts), len(faces))
+    with open(path, 'wb') as f:
+        f.write(head.encode())
+        f.write(b''.join(struct.pack('<3f', *v) for v in verts))
+        f.write(b''.join(struct.pack('<B3i', 3, *t) for t in faces))
+
+
+def model(name, height=1.1):
+    """A scene maker for the room around model NAME of bench/models."""
+    def make(out):
+        verts, faces = read_ply(os.path.join(HERE, 'models', name + '.ply'))
+        lo = [min(v[a] for v in verts) for a in range(3)]
+        hi = [max(v[a] for v in verts) for a in range(3)]
+        k = height / (hi[1] - lo[1])
+        centre = [(lo[a] + hi[a]) / 2 for a in range(3)]
+        placed = [((v[0] - centre[0]) * k, (v[1] - lo[1]) * k - 1, (v[2] - centre[2]) * k) for v in verts]
+        base = os.path.dirname(os.path.abspath(out))
+        write_ply(os.path.join(base, name + '-placed.ply'), placed, faces)
+        text, _ = room(MATERIALS[:4])  # white, red, green and the light
+        text.append('#mesh %s-placed.ply 0 0\n' % name)
+        with open(out, 'w') as f:
+            f.write(''.join(text))
+    return make
+
+
+SCENES = {'objects': objects, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
 
 if __name__ == '__main__':
     if len(sys.argv) != 3 or sys.argv[1] not in SCENES:
