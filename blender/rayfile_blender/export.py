@@ -1,0 +1,368 @@
+"""Export of an evaluated Blender scene (a depsgraph) to a Rayfile scene.
+
+Meshes go to binary PLY files beside the ``.ray`` file, one per object (or instance)
+and material, in world space; lights become emitting triangles and sphere lights;
+the active camera, resolution and samples become the format's settings. Whatever
+the format cannot hold is a warning that names the object and what was done
+instead; nothing in an ordinary scene makes the export fail.
+"""
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import bpy
+from mathutils import Vector
+
+from . import units
+from .materials import MaterialConverter, rgb
+from .scenefile import Material, SceneText, write_ply
+
+# Sides of the polygon that stands for a disk or ellipse area light.
+DISK_SIDES = 32
+# Radius given to a point light of radius 0 (Cycles' delta light), in metres.
+POINT_RADIUS_MIN = 0.001
+# The back copy of an open emitting surface sits this far behind it, as a fraction
+# of the surface's size (see docs/blender.md, "Emission").
+BACK_OFFSET = 1e-4
+
+
+@dataclass
+class ExportSettings:
+    """What the export writes besides the scene's content."""
+
+    samples: int = 64
+    integrator: str = "regular"
+    depository: tuple = (128, 128)
+    light_paths: int = 1000000
+
+
+@dataclass
+class ExportResult:
+    path: str
+    warnings: list = field(default_factory=list)
+    files: list = field(default_factory=list)
+    meshes: int = 0
+    lights: int = 0
+
+
+def settings_of(scene):
+    """The export settings of a scene's Rayfile render properties."""
+    p = scene.rayfile
+    return ExportSettings(
+        samples=p.samples,
+        integrator=p.integrator,
+        depository=(p.depository_size, p.depository_size),
+        light_paths=p.light_paths,
+    )
+
+
+def export(depsgraph, filepath, settings=None):
+    """Write the scene of ``depsgraph`` to ``filepath`` and its meshes beside it."""
+    scene = depsgraph.scene_eval
+    settings = settings or settings_of(scene.original if hasattr(scene, "original") else scene)
+    filepath = os.path.abspath(filepath)
+    out_dir = os.path.dirname(filepath)
+    stem = os.path.splitext(os.path.basename(filepath))[0]
+    os.makedirs(out_dir, exist_ok=True)
+    result = ExportResult(path=filepath)
+
+    def warn(message):
+        result.warnings.append(message)
+        print(f"rayfile export: warning: {message}")
+
+    text = SceneText()
+    converter = MaterialConverter(out_dir, stem, warn)
+    names = set()
+
+    _settings(scene, settings, text, depsgraph, warn)
+    _world(scene, warn)
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if not inst.is_instance and obj.original.hide_render:
+            continue
+        if inst.is_instance and inst.parent.original == obj.original:
+            # A curve or text object's own geometry, listed again as its instance.
+            continue
+        matrix = inst.matrix_world.copy()
+        name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        if obj.type == "LIGHT":
+            result.lights += _light(obj, matrix, name, text, warn)
+        elif obj.type in ("MESH", "CURVE", "SURFACE", "META", "FONT"):
+            files = _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn)
+            result.files.extend(files)
+            result.meshes += len(files)
+        elif obj.type == "VOLUME":
+            warn(f"object '{name}': volumes are not supported; skipped")
+        elif obj.type in ("CURVES", "GPENCIL", "POINTCLOUD"):
+            warn(f"object '{name}': {obj.type} objects are not supported; skipped")
+    header = f"Exported from Blender {bpy.app.version_string} by rayfile_blender.\nScene '{scene.name}'."
+    with open(filepath, "w", encoding="utf-8") as f:
+        f.write(text.text(header))
+    return result
+
+
+def _settings(scene, settings, text, depsgraph, warn):
+    r = scene.render
+    width = max(1, r.resolution_x * r.resolution_percentage // 100)
+    height = max(1, r.resolution_y * r.resolution_percentage // 100)
+    if r.pixel_aspect_x != r.pixel_aspect_y:
+        warn(f"scene '{scene.name}': non-square pixels are not supported; square")
+    text.settings += [f"#resolution {width} {height}", f"#N {settings.samples}", "#SW 1", "#SH 1"]
+    if settings.integrator == "bidirectional":
+        text.settings.append("#bidirectional")
+    elif settings.integrator in ("backward", "backandreg"):
+        w, h = settings.depository
+        text.settings.append(f"#{settings.integrator} {w} {h} {settings.light_paths}")
+    text.settings.append(_camera(scene, width, height, depsgraph, warn))
+
+
+def _camera(scene, width, height, depsgraph, warn):
+    cam_obj = scene.camera
+    if cam_obj is None:
+        warn(f"scene '{scene.name}': no active camera; looking at the origin from (0, -10, 0)")
+        return "#camera 0 -10 0  0 1 0  0 0 1  0.3"
+    ev = cam_obj.evaluated_get(depsgraph)
+    cam = ev.data
+    m = ev.matrix_world
+    pos = m.translation
+    rot = m.to_3x3().normalized()
+    towards = (rot @ Vector((0.0, 0.0, -1.0))).normalized()
+    up = (rot @ Vector((0.0, 1.0, 0.0))).normalized()
+    name = f"camera '{cam_obj.name}'"
+    if cam.type != "PERSP":
+        warn(f"{name}: {cam.type} projection is not supported; exported as perspective")
+    if cam.shift_x != 0.0 or cam.shift_y != 0.0:
+        warn(f"{name}: lens shift is not supported; ignored")
+    ha = units.camera_half_angle(cam.sensor_fit, cam.angle_x, cam.angle_y, width, height)
+    line = f"#camera {_v(pos)}  {_v(towards)}  {_v(up)}  {ha!r}"
+    if cam.dof.use_dof:
+        if cam.dof.focus_object is not None:
+            target = cam.dof.focus_object.evaluated_get(depsgraph).matrix_world.translation
+            distance = (target - pos).dot(towards)
+        else:
+            distance = cam.dof.focus_distance
+        if distance <= 0.0:
+            warn(f"{name}: focus distance {distance:.3g} is not in front of the camera; no depth of field")
+        else:
+            fl, aper = units.depth_of_field(distance, cam.dof.aperture_fstop, cam.lens)
+            line += f"\n#depthoffield {fl!r} {aper!r}"
+            if cam.dof.aperture_blades >= 3:
+                warn(f"{name}: a {cam.dof.aperture_blades}-bladed aperture is not supported; round")
+            if cam.dof.aperture_ratio != 1.0:
+                warn(f"{name}: aperture ratio {cam.dof.aperture_ratio:.3g} is not supported; round")
+    return line
+
+
+def _world(scene, warn):
+    world = scene.world
+    if world is None:
+        return
+    what = f"world '{world.name}'"
+    if not world.use_nodes or world.node_tree is None:
+        if any(c > 0.0 for c in world.color):
+            warn(f"{what}: world light is not supported; the world is black")
+        return
+    for node in world.node_tree.nodes:
+        if node.type != "OUTPUT_WORLD" or not node.is_active_output:
+            continue
+        if node.inputs["Volume"].is_linked:
+            warn(f"{what}: world volume is not supported; ignored")
+        surface = node.inputs["Surface"]
+        if not surface.is_linked:
+            return
+        src = surface.links[0].from_node
+        lit = True
+        if src.type == "BACKGROUND" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
+            lit = src.inputs["Strength"].default_value > 0.0 and any(c > 0.0 for c in src.inputs["Color"].default_value[:3])
+        if lit:
+            warn(f"{what}: world light is not supported; the world is black")
+
+
+def _light(obj, matrix, name, text, warn):
+    """Export one light; returns the number of lights written (0 or 1)."""
+    light = obj.data
+    what = f"light '{name}'"
+    if light.use_nodes:
+        warn(f"{what}: light nodes are not supported; its colour and power are used")
+    colour = rgb(light.color)
+    if light.type == "SUN":
+        warn(f"{what}: sun lights are not supported; skipped")
+        return 0
+    if light.type in ("POINT", "SPOT"):
+        if light.type == "SPOT":
+            warn(f"{what}: spot cone is not supported; exported as a point light of the same power")
+        r = light.shadow_soft_size
+        if r <= 0.0:
+            warn(f"{what}: radius 0 is not supported; exported with radius {POINT_RADIUS_MIN} m")
+            r = POINT_RADIUS_MIN
+        radiance = units.point_light_radiance(light.energy, colour, r)
+        mid = text.material(Material(emission=radiance, name=f"light {name}"))
+        text.sphere_light(mid, matrix.translation, r, comment=f"{what}: {light.energy} W point light")
+        return 1
+    if light.type != "AREA":
+        warn(f"{what}: {light.type} lights are not supported; skipped")
+        return 0
+    if hasattr(light, "spread") and light.spread < math.pi - 1e-6:
+        warn(f"{what}: spread {math.degrees(light.spread):.0f} degrees is not supported; 180")
+    sx = matrix.col[0].to_3d().length
+    sy = matrix.col[1].to_3d().length
+    area = units.area_light_area(light.shape, light.size, light.size_y, sx, sy)
+    if area <= 0.0:
+        warn(f"{what}: zero area; skipped")
+        return 0
+    radiance = units.area_light_radiance(light.energy, colour, area)
+    mid = text.material(Material(emission=radiance, name=f"light {name}"))
+    hx = light.size / 2.0
+    hy = (light.size if light.shape in ("SQUARE", "DISK") else light.size_y) / 2.0
+    if light.shape in ("SQUARE", "RECTANGLE"):
+        a, b, c, d = (-hx, -hy), (-hx, hy), (hx, hy), (hx, -hy)
+        local = [(a, b, c), (a, c, d)]
+    else:
+        k = units.disk_polygon_radius(1.0, DISK_SIDES)
+        ring = [
+            (k * hx * math.cos(2 * math.pi * i / DISK_SIDES), k * hy * math.sin(2 * math.pi * i / DISK_SIDES))
+            for i in range(DISK_SIDES)
+        ]
+        local = [((0.0, 0.0), ring[(i + 1) % DISK_SIDES], ring[i]) for i in range(DISK_SIDES)]
+    # These corners wind so that (v1-v0) x (v2-v0) is the light's local -Z, the side
+    # Cycles' area lights emit to; a mirroring matrix turns the winding.
+    flip = matrix.to_3x3().determinant() < 0.0
+    comment = f"{what}: {light.energy} W {light.shape.lower()} area light, {area:.6g} m^2"
+    for tri in local:
+        corners = [matrix @ Vector((x, y, 0.0)) for x, y in tri]
+        if flip:
+            corners = [corners[0], corners[2], corners[1]]
+        text.triangle_light(mid, corners, comment=comment)
+        comment = ""
+    return 1
+
+
+def _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn):
+    """Write one object's triangles, a PLY file per material; returns the files."""
+    try:
+        me = obj.to_mesh()
+    except RuntimeError:
+        return []
+    if me is None:
+        return []
+    try:
+        if bpy.app.version < (4, 1, 0):
+            me.calc_normals_split()
+        me.calc_loop_triangles()
+        return _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, warn)
+    finally:
+        obj.to_mesh_clear()
+
+
+def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, warn):
+    tris = me.loop_triangles
+    if len(tris) == 0:
+        return []
+    loops = me.loops
+    n_loops = len(loops)
+    co = [0.0] * (len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    lnor = [0.0] * (n_loops * 3)
+    loops.foreach_get("normal", lnor)
+    lvert = [0] * n_loops
+    loops.foreach_get("vertex_index", lvert)
+    uv = [0.0] * (n_loops * 2)
+    if me.uv_layers.active is not None:
+        me.uv_layers.active.data.foreach_get("uv", uv)
+    tri_loops = [0] * (len(tris) * 3)
+    tris.foreach_get("loops", tri_loops)
+    tri_mat = [0] * len(tris)
+    tris.foreach_get("material_index", tri_mat)
+
+    normal_matrix = matrix.to_3x3().inverted_safe().transposed()
+    flip = matrix.to_3x3().determinant() < 0.0
+    slots = obj.material_slots
+    groups = {}
+    for t, m in enumerate(tri_mat):
+        groups.setdefault(m, []).append(t)
+
+    files = []
+    for mat_index, group in sorted(groups.items()):
+        mat = slots[mat_index].material if mat_index < len(slots) else None
+        material = converter.convert(mat, name)
+        if material is None:
+            continue
+        index_of = {}
+        positions, normals, uvs, faces = [], [], [], []
+        for t in group:
+            corners = []
+            for lo in tri_loops[3 * t : 3 * t + 3]:
+                v = lvert[lo]
+                n = (lnor[3 * lo], lnor[3 * lo + 1], lnor[3 * lo + 2])
+                tc = (uv[2 * lo], uv[2 * lo + 1])
+                key = (v, n, tc)
+                i = index_of.get(key)
+                if i is None:
+                    i = index_of[key] = len(positions)
+                    p = matrix @ Vector(co[3 * v : 3 * v + 3])
+                    wn = normal_matrix @ Vector(n)
+                    if wn.length_squared == 0.0:
+                        wn = Vector((0.0, 0.0, 1.0))  # a degenerate face: any unit normal
+                    positions.append(tuple(p))
+                    normals.append(tuple(wn.normalized()))
+                    uvs.append(tc)
+                corners.append(i)
+            faces.append((corners[0], corners[2], corners[1]) if flip else tuple(corners))
+        mat_name = mat.name if mat is not None else "default"
+        base = _unique(names, _safe(f"{stem}-{name}-{mat_name}"))
+        light = material.emits()
+        mid = text.material(material)
+        path = f"{base}.ply"
+        write_ply(os.path.join(out_dir, path), positions, normals, uvs, faces)
+        text.mesh(path, mid, light, comment=f"object '{name}', material '{mat_name}'")
+        files.append(path)
+        if light and not _closed([tuple(lvert[lo] for lo in tri_loops[3 * t : 3 * t + 3]) for t in group]):
+            # Cycles' emission leaves both sides of a face, the format's only the normal
+            # side: an open emitter gets a back copy, turned around and set a hair behind.
+            path = f"{base}-back.ply"
+            size = _extent(positions)
+            back_pos = [
+                tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)
+            ]
+            back_nor = [tuple(-c for c in n) for n in normals]
+            write_ply(
+                os.path.join(out_dir, path), back_pos, back_nor, uvs, [(a, c, b) for a, b, c in faces]
+            )
+            text.mesh(path, mid, True, comment=f"object '{name}': the back of its open emitting surface")
+            files.append(path)
+    return files
+
+
+def _closed(triangles):
+    """Whether triangles (vertex index triples) close up: every edge shared by two."""
+    count = {}
+    for a, b, c in triangles:
+        for e in ((a, b), (b, c), (c, a)):
+            k = (min(e), max(e))
+            count[k] = count.get(k, 0) + 1
+    return all(n == 2 for n in count.values())
+
+
+def _extent(points):
+    lo = [min(p[k] for p in points) for k in range(3)]
+    hi = [max(p[k] for p in points) for k in range(3)]
+    return max(math.dist(lo, hi), 1e-3)
+
+
+def _safe(name):
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def _unique(names, base):
+    name, i = base, 1
+    while name in names:
+        i += 1
+        name = f"{base}-{i}"
+    names.add(name)
+    return name
+
+
+def _v(v):
+    return " ".join(repr(float(c)) for c in v)
+

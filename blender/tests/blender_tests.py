@@ -1,0 +1,400 @@
+"""The add-on's tests inside a headless Blender (docs/blender.md, "Tests").
+
+    blender -b --factory-startup -noaudio --python blender/tests/blender_tests.py -- \
+        --rayfile target/release/rayfile --work DIR [--site SITE_PACKAGES] [--only NAME]
+
+Builds the test scenes, exports them, renders them with rayfile and with Cycles, and
+holds the images to each other; checks the camera, lights and meshes the export
+writes against Blender's own figures; renders through the render engine (the
+command, and the Python module where --site makes it importable). Prints a table
+and exits with status 1 when a check fails.
+"""
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))  # the add-on's parent folder
+sys.path.insert(0, HERE)
+
+import addon_utils  # noqa: E402
+import bpy  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+import scenes  # noqa: E402
+
+# Bounces of every Cycles render (and the matching --max-depth of ours).
+BOUNCES = 6
+# Samples per pixel of the compared renders, and of the Cycles references.
+SAMPLES = 64
+REFERENCE_SAMPLES = 1024
+
+failures = []
+rows = []
+
+
+def check(ok, what):
+    print(("ok   " if ok else "FAIL ") + what, flush=True)
+    if not ok:
+        failures.append(what)
+
+
+def parse():
+    argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
+    p = argparse.ArgumentParser()
+    p.add_argument("--rayfile", required=True)
+    p.add_argument("--work", required=True)
+    p.add_argument("--site", help="a site-packages folder holding the rayfile module")
+    p.add_argument("--only", action="append", help="run only these tests")
+    return p.parse_args(argv)
+
+
+def cycles(scene, samples, seed):
+    """Cycles set up as docs/blender.md says a comparable image needs."""
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = samples
+    c.seed = seed
+    c.use_denoising = False
+    c.use_adaptive_sampling = False
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    c.blur_glossy = 0.0
+    c.light_sampling_threshold = 0.0
+    c.max_bounces = BOUNCES
+    for kind in ("diffuse", "glossy", "transmission", "transparent", "volume"):
+        setattr(c, f"{kind}_bounces", BOUNCES)
+    c.caustics_reflective = True
+    c.caustics_refractive = True
+    c.pixel_filter_type = "BOX"
+    c.filter_width = 1.0
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.render.threads_mode = "AUTO"
+
+
+def render_to_exr(scene, path):
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = path
+    t = time.monotonic()
+    bpy.ops.render.render(write_still=True)
+    return time.monotonic() - t, load_exr(path)
+
+
+def load_exr(path):
+    """RGB floats of an image file, rows bottom to top."""
+    img = bpy.data.images.load(path)
+    px = list(img.pixels)
+    bpy.data.images.remove(img)
+    return [v for i, v in enumerate(px) if i % 4 != 3]
+
+
+def ours(args, ray, out, samples=None, seed=0):
+    """Render with the rayfile command; (render seconds, RGB rows bottom to top)."""
+    from rayfile_blender.scenefile import read_pfm
+
+    stats = out + ".json"
+    cmd = [args.rayfile, "render", ray, "-o", out, "--quiet", "--max-depth", str(BOUNCES + 1)]
+    cmd += ["--seed", str(seed), "--stats", stats]
+    if samples is not None:
+        cmd += ["--samples", str(samples)]
+    subprocess.run(cmd, check=True)
+    with open(stats) as f:
+        seconds = _render_seconds(json.load(f))
+    return seconds, read_pfm(out)[2]
+
+
+def _render_seconds(stats):
+    """Reading, building the hierarchy and rendering: what Cycles' time holds too."""
+    return stats["parse_seconds"] + stats["bvh_seconds"] + stats["render_seconds"]
+
+
+def mean(values):
+    return sum(values) / len(values)
+
+
+def rel_mse(x, ref):
+    """The project's relative MSE: mean of (x - ref)^2 / (ref^2 + 0.01)."""
+    return sum((a - b) ** 2 / (b * b + 0.01) for a, b in zip(x, ref)) / len(ref)
+
+
+def export(scene, path):
+    scene.rayfile.samples = SAMPLES
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    from rayfile_blender import export as exporter
+
+    return exporter.export(bpy.context.evaluated_depsgraph_get(), path)
+
+
+def compare(args, name, scene):
+    """Export ``scene``, render it with both renderers, hold ours to Cycles."""
+    ray = os.path.join(args.work, name, f"{name}.ray")
+    result = export(scene, ray)
+    check(not result.warnings, f"{name}: exported without warnings {result.warnings}")
+    t_ours, img = ours(args, ray, os.path.join(args.work, name, "ours.pfm"), seed=1)
+    cycles(scene, SAMPLES, seed=1)
+    t_cyc, cyc = render_to_exr(scene, os.path.join(args.work, name, "cycles.exr"))
+    cycles(scene, REFERENCE_SAMPLES, seed=2)
+    _, ref = render_to_exr(scene, os.path.join(args.work, name, "cycles-ref.exr"))
+    m_ref = mean(ref)
+    e_ours, e_cyc = rel_mse(img, ref), rel_mse(cyc, ref)
+    d_ours, d_cyc = mean(img) / m_ref - 1.0, mean(cyc) / m_ref - 1.0
+    rows.append((name, m_ref, d_ours, d_cyc, e_ours, e_cyc, t_ours, t_cyc))
+    check(abs(d_ours) <= 0.02, f"{name}: our mean within 2% of Cycles' reference ({d_ours:+.2%})")
+    check(e_ours <= 2.0 * e_cyc, f"{name}: our relMSE {e_ours:.4g} at most twice Cycles' {e_cyc:.4g}")
+    return ray
+
+
+def test_room(args):
+    compare(args, "room", scenes.room())
+
+
+def test_plane(args):
+    path = os.path.join(args.work, "checker-source.png")
+    compare(args, "plane", scenes.textured_plane(path))
+
+
+def test_unsupported(args):
+    """Every unsupported thing warns, naming its object, and the scene still exports
+    and renders."""
+    scene = scenes.unsupported()
+    ray = os.path.join(args.work, "unsupported", "unsupported.ray")
+    warnings = export(scene, ray).warnings
+    expected = [
+        ("the sun", "sun"),
+        ("the spot", "spot cone"),
+        ("tiny point", "radius 0"),
+        ("narrow area", "spread"),
+        ("black", "world light"),
+        ("smoke", "volume"),
+        ("blob", "Mix Shader"),
+        ("blob", "Noise Texture"),
+        ("blob", "Subsurface"),
+        ("label", "Toon"),
+        ("camera", "lens shift"),
+        ("camera", "6-bladed"),
+    ]
+    for obj, what in expected:
+        hit = [w for w in warnings if f"'{obj}'" in w and what in w]
+        check(len(hit) == 1, f"unsupported: one warning names '{obj}' and says '{what}'")
+    check(len(warnings) == len(expected), f"unsupported: {len(warnings)} warnings, {len(expected)} expected")
+    with open(ray) as f:
+        text = f.read()
+    check(text.count("#depthoffield") == 1, "unsupported: depth of field kept")
+    check("label" in text and text.count("label") == 1, "unsupported: the text object exported once")
+    proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
+    check(proc.returncode == 0, f"unsupported: rayfile check accepts the export {proc.stderr[-300:]}")
+    proc = subprocess.run(
+        [args.rayfile, "render", ray, "-o", os.path.join(args.work, "unsupported", "u.png"), "--samples", "2", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    check(proc.returncode == 0, "unsupported: the export renders")
+
+
+def camera_rays(text):
+    """The #camera and #resolution of an exported scene."""
+    words = text.split()
+    cam = [float(x) for x in words[words.index("#camera") + 1 : words.index("#camera") + 11]]
+    i = words.index("#resolution")
+    return cam, int(words[i + 1]), int(words[i + 2])
+
+
+def project(cam, width, height, point):
+    """Where the format's pinhole camera (docs/format.md) sees ``point``, as Blender's
+    normalized view coordinates: (0, 0) bottom left, (1, 1) top right."""
+    eye, towards, up, ha = Vector(cam[0:3]), Vector(cam[3:6]).normalized(), Vector(cam[6:9]), cam[9]
+    right = towards.cross(up).normalized()
+    true_up = right.cross(towards)
+    d = Vector(point) - eye
+    z = d.dot(towards)
+    tan_v = math.tan(ha)
+    tan_h = tan_v * width / height
+    return (0.5 + d.dot(right) / z / tan_h / 2.0, 0.5 + d.dot(true_up) / z / tan_v / 2.0)
+
+
+def test_camera(args):
+    """The exported camera sees every point where Blender's camera does, for each
+    sensor fit, landscape and portrait."""
+    points = [(0.3, 0.5, 0.2), (-0.6, 0.2, 1.1), (0.1, -0.4, 0.8)]
+    for fit in ("AUTO", "HORIZONTAL", "VERTICAL"):
+        for width, height in ((96, 54), (40, 90)):
+            scene = scenes.empty_scene()
+            cam = scenes.camera((0.4, -3.0, 1.2), (0, 0, 0.5), lens=40.0, fit=fit)
+            cam.data.sensor_height = 20.0
+            scene.render.resolution_x, scene.render.resolution_y = width, height
+            ray = os.path.join(args.work, "camera", "camera.ray")
+            export(scene, ray)
+            with open(ray) as f:
+                c, w, h = camera_rays(f.read())
+            worst = 0.0
+            for p in points:
+                want = world_to_camera_view(scene, cam, Vector(p))
+                got = project(c, w, h, p)
+                worst = max(worst, abs(got[0] - want.x), abs(got[1] - want.y))
+            check(worst < 1e-5, f"camera {fit} {width}x{height}: projections agree ({worst:.2g})")
+
+
+def test_lights(args):
+    """Area lights' radiance is P / (4 A) over their true area (kept by the polygon
+    of a disk); point lights' P / (4 pi^2 r^2)."""
+    scene = scenes.empty_scene()
+    scenes.camera((0, -3, 1), (0, 0, 0))
+    rect = scenes.light("rect", "AREA", (0, 0, 2), shape="RECTANGLE", size=0.5, size_y=0.2, energy=30.0)
+    rect.scale = (2.0, 1.5, 1.0)
+    scenes.light("disk", "AREA", (1, 0, 2), shape="DISK", size=0.4, energy=10.0, color=(1.0, 0.5, 0.25))
+    scenes.light("bulb", "POINT", (0, 1, 1), energy=100.0, shadow_soft_size=0.25)
+    ray = os.path.join(args.work, "lights", "lights.ray")
+    export(scene, ray)
+    text = open(ray).read()
+    words = text.split()
+    emissions = []
+    for i, w in enumerate(words):
+        if w == "#material":
+            j = i + 1
+            while words[j].startswith("//") or not _number(words[j]):
+                j += 1
+            emissions.append(float(words[j + 7]))
+    verts = [[float(x) for x in words[i + 1 : i + 4]] for i, w in enumerate(words) if w == "#vertex"]
+    areas = []
+    for i, w in enumerate(words):
+        if w == "#shape_trianglelight":
+            m, a, b, c = (int(x) for x in words[i + 1 : i + 5])
+            u = Vector(verts[b]) - Vector(verts[a])
+            v = Vector(verts[c]) - Vector(verts[a])
+            n = u.cross(v)
+            areas.append((m, n.length / 2.0, n.normalized().z))
+    rect_area = 0.5 * 2.0 * 0.2 * 1.5
+    disk_area = math.pi / 4.0 * 0.4 * 0.4
+    got = {m: sum(a for mm, a, _ in areas if mm == m) for m in {m for m, _, _ in areas}}
+    check(abs(got[0] - rect_area) < 1e-6 and abs(got[1] - disk_area) < 1e-6, f"lights: triangle areas {got}")
+    check(all(abs(z + 1.0) < 1e-6 for _, _, z in areas), "lights: area lights face their local -Z")
+    check(abs(emissions[0] - 30.0 / (4 * rect_area)) < 1e-6 * emissions[0], f"lights: rectangle radiance {emissions[0]}")
+    check(abs(emissions[1] - 10.0 / (4 * disk_area)) < 1e-6 * emissions[1], f"lights: disk radiance {emissions[1]}")
+    want = 100.0 / (4 * math.pi**2 * 0.25**2)
+    check(abs(emissions[2] - want) < 1e-6 * want, f"lights: point radiance {emissions[2]}")
+    check("#shape_spherelight 2  0.0 1.0 1.0  0.25" in text, "lights: point light as a sphere of its radius")
+
+
+def _number(w):
+    try:
+        float(w)
+        return True
+    except ValueError:
+        return False
+
+
+def test_mesh(args):
+    """The monkey's PLY holds every triangle of the subdivided mesh, smooth normals
+    and UVs, in world space."""
+    scene = scenes.room(24, 18)
+    ray = os.path.join(args.work, "mesh", "mesh.ray")
+    export(scene, ray)
+    monkey = bpy.data.objects["monkey"].evaluated_get(bpy.context.evaluated_depsgraph_get())
+    me = monkey.to_mesh()
+    me.calc_loop_triangles()
+    count = len(me.loop_triangles)
+    box = [monkey.matrix_world @ Vector(c) for c in monkey.bound_box]
+    monkey.to_mesh_clear()
+    proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
+    line = [l for l in proc.stdout.splitlines() if "monkey" in l][0]
+    check(f"{count} triangles" in line, f"mesh: {count} triangles in `{line.strip()}`")
+    lo = [min(v[k] for v in box) for k in range(3)]
+    check(line.count("(") == 2, "mesh: bounds printed")
+    got_lo = [float(x) for x in line.split("(")[1].split(")")[0].split(",")]
+    check(all(g >= l - 1e-4 for g, l in zip(got_lo, lo)), f"mesh: world-space bounds {got_lo} within {lo}")
+    with open(os.path.join(args.work, "mesh", "mesh-monkey-orange.ply"), "rb") as f:
+        header = f.read(400).split(b"end_header")[0].decode()
+    check("property float nx" in header and "property float u" in header, "mesh: normals and uvs in the PLY")
+
+
+def test_engine(args):
+    """F12's path: the render engine renders through the command, shows its passes,
+    gives the command's very image, and Esc keeps what it has."""
+    from rayfile_blender import engine
+
+    scene = scenes.room(48, 36)
+    p = scene.rayfile
+    p.samples, p.max_depth, p.seed, p.use_module = 16, BOUNCES + 1, 3, False
+    prefs = bpy.context.preferences.addons["rayfile_blender"].preferences
+    prefs.rayfile_command = os.path.abspath(args.rayfile)
+    scene.render.engine = "RAYFILE"
+    work = os.path.join(args.work, "engine")
+    t, img = render_to_exr(scene, os.path.join(work, "engine.exr"))
+    log = dict(engine.last_render)
+    check(log["way"] == "command" and log["error"] is None, f"engine: rendered through the command {log}")
+    check(log["passes"] >= 3, f"engine: {log['passes']} passes shown")
+    ray = os.path.join(work, "same.ray")
+    export(scene, ray)
+    _, cli = ours(args, ray, os.path.join(work, "same.pfm"), samples=16, seed=3)
+    worst = max(abs(a - b) for a, b in zip(img, cli))
+    check(worst == 0.0, f"engine: the command's image, bit for bit (largest difference {worst})")
+    rows.append(("engine (command)", mean(cli), 0.0, None, None, None, t, None))
+
+    # Esc after the first pass: the render stops and keeps that pass.
+    original = engine.RayfileRenderEngine.test_break
+    engine.RayfileRenderEngine.test_break = lambda self: engine.last_render.get("passes", 0) >= 1
+    p.samples = 4096
+    try:
+        t_stop, stopped = render_to_exr(scene, os.path.join(work, "stopped.exr"))
+    finally:
+        engine.RayfileRenderEngine.test_break = original
+    log = dict(engine.last_render)
+    check(log["stopped"] and t_stop < 30.0, f"engine: Esc stopped a 4096-spp render after {t_stop:.1f} s")
+    d = mean(stopped) / mean(cli) - 1.0
+    check(abs(d) < 0.05 and max(stopped) > 0.0, f"engine: the stopped render kept its image (mean {d:+.1%})")
+
+    if args.site:
+        sys.path.insert(0, args.site)
+    if engine.find_module() is None:
+        print("skip engine module: the rayfile module is not importable (give --site)")
+        return
+    p.samples, p.use_module = 64, True
+    t_mod, img = render_to_exr(scene, os.path.join(work, "module.exr"))
+    log = dict(engine.last_render)
+    check(log["way"] == "module" and log["passes"] >= 3, f"engine: rendered through the module {log}")
+    _, cli64 = ours(args, ray, os.path.join(work, "same64.pfm"), samples=64, seed=9)
+    d = mean(img) / mean(cli64) - 1.0
+    check(abs(d) <= 0.02, f"engine: the module's image mean within 2% of the command's ({d:+.2%})")
+    rows.append(("engine (module)", mean(img), d, None, None, None, t_mod, None))
+
+
+TESTS = {
+    "camera": test_camera,
+    "lights": test_lights,
+    "mesh": test_mesh,
+    "unsupported": test_unsupported,
+    "engine": test_engine,
+    "room": test_room,
+    "plane": test_plane,
+}
+
+
+def main():
+    args = parse()
+    args.work = os.path.abspath(args.work)
+    os.makedirs(args.work, exist_ok=True)
+    addon_utils.enable("rayfile_blender", default_set=True)
+    started = time.monotonic()
+    for name, test in TESTS.items():
+        if args.only and name not in args.only:
+            continue
+        t = time.monotonic()
+        test(args)
+        print(f"---- {name}: {time.monotonic() - t:.1f} s", flush=True)
+    print("\nscene | reference mean | ours vs ref | Cycles vs ref | relMSE ours | relMSE Cycles | s ours | s Cycles")
+    for r in rows:
+        print(" | ".join("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)) for v in r))
+    print(f"\n{len(failures)} failures, {time.monotonic() - started:.0f} s")
+    sys.exit(1 if failures else 0)
+
+
+main()

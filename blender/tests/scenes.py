@@ -1,0 +1,226 @@
+"""The test scenes of docs/blender.md, "Tests", built with bpy from an empty file."""
+
+import math
+import struct
+import zlib
+
+import bpy
+from mathutils import Vector
+
+
+def empty_scene():
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    world = bpy.data.worlds.new("black")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    scene.world = world
+    return scene
+
+
+def node_material(name, kind, **inputs):
+    """A material whose surface is one shader node of ``kind`` with ``inputs`` set."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    shader = tree.nodes.new(kind)
+    for key, value in inputs.items():
+        shader.inputs[key].default_value = value
+    tree.links.new(shader.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def diffuse(name, rgb):
+    return node_material(name, "ShaderNodeBsdfDiffuse", Color=(*rgb, 1.0))
+
+
+def add_object(name, mesh, material=None, location=(0, 0, 0), rotation=(0, 0, 0), scale=(1, 1, 1)):
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = location
+    obj.rotation_euler = rotation
+    obj.scale = scale
+    if material is not None:
+        obj.data.materials.append(material)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def quad(name, corners):
+    """A one-face mesh with the given four corners (its normal by their winding)."""
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([Vector(c) for c in corners], [], [(0, 1, 2, 3)])
+    uv = me.uv_layers.new()
+    for loop, t in zip(uv.data, ((0, 0), (1, 0), (1, 1), (0, 1))):
+        loop.uv = t
+    return me
+
+
+def primitive(op, **kw):
+    """Mesh data made by a primitive operator, its object removed."""
+    op(**kw)
+    obj = bpy.context.active_object
+    me = obj.data
+    bpy.data.objects.remove(obj)
+    return me
+
+
+def camera(location, look_at, lens=35.0, fit="AUTO"):
+    cam = bpy.data.cameras.new("camera")
+    cam.lens = lens
+    cam.sensor_fit = fit
+    obj = bpy.data.objects.new("camera", cam)
+    obj.location = location
+    direction = Vector(look_at) - Vector(location)
+    obj.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.scene.camera = obj
+    return obj
+
+
+def light(name, kind, location, rotation=(0, 0, 0), **props):
+    data = bpy.data.lights.new(name, kind)
+    for key, value in props.items():
+        setattr(data, key, value)
+    obj = bpy.data.objects.new(name, data)
+    obj.location = location
+    obj.rotation_euler = rotation
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def room(width=96, height=72):
+    """A box room lit by a square area light in its ceiling, with a smooth subdivided
+    monkey, a glass sphere, a mirror on the left wall and an open emitting strip."""
+    scene = empty_scene()
+    grey = diffuse("grey", (0.7, 0.7, 0.7))
+    walls = {
+        "floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], grey),
+        "ceiling": ([(-1, -1, 2), (-1, 1, 2), (1, 1, 2), (1, -1, 2)], diffuse("white", (0.8, 0.8, 0.8))),
+        "back": ([(-1, 1, 0), (1, 1, 0), (1, 1, 2), (-1, 1, 2)], grey),
+        "left": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], diffuse("red", (0.7, 0.12, 0.1))),
+        "right": ([(1, -1, 0), (1, -1, 2), (1, 1, 2), (1, 1, 0)], diffuse("green", (0.12, 0.55, 0.15))),
+    }
+    for name, (corners, mat) in walls.items():
+        add_object(name, quad(name, corners), mat)
+    monkey = add_object(
+        "monkey",
+        primitive(bpy.ops.mesh.primitive_monkey_add, size=1.0),
+        diffuse("orange", (0.8, 0.45, 0.15)),
+        location=(0.4, 0.25, 0.45),
+        rotation=(math.radians(-15), 0, math.radians(-20)),
+        scale=(0.4, 0.4, 0.4),
+    )
+    monkey.modifiers.new("subdivision", "SUBSURF").levels = 2
+    for p in monkey.data.polygons:
+        p.use_smooth = True
+    glass = node_material(
+        "glass", "ShaderNodeBsdfPrincipled", **{"Base Color": (1.0, 1.0, 1.0, 1.0), "Transmission": 1.0, "Roughness": 0.0, "IOR": 1.5}
+    )
+    sphere = primitive(bpy.ops.mesh.primitive_uv_sphere_add, segments=64, ring_count=32, radius=0.3)
+    for p in sphere.polygons:
+        p.use_smooth = True
+    add_object("glass sphere", sphere, glass, location=(-0.4, -0.3, 0.3))
+    mirror = node_material("mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9, 1.0), Roughness=0.0)
+    add_object("mirror", quad("mirror", [(-0.99, -0.2, 0.5), (-0.99, 0.7, 0.5), (-0.99, 0.7, 1.4), (-0.99, -0.2, 1.4)]), mirror)
+    glow = node_material("glow", "ShaderNodeEmission", Color=(1.0, 0.85, 0.6, 1.0), Strength=4.0)
+    add_object("strip", quad("strip", [(0.3, 0.55, 1.6), (0.8, 0.55, 1.6), (0.8, 0.7, 1.6), (0.3, 0.7, 1.6)]), glow)
+    light("ceiling light", "AREA", (0, 0, 1.98), shape="SQUARE", size=0.6, energy=40.0)
+    camera((0, -2.8, 0.9), (0, 0, 0.55))
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+def checker_png(path, n=8, size=64):
+    """Write an sRGB PNG of n x n squares, orange and blue, with a white square in its
+    bottom-left corner (where uv (0, 0) is), without any imaging library."""
+    rows = []
+    for y in range(size):
+        row = bytearray([0])
+        for x in range(size):
+            a = (x * n // size + y * n // size) % 2
+            if x < size // n and y >= size - size // n:
+                px = (255, 255, 255)
+            else:
+                px = (230, 120, 30) if a else (40, 70, 200)
+            row += bytes(px)
+        rows.append(bytes(row))
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", size, size, 8, 2, 0, 0, 0))
+    png += chunk(b"IDAT", zlib.compress(b"".join(rows))) + chunk(b"IEND", b"")
+    with open(path, "wb") as f:
+        f.write(png)
+
+
+def textured_plane(texture_path, width=96, height=72):
+    """A checker-textured plane and a grey box under a point light."""
+    scene = empty_scene()
+    checker_png(texture_path)
+    mat = bpy.data.materials.new("checker")
+    mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = bpy.data.images.load(texture_path)
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    add_object("plane", quad("plane", [(-1.5, -1.5, 0), (1.5, -1.5, 0), (1.5, 1.5, 0), (-1.5, 1.5, 0)]), mat)
+    box = primitive(bpy.ops.mesh.primitive_cube_add, size=0.4)
+    add_object("box", box, diffuse("grey", (0.6, 0.6, 0.6)), location=(-0.2, 0.1, 0.2), rotation=(0, 0, 0.5))
+    light("bulb", "POINT", (0.4, 0.3, 1.4), energy=60.0, shadow_soft_size=0.1)
+    camera((0, -2.4, 1.7), (0, 0, 0))
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+def unsupported():
+    """A scene of everything the format cannot hold, each named for its warning."""
+    scene = room(32, 24)
+    bpy.data.objects.remove(bpy.data.objects["strip"])
+    bg = scene.world.node_tree.nodes["Background"]
+    bg.inputs["Strength"].default_value = 1.0
+    light("the sun", "SUN", (0, 0, 5), energy=3.0)
+    light("the spot", "SPOT", (0.5, -0.5, 1.8), energy=20.0, spot_size=0.6)
+    light("tiny point", "POINT", (0.0, 0.5, 1.5), energy=5.0, shadow_soft_size=0.0)
+    light("narrow area", "AREA", (0.5, 0.5, 1.9), shape="DISK", size=0.2, energy=5.0, spread=math.radians(60))
+    # A cube of smoke: a volume shader on its material.
+    fog = bpy.data.materials.new("fog")
+    fog.use_nodes = True
+    tree = fog.node_tree
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    vol = tree.nodes.new("ShaderNodeVolumePrincipled")
+    tree.links.new(vol.outputs[0], tree.nodes["Material Output"].inputs["Volume"])
+    add_object("smoke", primitive(bpy.ops.mesh.primitive_cube_add, size=0.3), fog, location=(0.6, -0.6, 1.2))
+    # A mix shader and a noise texture on a base colour.
+    mixed = bpy.data.materials.new("mixed")
+    mixed.use_nodes = True
+    tree = mixed.node_tree
+    principled = tree.nodes["Principled BSDF"]
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    tree.links.new(noise.outputs["Color"], principled.inputs["Base Color"])
+    principled.inputs["Subsurface"].default_value = 0.5
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    tree.links.new(principled.outputs[0], mix.inputs[1])
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTranslucent").outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    add_object("blob", primitive(bpy.ops.mesh.primitive_ico_sphere_add, radius=0.2), mixed, location=(0.5, 0.0, 1.0))
+    # A text object (meshed, fine) and a shader the format has no lobe for.
+    text = bpy.data.curves.new("label", "FONT")
+    text.body = "Ray"
+    text.size = 0.2
+    add_object("label", text, node_material("toon", "ShaderNodeBsdfToon"), location=(-0.5, 0.5, 0.05))
+    cam = scene.camera.data
+    cam.shift_x = 0.05
+    cam.dof.use_dof = True
+    cam.dof.focus_distance = 2.5
+    cam.dof.aperture_fstop = 2.8
+    cam.dof.aperture_blades = 6
+    return scene
