@@ -4,6 +4,7 @@ else with the ``rayfile`` command, showing every pass as it finishes. Esc stops 
 render and keeps the passes done.
 """
 
+import json
 import os
 import shutil
 import signal
@@ -75,6 +76,8 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
                 else:
                     last_render["way"] = "command"
                     self._render_command(ray, tmp, props, width, height)
+            except Exception as e:  # a scene the renderer refuses, a module error
+                self._fail(f"{type(e).__name__}: {e}")
             finally:
                 self.end_result(self.result)
 
@@ -97,7 +100,8 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
         out = os.path.join(tmp, "render.pfm")
         receiver = Receiver()
         cmd = [exe, "render", ray, "-o", out, "--quiet", "--seed", str(props.seed)]
-        cmd += ["--max-depth", str(props.max_depth), "--display-server", receiver.address()]
+        stats = os.path.join(tmp, "stats.json")
+        cmd += ["--max-depth", str(props.max_depth), "--display-server", receiver.address(), "--stats", stats]
         if props.time_limit > 0.0:
             cmd += ["--time-limit", repr(props.time_limit)]
         if props.denoise:
@@ -116,7 +120,7 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
         try:
             while True:
                 done = proc.poll() is not None
-                if not done and not last_render["stopped"] and self.test_break():
+                if not done and not last_render["stopped"] and self.stop_requested():
                     # The command writes the image of the passes it finished and ends.
                     proc.send_signal(signal.SIGINT)
                     last_render["stopped"] = True
@@ -133,6 +137,13 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
         errors.seek(0)
         message = errors.read().strip()
         errors.close()
+        latest = receiver.take()
+        last_render["frames"] = latest[0] if latest is not None else 0
+        if os.path.exists(stats):
+            with open(stats) as f:
+                figures = json.load(f)
+            last_render.update(passes_done=figures["passes_done"], stop_reason=figures["stop_reason"])
+            self.update_stats("", f"Rayfile: {figures['samples_per_pixel']} spp, {figures['stop_reason']}")
         if os.path.exists(out):
             w, h, values = read_pfm(out)
             self._show(values, w, h, bottom_first=True, final=True)
@@ -181,8 +192,12 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
             image = total / np.maximum(weight, 1.0)
             self._show(image[::-1].ravel().tolist(), width, height, bottom_first=True, final=True)
 
+    def stop_requested(self):
+        """Whether the user pressed Esc (one place, so that tests can press it)."""
+        return self.test_break()
+
     def _progress(self, done, total):
-        if self.test_break():
+        if self.stop_requested():
             raise _Stopped()
 
     def _fail(self, message):

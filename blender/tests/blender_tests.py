@@ -19,7 +19,6 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.dirname(HERE))  # the add-on's parent folder
 sys.path.insert(0, HERE)
 
 import addon_utils  # noqa: E402
@@ -52,6 +51,7 @@ def parse():
     p.add_argument("--work", required=True)
     p.add_argument("--site", help="a site-packages folder holding the rayfile module")
     p.add_argument("--only", action="append", help="run only these tests")
+    p.add_argument("--addon-zip", help="install the add-on from this zip (else use the source folder)")
     return p.parse_args(argv)
 
 
@@ -158,7 +158,7 @@ def test_room(args):
 
 
 def test_plane(args):
-    path = os.path.join(args.work, "checker-source.png")
+    path = os.path.join(args.work, "waves-source.png")
     compare(args, "plane", scenes.textured_plane(path))
 
 
@@ -189,7 +189,8 @@ def test_unsupported(args):
     with open(ray) as f:
         text = f.read()
     check(text.count("#depthoffield") == 1, "unsupported: depth of field kept")
-    check("label" in text and text.count("label") == 1, "unsupported: the text object exported once")
+    labels = [l for l in text.splitlines() if l.startswith("#mesh") and "label" in l]
+    check(len(labels) == 1, f"unsupported: the text object exported once {labels}")
     proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
     check(proc.returncode == 0, f"unsupported: rayfile check accepts the export {proc.stderr[-300:]}")
     proc = subprocess.run(
@@ -281,7 +282,8 @@ def test_lights(args):
     check(abs(emissions[1] - 10.0 / (4 * disk_area)) < 1e-6 * emissions[1], f"lights: disk radiance {emissions[1]}")
     want = 100.0 / (4 * math.pi**2 * 0.25**2)
     check(abs(emissions[2] - want) < 1e-6 * want, f"lights: point radiance {emissions[2]}")
-    check("#shape_spherelight 2  0.0 1.0 1.0  0.25" in text, "lights: point light as a sphere of its radius")
+    sphere = [l.split() for l in text.splitlines() if l.startswith("#shape_spherelight")]
+    check(sphere == [["#shape_spherelight", "2", "0", "1.0", "1.0", "0.25"]], f"lights: point light as a sphere {sphere}")
 
 
 def _number(w):
@@ -331,24 +333,31 @@ def test_engine(args):
     t, img = render_to_exr(scene, os.path.join(work, "engine.exr"))
     log = dict(engine.last_render)
     check(log["way"] == "command" and log["error"] is None, f"engine: rendered through the command {log}")
-    check(log["passes"] >= 3, f"engine: {log['passes']} passes shown")
+    check(
+        log["frames"] == log["passes_done"] >= 3 and log["passes"] >= 1,
+        f"engine: every pass received ({log['frames']} of {log['passes_done']}), {log['passes']} shown",
+    )
     ray = os.path.join(work, "same.ray")
     export(scene, ray)
     _, cli = ours(args, ray, os.path.join(work, "same.pfm"), samples=16, seed=3)
-    worst = max(abs(a - b) for a, b in zip(img, cli))
-    check(worst == 0.0, f"engine: the command's image, bit for bit (largest difference {worst})")
+    # Blender's image files round trip within a float's rounding, not bit for bit.
+    worst = max(abs(a - b) / max(abs(b), 1e-3) for a, b in zip(img, cli))
+    check(len(img) == len(cli) and worst < 1e-6, f"engine: the command's image (largest relative difference {worst:.2g})")
     rows.append(("engine (command)", mean(cli), 0.0, None, None, None, t, None))
 
     # Esc after the first pass: the render stops and keeps that pass.
-    original = engine.RayfileRenderEngine.test_break
-    engine.RayfileRenderEngine.test_break = lambda self: engine.last_render.get("passes", 0) >= 1
+    original = engine.RayfileRenderEngine.stop_requested
+    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= 1
     p.samples = 4096
     try:
         t_stop, stopped = render_to_exr(scene, os.path.join(work, "stopped.exr"))
     finally:
-        engine.RayfileRenderEngine.test_break = original
+        engine.RayfileRenderEngine.stop_requested = original
     log = dict(engine.last_render)
-    check(log["stopped"] and t_stop < 30.0, f"engine: Esc stopped a 4096-spp render after {t_stop:.1f} s")
+    check(
+        log["stopped"] and log["stop_reason"] == "interrupted" and t_stop < 10.0,
+        f"engine: Esc stopped a 4096-spp render after {t_stop:.1f} s, {log['passes_done']} passes",
+    )
     d = mean(stopped) / mean(cli) - 1.0
     check(abs(d) < 0.05 and max(stopped) > 0.0, f"engine: the stopped render kept its image (mean {d:+.1%})")
 
@@ -365,6 +374,18 @@ def test_engine(args):
     d = mean(img) / mean(cli64) - 1.0
     check(abs(d) <= 0.02, f"engine: the module's image mean within 2% of the command's ({d:+.2%})")
     rows.append(("engine (module)", mean(img), d, None, None, None, t_mod, None))
+    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= 2
+    p.samples = 4096
+    try:
+        t_stop, stopped = render_to_exr(scene, os.path.join(work, "module-stopped.exr"))
+    finally:
+        engine.RayfileRenderEngine.stop_requested = original
+    log = dict(engine.last_render)
+    d = mean(stopped) / mean(cli64) - 1.0
+    check(
+        log["stopped"] and log["passes"] == 2 and t_stop < 10.0 and abs(d) < 0.05,
+        f"engine: Esc stopped the module's render after {t_stop:.1f} s, kept 2 passes (mean {d:+.1%})",
+    )
 
 
 TESTS = {
@@ -382,7 +403,15 @@ def main():
     args = parse()
     args.work = os.path.abspath(args.work)
     os.makedirs(args.work, exist_ok=True)
+    if args.addon_zip:
+        # Installed as a user would, into the user scripts folder (BLENDER_USER_SCRIPTS).
+        bpy.ops.preferences.addon_install(filepath=os.path.abspath(args.addon_zip), overwrite=True)
+    else:
+        sys.path.insert(0, os.path.dirname(HERE))  # the add-on's parent folder
     addon_utils.enable("rayfile_blender", default_set=True)
+    import rayfile_blender
+
+    print(f"add-on from {os.path.dirname(rayfile_blender.__file__)}")
     started = time.monotonic()
     for name, test in TESTS.items():
         if args.only and name not in args.only:

@@ -133,19 +133,26 @@ def room(width=96, height=72):
     return scene
 
 
-def checker_png(path, n=8, size=64):
-    """Write an sRGB PNG of n x n squares, orange and blue, with a white square in its
-    bottom-left corner (where uv (0, 0) is), without any imaging library."""
+def pattern_png(path, size=64):
+    """Write an 8-bit sRGB PNG of smooth waves of colour, different along u and v (so
+    that a flipped or turned texture shows), without any imaging library.
+
+    Smooth, because Cycles interpolates 8-bit sRGB textures before decoding them and
+    the renderer after: where neighbouring texels differ much (magnified sharp edges)
+    the two differ, and the test holds the renderers to each other where the scene
+    means the same for both (docs/blender.md, "Textures")."""
     rows = []
     for y in range(size):
         row = bytearray([0])
+        v = 1.0 - (y + 0.5) / size  # PNG rows run top to bottom; v = 0 is the bottom
         for x in range(size):
-            a = (x * n // size + y * n // size) % 2
-            if x < size // n and y >= size - size // n:
-                px = (255, 255, 255)
-            else:
-                px = (230, 120, 30) if a else (40, 70, 200)
-            row += bytes(px)
+            u = (x + 0.5) / size
+            rgb = (
+                0.55 + 0.4 * math.sin(2 * math.pi * 2 * u),
+                0.5 + 0.35 * math.sin(2 * math.pi * (u + 3 * v)),
+                0.15 + 0.7 * v,
+            )
+            row += bytes(round(255 * c) for c in rgb)
         rows.append(bytes(row))
 
     def chunk(kind, data):
@@ -158,10 +165,10 @@ def checker_png(path, n=8, size=64):
 
 
 def textured_plane(texture_path, width=96, height=72):
-    """A checker-textured plane and a grey box under a point light."""
+    """A textured plane and a grey box under a point light."""
     scene = empty_scene()
-    checker_png(texture_path)
-    mat = bpy.data.materials.new("checker")
+    pattern_png(texture_path)
+    mat = bpy.data.materials.new("waves")
     mat.use_nodes = True
     tree = mat.node_tree
     tree.nodes.clear()
