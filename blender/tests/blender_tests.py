@@ -11,7 +11,6 @@ and exits with status 1 when a check fails.
 """
 
 import argparse
-import json
 import math
 import os
 import subprocess
@@ -51,11 +50,12 @@ def parse():
     p.add_argument("--work", required=True)
     p.add_argument("--site", help="a site-packages folder holding the rayfile module")
     p.add_argument("--only", action="append", help="run only these tests")
+    p.add_argument("--require-module", action="store_true", help="fail where the module is not importable")
     p.add_argument("--addon-zip", help="install the add-on from this zip (else use the source folder)")
     return p.parse_args(argv)
 
 
-def cycles(scene, samples, seed):
+def cycles(scene, samples, seed, bounces=BOUNCES):
     """Cycles set up as docs/blender.md says a comparable image needs."""
     scene.render.engine = "CYCLES"
     c = scene.cycles
@@ -68,9 +68,9 @@ def cycles(scene, samples, seed):
     c.sample_clamp_indirect = 0.0
     c.blur_glossy = 0.0
     c.light_sampling_threshold = 0.0
-    c.max_bounces = BOUNCES
+    c.max_bounces = bounces
     for kind in ("diffuse", "glossy", "transmission", "transparent", "volume"):
-        setattr(c, f"{kind}_bounces", BOUNCES)
+        setattr(c, f"{kind}_bounces", bounces)
     c.caustics_reflective = True
     c.caustics_refractive = True
     c.pixel_filter_type = "BOX"
@@ -97,24 +97,17 @@ def load_exr(path):
     return [v for i, v in enumerate(px) if i % 4 != 3]
 
 
-def ours(args, ray, out, samples=None, seed=0):
-    """Render with the rayfile command; (render seconds, RGB rows bottom to top)."""
+def ours(args, ray, out, samples=None, seed=0, depth=BOUNCES + 1):
+    """Render with the rayfile command; (wall seconds of the whole command, as Cycles'
+    time holds its scene sync and hierarchy too; RGB rows bottom to top)."""
     from rayfile_blender.scenefile import read_pfm
 
-    stats = out + ".json"
-    cmd = [args.rayfile, "render", ray, "-o", out, "--quiet", "--max-depth", str(BOUNCES + 1)]
-    cmd += ["--seed", str(seed), "--stats", stats]
+    cmd = [args.rayfile, "render", ray, "-o", out, "--quiet", "--max-depth", str(depth), "--seed", str(seed)]
     if samples is not None:
         cmd += ["--samples", str(samples)]
+    t = time.monotonic()
     subprocess.run(cmd, check=True)
-    with open(stats) as f:
-        seconds = _render_seconds(json.load(f))
-    return seconds, read_pfm(out)[2]
-
-
-def _render_seconds(stats):
-    """Reading, building the hierarchy and rendering: what Cycles' time holds too."""
-    return stats["parse_seconds"] + stats["bvh_seconds"] + stats["render_seconds"]
+    return time.monotonic() - t, read_pfm(out)[2]
 
 
 def mean(values):
@@ -318,6 +311,26 @@ def test_mesh(args):
     check("property float nx" in header and "property float u" in header, "mesh: normals and uvs in the PLY")
 
 
+def test_bounces(args):
+    """Cycles' Max Bounces B is our --max-depth B + 1 (units.max_depth): with one
+    bounce the room's means agree, and one depth more or less is far off."""
+    from rayfile_blender import units
+
+    scene = scenes.room(48, 36)
+    ray = os.path.join(args.work, "bounces", "bounces.ray")
+    export(scene, ray)
+    cycles(scene, 256, seed=1, bounces=1)
+    _, cyc = render_to_exr(scene, os.path.join(args.work, "bounces", "cycles.exr"))
+    m = mean(cyc)
+    d = units.max_depth(1)
+    got = {}
+    for depth in (d - 1, d, d + 1):
+        _, img = ours(args, ray, os.path.join(args.work, "bounces", f"d{depth}.pfm"), samples=256, depth=depth)
+        got[depth] = mean(img) / m - 1.0
+    check(abs(got[d]) < 0.01, f"bounces: Cycles' 1 bounce is our depth {d} ({got[d]:+.2%})")
+    check(got[d - 1] < -0.1 and got[d + 1] > 0.1, f"bounces: depths {d - 1} and {d + 1} are far off {got}")
+
+
 def test_engine(args):
     """F12's path: the render engine renders through the command, shows its passes,
     gives the command's very image, and Esc keeps what it has."""
@@ -364,6 +377,7 @@ def test_engine(args):
     if args.site:
         sys.path.insert(0, args.site)
     if engine.find_module() is None:
+        check(not args.require_module, "engine: the rayfile module is importable (--site)")
         print("skip engine module: the rayfile module is not importable (give --site)")
         return
     p.samples, p.use_module = 64, True
@@ -393,6 +407,7 @@ TESTS = {
     "lights": test_lights,
     "mesh": test_mesh,
     "unsupported": test_unsupported,
+    "bounces": test_bounces,
     "engine": test_engine,
     "room": test_room,
     "plane": test_plane,
@@ -419,9 +434,10 @@ def main():
         t = time.monotonic()
         test(args)
         print(f"---- {name}: {time.monotonic() - t:.1f} s", flush=True)
-    print("\nscene | reference mean | ours vs ref | Cycles vs ref | relMSE ours | relMSE Cycles | s ours | s Cycles")
+    print("\nscene | reference mean | ours vs ref | Cycles vs ref | relMSE ours | relMSE Cycles | s ours | s Cycles | efficiency ours / Cycles")
     for r in rows:
-        print(" | ".join("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)) for v in r))
+        eff = None if r[5] is None else (r[5] * r[7]) / (r[4] * r[6])
+        print(" | ".join("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)) for v in (*r, eff)))
     print(f"\n{len(failures)} failures, {time.monotonic() - started:.0f} s")
     sys.exit(1 if failures else 0)
 
