@@ -105,10 +105,16 @@ class RAYFILE_PT_render(bpy.types.Panel):
 
 
 def _compatible_panels():
-    """Blender's own render panels that make sense for this engine (output, format,
-    colour management), marked compatible as other engines' add-ons do."""
-    wanted = ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management", "RENDER_PT_dimensions")
-    return [getattr(bpy.types, name) for name in wanted if hasattr(bpy.types, name)]
+    """Blender's panels that make sense for this engine: the generic ones (listed for
+    the legacy engine name BLENDER_RENDER: output, format, colour management, camera,
+    light and mesh data) and the material slots and surface, which draw the node tree
+    the export reads."""
+    extra = ("EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface")
+    return [
+        panel
+        for panel in bpy.types.Panel.__subclasses__()
+        if "BLENDER_RENDER" in getattr(panel, "COMPAT_ENGINES", ()) or panel.__name__ in extra
+    ]
 
 
 classes = (RayfileSceneProperties, RayfilePreferences, EXPORT_SCENE_OT_rayfile, engine.RayfileRenderEngine, RAYFILE_PT_render)
@@ -120,14 +126,12 @@ def register():
     bpy.types.Scene.rayfile = bpy.props.PointerProperty(type=RayfileSceneProperties)
     bpy.types.TOPBAR_MT_file_export.append(menu_export)
     for panel in _compatible_panels():
-        if hasattr(panel, "COMPAT_ENGINES"):
-            panel.COMPAT_ENGINES.add("RAYFILE")
+        panel.COMPAT_ENGINES.add("RAYFILE")
 
 
 def unregister():
     for panel in _compatible_panels():
-        if hasattr(panel, "COMPAT_ENGINES"):
-            panel.COMPAT_ENGINES.discard("RAYFILE")
+        panel.COMPAT_ENGINES.discard("RAYFILE")
     bpy.types.TOPBAR_MT_file_export.remove(menu_export)
     del bpy.types.Scene.rayfile
     for cls in reversed(classes):

@@ -51,6 +51,10 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
     bl_label = "Rayfile"
     bl_use_preview = False
     bl_use_postprocess = True
+    # Blender's own shader nodes in the shader editor (the export reads them), and
+    # EEVEE for the viewport's material preview.
+    bl_use_shading_nodes_custom = False
+    bl_use_eevee_viewport = True
 
     def render(self, depsgraph):
         scene = depsgraph.scene

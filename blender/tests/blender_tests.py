@@ -50,6 +50,7 @@ def parse():
     p.add_argument("--work", required=True)
     p.add_argument("--site", help="a site-packages folder holding the rayfile module")
     p.add_argument("--only", action="append", help="run only these tests")
+    p.add_argument("--room-size", default="96x72", help="the compared room's resolution, WxH")
     p.add_argument("--require-module", action="store_true", help="fail where the module is not importable")
     p.add_argument("--addon-zip", help="install the add-on from this zip (else use the source folder)")
     return p.parse_args(argv)
@@ -147,7 +148,8 @@ def compare(args, name, scene):
 
 
 def test_room(args):
-    compare(args, "room", scenes.room())
+    width, height = (int(v) for v in args.room_size.split("x"))
+    compare(args, "room", scenes.room(width, height))
 
 
 def test_plane(args):
@@ -297,15 +299,15 @@ def test_mesh(args):
     me = monkey.to_mesh()
     me.calc_loop_triangles()
     count = len(me.loop_triangles)
-    box = [monkey.matrix_world @ Vector(c) for c in monkey.bound_box]
+    world = [monkey.matrix_world @ v.co for v in me.vertices]
     monkey.to_mesh_clear()
     proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
     line = [l for l in proc.stdout.splitlines() if "monkey" in l][0]
     check(f"{count} triangles" in line, f"mesh: {count} triangles in `{line.strip()}`")
-    lo = [min(v[k] for v in box) for k in range(3)]
-    check(line.count("(") == 2, "mesh: bounds printed")
-    got_lo = [float(x) for x in line.split("(")[1].split(")")[0].split(",")]
-    check(all(g >= l - 1e-4 for g, l in zip(got_lo, lo)), f"mesh: world-space bounds {got_lo} within {lo}")
+    want = [[f(v[k] for v in world) for k in range(3)] for f in (min, max)]
+    got = [[float(x) for x in part.split(")")[0].split(",")] for part in line.split("(")[1:3]]
+    worst = max(abs(g - w) for gs, ws in zip(got, want) for g, w in zip(gs, ws))
+    check(worst < 1e-5, f"mesh: world-space bounds {got}, Blender's {want}")
     with open(os.path.join(args.work, "mesh", "mesh-monkey-orange.ply"), "rb") as f:
         header = f.read(400).split(b"end_header")[0].decode()
     check("property float nx" in header and "property float u" in header, "mesh: normals and uvs in the PLY")
