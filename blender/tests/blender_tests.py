@@ -333,6 +333,109 @@ def test_bounces(args):
     check(got[d - 1] < -0.1 and got[d + 1] > 0.1, f"bounces: depths {d - 1} and {d + 1} are far off {got}")
 
 
+def materials_of(text):
+    """{name: the 27 numbers} of every #material of an exported scene."""
+    out, lines = {}, text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("#material"):
+            name = line.split(": ", 1)[1] if ": " in line else str(len(out))
+            out[name] = [float(w) for w in " ".join(lines[i + 1 : i + 6]).split()]
+    return out
+
+
+def test_materials(args):
+    """Each shader node becomes the material docs/blender.md's table gives."""
+    from rayfile_blender import units
+
+    scene = scenes.empty_scene()
+    scenes.camera((0, -3, 1), (0, 0, 0))
+    tex_path = os.path.join(args.work, "materials-source.png")
+    scenes.pattern_png(tex_path, 8)
+    textured = scenes.diffuse("textured", (0.5, 0.5, 0.5))
+    tree = textured.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = bpy.data.images.load(tex_path)
+    tree.links.new(tex.outputs["Color"], tree.nodes["Diffuse BSDF"].inputs["Color"])
+    mats = [
+        scenes.diffuse("diffuse", (0.2, 0.4, 0.6)),
+        scenes.node_material("glossy", "ShaderNodeBsdfGlossy", Color=(0.9, 0.8, 0.7, 1.0), Roughness=0.5),
+        scenes.node_material("glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 0.9, 1.0), Roughness=0.0, IOR=1.33),
+        scenes.node_material("emission", "ShaderNodeEmission", Color=(1.0, 0.5, 0.25, 1.0), Strength=3.0),
+        scenes.node_material("metal", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.9, 0.6, 0.2, 1.0), "Metallic": 1.0, "Roughness": 0.3}),
+        scenes.node_material("plastic", "ShaderNodeBsdfPrincipled"),
+        scenes.node_material("clear", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.0, "IOR": 1.45}),
+        textured,
+    ]
+    for i, mat in enumerate(mats):
+        scenes.add_object(mat.name, scenes.quad(mat.name, [(i, 0, 0), (i + 0.5, 0, 0), (i + 0.5, 0.5, 0), (i, 0.5, 0)]), mat)
+    ray = os.path.join(args.work, "materials", "materials.ray")
+    export(scene, ray)
+    got = materials_of(open(ray).read())
+    inf, f0 = math.inf, 0.08 * 0.5
+    # sd(3) ss(3) sn, e(3), id(3) is(3) in, rd(3) rs(3) rn, kt ir texid
+    want = {
+        "diffuse": [0.2, 0.4, 0.6, 0, 0, 0, 0, 0, 0, 0, 0.2, 0.4, 0.6, 0, 0, 0, 0] + [0] * 7 + [0, 1, -1],
+        "glossy": [0, 0, 0, 0.9, 0.8, 0.7, 30, 0, 0, 0, 0, 0, 0, 0.9, 0.8, 0.7, 30] + [0] * 7 + [0, 1, -1],
+        "glass": [0] * 17 + [0, 0, 0, 1, 1, 0.9, inf, 1, 1.33, -1],
+        "emission": [0] * 7 + [3, 1.5, 0.75] + [0] * 14 + [0, 1, -1],
+        "metal": [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3), 0, 0, 0]
+        + [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3)] + [0] * 7 + [0, 1.45, -1],
+        "plastic": [0.8 * (1 - f0)] * 3 + [f0] * 3 + [30, 0, 0, 0] + [0.8 * (1 - f0)] * 3 + [f0] * 3 + [30]
+        + [0] * 7 + [0, 1.45, -1],
+        "clear": [0] * 17 + [0, 0, 0, 0.8, 0.8, 0.8, inf, 1, 1.45, -1],
+        "textured": [1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0] + [0] * 7 + [0, 1, 0],
+    }
+    for name, numbers in want.items():
+        g = got.get(name)
+        ok = g is not None and len(g) == 27 and all(
+            (a == b) if math.isinf(b) else abs(a - b) <= 1e-6 * max(1.0, abs(b)) for a, b in zip(g, numbers)
+        )
+        check(ok, f"materials: {name}" + ("" if ok else f" is {g}, want {numbers}"))
+    copied = os.path.join(args.work, "materials", "materials-materials-source.png")
+    check(
+        "#texture materials-materials-source.png" in open(ray).read() and os.path.exists(copied),
+        "materials: the texture copied beside the scene",
+    )
+
+
+def test_instances(args):
+    """Instances are expanded: a collection instanced twice gives a mesh per copy,
+    each where its instance puts it."""
+    scene = scenes.empty_scene()
+    scenes.camera((0, -5, 1), (0, 0, 0))
+    coll = bpy.data.collections.new("parts")
+    cube = bpy.data.objects.new("part", scenes.primitive(bpy.ops.mesh.primitive_cube_add, size=0.5))
+    coll.objects.link(cube)
+    for i, x in enumerate((-1.0, 2.0)):
+        empty = bpy.data.objects.new(f"copy{i}", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = coll
+        empty.location = (x, 0.0, 0.0)
+        scene.collection.objects.link(empty)
+    ray = os.path.join(args.work, "instances", "instances.ray")
+    export(scene, ray)
+    proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
+    lows = sorted(
+        float(l.split("(")[1].split(",")[0]) for l in proc.stdout.splitlines() if l.strip().startswith("mesh ") and "part" in l
+    )
+    check(lows == [-1.25, 1.75], f"instances: two copies at x = -1.25 and 1.75, got {lows}")
+
+
+def test_default_scene(args):
+    """Blender's default scene (cube, point light, camera, grey world) exports with
+    one warning, for the world, and renders."""
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    ray = os.path.join(args.work, "default", "default.ray")
+    result = export(bpy.context.scene, ray)
+    check(len(result.warnings) == 1 and "world light" in result.warnings[0], f"default scene: {result.warnings}")
+    proc = subprocess.run(
+        [args.rayfile, "render", ray, "-o", ray[:-4] + ".png", "--samples", "1", "--resolution", "96x54", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    check(proc.returncode == 0, f"default scene: renders {proc.stderr[-300:]}")
+
+
 def test_engine(args):
     """F12's path: the render engine renders through the command, shows its passes,
     gives the command's very image, and Esc keeps what it has."""
@@ -408,6 +511,9 @@ TESTS = {
     "camera": test_camera,
     "lights": test_lights,
     "mesh": test_mesh,
+    "materials": test_materials,
+    "instances": test_instances,
+    "default": test_default_scene,
     "unsupported": test_unsupported,
     "bounces": test_bounces,
     "engine": test_engine,
