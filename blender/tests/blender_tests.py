@@ -237,6 +237,22 @@ def test_camera(args):
                 got = project(c, w, h, p)
                 worst = max(worst, abs(got[0] - want.x), abs(got[1] - want.y))
             check(worst < 1e-5, f"camera {fit} {width}x{height}: projections agree ({worst:.2g})")
+    # Depth of field: focused on an object, at its distance along the view; the
+    # aperture's diameter fl / aper is Cycles' focal length / f-stop.
+    target = bpy.data.objects.new("target", None)
+    target.location = (1.0, 1.0, 0.0)
+    scene.collection.objects.link(target)
+    cam.data.dof.use_dof = True
+    cam.data.dof.focus_object = target
+    cam.data.dof.aperture_fstop = 2.0
+    export(scene, ray)
+    words = open(ray).read().split()
+    i = words.index("#depthoffield")
+    fl, aper = float(words[i + 1]), float(words[i + 2])
+    view = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
+    distance = (target.location - cam.location).dot(view.normalized())
+    check(abs(fl - distance) < 1e-6, f"camera: focus distance {fl} along the view, want {distance}")
+    check(abs(fl / aper - 0.040 / 2.0) < 1e-9, f"camera: aperture diameter {fl / aper}, want 0.02")
 
 
 def test_lights(args):
@@ -479,11 +495,39 @@ def test_engine(args):
     d = mean(stopped) / mean(cli) - 1.0
     check(abs(d) < 0.05 and max(stopped) > 0.0, f"engine: the stopped render kept its image (mean {d:+.1%})")
 
+    # The time limit: a 4096-spp render stops after about a second, its image kept.
+    p.samples, p.time_limit = 4096, 1.0
+    t_lim, limited = render_to_exr(scene, os.path.join(work, "limited.exr"))
+    log = dict(engine.last_render)
+    d = mean(limited) / mean(cli) - 1.0
+    check(
+        log["stop_reason"] == "time limit" and t_lim < 5.0 and abs(d) < 0.05,
+        f"engine: a 1 s time limit stopped the render after {t_lim:.1f} s (mean {d:+.1%})",
+    )
+    p.time_limit = 0.0
+
+    # Denoising, where Open Image Denoise is found (.ci/run requires it).
+    if os.environ.get("RAYFILE_OIDN"):
+        p.samples, p.denoise = 16, True
+        _, denoised = render_to_exr(scene, os.path.join(work, "denoised.exr"))
+        p.denoise = False
+        _, cli256 = ours(args, ray, os.path.join(work, "same256.pfm"), samples=256, seed=5)
+        e_noisy, e_denoised = rel_mse(cli, cli256), rel_mse(denoised, cli256)
+        check(
+            engine.last_render["error"] is None and e_denoised < 0.5 * e_noisy,
+            f"engine: denoised 16 spp relMSE {e_denoised:.4g} against 256 spp, noisy {e_noisy:.4g}",
+        )
+    else:
+        check(os.environ.get("RAYFILE_TEST_OIDN") != "require", "engine: Open Image Denoise found (RAYFILE_OIDN)")
+        print("skip engine denoise: no RAYFILE_OIDN")
+
     if args.site:
         sys.path.insert(0, args.site)
     if engine.find_module() is None:
-        check(not args.require_module, "engine: the rayfile module is importable (--site)")
-        print("skip engine module: the rayfile module is not importable (give --site)")
+        if args.require_module:
+            check(False, "engine: the rayfile module is importable (--site)")
+        else:
+            print("skip engine module: the rayfile module is not importable (give --site)")
         return
     p.samples, p.use_module = 64, True
     t_mod, img = render_to_exr(scene, os.path.join(work, "module.exr"))

@@ -165,7 +165,7 @@ def pattern_png(path, size=64):
 
 
 def textured_plane(texture_path, width=96, height=72):
-    """A textured plane and a grey box under a point light."""
+    """A textured plane and a grey box under a point light, seen with depth of field."""
     scene = empty_scene()
     pattern_png(texture_path)
     mat = bpy.data.materials.new("waves")
@@ -182,7 +182,11 @@ def textured_plane(texture_path, width=96, height=72):
     box = primitive(bpy.ops.mesh.primitive_cube_add, size=0.4)
     add_object("box", box, diffuse("grey", (0.6, 0.6, 0.6)), location=(-0.2, 0.1, 0.2), rotation=(0, 0, 0.5))
     light("bulb", "POINT", (0.4, 0.3, 1.4), energy=60.0, shadow_soft_size=0.1)
-    camera((0, -2.4, 1.7), (0, 0, 0))
+    cam = camera((0, -2.4, 1.7), (0, 0, 0)).data
+    # A wide aperture focused on the box: the plane blurs in front and behind.
+    cam.dof.use_dof = True
+    cam.dof.focus_object = bpy.data.objects["box"]
+    cam.dof.aperture_fstop = 0.8
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     return scene
