@@ -16,7 +16,8 @@ PACKAGE = os.path.join(HERE, "rayfile_blender")
 
 def version():
     """The add-on's version, read from bl_info without importing bpy."""
-    tree = ast.parse(open(os.path.join(PACKAGE, "__init__.py"), encoding="utf-8").read())
+    with open(os.path.join(PACKAGE, "__init__.py"), encoding="utf-8") as f:
+        tree = ast.parse(f.read())
     for node in tree.body:
         if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", None) == "bl_info":
             return ".".join(str(v) for v in ast.literal_eval(node.value)["version"])

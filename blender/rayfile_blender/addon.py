@@ -28,15 +28,24 @@ class RayfileSceneProperties(bpy.types.PropertyGroup):
         max=1024,
     )
     time_limit: FloatProperty(
-        name="Time Limit", description="Stop after about this many seconds (0: none)", default=0.0, min=0.0, unit="TIME_ABSOLUTE"
+        name="Time Limit",
+        description="Stop after about this many seconds (0: none)",
+        default=0.0,
+        min=0.0,
+        unit="TIME_ABSOLUTE",
     )
     denoise: BoolProperty(name="Denoise", description="Denoise with Open Image Denoise 2", default=False)
     seed: IntProperty(name="Seed", default=0, min=0)
     threads: IntProperty(name="Threads", description="Worker threads (0: every core)", default=0, min=0)
     depository_size: IntProperty(
-        name="Depository Size", description="Texels across each shape's depository (backward integrators)", default=128, min=1
+        name="Depository Size",
+        description="Texels across each shape's depository (backward integrators)",
+        default=128,
+        min=1,
     )
-    light_paths: IntProperty(name="Light Paths", description="Light paths per light (backward integrators)", default=1000000, min=1)
+    light_paths: IntProperty(
+        name="Light Paths", description="Light paths per light (backward integrators)", default=1000000, min=1
+    )
     use_module: BoolProperty(
         name="Use Python Module",
         description="Render through the rayfile Python module when Blender's Python can import it",
@@ -117,7 +126,13 @@ def _compatible_panels():
     ]
 
 
-classes = (RayfileSceneProperties, RayfilePreferences, EXPORT_SCENE_OT_rayfile, engine.RayfileRenderEngine, RAYFILE_PT_render)
+classes = (
+    RayfileSceneProperties,
+    RayfilePreferences,
+    EXPORT_SCENE_OT_rayfile,
+    engine.RayfileRenderEngine,
+    RAYFILE_PT_render,
+)
 
 
 def register():

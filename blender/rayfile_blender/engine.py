@@ -212,4 +212,3 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
 
 class _Stopped(Exception):
     """Esc, seen between two tiles of a module render."""
-

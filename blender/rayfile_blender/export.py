@@ -75,6 +75,8 @@ def export(depsgraph, filepath, settings=None):
     converter = MaterialConverter(out_dir, stem, warn)
     names = set()
 
+    if bpy.app.version >= (4, 0, 0):
+        warn("Blender 4 changed light units; the export converts them as Blender 3.x defines them")
     _settings(scene, settings, text, depsgraph, warn)
     _world(scene, warn)
     for inst in depsgraph.object_instances:
@@ -174,7 +176,9 @@ def _world(scene, warn):
         src = surface.links[0].from_node
         lit = True
         if src.type == "BACKGROUND" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
-            lit = src.inputs["Strength"].default_value > 0.0 and any(c > 0.0 for c in src.inputs["Color"].default_value[:3])
+            lit = src.inputs["Strength"].default_value > 0.0 and any(
+                c > 0.0 for c in src.inputs["Color"].default_value[:3]
+            )
         if lit:
             warn(f"{what}: world light is not supported; the world is black")
 
@@ -322,13 +326,9 @@ def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, wa
             # side: an open emitter gets a back copy, turned around and set a hair behind.
             path = f"{base}-back.ply"
             size = _extent(positions)
-            back_pos = [
-                tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)
-            ]
+            back_pos = [tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)]
             back_nor = [tuple(-c for c in n) for n in normals]
-            write_ply(
-                os.path.join(out_dir, path), back_pos, back_nor, uvs, [(a, c, b) for a, b, c in faces]
-            )
+            write_ply(os.path.join(out_dir, path), back_pos, back_nor, uvs, [(a, c, b) for a, b, c in faces])
             text.mesh(path, mid, True, comment=f"object '{name}': the back of its open emitting surface")
             files.append(path)
     return files
@@ -365,4 +365,3 @@ def _unique(names, base):
 
 def _v(v):
     return " ".join(repr(float(c)) for c in v)
-

@@ -136,7 +136,7 @@ class MaterialConverter:
         return m
 
     def _value(self, node, name, where):
-        socket = node.inputs.get(name)
+        socket = _input(node, name)
         if socket is None:
             return 0.0
         if socket.is_linked:
@@ -148,7 +148,9 @@ class MaterialConverter:
 
     def _colour(self, node, name, where, texture=True):
         """The colour of input ``name`` and the texture file that multiplies it."""
-        socket = node.inputs[name]
+        socket = _input(node, name)
+        if socket is None:
+            return (0.0, 0.0, 0.0), None
         colour = rgb(socket.default_value)
         if not socket.is_linked:
             return colour, None
@@ -203,10 +205,28 @@ class MaterialConverter:
         return name
 
 
+# Blender 4.0 renamed some of the Principled BSDF's inputs.
+RENAMED = {
+    "Transmission": "Transmission Weight",
+    "Specular": "Specular IOR Level",
+    "Emission": "Emission Color",
+    "Subsurface": "Subsurface Weight",
+    "Sheen": "Sheen Weight",
+    "Clearcoat": "Coat Weight",
+}
+
+
+def _input(node, name):
+    """Input ``name`` of ``node`` under its Blender 3 or Blender 4 name, or None."""
+    socket = node.inputs.get(name)
+    if socket is None and name in RENAMED:
+        socket = node.inputs.get(RENAMED[name])
+    return socket
+
+
 def _output_node(tree):
     outputs = [n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"]
     for n in outputs:
         if n.is_active_output and n.target in ("ALL", "CYCLES"):
             return n
     return outputs[0] if outputs else None
-

@@ -111,6 +111,11 @@ def ours(args, ray, out, samples=None, seed=0, depth=BOUNCES + 1):
     return time.monotonic() - t, read_pfm(out)[2]
 
 
+def read(path):
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
 def mean(values):
     return sum(values) / len(values)
 
@@ -181,15 +186,23 @@ def test_unsupported(args):
         hit = [w for w in warnings if f"'{obj}'" in w and what in w]
         check(len(hit) == 1, f"unsupported: one warning names '{obj}' and says '{what}'")
     check(len(warnings) == len(expected), f"unsupported: {len(warnings)} warnings, {len(expected)} expected")
-    with open(ray) as f:
-        text = f.read()
+    text = read(ray)
     check(text.count("#depthoffield") == 1, "unsupported: depth of field kept")
     labels = [l for l in text.splitlines() if l.startswith("#mesh") and "label" in l]
     check(len(labels) == 1, f"unsupported: the text object exported once {labels}")
     proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
     check(proc.returncode == 0, f"unsupported: rayfile check accepts the export {proc.stderr[-300:]}")
     proc = subprocess.run(
-        [args.rayfile, "render", ray, "-o", os.path.join(args.work, "unsupported", "u.png"), "--samples", "2", "--quiet"],
+        [
+            args.rayfile,
+            "render",
+            ray,
+            "-o",
+            os.path.join(args.work, "unsupported", "u.png"),
+            "--samples",
+            "2",
+            "--quiet",
+        ],
         capture_output=True,
         text=True,
     )
@@ -229,8 +242,7 @@ def test_camera(args):
             scene.render.resolution_x, scene.render.resolution_y = width, height
             ray = os.path.join(args.work, "camera", "camera.ray")
             export(scene, ray)
-            with open(ray) as f:
-                c, w, h = camera_rays(f.read())
+            c, w, h = camera_rays(read(ray))
             worst = 0.0
             for p in points:
                 want = world_to_camera_view(scene, cam, Vector(p))
@@ -246,7 +258,7 @@ def test_camera(args):
     cam.data.dof.focus_object = target
     cam.data.dof.aperture_fstop = 2.0
     export(scene, ray)
-    words = open(ray).read().split()
+    words = read(ray).split()
     i = words.index("#depthoffield")
     fl, aper = float(words[i + 1]), float(words[i + 2])
     view = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
@@ -266,7 +278,7 @@ def test_lights(args):
     scenes.light("bulb", "POINT", (0, 1, 1), energy=100.0, shadow_soft_size=0.25)
     ray = os.path.join(args.work, "lights", "lights.ray")
     export(scene, ray)
-    text = open(ray).read()
+    text = read(ray)
     words = text.split()
     emissions = []
     for i, w in enumerate(words):
@@ -289,12 +301,16 @@ def test_lights(args):
     got = {m: sum(a for mm, a, _ in areas if mm == m) for m in {m for m, _, _ in areas}}
     check(abs(got[0] - rect_area) < 1e-6 and abs(got[1] - disk_area) < 1e-6, f"lights: triangle areas {got}")
     check(all(abs(z + 1.0) < 1e-6 for _, _, z in areas), "lights: area lights face their local -Z")
-    check(abs(emissions[0] - 30.0 / (4 * rect_area)) < 1e-6 * emissions[0], f"lights: rectangle radiance {emissions[0]}")
+    check(
+        abs(emissions[0] - 30.0 / (4 * rect_area)) < 1e-6 * emissions[0], f"lights: rectangle radiance {emissions[0]}"
+    )
     check(abs(emissions[1] - 10.0 / (4 * disk_area)) < 1e-6 * emissions[1], f"lights: disk radiance {emissions[1]}")
     want = 100.0 / (4 * math.pi**2 * 0.25**2)
     check(abs(emissions[2] - want) < 1e-6 * want, f"lights: point radiance {emissions[2]}")
     sphere = [l.split() for l in text.splitlines() if l.startswith("#shape_spherelight")]
-    check(sphere == [["#shape_spherelight", "2", "0", "1.0", "1.0", "0.25"]], f"lights: point light as a sphere {sphere}")
+    check(
+        sphere == [["#shape_spherelight", "2", "0", "1.0", "1.0", "0.25"]], f"lights: point light as a sphere {sphere}"
+    )
 
 
 def _number(w):
@@ -377,16 +393,24 @@ def test_materials(args):
         scenes.node_material("glossy", "ShaderNodeBsdfGlossy", Color=(0.9, 0.8, 0.7, 1.0), Roughness=0.5),
         scenes.node_material("glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 0.9, 1.0), Roughness=0.0, IOR=1.33),
         scenes.node_material("emission", "ShaderNodeEmission", Color=(1.0, 0.5, 0.25, 1.0), Strength=3.0),
-        scenes.node_material("metal", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.9, 0.6, 0.2, 1.0), "Metallic": 1.0, "Roughness": 0.3}),
+        scenes.node_material(
+            "metal",
+            "ShaderNodeBsdfPrincipled",
+            **{"Base Color": (0.9, 0.6, 0.2, 1.0), "Metallic": 1.0, "Roughness": 0.3},
+        ),
         scenes.node_material("plastic", "ShaderNodeBsdfPrincipled"),
-        scenes.node_material("clear", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.0, "IOR": 1.45}),
+        scenes.node_material(
+            "clear", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.0, "IOR": 1.45}
+        ),
         textured,
     ]
     for i, mat in enumerate(mats):
-        scenes.add_object(mat.name, scenes.quad(mat.name, [(i, 0, 0), (i + 0.5, 0, 0), (i + 0.5, 0.5, 0), (i, 0.5, 0)]), mat)
+        scenes.add_object(
+            mat.name, scenes.quad(mat.name, [(i, 0, 0), (i + 0.5, 0, 0), (i + 0.5, 0.5, 0), (i, 0.5, 0)]), mat
+        )
     ray = os.path.join(args.work, "materials", "materials.ray")
     export(scene, ray)
-    got = materials_of(open(ray).read())
+    got = materials_of(read(ray))
     inf, f0 = math.inf, 0.08 * 0.5
     # sd(3) ss(3) sn, e(3), id(3) is(3) in, rd(3) rs(3) rn, kt ir texid
     want = {
@@ -395,21 +419,31 @@ def test_materials(args):
         "glass": [0] * 17 + [0, 0, 0, 1, 1, 0.9, inf, 1, 1.33, -1],
         "emission": [0] * 7 + [3, 1.5, 0.75] + [0] * 14 + [0, 1, -1],
         "metal": [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3), 0, 0, 0]
-        + [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3)] + [0] * 7 + [0, 1.45, -1],
-        "plastic": [0.8 * (1 - f0)] * 3 + [f0] * 3 + [30, 0, 0, 0] + [0.8 * (1 - f0)] * 3 + [f0] * 3 + [30]
-        + [0] * 7 + [0, 1.45, -1],
+        + [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3)]
+        + [0] * 7
+        + [0, 1.45, -1],
+        "plastic": [0.8 * (1 - f0)] * 3
+        + [f0] * 3
+        + [30, 0, 0, 0]
+        + [0.8 * (1 - f0)] * 3
+        + [f0] * 3
+        + [30]
+        + [0] * 7
+        + [0, 1.45, -1],
         "clear": [0] * 17 + [0, 0, 0, 0.8, 0.8, 0.8, inf, 1, 1.45, -1],
         "textured": [1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0] + [0] * 7 + [0, 1, 0],
     }
     for name, numbers in want.items():
         g = got.get(name)
-        ok = g is not None and len(g) == 27 and all(
-            (a == b) if math.isinf(b) else abs(a - b) <= 1e-6 * max(1.0, abs(b)) for a, b in zip(g, numbers)
+        ok = (
+            g is not None
+            and len(g) == 27
+            and all((a == b) if math.isinf(b) else abs(a - b) <= 1e-6 * max(1.0, abs(b)) for a, b in zip(g, numbers))
         )
         check(ok, f"materials: {name}" + ("" if ok else f" is {g}, want {numbers}"))
     copied = os.path.join(args.work, "materials", "materials-materials-source.png")
     check(
-        "#texture materials-materials-source.png" in open(ray).read() and os.path.exists(copied),
+        "#texture materials-materials-source.png" in read(ray) and os.path.exists(copied),
         "materials: the texture copied beside the scene",
     )
 
@@ -432,7 +466,9 @@ def test_instances(args):
     export(scene, ray)
     proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
     lows = sorted(
-        float(l.split("(")[1].split(",")[0]) for l in proc.stdout.splitlines() if l.strip().startswith("mesh ") and "part" in l
+        float(l.split("(")[1].split(",")[0])
+        for l in proc.stdout.splitlines()
+        if l.strip().startswith("mesh ") and "part" in l
     )
     check(lows == [-1.25, 1.75], f"instances: two copies at x = -1.25 and 1.75, got {lows}")
 
@@ -476,7 +512,9 @@ def test_engine(args):
     _, cli = ours(args, ray, os.path.join(work, "same.pfm"), samples=16, seed=3)
     # Blender's image files round trip within a float's rounding, not bit for bit.
     worst = max(abs(a - b) / max(abs(b), 1e-3) for a, b in zip(img, cli))
-    check(len(img) == len(cli) and worst < 1e-6, f"engine: the command's image (largest relative difference {worst:.2g})")
+    check(
+        len(img) == len(cli) and worst < 1e-6, f"engine: the command's image (largest relative difference {worst:.2g})"
+    )
     rows.append(("engine (command)", mean(cli), 0.0, None, None, None, t, None))
 
     # Esc after the first pass: the render stops and keeps that pass.
@@ -586,7 +624,9 @@ def main():
         t = time.monotonic()
         test(args)
         print(f"---- {name}: {time.monotonic() - t:.1f} s", flush=True)
-    print("\nscene | reference mean | ours vs ref | Cycles vs ref | relMSE ours | relMSE Cycles | s ours | s Cycles | efficiency ours / Cycles")
+    print(
+        "\nscene | reference mean | ours vs ref | Cycles vs ref | relMSE ours | relMSE Cycles | s ours | s Cycles | efficiency ours / Cycles"
+    )
     for r in rows:
         eff = None if r[5] is None else (r[5] * r[7]) / (r[4] * r[6])
         print(" | ".join("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)) for v in (*r, eff)))

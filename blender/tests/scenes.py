@@ -116,14 +116,18 @@ def room(width=96, height=72):
     for p in monkey.data.polygons:
         p.use_smooth = True
     glass = node_material(
-        "glass", "ShaderNodeBsdfPrincipled", **{"Base Color": (1.0, 1.0, 1.0, 1.0), "Transmission": 1.0, "Roughness": 0.0, "IOR": 1.5}
+        "glass",
+        "ShaderNodeBsdfPrincipled",
+        **{"Base Color": (1.0, 1.0, 1.0, 1.0), "Transmission": 1.0, "Roughness": 0.0, "IOR": 1.5},
     )
     sphere = primitive(bpy.ops.mesh.primitive_uv_sphere_add, segments=64, ring_count=32, radius=0.3)
     for p in sphere.polygons:
         p.use_smooth = True
     add_object("glass sphere", sphere, glass, location=(-0.4, -0.3, 0.3))
     mirror = node_material("mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9, 1.0), Roughness=0.0)
-    add_object("mirror", quad("mirror", [(-0.99, -0.2, 0.5), (-0.99, 0.7, 0.5), (-0.99, 0.7, 1.4), (-0.99, -0.2, 1.4)]), mirror)
+    add_object(
+        "mirror", quad("mirror", [(-0.99, -0.2, 0.5), (-0.99, 0.7, 0.5), (-0.99, 0.7, 1.4), (-0.99, -0.2, 1.4)]), mirror
+    )
     glow = node_material("glow", "ShaderNodeEmission", Color=(1.0, 0.85, 0.6, 1.0), Strength=4.0)
     add_object("strip", quad("strip", [(0.3, 0.55, 1.6), (0.8, 0.55, 1.6), (0.8, 0.7, 1.6), (0.3, 0.7, 1.6)]), glow)
     light("ceiling light", "AREA", (0, 0, 1.98), shape="SQUARE", size=0.6, energy=40.0)

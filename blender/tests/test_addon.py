@@ -114,7 +114,8 @@ class Files(unittest.TestCase):
             nor = [(0.0, 0.0, 1.0)] * 3
             uv = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]
             scenefile.write_ply(path, pos, nor, uv, [(0, 1, 2)])
-            data = open(path, "rb").read()
+            with open(path, "rb") as f:
+                data = f.read()
         header, body = data.split(b"end_header\n")
         self.assertIn(b"binary_little_endian", header)
         self.assertIn(b"element vertex 3", header)
@@ -153,8 +154,13 @@ class Tev(unittest.TestCase):
         values = [1.0, 2.0, 10.0, 20.0, 100.0, 200.0]
         update = packet(
             6,
-            b"\0img\0" + struct.pack("<i", 3) + names + struct.pack("<4i", 0, 1, 2, 1)
-            + struct.pack("<3q", 0, 2, 4) + struct.pack("<3q", 1, 1, 1) + struct.pack("<6f", *values),
+            b"\0img\0"
+            + struct.pack("<i", 3)
+            + names
+            + struct.pack("<4i", 0, 1, 2, 1)
+            + struct.pack("<3q", 0, 2, 4)
+            + struct.pack("<3q", 1, 1, 1)
+            + struct.pack("<6f", *values),
         )
         image, whole = tev.parse_packet(create[4:], None)
         self.assertFalse(whole)
