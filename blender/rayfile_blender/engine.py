@@ -4,6 +4,7 @@ else with the ``rayfile`` command, showing every pass as it finishes. Esc stops 
 render and keeps the passes done.
 """
 
+import itertools
 import json
 import os
 import shutil
@@ -86,14 +87,15 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
                 self.end_result(self.result)
 
     def _show(self, rows, width, height, bottom_first, final=False):
-        """Put an RGB image (flat floats) into the render result."""
-        pixels = []
-        order = range(height) if bottom_first else range(height - 1, -1, -1)
-        for y in order:
-            base = y * width * 3
-            for x in range(width):
-                i = base + 3 * x
-                pixels.append((rows[i], rows[i + 1], rows[i + 2], 1.0))
+        """Put an RGB image (flat floats, rows bottom first or top first) into the
+        render result, whose rows run bottom first."""
+        if not bottom_first:
+            stride = width * 3
+            rows = list(
+                itertools.chain.from_iterable(rows[y * stride : (y + 1) * stride] for y in range(height - 1, -1, -1))
+            )
+        # zip over slices: the pixels made in C, not one Python step each.
+        pixels = list(zip(rows[0::3], rows[1::3], rows[2::3], itertools.repeat(1.0)))
         self.result.layers[0].passes["Combined"].rect = pixels
         if not final:
             self.update_result(self.result)
@@ -152,7 +154,7 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
             w, h, values = read_pfm(out)
             self._show(values, w, h, bottom_first=True, final=True)
             self.update_progress(1.0)
-        elif proc.returncode != 0:
+        elif proc.returncode != 0 and not last_render["stopped"]:
             self._fail(f"rayfile render failed: {message or 'exit status ' + str(proc.returncode)}")
 
     def _render_module(self, rayfile, ray, props, width, height):

@@ -555,8 +555,9 @@ def test_engine(args):
             engine.last_render["error"] is None and e_denoised < 0.5 * e_noisy,
             f"engine: denoised 16 spp relMSE {e_denoised:.4g} against 256 spp, noisy {e_noisy:.4g}",
         )
+    elif os.environ.get("RAYFILE_TEST_OIDN") == "require":
+        check(False, "engine: Open Image Denoise found (RAYFILE_OIDN)")
     else:
-        check(os.environ.get("RAYFILE_TEST_OIDN") != "require", "engine: Open Image Denoise found (RAYFILE_OIDN)")
         print("skip engine denoise: no RAYFILE_OIDN")
 
     if args.site:
