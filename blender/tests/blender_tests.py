@@ -133,8 +133,10 @@ def export(scene, path):
     return exporter.export(bpy.context.evaluated_depsgraph_get(), path)
 
 
-def compare(args, name, scene):
-    """Export ``scene``, render it with both renderers, hold ours to Cycles."""
+def compare(args, name, scene, efficiency=True):
+    """Export ``scene``, render it with both renderers, hold ours to Cycles: the mean
+    within 2% of the reference's and, with ``efficiency``, our relMSE at most twice
+    Cycles' at equal samples. Returns the scene file and the two images."""
     ray = os.path.join(args.work, name, f"{name}.ray")
     result = export(scene, ray)
     check(not result.warnings, f"{name}: exported without warnings {result.warnings}")
@@ -148,8 +150,9 @@ def compare(args, name, scene):
     d_ours, d_cyc = mean(img) / m_ref - 1.0, mean(cyc) / m_ref - 1.0
     rows.append((name, m_ref, d_ours, d_cyc, e_ours, e_cyc, t_ours, t_cyc))
     check(abs(d_ours) <= 0.02, f"{name}: our mean within 2% of Cycles' reference ({d_ours:+.2%})")
-    check(e_ours <= 2.0 * e_cyc, f"{name}: our relMSE {e_ours:.4g} at most twice Cycles' {e_cyc:.4g}")
-    return ray
+    if efficiency:
+        check(e_ours <= 2.0 * e_cyc, f"{name}: our relMSE {e_ours:.4g} at most twice Cycles' {e_cyc:.4g}")
+    return ray, img, ref
 
 
 def test_room(args):
@@ -160,6 +163,28 @@ def test_room(args):
 def test_plane(args):
     path = os.path.join(args.work, "waves-source.png")
     compare(args, "plane", scenes.textured_plane(path))
+
+
+def test_emitters(args):
+    """Emissive meshes: Cycles lights both sides of a face; the export's back copy of
+    an open surface does so too (docs/blender.md, "Emission"). The pixels that see the
+    panel's back, and the image, agree with Cycles within 2%; without the back copy
+    those pixels would be black. Efficiency is reported, not held to twice Cycles':
+    Cycles samples such a large, near emitter by solid angle and we by area, and half
+    our samples of it land on the hidden copy (docs/blender.md)."""
+    scene = scenes.emitters()
+    ray, img, ref = compare(args, "emitters", scene, efficiency=False)
+    backs = [line for line in read(ray).splitlines() if line.startswith("#meshlight") and "-back.ply" in line]
+    check(len(backs) == 1 and "panel" in backs[0], f"emitters: only the open panel has a back copy {backs}")
+    panel = bpy.data.objects["panel"]
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    corners = [world_to_camera_view(scene, scene.camera, panel.matrix_world @ v.co) for v in panel.data.vertices]
+    # Pixels wholly inside the panel's image, one pixel in from its edges.
+    x0, x1 = int(min(c.x for c in corners) * w) + 2, int(max(c.x for c in corners) * w) - 2
+    y0, y1 = int(min(c.y for c in corners) * h) + 2, int(max(c.y for c in corners) * h) - 2
+    inside = [3 * (y * w + x) + k for y in range(y0, y1 + 1) for x in range(x0, x1 + 1) for k in range(3)]
+    d = sum(img[i] for i in inside) / sum(ref[i] for i in inside) - 1.0
+    check(len(inside) >= 30 and abs(d) <= 0.02, f"emitters: the panel's back, {len(inside) // 3} pixels, {d:+.2%}")
 
 
 def test_unsupported(args):
@@ -602,6 +627,7 @@ TESTS = {
     "engine": test_engine,
     "room": test_room,
     "plane": test_plane,
+    "emitters": test_emitters,
 }
 
 

@@ -196,6 +196,24 @@ def textured_plane(texture_path, width=96, height=72):
     return scene
 
 
+def emitters(width=64, height=48):
+    """Emissive meshes only: an open panel seen from its back, its front lighting a
+    wall, and a closed emitting cube, over a grey floor."""
+    scene = empty_scene()
+    grey = diffuse("grey", (0.6, 0.6, 0.6))
+    add_object("floor", quad("floor", [(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)]), grey)
+    add_object("wall", quad("wall", [(-2, 1, 0), (2, 1, 0), (2, 1, 2), (-2, 1, 2)]), grey)
+    warm = node_material("warm", "ShaderNodeEmission", Color=(1.0, 0.7, 0.4, 1.0), Strength=3.0)
+    # Wound so that its normal points to +Y, at the wall: the camera sees its back.
+    add_object("panel", quad("panel", [(-0.9, 0.6, 0.3), (-0.9, 0.6, 1.1), (-0.1, 0.6, 1.1), (-0.1, 0.6, 0.3)]), warm)
+    cool = node_material("cool", "ShaderNodeEmission", Color=(0.4, 0.6, 1.0, 1.0), Strength=2.0)
+    add_object("cube", primitive(bpy.ops.mesh.primitive_cube_add, size=0.4), cool, location=(0.7, 0.0, 0.2))
+    camera((0, -3.2, 1.0), (0, 0.5, 0.5))
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return scene
+
+
 def unsupported():
     """A scene of everything the format cannot hold, each named for its warning."""
     scene = room(32, 24)
