@@ -369,6 +369,38 @@ def test_mesh(args):
         header = f.read(400).split(b"end_header")[0].decode()
     check("property float nx" in header and "property float u" in header, "mesh: normals and uvs in the PLY")
 
+    # A mirrored object (negative scale): its faces are turned so that their winding's
+    # normal agrees with the (transformed) shading normals, as on any other object.
+    scene = scenes.empty_scene()
+    scenes.camera((0, -3, 1), (0, 0, 0))
+    for name, sx in (("plain", 1.0), ("mirrored", -1.0)):
+        obj = scenes.add_object(name, scenes.quad(name, [(0, 0, 0), (1, 0, 0), (1, 1, 0.2), (0, 1, 0.2)]))
+        obj.scale = (sx, 1.0, 1.0)
+    ray = os.path.join(args.work, "mirror", "mirror.ray")
+    export(scene, ray)
+    for name in ("plain", "mirrored"):
+        pos, nor, faces = read_ply(os.path.join(args.work, "mirror", f"mirror-{name}-default.ply"))
+        agree = all(
+            (Vector(pos[b]) - Vector(pos[a])).cross(Vector(pos[c]) - Vector(pos[a])).dot(Vector(nor[a])) > 0.0
+            for a, b, c in faces
+        )
+        check(agree and len(faces) == 2, f"mesh: {name} faces wind as their normals point")
+
+
+def read_ply(path):
+    """Positions, normals and faces of a PLY file written by the export."""
+    import struct
+
+    with open(path, "rb") as f:
+        data = f.read()
+    header, body = data.split(b"end_header\n", 1)
+    words = header.decode().split()
+    nv = int(words[words.index("vertex") + 1])
+    nf = int(words[words.index("face") + 1])
+    verts = [struct.unpack_from("<8f", body, 32 * i) for i in range(nv)]
+    faces = [struct.unpack_from("<B3i", body, 32 * nv + 13 * i)[1:] for i in range(nf)]
+    return [v[0:3] for v in verts], [v[3:6] for v in verts], faces
+
 
 def test_bounces(args):
     """Cycles' Max Bounces B is our --max-depth B + 1 (units.max_depth): with one
