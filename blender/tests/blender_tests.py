@@ -1,0 +1,696 @@
+"""The add-on's tests inside a headless Blender (docs/blender.md, "Tests").
+
+    blender -b --factory-startup -noaudio --python blender/tests/blender_tests.py -- \
+        --rayfile target/release/rayfile --work DIR [--site SITE_PACKAGES] [--only NAME]
+
+Builds the test scenes, exports them, renders them with rayfile and with Cycles, and
+holds the images to each other; checks the camera, lights and meshes the export
+writes against Blender's own figures; renders through the render engine (the
+command, and the Python module where --site makes it importable). Prints a table
+and exits with status 1 when a check fails.
+"""
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+import addon_utils  # noqa: E402
+import bpy  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+import scenes  # noqa: E402
+
+# Bounces of every Cycles render (and the matching --max-depth of ours).
+BOUNCES = 6
+# Samples per pixel of the compared renders, and of the Cycles references.
+SAMPLES = 64
+REFERENCE_SAMPLES = 1024
+
+failures = []
+rows = []
+
+
+def check(ok, what):
+    print(("ok   " if ok else "FAIL ") + what, flush=True)
+    if not ok:
+        failures.append(what)
+
+
+def parse():
+    argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
+    p = argparse.ArgumentParser()
+    p.add_argument("--rayfile", required=True)
+    p.add_argument("--work", required=True)
+    p.add_argument("--site", help="a site-packages folder holding the rayfile module")
+    p.add_argument("--only", action="append", help="run only these tests")
+    p.add_argument("--room-size", default="96x72", help="the compared room's resolution, WxH")
+    p.add_argument("--require-module", action="store_true", help="fail where the module is not importable")
+    p.add_argument("--addon-zip", help="install the add-on from this zip (else use the source folder)")
+    return p.parse_args(argv)
+
+
+def cycles(scene, samples, seed, bounces=BOUNCES):
+    """Cycles set up as docs/blender.md says a comparable image needs."""
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = samples
+    c.seed = seed
+    c.use_denoising = False
+    c.use_adaptive_sampling = False
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    c.blur_glossy = 0.0
+    c.light_sampling_threshold = 0.0
+    c.max_bounces = bounces
+    for kind in ("diffuse", "glossy", "transmission", "transparent", "volume"):
+        setattr(c, f"{kind}_bounces", bounces)
+    c.caustics_reflective = True
+    c.caustics_refractive = True
+    c.pixel_filter_type = "BOX"
+    c.filter_width = 1.0
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.render.threads_mode = "AUTO"
+
+
+def render_to_exr(scene, path):
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = path
+    t = time.monotonic()
+    bpy.ops.render.render(write_still=True)
+    return time.monotonic() - t, load_exr(path)
+
+
+def load_exr(path):
+    """RGB floats of an image file, rows bottom to top."""
+    img = bpy.data.images.load(path)
+    px = list(img.pixels)
+    bpy.data.images.remove(img)
+    return [v for i, v in enumerate(px) if i % 4 != 3]
+
+
+def ours(args, ray, out, samples=None, seed=0, depth=BOUNCES + 1):
+    """Render with the rayfile command; (wall seconds of the whole command, as Cycles'
+    time holds its scene sync and hierarchy too; RGB rows bottom to top)."""
+    from rayfile_blender.scenefile import read_pfm
+
+    cmd = [args.rayfile, "render", ray, "-o", out, "--quiet", "--max-depth", str(depth), "--seed", str(seed)]
+    if samples is not None:
+        cmd += ["--samples", str(samples)]
+    t = time.monotonic()
+    subprocess.run(cmd, check=True)
+    return time.monotonic() - t, read_pfm(out)[2]
+
+
+def read(path):
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
+def mean(values):
+    return sum(values) / len(values)
+
+
+def rel_mse(x, ref):
+    """The project's relative MSE: mean of (x - ref)^2 / (ref^2 + 0.01)."""
+    return sum((a - b) ** 2 / (b * b + 0.01) for a, b in zip(x, ref)) / len(ref)
+
+
+def export(scene, path):
+    scene.rayfile.samples = SAMPLES
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    from rayfile_blender import export as exporter
+
+    return exporter.export(bpy.context.evaluated_depsgraph_get(), path)
+
+
+def compare(args, name, scene, efficiency=True):
+    """Export ``scene``, render it with both renderers, hold ours to Cycles: the mean
+    within 2% of the reference's and, with ``efficiency``, our relMSE at most twice
+    Cycles' at equal samples. Returns the scene file and the two images."""
+    ray = os.path.join(args.work, name, f"{name}.ray")
+    result = export(scene, ray)
+    check(not result.warnings, f"{name}: exported without warnings {result.warnings}")
+    t_ours, img = ours(args, ray, os.path.join(args.work, name, "ours.pfm"), seed=1)
+    cycles(scene, SAMPLES, seed=1)
+    t_cyc, cyc = render_to_exr(scene, os.path.join(args.work, name, "cycles.exr"))
+    cycles(scene, REFERENCE_SAMPLES, seed=2)
+    _, ref = render_to_exr(scene, os.path.join(args.work, name, "cycles-ref.exr"))
+    m_ref = mean(ref)
+    e_ours, e_cyc = rel_mse(img, ref), rel_mse(cyc, ref)
+    d_ours, d_cyc = mean(img) / m_ref - 1.0, mean(cyc) / m_ref - 1.0
+    rows.append((name, m_ref, d_ours, d_cyc, e_ours, e_cyc, t_ours, t_cyc))
+    check(abs(d_ours) <= 0.02, f"{name}: our mean within 2% of Cycles' reference ({d_ours:+.2%})")
+    if efficiency:
+        check(e_ours <= 2.0 * e_cyc, f"{name}: our relMSE {e_ours:.4g} at most twice Cycles' {e_cyc:.4g}")
+    return ray, img, ref
+
+
+def test_room(args):
+    width, height = (int(v) for v in args.room_size.split("x"))
+    compare(args, "room", scenes.room(width, height))
+
+
+def test_plane(args):
+    path = os.path.join(args.work, "waves-source.png")
+    compare(args, "plane", scenes.textured_plane(path))
+
+
+def test_emitters(args):
+    """Emissive meshes: Cycles lights both sides of a face; the export's back copy of
+    an open surface does so too (docs/blender.md, "Emission"). The pixels that see the
+    panel's back, and the image, agree with Cycles within 2%; without the back copy
+    those pixels would be black. Efficiency is reported, not held to twice Cycles':
+    Cycles samples such a large, near emitter by solid angle and we by area, and half
+    our samples of it land on the hidden copy (docs/blender.md)."""
+    scene = scenes.emitters()
+    ray, img, ref = compare(args, "emitters", scene, efficiency=False)
+    backs = [line for line in read(ray).splitlines() if line.startswith("#meshlight") and "-back.ply" in line]
+    check(len(backs) == 1 and "panel" in backs[0], f"emitters: only the open panel has a back copy {backs}")
+    panel = bpy.data.objects["panel"]
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    corners = [world_to_camera_view(scene, scene.camera, panel.matrix_world @ v.co) for v in panel.data.vertices]
+    # Pixels wholly inside the panel's image, one pixel in from its edges.
+    x0, x1 = int(min(c.x for c in corners) * w) + 2, int(max(c.x for c in corners) * w) - 2
+    y0, y1 = int(min(c.y for c in corners) * h) + 2, int(max(c.y for c in corners) * h) - 2
+    inside = [3 * (y * w + x) + k for y in range(y0, y1 + 1) for x in range(x0, x1 + 1) for k in range(3)]
+    d = sum(img[i] for i in inside) / sum(ref[i] for i in inside) - 1.0
+    check(len(inside) >= 30 and abs(d) <= 0.02, f"emitters: the panel's back, {len(inside) // 3} pixels, {d:+.2%}")
+
+
+def test_unsupported(args):
+    """Every unsupported thing warns, naming its object, and the scene still exports
+    and renders."""
+    scene = scenes.unsupported()
+    ray = os.path.join(args.work, "unsupported", "unsupported.ray")
+    warnings = export(scene, ray).warnings
+    expected = [
+        ("the sun", "sun"),
+        ("the spot", "spot cone"),
+        ("tiny point", "radius 0"),
+        ("narrow area", "spread"),
+        ("black", "world light"),
+        ("smoke", "volume"),
+        ("blob", "Mix Shader"),
+        ("blob", "Noise Texture"),
+        ("blob", "Subsurface"),
+        ("label", "Toon"),
+        ("camera", "lens shift"),
+        ("camera", "6-bladed"),
+    ]
+    for obj, what in expected:
+        hit = [w for w in warnings if f"'{obj}'" in w and what in w]
+        check(len(hit) == 1, f"unsupported: one warning names '{obj}' and says '{what}'")
+    check(len(warnings) == len(expected), f"unsupported: {len(warnings)} warnings, {len(expected)} expected")
+    text = read(ray)
+    check(text.count("#depthoffield") == 1, "unsupported: depth of field kept")
+    labels = [l for l in text.splitlines() if l.startswith("#mesh") and "label" in l]
+    check(len(labels) == 1, f"unsupported: the text object exported once {labels}")
+    proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
+    check(proc.returncode == 0, f"unsupported: rayfile check accepts the export {proc.stderr[-300:]}")
+    proc = subprocess.run(
+        [
+            args.rayfile,
+            "render",
+            ray,
+            "-o",
+            os.path.join(args.work, "unsupported", "u.png"),
+            "--samples",
+            "2",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    check(proc.returncode == 0, "unsupported: the export renders")
+
+
+def camera_rays(text):
+    """The #camera and #resolution of an exported scene."""
+    words = text.split()
+    cam = [float(x) for x in words[words.index("#camera") + 1 : words.index("#camera") + 11]]
+    i = words.index("#resolution")
+    return cam, int(words[i + 1]), int(words[i + 2])
+
+
+def project(cam, width, height, point):
+    """Where the format's pinhole camera (docs/format.md) sees ``point``, as Blender's
+    normalized view coordinates: (0, 0) bottom left, (1, 1) top right."""
+    eye, towards, up, ha = Vector(cam[0:3]), Vector(cam[3:6]).normalized(), Vector(cam[6:9]), cam[9]
+    right = towards.cross(up).normalized()
+    true_up = right.cross(towards)
+    d = Vector(point) - eye
+    z = d.dot(towards)
+    tan_v = math.tan(ha)
+    tan_h = tan_v * width / height
+    return (0.5 + d.dot(right) / z / tan_h / 2.0, 0.5 + d.dot(true_up) / z / tan_v / 2.0)
+
+
+def test_camera(args):
+    """The exported camera sees every point where Blender's camera does, for each
+    sensor fit, landscape and portrait."""
+    points = [(0.3, 0.5, 0.2), (-0.6, 0.2, 1.1), (0.1, -0.4, 0.8)]
+    for fit in ("AUTO", "HORIZONTAL", "VERTICAL"):
+        for width, height in ((96, 54), (40, 90)):
+            scene = scenes.empty_scene()
+            cam = scenes.camera((0.4, -3.0, 1.2), (0, 0, 0.5), lens=40.0, fit=fit)
+            cam.data.sensor_height = 20.0
+            scene.render.resolution_x, scene.render.resolution_y = width, height
+            ray = os.path.join(args.work, "camera", "camera.ray")
+            export(scene, ray)
+            c, w, h = camera_rays(read(ray))
+            worst = 0.0
+            for p in points:
+                want = world_to_camera_view(scene, cam, Vector(p))
+                got = project(c, w, h, p)
+                worst = max(worst, abs(got[0] - want.x), abs(got[1] - want.y))
+            check(worst < 1e-5, f"camera {fit} {width}x{height}: projections agree ({worst:.2g})")
+    # Depth of field: focused on an object, at its distance along the view; the
+    # aperture's diameter fl / aper is Cycles' focal length / f-stop.
+    target = bpy.data.objects.new("target", None)
+    target.location = (1.0, 1.0, 0.0)
+    scene.collection.objects.link(target)
+    cam.data.dof.use_dof = True
+    cam.data.dof.focus_object = target
+    cam.data.dof.aperture_fstop = 2.0
+    export(scene, ray)
+    words = read(ray).split()
+    i = words.index("#depthoffield")
+    fl, aper = float(words[i + 1]), float(words[i + 2])
+    view = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
+    distance = (target.location - cam.location).dot(view.normalized())
+    check(abs(fl - distance) < 1e-6, f"camera: focus distance {fl} along the view, want {distance}")
+    check(abs(fl / aper - 0.040 / 2.0) < 1e-9, f"camera: aperture diameter {fl / aper}, want 0.02")
+
+
+def test_lights(args):
+    """Area lights' radiance is P / (4 A) over their true area (kept by the polygon
+    of a disk); point lights' P / (4 pi^2 r^2)."""
+    scene = scenes.empty_scene()
+    scenes.camera((0, -3, 1), (0, 0, 0))
+    rect = scenes.light("rect", "AREA", (0, 0, 2), shape="RECTANGLE", size=0.5, size_y=0.2, energy=30.0)
+    rect.scale = (2.0, 1.5, 1.0)
+    scenes.light("disk", "AREA", (1, 0, 2), shape="DISK", size=0.4, energy=10.0, color=(1.0, 0.5, 0.25))
+    scenes.light("bulb", "POINT", (0, 1, 1), energy=100.0, shadow_soft_size=0.25)
+    ray = os.path.join(args.work, "lights", "lights.ray")
+    export(scene, ray)
+    text = read(ray)
+    words = text.split()
+    emissions = []
+    for i, w in enumerate(words):
+        if w == "#material":
+            j = i + 1
+            while words[j].startswith("//") or not _number(words[j]):
+                j += 1
+            emissions.append(float(words[j + 7]))
+    verts = [[float(x) for x in words[i + 1 : i + 4]] for i, w in enumerate(words) if w == "#vertex"]
+    areas = []
+    for i, w in enumerate(words):
+        if w == "#shape_trianglelight":
+            m, a, b, c = (int(x) for x in words[i + 1 : i + 5])
+            u = Vector(verts[b]) - Vector(verts[a])
+            v = Vector(verts[c]) - Vector(verts[a])
+            n = u.cross(v)
+            areas.append((m, n.length / 2.0, n.normalized().z))
+    rect_area = 0.5 * 2.0 * 0.2 * 1.5
+    disk_area = math.pi / 4.0 * 0.4 * 0.4
+    got = {m: sum(a for mm, a, _ in areas if mm == m) for m in {m for m, _, _ in areas}}
+    check(abs(got[0] - rect_area) < 1e-6 and abs(got[1] - disk_area) < 1e-6, f"lights: triangle areas {got}")
+    check(all(abs(z + 1.0) < 1e-6 for _, _, z in areas), "lights: area lights face their local -Z")
+    check(
+        abs(emissions[0] - 30.0 / (4 * rect_area)) < 1e-6 * emissions[0], f"lights: rectangle radiance {emissions[0]}"
+    )
+    check(abs(emissions[1] - 10.0 / (4 * disk_area)) < 1e-6 * emissions[1], f"lights: disk radiance {emissions[1]}")
+    want = 100.0 / (4 * math.pi**2 * 0.25**2)
+    check(abs(emissions[2] - want) < 1e-6 * want, f"lights: point radiance {emissions[2]}")
+    sphere = [l.split() for l in text.splitlines() if l.startswith("#shape_spherelight")]
+    check(
+        sphere == [["#shape_spherelight", "2", "0", "1.0", "1.0", "0.25"]], f"lights: point light as a sphere {sphere}"
+    )
+
+
+def _number(w):
+    try:
+        float(w)
+        return True
+    except ValueError:
+        return False
+
+
+def test_mesh(args):
+    """The monkey's PLY holds every triangle of the subdivided mesh, smooth normals
+    and UVs, in world space."""
+    scene = scenes.room(24, 18)
+    ray = os.path.join(args.work, "mesh", "mesh.ray")
+    export(scene, ray)
+    monkey = bpy.data.objects["monkey"].evaluated_get(bpy.context.evaluated_depsgraph_get())
+    me = monkey.to_mesh()
+    me.calc_loop_triangles()
+    count = len(me.loop_triangles)
+    world = [monkey.matrix_world @ v.co for v in me.vertices]
+    monkey.to_mesh_clear()
+    proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
+    line = [l for l in proc.stdout.splitlines() if "monkey" in l][0]
+    check(f"{count} triangles" in line, f"mesh: {count} triangles in `{line.strip()}`")
+    want = [[f(v[k] for v in world) for k in range(3)] for f in (min, max)]
+    got = [[float(x) for x in part.split(")")[0].split(",")] for part in line.split("(")[1:3]]
+    worst = max(abs(g - w) for gs, ws in zip(got, want) for g, w in zip(gs, ws))
+    check(worst < 1e-5, f"mesh: world-space bounds {got}, Blender's {want}")
+    with open(os.path.join(args.work, "mesh", "mesh-monkey-orange.ply"), "rb") as f:
+        header = f.read(400).split(b"end_header")[0].decode()
+    check("property float nx" in header and "property float u" in header, "mesh: normals and uvs in the PLY")
+
+    # A mirrored object (negative scale): its faces are turned so that their winding's
+    # normal agrees with the (transformed) shading normals, as on any other object.
+    scene = scenes.empty_scene()
+    scenes.camera((0, -3, 1), (0, 0, 0))
+    for name, sx in (("plain", 1.0), ("mirrored", -1.0)):
+        obj = scenes.add_object(name, scenes.quad(name, [(0, 0, 0), (1, 0, 0), (1, 1, 0.2), (0, 1, 0.2)]))
+        obj.scale = (sx, 1.0, 1.0)
+    ray = os.path.join(args.work, "mirror", "mirror.ray")
+    export(scene, ray)
+    for name in ("plain", "mirrored"):
+        pos, nor, faces = read_ply(os.path.join(args.work, "mirror", f"mirror-{name}-default.ply"))
+        agree = all(
+            (Vector(pos[b]) - Vector(pos[a])).cross(Vector(pos[c]) - Vector(pos[a])).dot(Vector(nor[a])) > 0.0
+            for a, b, c in faces
+        )
+        check(agree and len(faces) == 2, f"mesh: {name} faces wind as their normals point")
+
+
+def read_ply(path):
+    """Positions, normals and faces of a PLY file written by the export."""
+    import struct
+
+    with open(path, "rb") as f:
+        data = f.read()
+    header, body = data.split(b"end_header\n", 1)
+    words = header.decode().split()
+    nv = int(words[words.index("vertex") + 1])
+    nf = int(words[words.index("face") + 1])
+    verts = [struct.unpack_from("<8f", body, 32 * i) for i in range(nv)]
+    faces = [struct.unpack_from("<B3i", body, 32 * nv + 13 * i)[1:] for i in range(nf)]
+    return [v[0:3] for v in verts], [v[3:6] for v in verts], faces
+
+
+def test_bounces(args):
+    """Cycles' Max Bounces B is our --max-depth B + 1 (units.max_depth): with one
+    bounce the room's means agree, and one depth more or less is far off."""
+    from rayfile_blender import units
+
+    scene = scenes.room(48, 36)
+    ray = os.path.join(args.work, "bounces", "bounces.ray")
+    export(scene, ray)
+    cycles(scene, 256, seed=1, bounces=1)
+    _, cyc = render_to_exr(scene, os.path.join(args.work, "bounces", "cycles.exr"))
+    m = mean(cyc)
+    d = units.max_depth(1)
+    got = {}
+    for depth in (d - 1, d, d + 1):
+        _, img = ours(args, ray, os.path.join(args.work, "bounces", f"d{depth}.pfm"), samples=256, depth=depth)
+        got[depth] = mean(img) / m - 1.0
+    check(abs(got[d]) < 0.01, f"bounces: Cycles' 1 bounce is our depth {d} ({got[d]:+.2%})")
+    check(got[d - 1] < -0.1 and got[d + 1] > 0.1, f"bounces: depths {d - 1} and {d + 1} are far off {got}")
+
+
+def materials_of(text):
+    """{name: the 27 numbers} of every #material of an exported scene."""
+    out, lines = {}, text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("#material"):
+            name = line.split(": ", 1)[1] if ": " in line else str(len(out))
+            out[name] = [float(w) for w in " ".join(lines[i + 1 : i + 6]).split()]
+    return out
+
+
+def test_materials(args):
+    """Each shader node becomes the material docs/blender.md's table gives."""
+    from rayfile_blender import units
+
+    scene = scenes.empty_scene()
+    scenes.camera((0, -3, 1), (0, 0, 0))
+    tex_path = os.path.join(args.work, "materials-source.png")
+    scenes.pattern_png(tex_path, 8)
+    textured = scenes.diffuse("textured", (0.5, 0.5, 0.5))
+    tree = textured.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = bpy.data.images.load(tex_path)
+    tree.links.new(tex.outputs["Color"], tree.nodes["Diffuse BSDF"].inputs["Color"])
+    mats = [
+        scenes.diffuse("diffuse", (0.2, 0.4, 0.6)),
+        scenes.node_material("glossy", "ShaderNodeBsdfGlossy", Color=(0.9, 0.8, 0.7, 1.0), Roughness=0.5),
+        scenes.node_material("glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 0.9, 1.0), Roughness=0.0, IOR=1.33),
+        scenes.node_material("emission", "ShaderNodeEmission", Color=(1.0, 0.5, 0.25, 1.0), Strength=3.0),
+        scenes.node_material(
+            "metal",
+            "ShaderNodeBsdfPrincipled",
+            **{"Base Color": (0.9, 0.6, 0.2, 1.0), "Metallic": 1.0, "Roughness": 0.3},
+        ),
+        scenes.node_material("plastic", "ShaderNodeBsdfPrincipled"),
+        scenes.node_material(
+            "clear", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.0, "IOR": 1.45}
+        ),
+        textured,
+    ]
+    for i, mat in enumerate(mats):
+        scenes.add_object(
+            mat.name, scenes.quad(mat.name, [(i, 0, 0), (i + 0.5, 0, 0), (i + 0.5, 0.5, 0), (i, 0.5, 0)]), mat
+        )
+    ray = os.path.join(args.work, "materials", "materials.ray")
+    export(scene, ray)
+    got = materials_of(read(ray))
+    inf, f0 = math.inf, 0.08 * 0.5
+    # sd(3) ss(3) sn, e(3), id(3) is(3) in, rd(3) rs(3) rn, kt ir texid
+    want = {
+        "diffuse": [0.2, 0.4, 0.6, 0, 0, 0, 0, 0, 0, 0, 0.2, 0.4, 0.6, 0, 0, 0, 0] + [0] * 7 + [0, 1, -1],
+        "glossy": [0, 0, 0, 0.9, 0.8, 0.7, 30, 0, 0, 0, 0, 0, 0, 0.9, 0.8, 0.7, 30] + [0] * 7 + [0, 1, -1],
+        "glass": [0] * 17 + [0, 0, 0, 1, 1, 0.9, inf, 1, 1.33, -1],
+        "emission": [0] * 7 + [3, 1.5, 0.75] + [0] * 14 + [0, 1, -1],
+        "metal": [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3), 0, 0, 0]
+        + [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3)]
+        + [0] * 7
+        + [0, 1.45, -1],
+        "plastic": [0.8 * (1 - f0)] * 3
+        + [f0] * 3
+        + [30, 0, 0, 0]
+        + [0.8 * (1 - f0)] * 3
+        + [f0] * 3
+        + [30]
+        + [0] * 7
+        + [0, 1.45, -1],
+        "clear": [0] * 17 + [0, 0, 0, 0.8, 0.8, 0.8, inf, 1, 1.45, -1],
+        "textured": [1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0] + [0] * 7 + [0, 1, 0],
+    }
+    for name, numbers in want.items():
+        g = got.get(name)
+        ok = (
+            g is not None
+            and len(g) == 27
+            and all((a == b) if math.isinf(b) else abs(a - b) <= 1e-6 * max(1.0, abs(b)) for a, b in zip(g, numbers))
+        )
+        check(ok, f"materials: {name}" + ("" if ok else f" is {g}, want {numbers}"))
+    copied = os.path.join(args.work, "materials", "materials-materials-source.png")
+    check(
+        "#texture materials-materials-source.png" in read(ray) and os.path.exists(copied),
+        "materials: the texture copied beside the scene",
+    )
+
+
+def test_instances(args):
+    """Instances are expanded: a collection instanced twice gives a mesh per copy,
+    each where its instance puts it."""
+    scene = scenes.empty_scene()
+    scenes.camera((0, -5, 1), (0, 0, 0))
+    coll = bpy.data.collections.new("parts")
+    cube = bpy.data.objects.new("part", scenes.primitive(bpy.ops.mesh.primitive_cube_add, size=0.5))
+    coll.objects.link(cube)
+    for i, x in enumerate((-1.0, 2.0)):
+        empty = bpy.data.objects.new(f"copy{i}", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = coll
+        empty.location = (x, 0.0, 0.0)
+        scene.collection.objects.link(empty)
+    ray = os.path.join(args.work, "instances", "instances.ray")
+    export(scene, ray)
+    proc = subprocess.run([args.rayfile, "check", ray], capture_output=True, text=True)
+    lows = sorted(
+        float(l.split("(")[1].split(",")[0])
+        for l in proc.stdout.splitlines()
+        if l.strip().startswith("mesh ") and "part" in l
+    )
+    check(lows == [-1.25, 1.75], f"instances: two copies at x = -1.25 and 1.75, got {lows}")
+
+
+def test_default_scene(args):
+    """Blender's default scene (cube, point light, camera, grey world) exports with
+    one warning, for the world, and renders."""
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    ray = os.path.join(args.work, "default", "default.ray")
+    result = export(bpy.context.scene, ray)
+    check(len(result.warnings) == 1 and "world light" in result.warnings[0], f"default scene: {result.warnings}")
+    proc = subprocess.run(
+        [args.rayfile, "render", ray, "-o", ray[:-4] + ".png", "--samples", "1", "--resolution", "96x54", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    check(proc.returncode == 0, f"default scene: renders {proc.stderr[-300:]}")
+
+
+def test_engine(args):
+    """F12's path: the render engine renders through the command, shows its passes,
+    gives the command's very image, and Esc keeps what it has."""
+    from rayfile_blender import engine
+
+    scene = scenes.room(48, 36)
+    p = scene.rayfile
+    p.samples, p.max_depth, p.seed, p.use_module = 16, BOUNCES + 1, 3, False
+    prefs = bpy.context.preferences.addons["rayfile_blender"].preferences
+    prefs.rayfile_command = os.path.abspath(args.rayfile)
+    scene.render.engine = "RAYFILE"
+    work = os.path.join(args.work, "engine")
+    t, img = render_to_exr(scene, os.path.join(work, "engine.exr"))
+    log = dict(engine.last_render)
+    check(log["way"] == "command" and log["error"] is None, f"engine: rendered through the command {log}")
+    check(
+        log["frames"] == log["passes_done"] >= 3 and log["passes"] >= 1,
+        f"engine: every pass received ({log['frames']} of {log['passes_done']}), {log['passes']} shown",
+    )
+    ray = os.path.join(work, "same.ray")
+    export(scene, ray)
+    _, cli = ours(args, ray, os.path.join(work, "same.pfm"), samples=16, seed=3)
+    # Blender's image files round trip within a float's rounding, not bit for bit.
+    worst = max(abs(a - b) / max(abs(b), 1e-3) for a, b in zip(img, cli))
+    check(
+        len(img) == len(cli) and worst < 1e-6, f"engine: the command's image (largest relative difference {worst:.2g})"
+    )
+    rows.append(("engine (command)", mean(cli), 0.0, None, None, None, t, None))
+
+    # Esc after the first pass: the render stops and keeps that pass.
+    original = engine.RayfileRenderEngine.stop_requested
+    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= 1
+    p.samples = 4096
+    try:
+        t_stop, stopped = render_to_exr(scene, os.path.join(work, "stopped.exr"))
+    finally:
+        engine.RayfileRenderEngine.stop_requested = original
+    log = dict(engine.last_render)
+    check(
+        log["stopped"] and log["stop_reason"] == "interrupted" and t_stop < 10.0,
+        f"engine: Esc stopped a 4096-spp render after {t_stop:.1f} s, {log['passes_done']} passes",
+    )
+    d = mean(stopped) / mean(cli) - 1.0
+    check(abs(d) < 0.05 and max(stopped) > 0.0, f"engine: the stopped render kept its image (mean {d:+.1%})")
+
+    # The time limit: a 4096-spp render stops after about a second, its image kept.
+    p.samples, p.time_limit = 4096, 1.0
+    t_lim, limited = render_to_exr(scene, os.path.join(work, "limited.exr"))
+    log = dict(engine.last_render)
+    d = mean(limited) / mean(cli) - 1.0
+    check(
+        log["stop_reason"] == "time limit" and t_lim < 5.0 and abs(d) < 0.05,
+        f"engine: a 1 s time limit stopped the render after {t_lim:.1f} s (mean {d:+.1%})",
+    )
+    p.time_limit = 0.0
+
+    # Denoising, where Open Image Denoise is found (.ci/run requires it).
+    if os.environ.get("RAYFILE_OIDN"):
+        p.samples, p.denoise = 16, True
+        _, denoised = render_to_exr(scene, os.path.join(work, "denoised.exr"))
+        p.denoise = False
+        _, cli256 = ours(args, ray, os.path.join(work, "same256.pfm"), samples=256, seed=5)
+        e_noisy, e_denoised = rel_mse(cli, cli256), rel_mse(denoised, cli256)
+        check(
+            engine.last_render["error"] is None and e_denoised < 0.5 * e_noisy,
+            f"engine: denoised 16 spp relMSE {e_denoised:.4g} against 256 spp, noisy {e_noisy:.4g}",
+        )
+    elif os.environ.get("RAYFILE_TEST_OIDN") == "require":
+        check(False, "engine: Open Image Denoise found (RAYFILE_OIDN)")
+    else:
+        print("skip engine denoise: no RAYFILE_OIDN")
+
+    if args.site:
+        sys.path.insert(0, args.site)
+    if engine.find_module() is None:
+        if args.require_module:
+            check(False, "engine: the rayfile module is importable (--site)")
+        else:
+            print("skip engine module: the rayfile module is not importable (give --site)")
+        return
+    p.samples, p.use_module = 64, True
+    t_mod, img = render_to_exr(scene, os.path.join(work, "module.exr"))
+    log = dict(engine.last_render)
+    check(log["way"] == "module" and log["passes"] >= 3, f"engine: rendered through the module {log}")
+    _, cli64 = ours(args, ray, os.path.join(work, "same64.pfm"), samples=64, seed=9)
+    d = mean(img) / mean(cli64) - 1.0
+    check(abs(d) <= 0.02, f"engine: the module's image mean within 2% of the command's ({d:+.2%})")
+    rows.append(("engine (module)", mean(img), d, None, None, None, t_mod, None))
+    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= 2
+    p.samples = 4096
+    try:
+        t_stop, stopped = render_to_exr(scene, os.path.join(work, "module-stopped.exr"))
+    finally:
+        engine.RayfileRenderEngine.stop_requested = original
+    log = dict(engine.last_render)
+    d = mean(stopped) / mean(cli64) - 1.0
+    check(
+        log["stopped"] and log["passes"] == 2 and t_stop < 10.0 and abs(d) < 0.05,
+        f"engine: Esc stopped the module's render after {t_stop:.1f} s, kept 2 passes (mean {d:+.1%})",
+    )
+
+
+TESTS = {
+    "camera": test_camera,
+    "lights": test_lights,
+    "mesh": test_mesh,
+    "materials": test_materials,
+    "instances": test_instances,
+    "default": test_default_scene,
+    "unsupported": test_unsupported,
+    "bounces": test_bounces,
+    "engine": test_engine,
+    "room": test_room,
+    "plane": test_plane,
+    "emitters": test_emitters,
+}
+
+
+def main():
+    args = parse()
+    args.work = os.path.abspath(args.work)
+    os.makedirs(args.work, exist_ok=True)
+    if args.addon_zip:
+        # Installed as a user would, into the user scripts folder (BLENDER_USER_SCRIPTS).
+        bpy.ops.preferences.addon_install(filepath=os.path.abspath(args.addon_zip), overwrite=True)
+    else:
+        sys.path.insert(0, os.path.dirname(HERE))  # the add-on's parent folder
+    addon_utils.enable("rayfile_blender", default_set=True)
+    import rayfile_blender
+
+    print(f"add-on from {os.path.dirname(rayfile_blender.__file__)}")
+    started = time.monotonic()
+    for name, test in TESTS.items():
+        if args.only and name not in args.only:
+            continue
+        t = time.monotonic()
+        test(args)
+        print(f"---- {name}: {time.monotonic() - t:.1f} s", flush=True)
+    print(
+        "\nscene | reference mean | ours vs ref | Cycles vs ref | relMSE ours | relMSE Cycles | s ours | s Cycles | efficiency ours / Cycles"
+    )
+    for r in rows:
+        eff = None if r[5] is None else (r[5] * r[7]) / (r[4] * r[6])
+        print(" | ".join("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)) for v in (*r, eff)))
+    print(f"\n{len(failures)} failures, {time.monotonic() - started:.0f} s")
+    sys.exit(1 if failures else 0)
+
+
+main()
