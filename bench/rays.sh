@@ -4,11 +4,19 @@
 #   bench/rays.sh                      # every case below, 3 rounds
 #   ROUNDS=5 bench/rays.sh cornell-mesh objects
 #   RAYFILE_ISA=avx2 bench/rays.sh     # our AVX2 kernels (Embree stays at its widest)
+#   bench/rays.sh --split cornell-mesh # the render's time outside traversal, no Embree
 #
 # Each case is recorded once into bench/.cache/rays (a render on one thread with the ray
 # log on), then both sides trace the same rays, ours first, then Embree's, one thread,
 # and print M rays/s of the thread's processor time for single rays and groups of 8 and 16.
+# With --split, each case is rendered again (the same rays, without the ray log) and its
+# processor time is split into the time of its rays at the kernels' rate and the rest.
 set -euo pipefail
+split=0
+if [ "${1:-}" = --split ]; then
+  split=1
+  shift
+fi
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 shared=$(cd "$root/../shared" 2>/dev/null && pwd || true)
 cache="$root/bench/.cache/rays"
@@ -36,7 +44,7 @@ if [ ! -f "${scene[cornell-mesh1m]}" ]; then
 fi
 
 embree="$root/target/embree-bench/embree-rays"
-if [ ! -x "$embree" ] || [ "$root/bench/embree-rays.cpp" -nt "$embree" ]; then
+if [ "$split" = 0 ] && { [ ! -x "$embree" ] || [ "$root/bench/embree-rays.cpp" -nt "$embree" ]; }; then
   mkdir -p "$(dirname "$embree")"
   g++ -O3 -march=native -std=c++17 "$root/bench/embree-rays.cpp" -lembree3 -o "$embree"
 fi
@@ -50,6 +58,11 @@ for name in "${order[@]}"; do
   if [ ! -f "$out.rays" ]; then
     # shellcheck disable=SC2086
     "${bench[@]}" record "$s" "$out" ${opts[$name]}
+  fi
+  if [ "$split" = 1 ]; then
+    # shellcheck disable=SC2086
+    cargo bench -q --bench rays -- split "$s" "$out" "$rounds" ${opts[$name]}
+    continue
   fi
   echo "== $name"
   "${bench[@]}" time "$s" "$out" "$rounds"

@@ -2,6 +2,7 @@
 //!
 //!     cargo bench --features record-rays --bench rays -- record SCENE.ray OUT [render options]
 //!     cargo bench --bench rays -- time SCENE.ray OUT [rounds]
+//!     cargo bench --bench rays -- split SCENE.ray OUT ROUNDS [render options]
 //!
 //! `record` renders the scene on one thread with the ray log on (`geometry::record`)
 //! and writes `OUT.rays` (every ray in the order it was traced) and `OUT.tris` (the
@@ -16,6 +17,11 @@
 //! Single rays, and groups of 8 and 16 consecutive rays of one kind through the packet
 //! queries. It prints M rays/s of the thread's processor time (other load on the
 //! machine does not count), the median of `rounds` (default 5).
+//!
+//! `split` renders the scene again with the recording's options (the same rays, on one
+//! thread, without the ray log: build it without the feature) and times its processor
+//! time, then the recorded rays one by one as traced: what the render spends outside
+//! traversal is the difference. Medians of `ROUNDS`; also per 16 samples per pixel.
 
 use rayfile::geometry::record::{self, RayKind, Recorded};
 use rayfile::geometry::{Aabb, Bvh, PACKET_RAYS, Prim, Ray};
@@ -38,9 +44,85 @@ fn main() {
             let rounds = args.get(3).map_or(5, |r| r.parse().unwrap_or_else(|_| fail("rounds: a number")));
             time_rays(Path::new(&args[1]), Path::new(&args[2]), rounds)
         }
+        Some("split") if args.len() >= 4 => {
+            let rounds = args[3].parse().unwrap_or_else(|_| fail("rounds: a number"));
+            split(Path::new(&args[1]), Path::new(&args[2]), rounds, &args[4..])
+        }
         // `cargo bench` without arguments runs every bench: this one needs them.
-        _ => eprintln!("rays: usage: record SCENE.ray OUT [options] | time SCENE.ray OUT [rounds]"),
+        _ => eprintln!(
+            "rays: usage: record SCENE.ray OUT [options] | time SCENE.ray OUT [rounds] | split SCENE.ray OUT ROUNDS [options]"
+        ),
     }
+}
+
+/// The render's time outside traversal: its processor time less that of its rays at
+/// the kernels' rate.
+fn split(scene: &Path, out: &Path, rounds: usize, opts: &[String]) {
+    if cfg!(feature = "record-rays") {
+        fail(
+            "split times the render itself: build it without the ray log (cargo bench --bench rays -- split ...)",
+        );
+    }
+    let o = render_options(opts);
+    let loaded = world::load(scene).unwrap_or_else(|e| fail(e));
+    let mut renders = Vec::new();
+    let mut spp = 0;
+    for _ in 0..rounds.max(1) {
+        let t = process_seconds();
+        let (_, stats) = rayfile::session::render(&loaded, &o).unwrap_or_else(|e| fail(e));
+        // The hierarchy's build is not the render's work between rays.
+        renders.push(process_seconds() - t - stats.bvh_seconds);
+        spp = stats.samples_per_pixel;
+    }
+    let render = median(renders);
+    let w = World::new(&loaded, 1, 1, PathSettings { max_depth: 1, russian_roulette: 0.0 });
+    let path = with_ext(out, ".rays");
+    let all = record::read(&path).unwrap_or_else(|e| fail(format!("{}: {e}", path.display())));
+    let mut traversal = 0.0;
+    let mut parts = Vec::new();
+    for kind in RayKind::ALL {
+        let rays: Vec<Ray> = all.iter().filter(|r| r.kind == kind).map(|r| r.ray).collect();
+        if rays.is_empty() {
+            continue;
+        }
+        let (rate, _) = rate(rounds.max(1), rays.len(), || singles(&w.bvh, &rays, kind.is_shadow()));
+        let seconds = rays.len() as f64 / (rate * 1e6);
+        traversal += seconds;
+        parts.push(format!("{} {seconds:.3} s", kind.name()));
+    }
+    let per16 = 16.0 / spp.max(1) as f64;
+    println!(
+        "{}: {} spp, one thread, processor seconds (median of {}; kernels {})",
+        scene.display(),
+        spp,
+        rounds.max(1),
+        w.bvh.isa().name()
+    );
+    println!("  render (without the build)  {render:>7.3} s   per 16 spp {:>7.3} s", render * per16);
+    println!(
+        "  its {} rays, one by one    {traversal:>7.3} s   per 16 spp {:>7.3} s   ({})",
+        all.len(),
+        traversal * per16,
+        parts.join(", ")
+    );
+    println!(
+        "  outside traversal           {:>7.3} s   per 16 spp {:>7.3} s",
+        render - traversal,
+        (render - traversal) * per16
+    );
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Processor time of the whole process (the render's pool threads included).
+fn process_seconds() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `t` is a valid timespec to write.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
 fn with_ext(out: &Path, ext: &str) -> PathBuf {
@@ -49,10 +131,8 @@ fn with_ext(out: &Path, ext: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-fn record_rays(scene: &Path, out: &Path, opts: &[String]) {
-    if !cfg!(feature = "record-rays") {
-        fail("record needs the ray log: cargo bench --features record-rays --bench rays -- record ...");
-    }
+/// The render options of `record` and `split`: one thread, no roulette unless asked.
+fn render_options(opts: &[String]) -> RenderOptions {
     let mut o = RenderOptions { threads: Some(1), no_russian: true, ..Default::default() };
     let mut it = opts.iter();
     while let Some(a) = it.next() {
@@ -75,6 +155,14 @@ fn record_rays(scene: &Path, out: &Path, opts: &[String]) {
             other => fail(format!("unknown option {other}")),
         }
     }
+    o
+}
+
+fn record_rays(scene: &Path, out: &Path, opts: &[String]) {
+    if !cfg!(feature = "record-rays") {
+        fail("record needs the ray log: cargo bench --features record-rays --bench rays -- record ...");
+    }
+    let o = render_options(opts);
     // SAFETY: set before any thread of the render starts; nothing else reads it yet.
     unsafe { std::env::set_var("RAYFILE_RECORD_RAYS", with_ext(out, ".rays")) };
     let loaded = world::load(scene).unwrap_or_else(|e| fail(e));
