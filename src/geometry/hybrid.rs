@@ -399,9 +399,10 @@ fn walk<K: Kernel, Q: Query<K::X>>(k: K, bvh: &Bvh, p: &Packet<K::X>, q: &mut Q)
     stack.push(Entry { word: 0, entry: [0.0; PACKET_RAYS] });
     while let Some(Entry { word, entry }) = stack.pop() {
         // The rays still looking whose best hit is not nearer than the box (as near may
-        // hold an equal hit of lower number).
+        // hold an equal hit of lower number), with the slack the child test let it in by.
         let t_max = q.t_max();
-        let active = vec::<K::X>(x, &entry).le(t_max).bits() & p.live & q.open();
+        let limit = t_max.mul(K::X::splat(x, SLACK));
+        let active = vec::<K::X>(x, &entry).le(limit).bits() & p.live & q.open();
         if active == 0 {
             continue;
         }
@@ -424,7 +425,6 @@ fn walk<K: Kernel, Q: Query<K::X>>(k: K, bvh: &Bvh, p: &Packet<K::X>, q: &mut Q)
             continue;
         }
         let n = &bvh.wide[word as usize];
-        let limit = t_max.mul(K::X::splat(x, SLACK));
         let keep = mask_of::<K::X>(x, active);
         // The children some active ray enters, the nearest last, to be popped first.
         let mut kids = [(0.0f32, 0usize); WIDTH];

@@ -265,7 +265,8 @@ fn closest8_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, rays: &[Ray; 8]) ->
                 }
                 return out;
             };
-            if t <= t_all {
+            // As near as the farthest best hit, with the node test's slack.
+            if t <= t_all * SLACK {
                 break c;
             }
         };

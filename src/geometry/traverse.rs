@@ -406,8 +406,10 @@ pub(super) fn closest_from<K: Kernel, const N: usize>(
         }
         cur = loop {
             let Some((c, t)) = stack.pop() else { return };
-            // Children as near as the best hit may hold an equal one of lower number.
-            if t <= best.t {
+            // Children as near as the best hit may hold an equal one of lower number
+            // (with the slack of `node_test`, which let them in: a box's entry distance
+            // may round above that of a hit on its face).
+            if t <= best.t * SLACK {
                 break c;
             }
         };
