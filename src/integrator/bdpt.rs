@@ -32,7 +32,7 @@
 //! each scattering event. Roulette does not enter the MIS densities: every strategy
 //! evaluates the same expressions for the same path, so the weights still sum to one.
 
-use super::guide::CameraScatter;
+use super::guide::{CameraScatter, is_guidable, mix_in, side_normal};
 use super::walk::{self, Hit, PathState};
 use super::{Integrator, SampleContext, Splat};
 use crate::base::Rgb;
@@ -40,6 +40,7 @@ use crate::film::{Film, Image, ImageError};
 use crate::geometry::record::{self, RayKind};
 use crate::geometry::{Ray, SurfacePoint};
 use crate::material::{Bsdf, TransportMode, scattering_cosine};
+use crate::targets::TargetCones;
 use crate::world::World;
 use glam::{Vec2, Vec3};
 use std::cell::RefCell;
@@ -148,6 +149,10 @@ struct Vertex {
     mis_tail: f32,
     /// Whether this vertex scattered its subpath through a delta lobe.
     delta: bool,
+    /// The cones of the targets seen from this vertex on its own side (the side of
+    /// `wo`), once computed: the camera side's guided sampling asks for them at one
+    /// vertex for its own bounce and for several connections.
+    cones: Option<TargetCones>,
 }
 
 impl Vertex {
@@ -162,6 +167,7 @@ impl Vertex {
             to_prev_area: 0.0,
             mis_tail: 0.0,
             delta: false,
+            cones: None,
         }
     }
 
@@ -206,6 +212,32 @@ impl Vertex {
         (w.dot(ng) >= 0.0) == (self.wo.dot(ng) >= 0.0)
     }
 
+    /// The cones of the targets that a path arriving here from `w` sees: this vertex's
+    /// own, where they were computed and `w` is on its own side.
+    fn cones_toward(&self, world: &World, w: Vec3) -> TargetCones {
+        match &self.cones {
+            Some(cones) if self.on_own_side(w) => *cones,
+            _ => world.targets.cones(self.sp.p, side_normal(self.sp.ng, w)),
+        }
+    }
+
+    /// The camera side's sampling here, of `bsdf`, for a path arriving from `arrival`.
+    fn camera_scatter(&self, world: &World, bsdf: &Bsdf, arrival: Vec3) -> CameraScatter {
+        CameraScatter::with_cones(&world.targets, bsdf, true, || self.cones_toward(world, arrival))
+    }
+
+    /// `camera_scatter(world, bsdf, arrival).mix(bsdf_pdf, wi)`, reading the cones in
+    /// place where this vertex holds them.
+    fn camera_mix(&self, world: &World, bsdf: &Bsdf, arrival: Vec3, bsdf_pdf: f32, wi: Vec3) -> f32 {
+        if !is_guidable(&world.targets, bsdf) {
+            return bsdf_pdf;
+        }
+        match &self.cones {
+            Some(cones) if self.on_own_side(arrival) => mix_in(cones, bsdf_pdf, wi),
+            _ => mix_in(&world.targets.cones(self.sp.p, side_normal(self.sp.ng, arrival)), bsdf_pdf, wi),
+        }
+    }
+
     /// The BSDF that a path arriving here from `w` sees, or None when `w` is on this
     /// vertex's own side (its BSDF then serves): from the other side, a path sees the
     /// other side's coefficients and index ratio.
@@ -229,11 +261,11 @@ impl Vertex {
         let pdf_rev = other.map_or(pdf_rev, |b| b.pdf(w, self.wo, mode.reverse()));
         // The camera side samples by the guided mixture: forward on a camera subpath,
         // backward on a light subpath.
-        let guided = |b: &Bsdf, arrival: Vec3| CameraScatter::new(&world.targets, &self.sp, b, arrival, true);
         match mode {
-            TransportMode::Radiance => (f, guided(bsdf, self.wo).mix(pdf_fwd, w), pdf_rev),
+            TransportMode::Radiance => (f, self.camera_mix(world, bsdf, self.wo, pdf_fwd, w), pdf_rev),
             TransportMode::Importance => {
-                (f, pdf_fwd, guided(other.as_ref().unwrap_or(bsdf), w).mix(pdf_rev, self.wo))
+                let b = other.as_ref().unwrap_or(bsdf);
+                (f, pdf_fwd, self.camera_mix(world, b, w, pdf_rev, self.wo))
             }
         }
     }
@@ -254,7 +286,7 @@ fn light_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 
 fn camera_pdf(world: &World, v: &Vertex, bsdf: &Bsdf, wp: Vec3, wn: Vec3) -> f32 {
     let other = v.other_side_bsdf(world, wp);
     let b = other.as_ref().unwrap_or(bsdf);
-    CameraScatter::new(&world.targets, &v.sp, b, wp, true).pdf(b, wp, wn)
+    v.camera_mix(world, b, wp, b.pdf(wp, wn, TransportMode::Radiance), wn)
 }
 
 /// Solid-angle density with which a light path leaves emitter point `sp` in unit
@@ -284,8 +316,13 @@ fn random_walk(world: &World, mut path: PathState, vertices: &mut Vec<Vertex>, c
         if vertices.len() >= max_vertices || bsdf.is_black() {
             break;
         }
+        // A vertex the subpath leaves, where the camera side's sampling is guided, needs
+        // its cones for its bounce or its reverse density, and again for connections.
+        if is_guidable(&world.targets, &bsdf) {
+            vertices[n].cones = Some(world.targets.cones(hit.sp.p, side_normal(hit.sp.ng, hit.wo)));
+        }
         let scatter = match mode {
-            TransportMode::Radiance => CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, true),
+            TransportMode::Radiance => vertices[n].camera_scatter(world, &bsdf, hit.wo),
             TransportMode::Importance => CameraScatter::Unguided,
         };
         let Some(s) = walk::sample_direction(&path, &hit, &bsdf, &scatter, ctx.rng) else { break };

@@ -38,11 +38,24 @@ impl CameraScatter {
     /// when `guided` is set, the BSDF has no delta lobe and a target is in view.
     #[inline(always)]
     pub fn new(targets: &Targets, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3, guided: bool) -> CameraScatter {
-        if !guided || targets.is_empty() || bsdf.has_delta_lobe() {
+        CameraScatter::with_cones(targets, bsdf, guided, || targets.cones(sp.p, side_normal(sp.ng, wo)))
+    }
+
+    /// As [`CameraScatter::new`], with the cones of the targets that `cones` gives (what
+    /// [`Targets::cones`] gives at the point, on the side of `wo`; [`side_normal`]),
+    /// asked for only where they are needed: a caller that needs them at one vertex for
+    /// several strategies computes them once.
+    #[inline(always)]
+    pub fn with_cones(
+        targets: &Targets,
+        bsdf: &Bsdf,
+        guided: bool,
+        cones: impl FnOnce() -> TargetCones,
+    ) -> CameraScatter {
+        if !guided || !is_guidable(targets, bsdf) {
             return CameraScatter::Unguided;
         }
-        let n = if wo.dot(sp.ng) >= 0.0 { sp.ng } else { -sp.ng };
-        let cones = targets.cones(sp.p, n);
+        let cones = cones();
         if cones.is_empty() { CameraScatter::Unguided } else { CameraScatter::Guided(cones) }
     }
 
@@ -83,6 +96,29 @@ impl CameraScatter {
             CameraScatter::Guided(cones) => mix(cones, bsdf_pdf, wi),
         }
     }
+}
+
+/// The normal of the side of a surface of geometric normal `ng` that direction `w`
+/// points to (`ng` itself for directions in its plane): the side whose targets a path
+/// arriving from `w` sees.
+#[inline(always)]
+pub fn side_normal(ng: Vec3, w: Vec3) -> Vec3 {
+    if w.dot(ng) >= 0.0 { ng } else { -ng }
+}
+
+/// Whether bounces from `bsdf` are guided where a target is in view: a scene with
+/// targets, and a BSDF without delta lobes.
+#[inline(always)]
+pub fn is_guidable(targets: &Targets, bsdf: &Bsdf) -> bool {
+    !targets.is_empty() && !bsdf.has_delta_lobe()
+}
+
+/// The density of [`CameraScatter::mix`] where the bounce is guidable
+/// ([`is_guidable`]) and `cones` are the targets' cones in view, without making the
+/// sampling (which would copy them).
+#[inline(always)]
+pub fn mix_in(cones: &TargetCones, bsdf_pdf: f32, wi: Vec3) -> f32 {
+    if cones.is_empty() { bsdf_pdf } else { mix(cones, bsdf_pdf, wi) }
 }
 
 fn mix(cones: &TargetCones, bsdf_pdf: f32, wi: Vec3) -> f32 {
