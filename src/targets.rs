@@ -101,22 +101,30 @@ impl Targets {
     /// to: those not wholly behind its surface, and not around it.
     pub fn cones(&self, p: Vec3, n: Vec3) -> TargetCones {
         let mut tc = TargetCones::NONE;
-        for t in self.spheres.iter().take(MAX_TARGETS) {
+        for cone in self.visible_cones(p, n) {
+            tc.cones[tc.len] = cone;
+            tc.len += 1;
+            tc.one_minus_sum += cone.2;
+        }
+        tc
+    }
+
+    /// The cones of [`Targets::cones`], one by one: axis, cosine of the half-angle, and
+    /// 1 - that cosine.
+    #[inline(always)]
+    fn visible_cones(&self, p: Vec3, n: Vec3) -> impl Iterator<Item = (Vec3, f32, f32)> + '_ {
+        self.spheres.iter().take(MAX_TARGETS).filter_map(move |t| {
             if (t.center - p).dot(n) <= -t.radius {
-                continue;
+                return None;
             }
-            let Some((cos_max, one_minus)) = sphere_cone(t.center, t.radius, p) else { continue };
+            let (cos_max, one_minus) = sphere_cone(t.center, t.radius, p)?;
             // A cone too narrow for f32 (a tiny or far target) is left out: its density
             // would be infinite.
             if !(one_minus > 0.0 && one_minus.is_finite()) {
-                continue;
+                return None;
             }
-            let axis = (t.center - p).normalize();
-            tc.cones[tc.len] = (axis, cos_max, one_minus);
-            tc.len += 1;
-            tc.one_minus_sum += one_minus;
-        }
-        tc
+            Some(((t.center - p).normalize(), cos_max, one_minus))
+        })
     }
 
     /// A light path's direction from emitter point `p` of normal `ng`, and its density
@@ -138,7 +146,19 @@ impl Targets {
     /// The density (solid angle) with which [`Targets::sample_emission_direction`] picks
     /// unit direction `w` at emitter point `p` of normal `ng`.
     pub fn emission_direction_pdf(&self, p: Vec3, ng: Vec3, w: Vec3) -> f32 {
-        Self::targeted_pdf_of(&self.cones(p, ng), ng, w)
+        // `targeted_pdf_of` of the cones, counted as they come rather than gathered
+        // first: the bidirectional tracer asks this of every light point it connects.
+        let (mut len, mut one_minus_sum, mut holding) = (0usize, 0.0f32, 0usize);
+        for (axis, cos_max, one_minus) in self.visible_cones(p, ng) {
+            len += 1;
+            one_minus_sum += one_minus;
+            holding += usize::from(w.dot(axis) >= cos_max);
+        }
+        let cosine = w.dot(ng).max(0.0) * FRAC_1_PI;
+        if len == 0 {
+            return cosine;
+        }
+        (1.0 - TARGETED_SHARE) * cosine + TARGETED_SHARE * holding as f32 / (2.0 * PI * one_minus_sum)
     }
 
     fn targeted_pdf_of(tc: &TargetCones, ng: Vec3, w: Vec3) -> f32 {
