@@ -288,6 +288,25 @@ mod tests {
         assert_eq!(behind.emission_direction_pdf(p, ng, w), w.dot(ng) * FRAC_1_PI);
     }
 
+    /// The emission density counted cone by cone is the bits of the one computed from
+    /// the gathered cones, at points that see every number of the targets.
+    #[test]
+    fn emission_densities_are_those_of_the_gathered_cones() {
+        let (targets, _, _) = scene();
+        let mut rng = Rng::new(5, 6, 7);
+        let mut seen = [0usize; MAX_TARGETS + 1];
+        for _ in 0..20_000 {
+            let p = 2.0 * sampling::uniform_sphere(rng.uniform2()) * rng.uniform();
+            let ng = sampling::uniform_sphere(rng.uniform2());
+            let w = sampling::uniform_sphere(rng.uniform2());
+            let tc = targets.cones(p, ng);
+            seen[tc.len] += 1;
+            let want = Targets::targeted_pdf_of(&tc, ng, w);
+            assert_eq!(targets.emission_direction_pdf(p, ng, w).to_bits(), want.to_bits(), "{p} {ng} {w}");
+        }
+        assert!(seen[..4].iter().all(|&n| n > 100), "points seeing 0, 1, 2, 3 targets: {seen:?}");
+    }
+
     #[test]
     fn targeted_directions_follow_their_density() {
         // E[g(w) / pdf(w)] over sampled directions is the integral of g, for g zero
