@@ -337,41 +337,9 @@ impl Collapse<'_> {
         }
     }
 
-    /// Starts loading what [`Geometry::triangle_corners`] of shape `i`, triangle `tri`
-    /// reads first: the shape, or a mesh's vertex indices.
-    #[inline(always)]
-    fn prefetch_corners(&self, i: usize, tri: usize) {
-        let at: *const i8 = match self.geo.prims.get(i) {
-            Some(Prim::Mesh(m)) => {
-                match self.geo.meshes.get(*m as usize).and_then(|s| s.data.triangles.get(tri)) {
-                    Some(t) => (t as *const [u32; 3]).cast(),
-                    None => return,
-                }
-            }
-            Some(p) => (p as *const Prim).cast(),
-            None => return,
-        };
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: a prefetch reads nothing and faults on no address (SSE, part of every
-        // x86-64).
-        unsafe {
-            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            _mm_prefetch::<_MM_HINT_T0>(at);
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = at;
-    }
-
     /// Makes a leaf of primitives `first..first + count` (in leaf order); returns its
     /// child word.
     fn leaf(&self, first: u32, count: u32, part: &mut Part) -> u32 {
-        // Leaves are made in the refs' order, and the refs point anywhere among the
-        // shapes: ask for the next leaf's shapes now, so that their loads overlap this
-        // leaf's work instead of waiting one after another.
-        let next = (first + count) as usize;
-        for r in self.refs.iter().skip(next).take(MAX_LEAF) {
-            self.prefetch_corners(r.index() as usize, r.tri() as usize);
-        }
         let mut tris = Vec::with_capacity(count as usize);
         let (first_other, first_block) = (part.others.len(), part.blocks.len());
         for r in &self.refs[first as usize..(first + count) as usize] {
