@@ -86,6 +86,36 @@ pub fn sphere_cone(center: Vec3, radius: f32, p: Vec3) -> Option<(f32, f32)> {
     Some((cos_max, sin2 / (1.0 + cos_max)))
 }
 
+/// A number in [0, 1) with density proportional to the line from `a` at 0 to `b` at 1
+/// (both non-negative, not both zero), by inverting its quadratic CDF; written as
+/// u (a + b) / (a + sqrt(lerp(u, a^2, b^2))), which has no cancellation when a = b.
+pub fn sample_linear(u: f32, a: f32, b: f32) -> f32 {
+    if u == 0.0 && a == 0.0 {
+        return 0.0;
+    }
+    let x = u * (a + b) / (a + (a * a * (1.0 - u) + b * b * u).sqrt());
+    x.min(ONE_MINUS_EPS)
+}
+
+/// A point of the unit square with density proportional to the bilinear interpolation
+/// of the corner weights `w` (at (0, 0), (1, 0), (0, 1), (1, 1); non-negative, not all
+/// zero): y by its marginal, then x given y. See [`bilinear_pdf`].
+pub fn sample_bilinear(u: Vec2, w: [f32; 4]) -> Vec2 {
+    let y = sample_linear(u.y, w[0] + w[1], w[2] + w[3]);
+    let x = sample_linear(u.x, w[0] * (1.0 - y) + w[2] * y, w[1] * (1.0 - y) + w[3] * y);
+    Vec2::new(x, y)
+}
+
+/// Density of [`sample_bilinear`] at `p`: the bilinear function over its mean.
+pub fn bilinear_pdf(p: Vec2, w: [f32; 4]) -> f32 {
+    let sum = w[0] + w[1] + w[2] + w[3];
+    if sum <= 0.0 {
+        return 1.0;
+    }
+    let (x, y) = (p.x, p.y);
+    4.0 * ((1.0 - x) * (1.0 - y) * w[0] + x * (1.0 - y) * w[1] + (1.0 - x) * y * w[2] + x * y * w[3]) / sum
+}
+
 /// An orthonormal basis with `n` as its third axis (Duff et al. 2017).
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
@@ -217,6 +247,39 @@ mod tests {
             }
             sum *= std::f64::consts::FRAC_PI_2 / steps as f64;
             assert!((sum - 1.0).abs() < 1e-3, "n = {n}: {sum}");
+        }
+    }
+
+    /// The bilinear warp's density integrates to one over the square and matches a
+    /// histogram of the points it draws (8 x 8 cells, chi-square below the 0.1% quantile
+    /// of 63 degrees of freedom, 110.6).
+    #[test]
+    fn bilinear_warp_matches_its_density() {
+        for w in [[1.0, 1.0, 1.0, 1.0], [0.01, 1.0, 0.3, 2.0], [3.0, 0.01, 0.01, 0.5]] {
+            let cells = 8usize;
+            let fine = 64usize;
+            let mut expected = vec![0.0f64; cells * cells];
+            let mut total = 0.0f64;
+            for j in 0..fine {
+                for i in 0..fine {
+                    let p = Vec2::new((i as f32 + 0.5) / fine as f32, (j as f32 + 0.5) / fine as f32);
+                    let d = bilinear_pdf(p, w) as f64 / (fine * fine) as f64;
+                    expected[(j * cells / fine) * cells + i * cells / fine] += d;
+                    total += d;
+                }
+            }
+            assert!((total - 1.0).abs() < 1e-4, "{w:?}: {total}");
+            let n = 200_000;
+            let mut counts = vec![0.0f64; cells * cells];
+            let mut rng = crate::sampler::Rng::new(3, 1, 4);
+            for _ in 0..n {
+                let p = sample_bilinear(rng.uniform2(), w);
+                assert!((0.0..1.0).contains(&p.x) && (0.0..1.0).contains(&p.y), "{p}");
+                counts[(p.y * cells as f32) as usize * cells + (p.x * cells as f32) as usize] += 1.0;
+            }
+            let chi2: f64 =
+                counts.iter().zip(&expected).map(|(c, e)| (c - e * n as f64).powi(2) / (e * n as f64)).sum();
+            assert!(chi2 < 110.6, "{w:?}: chi-square {chi2}");
         }
     }
 

@@ -16,10 +16,10 @@
 //! ray and its next ray go with the others'. With depositories (`#backandreg`) every
 //! lane looks up the caustics they hold and leaves out the light they already count,
 //! as the scalar tracer does. Lanes whose paths end take new samples, so the batch
-//! stays full until the stream runs out. Light points on triangle lights, camera rays
-//! of a pinhole, and rays through scenes of a few shapes (see
-//! [`crate::geometry::small`]) are computed side by side too; other lights, lenses and
-//! larger scenes lane by lane, with the scalar code.
+//! stays full until the stream runs out. Camera rays of a pinhole, and rays through
+//! scenes of a few shapes (see [`crate::geometry::small`]) are computed side by side
+//! too; light points (the light tree's choice and the solid-angle sampling of
+//! [`crate::light`]), lenses and larger scenes lane by lane, with the scalar code.
 //!
 //! The vector width is chosen when the program runs: the loops are compiled for
 //! AVX-512, for AVX2 and for the baseline, and [`trace_stream`] picks the widest the
@@ -150,33 +150,15 @@ enum Shading {
     Scalar,
 }
 
-/// A light whose points the batch samples itself: a flat triangle.
-#[derive(Clone, Copy, Debug)]
-struct TriangleLight {
-    corners: [Vec3; 3],
-    normal: Vec3,
-    emission: Rgb,
-    area: f32,
-}
-
 /// Per-scene tables of the batch.
 struct Tables {
     /// Of each shape, when the scene is small.
     shading: Vec<Shading>,
     /// Of each material and side (outside, inside): its colour when plain Lambertian.
     lambert: Vec<[Option<Rgb>; 2]>,
-    /// Of each light: its triangle, when it is one the batch samples.
-    lights: Vec<Option<TriangleLight>>,
     /// Of each shape: whether it emits.
     emitter: Vec<bool>,
-    /// The choice of light (`Distribution1D`), when there are few enough lights to
-    /// choose among them side by side: cumulative weights, their total, and each
-    /// light's probability.
-    choice: Option<([f64; MAX_LIGHTS], usize, f64, [f32; MAX_LIGHTS])>,
 }
-
-/// Lights chosen side by side, at most.
-const MAX_LIGHTS: usize = 8;
 
 impl Tables {
     fn new(world: &World) -> Tables {
@@ -202,29 +184,8 @@ impl Tables {
                 })
             })
             .collect();
-        let lights = world
-            .lights
-            .lights
-            .iter()
-            .map(|l| match geo.prims[l.prim as usize] {
-                Prim::Triangle(p)
-                    if geo.shading[l.prim as usize].normals.is_none() && !geo.textured[l.prim as usize] =>
-                {
-                    let normal = geo.shading[l.prim as usize].face_normal;
-                    Some(TriangleLight { corners: p, normal, emission: l.emission, area: l.area })
-                }
-                _ => None,
-            })
-            .collect();
         let emitter = (0..geo.prims.len()).map(|i| world.lights.of_shape(i as u32).is_some()).collect();
-        let d = world.lights.choice();
-        let n = d.cdf().len();
-        let choice = (n > 0 && n <= MAX_LIGHTS && d.total() > 0.0).then(|| {
-            let mut cdf = [f64::INFINITY; MAX_LIGHTS];
-            cdf[..n].copy_from_slice(d.cdf());
-            (cdf, n, d.total(), std::array::from_fn(|k| d.pmf(k)))
-        });
-        Tables { shading, lambert, lights, emitter, choice }
+        Tables { shading, lambert, emitter }
     }
 }
 
@@ -243,6 +204,7 @@ struct Lanes<'s> {
     last_from: V3,
     last_pdf: F,
     last_delta: Mask,
+    last_n: V3,
     /// The surface each lane's ray reached.
     p: V3,
     ng: V3,
@@ -271,6 +233,7 @@ impl<'s> Lanes<'s> {
             last_from: V3::ZERO,
             last_pdf: [0.0; LANES],
             last_delta: [false; LANES],
+            last_n: V3::ZERO,
             p: V3::ZERO,
             ng: V3::ZERO,
             ns: V3::ZERO,
@@ -286,8 +249,12 @@ impl<'s> Lanes<'s> {
     #[inline(always)]
     fn path(&self, i: usize) -> PathState {
         let ray = Ray::new(self.o.get(i), self.d.get(i));
-        let last =
-            LastScatter { from: self.last_from.get(i), pdf: self.last_pdf[i], delta: self.last_delta[i] };
+        let last = LastScatter {
+            from: self.last_from.get(i),
+            pdf: self.last_pdf[i],
+            delta: self.last_delta[i],
+            n: self.last_n.get(i),
+        };
         PathState { ray, beta: self.beta.get(i), depth: self.depth[i], mode: TransportMode::Radiance, last }
     }
 
@@ -301,6 +268,7 @@ impl<'s> Lanes<'s> {
         self.last_from.set(i, p.last.from);
         self.last_pdf[i] = p.last.pdf;
         self.last_delta[i] = p.last.delta;
+        self.last_n.set(i, p.last.n);
     }
 
     /// Lane `i`'s surface point.
@@ -361,7 +329,7 @@ fn stream(
         }
         intersect(world, &tables, &mut lanes, out, counters);
         let diffuse = surfaces(world, &tables, &mut lanes, &mode, &mut general, out, counters);
-        direct_light(world, &tables, &mut lanes, &diffuse, &general, counters);
+        direct_light(world, &mut lanes, &diffuse, &general, counters);
         bounce(world, &mut lanes, &diffuse, &general, out);
     }
 }
@@ -420,6 +388,7 @@ fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSamp
             lanes.last_from.set(i, ray.o);
             lanes.last_pdf[i] = 0.0;
             lanes.last_delta[i] = true;
+            lanes.last_n.set(i, Vec3::ZERO);
         }
     }
 }
@@ -666,10 +635,9 @@ struct LightPoints {
     qn: V3,
 }
 
-/// `Lights::sample` for each lane of `on`: triangle lights side by side, other lights
-/// lane by lane.
+/// `Lights::sample` for each lane of `on`, lane by lane.
 #[inline(always)]
-fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: &Mask) -> LightPoints {
+fn sample_lights(world: &World, lanes: &mut Lanes, on: &Mask) -> LightPoints {
     let u_light = lanes.rng.uniform(on);
     let (ux, uy) = lanes.rng.uniform2(on);
     let mut lp = LightPoints {
@@ -680,70 +648,18 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: &Mask) -
         q: V3::ZERO,
         qn: V3::ZERO,
     };
-    // The light of each lane (`Distribution1D::sample`: the first whose cumulative
-    // weight exceeds u times the total), side by side when the lights are few.
-    let mut light = [usize::MAX; LANES];
-    let mut pick = [0.0f32; LANES];
-    match &tables.choice {
-        Some((cdf, n, total, pmf)) => {
-            for i in 0..LANES {
-                let x = u_light[i] as f64 * total;
-                let below = cdf.iter().filter(|&&c| c <= x).count();
-                let k = below.min(n - 1);
-                light[i] = if on[i] { k } else { usize::MAX };
-                pick[i] = pmf[k];
-            }
-        }
-        None => {
-            for i in 0..LANES {
-                if let Some((k, pk)) = world.lights.choose(u_light[i]).filter(|_| on[i]) {
-                    (light[i], pick[i]) = (k, pk);
-                }
-            }
-        }
-    }
-    let mut chosen: [Option<TriangleLight>; LANES] = [None; LANES];
     for i in 0..LANES {
-        if light[i] == usize::MAX {
+        if !on[i] {
             continue;
         }
-        match tables.lights[light[i]] {
-            Some(t) => chosen[i] = Some(t),
-            None => {
-                let p = lanes.p.get(i);
-                if let Some(ls) = world.lights.sample(&world.geometry, p, u_light[i], Vec2::new(ux[i], uy[i]))
-                {
-                    lp.found[i] = true;
-                    lp.wi.set(i, ls.wi);
-                    lp.radiance.set(i, ls.radiance);
-                    lp.pdf[i] = ls.pdf;
-                    lp.q.set(i, ls.point.p);
-                    lp.qn.set(i, ls.point.ng);
-                }
-            }
-        }
-    }
-    let zero = TriangleLight { corners: [Vec3::ZERO; 3], normal: Vec3::Z, emission: Rgb::ZERO, area: 1.0 };
-    for i in 0..LANES {
-        let t = chosen[i].unwrap_or(zero);
-        // `Geometry::sample_area` of a triangle: uniform barycentrics by the square root.
-        let su = ux[i].sqrt();
-        let b = Vec2::new(su * (1.0 - uy[i]), su * uy[i]);
-        let b0 = 1.0 - b.x - b.y;
-        let q = t.corners[0] * b0 + t.corners[1] * b.x + t.corners[2] * b.y;
-        let w = q - lanes.p.get(i);
-        let dist2 = w.length_squared();
-        let dist = dist2.sqrt();
-        let wi = w / dist;
-        let cos_l = -wi.dot(t.normal);
-        let pdf = pick[i] * dist2 / (cos_l * t.area);
-        if chosen[i].is_some() && dist != 0.0 && cos_l > 0.0 {
+        let (p, n) = (lanes.p.get(i), lanes.ng.get(i));
+        if let Some(ls) = world.lights.sample(&world.geometry, p, n, u_light[i], Vec2::new(ux[i], uy[i])) {
             lp.found[i] = true;
-            lp.wi.set(i, wi);
-            lp.radiance.set(i, t.emission);
-            lp.pdf[i] = pdf;
-            lp.q.set(i, q);
-            lp.qn.set(i, t.normal);
+            lp.wi.set(i, ls.wi);
+            lp.radiance.set(i, ls.radiance);
+            lp.pdf[i] = ls.pdf;
+            lp.q.set(i, ls.point.p);
+            lp.qn.set(i, ls.point.ng);
         }
     }
     lp
@@ -763,8 +679,8 @@ struct DiffuseLight {
 /// `Lights::sample` at every diffuse lane, the Lambertian BSDF toward the light, and the
 /// shadow ray between the two points (`World::shadow_ray`), side by side.
 #[inline(always)]
-fn diffuse_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse) -> DiffuseLight {
-    let lp = sample_lights(world, tables, lanes, &d.on);
+fn diffuse_light(world: &World, lanes: &mut Lanes, d: &Diffuse) -> DiffuseLight {
+    let lp = sample_lights(world, lanes, &d.on);
     let mut f = V3::ZERO;
     let mut lit = [false; LANES];
     let mut shadow = [Ray::new(Vec3::ZERO, Vec3::Z); LANES];
@@ -794,13 +710,12 @@ fn diffuse_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse)
 #[inline(always)]
 fn direct_light(
     world: &World,
-    tables: &Tables,
     lanes: &mut Lanes,
     d: &Diffuse,
     general: &[Option<General>; LANES],
     counters: &mut Counters,
 ) {
-    let diffuse = d.on.iter().any(|&b| b).then(|| diffuse_light(world, tables, lanes, d));
+    let diffuse = d.on.iter().any(|&b| b).then(|| diffuse_light(world, lanes, d));
     let (mut shadow, mut tested) = match &diffuse {
         Some(dl) => (dl.shadow, dl.tested),
         None => ([Ray::new(Vec3::ZERO, Vec3::Z); LANES], [false; LANES]),
@@ -913,6 +828,7 @@ fn diffuse_bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]
         lanes.last_from.set_if(ok[i], i, lanes.p.get(i));
         lanes.last_pdf[i] = if ok[i] { pdf } else { lanes.last_pdf[i] };
         lanes.last_delta[i] &= !ok[i];
+        lanes.last_n.set_if(ok[i], i, lanes.ng.get(i));
     }
     // Russian roulette (`PathSettings::survives`).
     let rr = world.path.russian_roulette;

@@ -544,7 +544,7 @@ fn connect_lens(world: &World, qs: &Vertex, ctx: &mut SampleContext) -> Option<C
 /// s = 1, next-event estimation: z_{t-1} joined to a fresh point on a light.
 fn connect_light(world: &World, pt: &Vertex, ctx: &mut SampleContext) -> Option<Connection> {
     let (u_light, u_pos) = (ctx.rng.uniform(), ctx.rng.uniform2());
-    let ls = world.lights.sample(&world.geometry, pt.p(), u_light, u_pos)?;
+    let ls = world.lights.sample(&world.geometry, pt.p(), pt.sp.ng, u_light, u_pos)?;
     let (f, pdf_w, pdf_back) = pt.scatter(world, ls.wi, TransportMode::Radiance);
     let l = pt.beta * f * ls.radiance / ls.pdf;
     if l == Rgb::ZERO {
@@ -1005,7 +1005,13 @@ mod tests {
                     let mut again = numbers;
                     let mut x: Vec<SurfacePoint> = if s == 1 {
                         let (u_light, u_pos) = (again.uniform(), again.uniform2());
-                        let ls = world.lights.sample(&world.geometry, camera[t - 1].p(), u_light, u_pos);
+                        let ls = world.lights.sample(
+                            &world.geometry,
+                            camera[t - 1].p(),
+                            camera[t - 1].sp.ng,
+                            u_light,
+                            u_pos,
+                        );
                         vec![ls.expect("the connection found this light point").point]
                     } else {
                         light[..s].iter().map(|v| v.sp).collect()

@@ -1,0 +1,490 @@
+//! A bounding volume hierarchy over the emitters, to choose one for a receiving point in
+//! proportion to an estimate of what it contributes there (Conty Estevez and Kulla 2018,
+//! as pbrt-v4's `BVHLightSampler` does it): each node bounds its emitters' positions,
+//! total power and directions of emission, and a traversal goes down one child at a
+//! time with probability proportional to the children's importance.
+//!
+//! Every emitter emits over the hemisphere about its normal (a triangle's emitting
+//! side, each point of a sphere or box outward), so a node's emission is the cone of
+//! its normals (half-angle theta_o about `axis`) widened by a right angle.
+
+use crate::geometry::Aabb;
+use glam::Vec3;
+use std::f32::consts::{FRAC_PI_2, PI};
+
+/// What the tree knows of an emitter, or of a node's emitters together.
+#[derive(Clone, Copy, Debug)]
+pub struct LightBounds {
+    /// Where they lie.
+    pub bounds: Aabb,
+    /// Their power (mean of the channels).
+    pub phi: f32,
+    /// The axis of the cone that holds their normals.
+    pub axis: Vec3,
+    /// Cosine of the cone's half-angle (-1: every direction).
+    pub cos_theta_o: f32,
+}
+
+/// cos(max(0, a - b)) from the sines and cosines of angles a and b in [0, pi].
+#[inline]
+fn cos_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
+    if cos_a > cos_b { 1.0 } else { cos_a * cos_b + sin_a * sin_b }
+}
+
+/// sin(max(0, a - b)), as [`cos_sub_clamped`].
+#[inline]
+fn sin_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
+    if cos_a > cos_b { 0.0 } else { sin_a * cos_b - cos_a * sin_b }
+}
+
+#[inline]
+fn safe_sqrt(x: f32) -> f32 {
+    x.max(0.0).sqrt()
+}
+
+impl LightBounds {
+    /// Bounds of emitters at `bounds` with power `phi` whose normals are all `axis`
+    /// (`cos_theta_o` 1), or any (-1).
+    pub fn new(bounds: Aabb, phi: f32, axis: Vec3, cos_theta_o: f32) -> LightBounds {
+        LightBounds { bounds, phi: phi.max(0.0), axis, cos_theta_o }
+    }
+
+    /// Both sets of emitters together; emitters without power add nothing to the cone.
+    pub fn union(&self, o: &LightBounds) -> LightBounds {
+        if self.phi == 0.0 {
+            return LightBounds { bounds: self.bounds.union(o.bounds), ..*o };
+        }
+        if o.phi == 0.0 {
+            return LightBounds { bounds: self.bounds.union(o.bounds), ..*self };
+        }
+        let (axis, cos_theta_o) = cone_union(self.axis, self.cos_theta_o, o.axis, o.cos_theta_o);
+        LightBounds { bounds: self.bounds.union(o.bounds), phi: self.phi + o.phi, axis, cos_theta_o }
+    }
+
+    /// An upper estimate of what the emitters send to point `p` of unit normal `n`; see
+    /// [`NodeBounds::importance`].
+    pub fn importance(&self, p: Vec3, n: Vec3) -> f32 {
+        NodeBounds::new(self).importance(p, n)
+    }
+}
+
+/// [`LightBounds`] as a traversal reads them: the bounding sphere of the box, and the
+/// cone's sine beside its cosine.
+#[derive(Clone, Copy, Debug)]
+struct NodeBounds {
+    center: Vec3,
+    radius: f32,
+    axis: Vec3,
+    cos_theta_o: f32,
+    sin_theta_o: f32,
+    phi: f32,
+}
+
+impl NodeBounds {
+    fn new(b: &LightBounds) -> NodeBounds {
+        let center = b.bounds.center();
+        NodeBounds {
+            center,
+            radius: (b.bounds.max - center).length(),
+            axis: b.axis,
+            cos_theta_o: b.cos_theta_o,
+            sin_theta_o: safe_sqrt(1.0 - b.cos_theta_o * b.cos_theta_o),
+            phi: b.phi,
+        }
+    }
+
+    /// An upper estimate of what the emitters send to point `p` of unit normal `n`
+    /// (zero: no receiving normal, the cosine there is left out): power over squared
+    /// distance, times the cosines of the smallest angles, over the bounding sphere,
+    /// between the emitters' normals and the direction to `p` and between `n` and the
+    /// direction to them. Zero only when no emitter can send light to `p`.
+    #[inline]
+    fn importance(&self, p: Vec3, n: Vec3) -> f32 {
+        if self.phi == 0.0 {
+            return 0.0;
+        }
+        let d = p - self.center;
+        let len2 = d.length_squared();
+        let r2 = self.radius * self.radius;
+        if !(len2 > r2) {
+            // Inside the bounding sphere every direction is possible; the distance is
+            // kept from going to zero.
+            return self.phi / r2.max(f32::MIN_POSITIVE);
+        }
+        let inv_len = 1.0 / len2.sqrt();
+        // The cone of directions from p to the bounding sphere.
+        let sin_b = self.radius * inv_len;
+        let cos_b = safe_sqrt(1.0 - sin_b * sin_b);
+        let cos_p = if self.cos_theta_o <= -1.0 {
+            1.0
+        } else {
+            // The smallest angle between a normal and the direction to p.
+            let cos_w = self.axis.dot(d) * inv_len;
+            let sin_w = safe_sqrt(1.0 - cos_w * cos_w);
+            let cos_x = cos_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+            let sin_x = sin_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+            cos_sub_clamped(sin_x, cos_x, sin_b, cos_b)
+        };
+        if cos_p <= 0.0 {
+            return 0.0;
+        }
+        let mut importance = self.phi * cos_p / len2;
+        if n != Vec3::ZERO {
+            // Two-sided at the receiver: transmission takes light from behind.
+            let cos_i = n.dot(d).abs() * inv_len;
+            let sin_i = safe_sqrt(1.0 - cos_i * cos_i);
+            importance *= cos_sub_clamped(sin_i, cos_i, sin_b, cos_b);
+        }
+        importance.max(0.0)
+    }
+}
+
+/// The smallest cone (axis, cosine of its half-angle) that holds the cones `a` and `b`.
+fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
+    let theta_a = cos_a.clamp(-1.0, 1.0).acos();
+    let theta_b = cos_b.clamp(-1.0, 1.0).acos();
+    let theta_d = wa.dot(wb).clamp(-1.0, 1.0).acos();
+    if (theta_d + theta_b).min(PI) <= theta_a {
+        return (wa, cos_a);
+    }
+    if (theta_d + theta_a).min(PI) <= theta_b {
+        return (wb, cos_b);
+    }
+    let theta_o = (theta_a + theta_d + theta_b) * 0.5;
+    if theta_o >= PI {
+        return (wa, -1.0);
+    }
+    // Turn a's axis toward b's by the angle that puts the new cone's edge at a's far edge.
+    let turn = theta_o - theta_a;
+    let about = wa.cross(wb);
+    if about.length_squared() < 1e-12 {
+        return (wa, -1.0);
+    }
+    let about = about.normalize();
+    let (s, c) = turn.sin_cos();
+    // Rodrigues' rotation of wa about a perpendicular axis.
+    let axis = (wa * c + about.cross(wa) * s).normalize();
+    (axis, theta_o.cos())
+}
+
+/// The solid-angle measure of a bounds' emission (Conty Estevez and Kulla's M_Omega):
+/// the cone of normals widened by a right angle, weighted by the cosine.
+fn emission_measure(cos_theta_o: f32) -> f32 {
+    let theta_o = cos_theta_o.clamp(-1.0, 1.0).acos();
+    let theta_w = (theta_o + FRAC_PI_2).min(PI);
+    let sin_o = theta_o.sin();
+    2.0 * PI * (1.0 - cos_theta_o)
+        + FRAC_PI_2
+            * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o + cos_theta_o)
+}
+
+/// A node: its bounds and either two children (the first right after it) or an emitter.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    bounds: NodeBounds,
+    /// The second child, or the emitter of a leaf.
+    index: u32,
+    leaf: bool,
+}
+
+/// The light tree.
+#[derive(Clone, Debug, Default)]
+pub struct LightTree {
+    nodes: Vec<Node>,
+    /// Of each emitter, its way down from the root: bit k set when the choice at depth
+    /// k is the second child.
+    trail: Vec<u64>,
+}
+
+/// Splitting buckets per axis.
+const BUCKETS: usize = 12;
+/// Deeper than this, nodes split at the median, so that a trail fits its 64 bits.
+const MAX_SAH_DEPTH: u32 = 40;
+
+impl LightTree {
+    /// The tree over emitters with bounds `lights` (indexed as given).
+    pub fn new(lights: &[LightBounds]) -> LightTree {
+        let mut tree = LightTree { nodes: Vec::new(), trail: vec![0; lights.len()] };
+        if !lights.is_empty() {
+            let mut order: Vec<u32> = (0..lights.len() as u32).collect();
+            tree.build(lights, &mut order, 0, 0);
+        }
+        tree
+    }
+
+    /// Whether it holds no emitter.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    fn build(&mut self, lights: &[LightBounds], order: &mut [u32], depth: u32, trail: u64) -> LightBounds {
+        let at = self.nodes.len();
+        if order.len() == 1 {
+            let e = order[0];
+            self.nodes.push(Node { bounds: NodeBounds::new(&lights[e as usize]), index: e, leaf: true });
+            self.trail[e as usize] = trail;
+            return lights[e as usize];
+        }
+        self.nodes.push(Node { bounds: NodeBounds::new(&lights[order[0] as usize]), index: 0, leaf: false });
+        let mid = split(lights, order, depth);
+        let (first, second) = order.split_at_mut(mid);
+        let a = self.build(lights, first, depth + 1, trail);
+        let second_at = self.nodes.len() as u32;
+        let b = self.build(lights, second, depth + 1, trail | (1u64 << depth));
+        let bounds = a.union(&b);
+        self.nodes[at] = Node { bounds: NodeBounds::new(&bounds), index: second_at, leaf: false };
+        bounds
+    }
+
+    /// The probabilities of going down each child of interior node `at`, for a
+    /// receiver at `p` with normal `n` (None when neither child can light it).
+    #[inline]
+    fn child_probabilities(&self, at: usize, p: Vec3, n: Vec3) -> Option<f32> {
+        let first = self.nodes[at + 1].bounds.importance(p, n);
+        let second = self.nodes[self.nodes[at].index as usize].bounds.importance(p, n);
+        let total = first + second;
+        (total > 0.0).then(|| first / total)
+    }
+
+    /// An emitter for a receiver at `p` with unit normal `n` (or zero), chosen with `u`
+    /// in [0, 1), and its probability; None when no emitter can light `p`.
+    pub fn sample(&self, p: Vec3, n: Vec3, mut u: f32) -> Option<(usize, f32)> {
+        let root = self.nodes.first()?;
+        if root.leaf {
+            return (root.bounds.importance(p, n) > 0.0).then_some((root.index as usize, 1.0));
+        }
+        let (mut at, mut pmf) = (0usize, 1.0f32);
+        loop {
+            let node = &self.nodes[at];
+            if node.leaf {
+                return Some((node.index as usize, pmf));
+            }
+            let p_first = self.child_probabilities(at, p, n)?;
+            if u < p_first {
+                u = (u / p_first).min(crate::sampling::ONE_MINUS_EPS);
+                pmf *= p_first;
+                at += 1;
+            } else {
+                u = ((u - p_first) / (1.0 - p_first)).min(crate::sampling::ONE_MINUS_EPS);
+                pmf *= 1.0 - p_first;
+                at = node.index as usize;
+            }
+        }
+    }
+
+    /// The probability with which [`LightTree::sample`] chooses emitter `e` for a
+    /// receiver at `p` with normal `n`: the same products along its trail.
+    pub fn pmf(&self, p: Vec3, n: Vec3, e: usize) -> f32 {
+        let (Some(root), Some(&trail)) = (self.nodes.first(), self.trail.get(e)) else { return 0.0 };
+        if root.leaf {
+            return if root.bounds.importance(p, n) > 0.0 { 1.0 } else { 0.0 };
+        }
+        let (mut at, mut pmf, mut depth) = (0usize, 1.0f32, 0u32);
+        loop {
+            let node = &self.nodes[at];
+            if node.leaf {
+                return pmf;
+            }
+            let Some(p_first) = self.child_probabilities(at, p, n) else { return 0.0 };
+            if trail >> depth & 1 == 0 {
+                pmf *= p_first;
+                at += 1;
+            } else {
+                pmf *= 1.0 - p_first;
+                at = node.index as usize;
+            }
+            if pmf == 0.0 {
+                return 0.0;
+            }
+            depth += 1;
+        }
+    }
+}
+
+/// Reorders `order` and returns where its two halves meet: the split of least cost
+/// (power times emission measure times surface area, over 12 buckets of the centroids
+/// on each axis, the axis's cost scaled by how thin the bounds are along it), or the
+/// median of the longest axis where buckets cannot separate the emitters.
+fn split(lights: &[LightBounds], order: &mut [u32], depth: u32) -> usize {
+    let all = order.iter().fold(Aabb::EMPTY, |b, &e| b.union(lights[e as usize].bounds));
+    let centroids = order.iter().fold(Aabb::EMPTY, |b, &e| b.grow(lights[e as usize].bounds.center()));
+    let extent = (centroids.max - centroids.min).max(Vec3::ZERO);
+    let longest = if extent.x >= extent.y && extent.x >= extent.z {
+        0
+    } else if extent.y >= extent.z {
+        1
+    } else {
+        2
+    };
+    let centre = |e: u32| lights[e as usize].bounds.center();
+    let median = |order: &mut [u32], axis: usize| {
+        let mid = order.len() / 2;
+        order.select_nth_unstable_by(mid, |&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]));
+        mid
+    };
+    if depth >= MAX_SAH_DEPTH || extent.max_element() <= 0.0 {
+        return median(order, longest);
+    }
+    let cost = |b: &LightBounds| b.phi * emission_measure(b.cos_theta_o) * b.bounds.half_area();
+    let bounds_extent = (all.max - all.min).max(Vec3::ZERO);
+    let mut best: Option<(f32, usize, usize)> = None;
+    for axis in 0..3 {
+        if extent[axis] <= 0.0 {
+            continue;
+        }
+        let bucket = |e: u32| {
+            let t = (centre(e)[axis] - centroids.min[axis]) / extent[axis];
+            ((t * BUCKETS as f32) as usize).min(BUCKETS - 1)
+        };
+        let mut buckets: [Option<LightBounds>; BUCKETS] = [None; BUCKETS];
+        for &e in order.iter() {
+            let k = bucket(e);
+            let lb = lights[e as usize];
+            buckets[k] = Some(buckets[k].map_or(lb, |b| b.union(&lb)));
+        }
+        let thin = bounds_extent.max_element() / bounds_extent[axis].max(1e-12);
+        for cut in 1..BUCKETS {
+            let side = |range: std::ops::Range<usize>| {
+                buckets[range]
+                    .iter()
+                    .flatten()
+                    .fold(None, |acc: Option<LightBounds>, b| Some(acc.map_or(*b, |a| a.union(b))))
+            };
+            let (Some(lo), Some(hi)) = (side(0..cut), side(cut..BUCKETS)) else { continue };
+            let c = thin * (cost(&lo) + cost(&hi));
+            if best.is_none_or(|(bc, _, _)| c < bc) {
+                best = Some((c, axis, cut));
+            }
+        }
+    }
+    let Some((_, axis, cut)) = best else { return median(order, longest) };
+    let below = |e: &u32| {
+        let t = (centre(*e)[axis] - centroids.min[axis]) / extent[axis];
+        ((t * BUCKETS as f32) as usize).min(BUCKETS - 1) < cut
+    };
+    let mut mid = 0;
+    for k in 0..order.len() {
+        if below(&order[k]) {
+            order.swap(k, mid);
+            mid += 1;
+        }
+    }
+    if mid == 0 || mid == order.len() { median(order, longest) } else { mid }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Rng;
+
+    /// Emitters of every kind the scenes make: small triangles facing several ways,
+    /// spheres, zero power.
+    fn emitters(rng: &mut Rng, n: usize) -> Vec<LightBounds> {
+        (0..n)
+            .map(|k| {
+                let c = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 4.0 - 2.0;
+                let size = 0.05 + 0.2 * rng.uniform();
+                let bounds = Aabb { min: c - size, max: c + size };
+                let phi = if k % 17 == 3 { 0.0 } else { 0.1 + 10.0 * rng.uniform() };
+                if k % 3 == 0 {
+                    LightBounds::new(bounds, phi, Vec3::Z, -1.0)
+                } else {
+                    let axis = crate::sampling::uniform_sphere(rng.uniform2());
+                    LightBounds::new(bounds, phi, axis, 1.0)
+                }
+            })
+            .collect()
+    }
+
+    /// The choice probabilities sum to the probability that `sample` chooses at all (one,
+    /// unless it can go down into a node whose children both light nothing, as the
+    /// importance of a union of bounds is not the largest of theirs; with only emitters
+    /// that light every point, always one), `pmf` gives the probability that `sample`
+    /// returned, and a histogram of 100,000 choices matches them (chi-square against the
+    /// 0.1% quantile of its degrees of freedom, pooling emitters expected fewer than 5
+    /// times; the failures are a cell of their own).
+    #[test]
+    fn choices_match_their_probabilities() {
+        let mut rng = Rng::new(11, 0, 0);
+        for (n, everywhere) in [(1usize, false), (2, false), (7, false), (60, false), (40, true)] {
+            let mut lights = emitters(&mut rng, n);
+            if everywhere {
+                lights.iter_mut().for_each(|l| *l = LightBounds::new(l.bounds, l.phi + 0.1, l.axis, -1.0));
+            }
+            let tree = LightTree::new(&lights);
+            for r in 0..6 {
+                let p = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0;
+                let normal =
+                    if r % 2 == 0 { crate::sampling::uniform_sphere(rng.uniform2()) } else { Vec3::ZERO };
+                let pmf: Vec<f64> = (0..n).map(|e| tree.pmf(p, normal, e) as f64).collect();
+                let sum: f64 = pmf.iter().sum();
+                if sum == 0.0 {
+                    assert!(tree.sample(p, normal, 0.5).is_none());
+                    continue;
+                }
+                assert!(sum <= 1.0 + 1e-5, "{n} emitters: the choices sum to {sum}");
+                if everywhere {
+                    assert!((sum - 1.0).abs() < 1e-5, "{n} emitters: the choices sum to {sum}");
+                }
+                let draws = 100_000;
+                let mut counts = vec![0.0f64; n];
+                let mut failed = 0.0;
+                for _ in 0..draws {
+                    let Some((e, pe)) = tree.sample(p, normal, rng.uniform()) else {
+                        failed += 1.0;
+                        continue;
+                    };
+                    assert_eq!(pe, tree.pmf(p, normal, e), "emitter {e}");
+                    assert!(pe > 0.0);
+                    counts[e] += 1.0;
+                }
+                let (mut chi2, mut dof, mut pooled) =
+                    (0.0, 0usize, (failed, (1.0 - sum).max(0.0) * draws as f64));
+                for e in 0..n {
+                    let expected = pmf[e] * draws as f64;
+                    if expected < 5.0 {
+                        pooled = (pooled.0 + counts[e], pooled.1 + expected);
+                    } else {
+                        chi2 += (counts[e] - expected).powi(2) / expected;
+                        dof += 1;
+                    }
+                }
+                if pooled.1 > 0.0 {
+                    chi2 += (pooled.0 - pooled.1).powi(2) / pooled.1;
+                    dof += 1;
+                }
+                // The 0.1% quantile of chi-square, by the Wilson-Hilferty approximation.
+                let k = (dof.max(2) - 1) as f64;
+                let z = 3.09;
+                let limit = k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
+                assert!(chi2 < limit.max(10.8), "{n} emitters: chi-square {chi2} over {dof} cells");
+            }
+        }
+    }
+
+    /// A one-sided emitter seen from behind lights nothing, from the front something;
+    /// the tree's cones hold their emitters' normals.
+    #[test]
+    fn importance_culls_only_what_cannot_light() {
+        let b = Aabb { min: Vec3::new(-0.1, -0.1, 0.0), max: Vec3::new(0.1, 0.1, 0.0) };
+        let lb = LightBounds::new(b, 1.0, Vec3::Z, 1.0);
+        assert!(lb.importance(Vec3::new(0.3, 0.2, 1.0), Vec3::ZERO) > 0.0);
+        assert_eq!(lb.importance(Vec3::new(0.3, 0.2, -1.0), Vec3::ZERO), 0.0);
+        let mut rng = Rng::new(2, 0, 0);
+        for _ in 0..1000 {
+            let (a, b) = (
+                crate::sampling::uniform_sphere(rng.uniform2()),
+                crate::sampling::uniform_sphere(rng.uniform2()),
+            );
+            let (ca, cb) = (rng.uniform() * 2.0 - 1.0, rng.uniform() * 2.0 - 1.0);
+            let (w, cos_o) = cone_union(a, ca, b, cb);
+            let inside = |axis: Vec3, cos: f32| {
+                w.dot(axis).clamp(-1.0, 1.0).acos() + cos.acos() <= cos_o.acos() + 1e-3
+            };
+            assert!(
+                cos_o <= -1.0 + 1e-6 || (inside(a, ca) && inside(b, cb)),
+                "{a} {ca} {b} {cb}: {w} {cos_o}"
+            );
+        }
+    }
+}
