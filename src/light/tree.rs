@@ -98,7 +98,7 @@ impl NodeBounds {
     /// distance, times the cosines of the smallest angles, over the bounding sphere,
     /// between the emitters' normals and the direction to `p` and between `n` and the
     /// direction to them. Zero only when no emitter can send light to `p`.
-    #[inline]
+    #[inline(always)]
     fn importance(&self, p: Vec3, n: Vec3) -> f32 {
         if self.phi == 0.0 {
             return 0.0;
@@ -238,7 +238,7 @@ impl LightTree {
 
     /// The probabilities of going down each child of interior node `at`, for a
     /// receiver at `p` with normal `n` (None when neither child can light it).
-    #[inline]
+    #[inline(always)]
     fn child_probabilities(&self, at: usize, p: Vec3, n: Vec3) -> Option<f32> {
         let first = self.nodes[at + 1].bounds.importance(p, n);
         let second = self.nodes[self.nodes[at].index as usize].bounds.importance(p, n);
@@ -260,15 +260,12 @@ impl LightTree {
                 return Some((node.index as usize, pmf));
             }
             let p_first = self.child_probabilities(at, p, n)?;
-            if u < p_first {
-                u = (u / p_first).min(crate::sampling::ONE_MINUS_EPS);
-                pmf *= p_first;
-                at += 1;
-            } else {
-                u = ((u - p_first) / (1.0 - p_first)).min(crate::sampling::ONE_MINUS_EPS);
-                pmf *= 1.0 - p_first;
-                at = node.index as usize;
-            }
+            // By selection: the choice is a coin flip to the branch predictor.
+            let first = u < p_first;
+            let (q, below) = if first { (p_first, 0.0) } else { (1.0 - p_first, p_first) };
+            u = ((u - below) / q).min(crate::sampling::ONE_MINUS_EPS);
+            pmf *= q;
+            at = if first { at + 1 } else { node.index as usize };
         }
     }
 
