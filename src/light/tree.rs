@@ -9,7 +9,7 @@
 //! its normals (half-angle theta_o about `axis`) widened by a right angle.
 
 use crate::geometry::Aabb;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use std::f32::consts::{FRAC_PI_2, PI};
 
 /// What the tree knows of an emitter, or of a node's emitters together.
@@ -178,37 +178,124 @@ fn emission_measure(cos_theta_o: f32) -> f32 {
             * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o + cos_theta_o)
 }
 
-/// A node: its bounds and either two children (the first right after it) or an emitter.
+/// A node of the binary tree that the build makes.
 #[derive(Clone, Copy, Debug)]
-struct Node {
-    bounds: NodeBounds,
-    /// The second child, or the emitter of a leaf.
+struct BuildNode {
+    bounds: LightBounds,
+    /// The second child (the first is right after it), or the emitter of a leaf.
     index: u32,
     leaf: bool,
+}
+
+/// Children per node of the tree that traversals read.
+const WIDTH: usize = 4;
+
+/// A node of up to four children (a binary node's grandchildren), their bounds held
+/// field by field in four-lane vectors, so that their importances are computed side by
+/// side.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    center: [Vec4; 3],
+    radius: Vec4,
+    axis: [Vec4; 3],
+    cos_theta_o: Vec4,
+    sin_theta_o: Vec4,
+    /// Zero for an absent child.
+    phi: Vec4,
+    /// Each child's node, or its emitter when it is a leaf.
+    child: [u32; WIDTH],
+    leaf: [bool; WIDTH],
+}
+
+/// [`cos_sub_clamped`] lane by lane.
+#[inline(always)]
+fn cos_sub_clamped4(sin_a: Vec4, cos_a: Vec4, sin_b: Vec4, cos_b: Vec4) -> Vec4 {
+    Vec4::select(cos_a.cmpgt(cos_b), Vec4::ONE, cos_a * cos_b + sin_a * sin_b)
+}
+
+/// [`sin_sub_clamped`] lane by lane.
+#[inline(always)]
+fn sin_sub_clamped4(sin_a: Vec4, cos_a: Vec4, sin_b: Vec4, cos_b: Vec4) -> Vec4 {
+    Vec4::select(cos_a.cmpgt(cos_b), Vec4::ZERO, sin_a * cos_b - cos_a * sin_b)
+}
+
+#[inline(always)]
+fn safe_sqrt4(x: Vec4) -> Vec4 {
+    x.max(Vec4::ZERO).sqrt()
+}
+
+impl Node {
+    /// The importance of each child for a receiver at `p` with normal `n`: what
+    /// [`NodeBounds::importance`] computes, four lanes at a time with selections.
+    #[inline(always)]
+    fn importances(&self, p: Vec3, n: Vec3) -> Vec4 {
+        let d = [
+            Vec4::splat(p.x) - self.center[0],
+            Vec4::splat(p.y) - self.center[1],
+            Vec4::splat(p.z) - self.center[2],
+        ];
+        let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r2 = self.radius * self.radius;
+        let outside = len2.cmpgt(r2);
+        let inv_len = Vec4::ONE / len2.sqrt();
+        let sin_b = self.radius * inv_len;
+        let cos_b = safe_sqrt4(Vec4::ONE - sin_b * sin_b);
+        let (cos_o, sin_o) = (self.cos_theta_o, self.sin_theta_o);
+        let cos_w = (self.axis[0] * d[0] + self.axis[1] * d[1] + self.axis[2] * d[2]) * inv_len;
+        let sin_w = safe_sqrt4(Vec4::ONE - cos_w * cos_w);
+        let cos_x = cos_sub_clamped4(sin_w, cos_w, sin_o, cos_o);
+        let sin_x = sin_sub_clamped4(sin_w, cos_w, sin_o, cos_o);
+        let cos_p =
+            Vec4::select(cos_o.cmple(Vec4::NEG_ONE), Vec4::ONE, cos_sub_clamped4(sin_x, cos_x, sin_b, cos_b));
+        let mut far = self.phi * cos_p / len2;
+        if n != Vec3::ZERO {
+            let cos_i =
+                (Vec4::splat(n.x) * d[0] + Vec4::splat(n.y) * d[1] + Vec4::splat(n.z) * d[2]).abs() * inv_len;
+            let sin_i = safe_sqrt4(Vec4::ONE - cos_i * cos_i);
+            far *= cos_sub_clamped4(sin_i, cos_i, sin_b, cos_b);
+        }
+        let far = Vec4::select(cos_p.cmpgt(Vec4::ZERO), far, Vec4::ZERO);
+        let near = self.phi / r2.max(Vec4::splat(f32::MIN_POSITIVE));
+        let importance = Vec4::select(outside, far, near);
+        // `max` first, so that a NaN of a lane inside its sphere (0 / 0) becomes zero
+        // only where it is not selected away.
+        Vec4::select(self.phi.cmpeq(Vec4::ZERO), Vec4::ZERO, importance.max(Vec4::ZERO))
+    }
+
+    /// The probability of each child, or None when none can light the receiver.
+    #[inline(always)]
+    fn probabilities(&self, p: Vec3, n: Vec3) -> Option<[f32; WIDTH]> {
+        let w = self.importances(p, n).to_array();
+        let total = w[0] + w[1] + w[2] + w[3];
+        (total > 0.0).then(|| w.map(|x| x / total))
+    }
 }
 
 /// The light tree.
 #[derive(Clone, Debug, Default)]
 pub struct LightTree {
     nodes: Vec<Node>,
-    /// Of each emitter, its way down from the root: bit k set when the choice at depth
-    /// k is the second child.
+    /// Of each emitter, its way down from the root: two bits per level, the child taken.
     trail: Vec<u64>,
 }
 
 /// Splitting buckets per axis.
 const BUCKETS: usize = 12;
-/// Deeper than this, nodes split at the median, so that a trail fits its 64 bits.
-const MAX_SAH_DEPTH: u32 = 40;
+/// Deeper than this, nodes split at the median, so that a trail fits its 64 bits (at
+/// most 32 levels of four children: 30 binary levels, then at most 32 of medians).
+const MAX_SAH_DEPTH: u32 = 30;
 
 impl LightTree {
     /// The tree over emitters with bounds `lights` (indexed as given).
     pub fn new(lights: &[LightBounds]) -> LightTree {
         let mut tree = LightTree { nodes: Vec::new(), trail: vec![0; lights.len()] };
-        if !lights.is_empty() {
-            let mut order: Vec<u32> = (0..lights.len() as u32).collect();
-            tree.build(lights, &mut order, 0, 0);
+        if lights.is_empty() {
+            return tree;
         }
+        let mut binary = Vec::with_capacity(2 * lights.len());
+        let mut order: Vec<u32> = (0..lights.len() as u32).collect();
+        build(lights, &mut order, 0, &mut binary);
+        tree.widen(&binary, 0, 0, 0);
         tree
     }
 
@@ -217,85 +304,126 @@ impl LightTree {
         self.nodes.is_empty()
     }
 
-    fn build(&mut self, lights: &[LightBounds], order: &mut [u32], depth: u32, trail: u64) -> LightBounds {
-        let at = self.nodes.len();
-        if order.len() == 1 {
-            let e = order[0];
-            self.nodes.push(Node { bounds: NodeBounds::new(&lights[e as usize]), index: e, leaf: true });
-            self.trail[e as usize] = trail;
-            return lights[e as usize];
+    /// Makes the node whose children are binary node `at`'s grandchildren (or `at`
+    /// itself, for a leaf at the root), at `depth` with `trail` so far; returns its index.
+    fn widen(&mut self, binary: &[BuildNode], at: usize, depth: u32, trail: u64) -> u32 {
+        let mut kids = Vec::with_capacity(WIDTH);
+        let b = &binary[at];
+        if b.leaf {
+            kids.push(at);
+        } else {
+            for c in [at + 1, b.index as usize] {
+                if binary[c].leaf {
+                    kids.push(c);
+                } else {
+                    kids.extend([c + 1, binary[c].index as usize]);
+                }
+            }
         }
-        self.nodes.push(Node { bounds: NodeBounds::new(&lights[order[0] as usize]), index: 0, leaf: false });
-        let mid = split(lights, order, depth);
-        let (first, second) = order.split_at_mut(mid);
-        let a = self.build(lights, first, depth + 1, trail);
-        let second_at = self.nodes.len() as u32;
-        let b = self.build(lights, second, depth + 1, trail | (1u64 << depth));
-        let bounds = a.union(&b);
-        self.nodes[at] = Node { bounds: NodeBounds::new(&bounds), index: second_at, leaf: false };
-        bounds
-    }
-
-    /// The probabilities of going down each child of interior node `at`, for a
-    /// receiver at `p` with normal `n` (None when neither child can light it).
-    #[inline(always)]
-    fn child_probabilities(&self, at: usize, p: Vec3, n: Vec3) -> Option<f32> {
-        let first = self.nodes[at + 1].bounds.importance(p, n);
-        let second = self.nodes[self.nodes[at].index as usize].bounds.importance(p, n);
-        let total = first + second;
-        (total > 0.0).then(|| first / total)
+        let me = self.nodes.len();
+        let empty = NodeBounds {
+            center: Vec3::ZERO,
+            radius: 0.0,
+            axis: Vec3::Z,
+            cos_theta_o: 1.0,
+            sin_theta_o: 0.0,
+            phi: 0.0,
+        };
+        let nb: [NodeBounds; WIDTH] =
+            std::array::from_fn(|k| kids.get(k).map_or(empty, |&c| NodeBounds::new(&binary[c].bounds)));
+        let lanes = |f: &dyn Fn(&NodeBounds) -> f32| Vec4::from_array(nb.each_ref().map(f));
+        self.nodes.push(Node {
+            center: [lanes(&|b| b.center.x), lanes(&|b| b.center.y), lanes(&|b| b.center.z)],
+            radius: lanes(&|b| b.radius),
+            axis: [lanes(&|b| b.axis.x), lanes(&|b| b.axis.y), lanes(&|b| b.axis.z)],
+            cos_theta_o: lanes(&|b| b.cos_theta_o),
+            sin_theta_o: lanes(&|b| b.sin_theta_o),
+            phi: lanes(&|b| b.phi),
+            child: [0; WIDTH],
+            leaf: [true; WIDTH],
+        });
+        for (k, &c) in kids.iter().enumerate() {
+            let t = trail | ((k as u64) << (2 * depth));
+            if binary[c].leaf {
+                let e = binary[c].index;
+                self.trail[e as usize] = t;
+                self.nodes[me].child[k] = e;
+            } else {
+                let child = self.widen(binary, c, depth + 1, t);
+                self.nodes[me].child[k] = child;
+                self.nodes[me].leaf[k] = false;
+            }
+        }
+        me as u32
     }
 
     /// An emitter for a receiver at `p` with unit normal `n` (or zero), chosen with `u`
     /// in [0, 1), and its probability; None when no emitter can light `p`.
     pub fn sample(&self, p: Vec3, n: Vec3, mut u: f32) -> Option<(usize, f32)> {
-        let root = self.nodes.first()?;
-        if root.leaf {
-            return (root.bounds.importance(p, n) > 0.0).then_some((root.index as usize, 1.0));
-        }
-        let (mut at, mut pmf) = (0usize, 1.0f32);
+        let mut node = self.nodes.first()?;
+        let mut pmf = 1.0f32;
         loop {
-            let node = &self.nodes[at];
-            if node.leaf {
-                return Some((node.index as usize, pmf));
+            let prob = node.probabilities(p, n)?;
+            // The first child whose share reaches past u (the last one with any share,
+            // where rounding leaves u beyond them all).
+            let (mut k, mut below) = (0, 0.0);
+            for j in 0..WIDTH {
+                if prob[j] > 0.0 {
+                    k = j;
+                    if u < below + prob[j] {
+                        break;
+                    }
+                    below += prob[j];
+                }
             }
-            let p_first = self.child_probabilities(at, p, n)?;
-            // By selection: the choice is a coin flip to the branch predictor.
-            let first = u < p_first;
-            let (q, below) = if first { (p_first, 0.0) } else { (1.0 - p_first, p_first) };
-            u = ((u - below) / q).min(crate::sampling::ONE_MINUS_EPS);
-            pmf *= q;
-            at = if first { at + 1 } else { node.index as usize };
+            u = ((u - below) / prob[k]).clamp(0.0, crate::sampling::ONE_MINUS_EPS);
+            pmf *= prob[k];
+            if node.leaf[k] {
+                return Some((node.child[k] as usize, pmf));
+            }
+            node = &self.nodes[node.child[k] as usize];
         }
     }
 
     /// The probability with which [`LightTree::sample`] chooses emitter `e` for a
     /// receiver at `p` with normal `n`: the same products along its trail.
     pub fn pmf(&self, p: Vec3, n: Vec3, e: usize) -> f32 {
-        let (Some(root), Some(&trail)) = (self.nodes.first(), self.trail.get(e)) else { return 0.0 };
-        if root.leaf {
-            return if root.bounds.importance(p, n) > 0.0 { 1.0 } else { 0.0 };
-        }
-        let (mut at, mut pmf, mut depth) = (0usize, 1.0f32, 0u32);
+        let (Some(mut node), Some(&trail)) = (self.nodes.first(), self.trail.get(e)) else { return 0.0 };
+        let (mut pmf, mut depth) = (1.0f32, 0u32);
         loop {
-            let node = &self.nodes[at];
-            if node.leaf {
-                return pmf;
-            }
-            let Some(p_first) = self.child_probabilities(at, p, n) else { return 0.0 };
-            if trail >> depth & 1 == 0 {
-                pmf *= p_first;
-                at += 1;
-            } else {
-                pmf *= 1.0 - p_first;
-                at = node.index as usize;
-            }
+            let Some(prob) = node.probabilities(p, n) else { return 0.0 };
+            let k = (trail >> (2 * depth) & 3) as usize;
+            pmf *= prob[k];
             if pmf == 0.0 {
                 return 0.0;
             }
+            if node.leaf[k] {
+                return pmf;
+            }
+            node = &self.nodes[node.child[k] as usize];
             depth += 1;
         }
     }
+}
+
+/// Builds the binary tree over `order` into `nodes` (a node's first child right after
+/// it) and returns its bounds.
+fn build(lights: &[LightBounds], order: &mut [u32], depth: u32, nodes: &mut Vec<BuildNode>) -> LightBounds {
+    let at = nodes.len();
+    if order.len() == 1 {
+        let e = order[0];
+        nodes.push(BuildNode { bounds: lights[e as usize], index: e, leaf: true });
+        return lights[e as usize];
+    }
+    nodes.push(BuildNode { bounds: lights[order[0] as usize], index: 0, leaf: false });
+    let mid = split(lights, order, depth);
+    let (first, second) = order.split_at_mut(mid);
+    let a = build(lights, first, depth + 1, nodes);
+    let second_at = nodes.len() as u32;
+    let b = build(lights, second, depth + 1, nodes);
+    let bounds = a.union(&b);
+    nodes[at] = BuildNode { bounds, index: second_at, leaf: false };
+    bounds
 }
 
 /// Reorders `order` and returns where its two halves meet: the split of least cost
