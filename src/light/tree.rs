@@ -367,13 +367,13 @@ impl LightTree {
             // The first child whose share reaches past u (the last one with any share,
             // where rounding leaves u beyond them all).
             let (mut k, mut below) = (0, 0.0);
-            for j in 0..WIDTH {
-                if prob[j] > 0.0 {
+            for (j, &pj) in prob.iter().enumerate() {
+                if pj > 0.0 {
                     k = j;
-                    if u < below + prob[j] {
+                    if u < below + pj {
                         break;
                     }
-                    below += prob[j];
+                    below += pj;
                 }
             }
             u = ((u - below) / prob[k]).clamp(0.0, crate::sampling::ONE_MINUS_EPS);
