@@ -2,8 +2,9 @@
 
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
            (scenes: cornell, cornell-mesh, cornell-mesh1m (made by mkmesh.py 1000000 the
-           first time, into bench/.cache), cornell-spheres, objects, bunny, ogre
-           (bench/mkscenes.py, with a reference rendered once by Mitsuba))
+           first time, into bench/.cache), cornell-spheres, and objects, bunny, ogre,
+           many-lights, mesh-light (bench/mkscenes.py, each with a reference rendered
+           once by Mitsuba))
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
            [--mitsuba-only] [--mitsuba-scalar] [--isa native|avx2] [--json OUT] [--keep DIR]
 
@@ -26,17 +27,24 @@ DEFAULT_INTEGRATORS = {'cornell': ['regular'],
                        'cornell-spheres': ['regular', 'bidirectional', 'backandreg'],
                        'objects': ['regular'],
                        'bunny': ['regular'],
-                       'ogre': ['regular']}
+                       'ogre': ['regular'],
+                       'many-lights': ['regular', 'bidirectional'],
+                       'mesh-light': ['regular', 'bidirectional']}
 # Scenes made by a tool rather than stored: name -> (tool, its arguments before OUT.ray).
 GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['1000000']),
              'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects']),
              'bunny': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['bunny']),
-             'ogre': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['ogre'])}
+             'ogre': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['ogre']),
+             'many-lights': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['many-lights']),
+             'mesh-light': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['mesh-light'])}
 CACHE = os.path.join(ROOT, 'bench', '.cache')
 # A generated scene without a stored reference gets one from Mitsuba, once: REF_PASSES
 # passes of REF_SPP samples, with seeds of their own (REF_SEED), so that its noise is
 # independent of the benchmark renders'. Its error adds about 1/64 to a 64-spp row's.
 REF_SPP, REF_PASSES, REF_SEED = 64, 64, 7
+# Fewer passes where the lights make Mitsuba slow (about 5 minutes each on 2 cores):
+# its error then adds about 1/32 to a 64-spp row's.
+REF_PASSES_OF = {'many-lights': 32, 'mesh-light': 32}
 
 
 class Failed(Exception):
@@ -62,7 +70,8 @@ def ref_path(name):
     (rendered by `make_ref` into bench/.cache)."""
     stored = os.path.join(SHARED, 'refs', '%s-d%d.pfm' % (name, MAX_DEPTH))
     if name in GENERATED and not os.path.exists(stored):
-        return os.path.join(CACHE, '%s-d%d-mitsuba%d.pfm' % (name, MAX_DEPTH, REF_SPP * REF_PASSES))
+        passes = REF_PASSES_OF.get(name, REF_PASSES)
+        return os.path.join(CACHE, '%s-d%d-mitsuba%d.pfm' % (name, MAX_DEPTH, REF_SPP * passes))
     return stored
 
 
@@ -71,11 +80,12 @@ def make_ref(name):
     path = ref_path(name)
     if os.path.exists(path) or not path.startswith(CACHE):
         return
-    print('%s: rendering a reference with Mitsuba, %d spp' % (name, REF_SPP * REF_PASSES), flush=True)
+    passes = REF_PASSES_OF.get(name, REF_PASSES)
+    print('%s: rendering a reference with Mitsuba, %d spp' % (name, REF_SPP * passes), flush=True)
     with tempfile.TemporaryDirectory(prefix='bench-ref-') as tmp:
         out = os.path.join(tmp, 'ref.pfm')
         run([sys.executable, os.path.join(SHARED, 'tools', 'ray2mi.py'), scene_path(name), out,
-             '--spp', str(REF_SPP), '--passes', str(REF_PASSES), '--seed', str(REF_SEED),
+             '--spp', str(REF_SPP), '--passes', str(passes), '--seed', str(REF_SEED),
              '--max-depth', str(MAX_DEPTH), '--rr-depth', '1000'], env=mitsuba_env(tmp))
         os.replace(out, path)
 

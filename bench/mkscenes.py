@@ -1,6 +1,6 @@
-"""Benchmark scenes that are generated rather than stored.
+"""Benchmark and test scenes that are generated rather than stored.
 
-usage: python3 bench/mkscenes.py objects|bunny|ogre OUT.ray
+usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,bunny,ogre} OUT.ray [WIDTH HEIGHT]
 
 `objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
 triangles) with 35 small meshes on its floor, loaded by `#mesh` from two OBJ files
@@ -9,12 +9,20 @@ quads) and placed by `#translate`, in six diffuse materials. Many small shapes o
 hundred triangles each, several materials: the kind of scene the fixed benchmarks do
 not cover.
 
-`bunny`, `ogre`: the same room around one real model from bench/models (the scanned
+`many-lights`: the same room without its ceiling light, lit by 24 small lights of
+powers over a range of 30: 12 spheres and 12 triangles, near the walls, the ceiling and
+in the air, with two diffuse boxes on the floor casting their shadows.
+
+`mesh-light`: the same room lit by a torus of 960 triangles under `#meshlight` (an OBJ
+file written beside OUT.ray), floating above the floor, and a dim ceiling light.
+
+`bunny`, `ogre`: the lit room around one real model from bench/models (the scanned
 Stanford Bunny, 69,451 triangles; the modelled Ogre, 124,008 triangles), scaled to
 stand 1.1 units tall on the floor in the middle, flat-shaded and diffuse white,
 loaded by `#mesh` from a binary PLY written beside OUT.ray (the format has no scale).
 
-Deterministic: the same files every time."""
+WIDTH and HEIGHT (default 320 240) set `#resolution`. Deterministic: the same files
+every time."""
 import math
 import os
 import struct
@@ -99,19 +107,19 @@ def cube_obj(half):
     return '\n'.join(lines) + '\n'
 
 
-def room(materials=MATERIALS):
-    """The room's text (settings, `materials`, walls and light) and its shape count."""
-    text = [ROOM] + [material(d, e) for d, e in materials]
+def room(text, lit=True):
+    """The room's walls (and, if `lit`, its ceiling light) appended to `text`, as
+    triangles; returns the next vertex and shape numbers."""
     vertex, shape = 0, 0
-    for m, corners, n in WALLS + [(3, LIGHT, (0, -1, 0))]:
+    for m, corners, n in WALLS + ([(3, LIGHT, (0, -1, 0))] if lit else []):
         uvs = [(0, 0), (1, 0), (1, 1), (0, 1)]
         for c, uv in zip(corners, uvs):
             text.append('#vertex %g %g %g  %g %g %g  %g %g\n' % (c + n + uv))
-        kind = '#shape_trianglelight' if m == 3 else '#shape_triangle'
+        kind = '#shape_trianglelight' if m >= 3 else '#shape_triangle'
         text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 1, vertex + 2))
         text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 2, vertex + 3))
         vertex, shape = vertex + 4, shape + 2
-    return text, shape
+    return vertex, shape
 
 
 def objects(out):
@@ -121,7 +129,8 @@ def objects(out):
         f.write(sphere_obj(radius))
     with open(os.path.join(base, 'objects-cube.obj'), 'w') as f:
         f.write(cube_obj(half))
-    text, shape = room()
+    text = [ROOM] + [material(d, e) for d, e in MATERIALS]
+    _, shape = room(text)
     k = 0
     for row in range(5):
         for col in range(7):
@@ -133,6 +142,97 @@ def objects(out):
             text.append('#mesh %s %d %d\n' % (name, mat, smooth))
             text.append('#translate %d %g %g %g\n' % (shape, x, -1 + lift, z))
             shape, k = shape + 1, k + 1
+    with open(out, 'w') as f:
+        f.write(''.join(text))
+
+
+def many_lights(out):
+    # Materials: the room's three, then 24 emitters of radiance over a range of 30.
+    mats = MATERIALS[:3]
+    lights = []
+    for k in range(24):
+        # A golden-angle spiral of positions through the room, some near the walls.
+        t = (k + 0.5) / 24
+        phi = k * 2.399963
+        r = 0.35 + 0.5 * ((k * 7) % 24) / 24
+        pos = (r * math.cos(phi), -0.75 + 1.6 * t, r * math.sin(phi) * 0.9 - 0.05)
+        power = 0.3 + 9.0 * ((k * 11) % 24) / 23
+        colour = [(1.0, 0.85, 0.6), (0.7, 0.85, 1.0), (1.0, 1.0, 1.0)][k % 3]
+        size = 0.025 + 0.035 * ((k * 5) % 24) / 23
+        lights.append((pos, size, tuple(c * power for c in colour)))
+        mats.append(((0, 0, 0), tuple(c * power / (size * size * 400) for c in colour)))
+    text = [ROOM] + [material(d, e) for d, e in mats]
+    vertex, shape = room(text, lit=False)
+    for k, (pos, size, _) in enumerate(lights):
+        m = 3 + k
+        if k % 2 == 0:
+            text.append('#shape_spherelight %d %g %g %g %g\n' % ((m,) + pos + (size,)))
+        else:
+            # An equilateral triangle facing the room's centre.
+            c = pos
+            to = [-x for x in c]
+            n = math.sqrt(sum(x * x for x in to)) or 1.0
+            w = [x / n for x in to]
+            a = [0.0, 1.0, 0.0] if abs(w[1]) < 0.9 else [1.0, 0.0, 0.0]
+            u = [a[1] * w[2] - a[2] * w[1], a[2] * w[0] - a[0] * w[2], a[0] * w[1] - a[1] * w[0]]
+            un = math.sqrt(sum(x * x for x in u))
+            u = [x / un for x in u]
+            v = [w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2], w[0] * u[1] - w[1] * u[0]]
+            s = size * 2.2
+            corners = []
+            for j in range(3):
+                ang = 2 * math.pi * j / 3
+                corners.append(tuple(c[i] + s * (math.cos(ang) * u[i] + math.sin(ang) * v[i]) for i in range(3)))
+            # Wound so that (v1 - v0) x (v2 - v0) points along w, toward the centre.
+            e1 = [corners[1][i] - corners[0][i] for i in range(3)]
+            e2 = [corners[2][i] - corners[0][i] for i in range(3)]
+            cr = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]]
+            if sum(cr[i] * w[i] for i in range(3)) < 0:
+                corners = [corners[0], corners[2], corners[1]]
+            for cc in corners:
+                text.append('#vertex %g %g %g  %g %g %g  0 0\n' % (cc + tuple(w)))
+            text.append('#shape_trianglelight %d %d %d %d 0\n' % (m, vertex, vertex + 1, vertex + 2))
+            vertex += 3
+        shape += 1
+    for centre, size in [((-0.4, -0.7, -0.3), (0.5, 0.6, 0.5)), ((0.45, -0.8, 0.25), (0.45, 0.4, 0.45))]:
+        text.append('#shape_box 0 %g %g %g %g %g %g\n' % (centre + size))
+        shape += 1
+    with open(out, 'w') as f:
+        f.write(''.join(text))
+
+
+def torus_obj(major, minor, rings, sides):
+    """A torus about the y axis: rings x sides quads, split in two triangles each."""
+    lines = ['# torus, %d triangles' % (2 * rings * sides)]
+    for i in range(rings):
+        a = 2 * math.pi * i / rings
+        for j in range(sides):
+            b = 2 * math.pi * j / sides
+            r = major + minor * math.cos(b)
+            lines.append('v %.6f %.6f %.6f' % (r * math.cos(a), minor * math.sin(b), r * math.sin(a)))
+    for i in range(rings):
+        for j in range(sides):
+            v00 = i * sides + j + 1
+            v01 = i * sides + (j + 1) % sides + 1
+            v10 = ((i + 1) % rings) * sides + j + 1
+            v11 = ((i + 1) % rings) * sides + (j + 1) % sides + 1
+            # Counter-clockwise seen from outside.
+            lines.append('f %d %d %d' % (v00, v01, v11))
+            lines.append('f %d %d %d' % (v00, v11, v10))
+    return '\n'.join(lines) + '\n'
+
+
+def mesh_light(out):
+    base = os.path.dirname(os.path.abspath(out))
+    with open(os.path.join(base, 'mesh-light-torus.obj'), 'w') as f:
+        f.write(torus_obj(0.42, 0.07, 24, 20))
+    mats = MATERIALS[:3] + [((0, 0, 0), (1.2, 0.9, 0.6)), ((0, 0, 0), (2.0, 3.5, 6.0))]
+    text = [ROOM] + [material(d, e) for d, e in mats]
+    vertex, shape = room(text, lit=True)
+    text.append('#meshlight mesh-light-torus.obj 4 0\n')
+    text.append('#translate %d 0 -0.45 -0.1\n' % shape)
+    shape += 1
+    text.append('#shape_box 0 0 -0.85 -0.1 0.3 0.3 0.3\n')
     with open(out, 'w') as f:
         f.write(''.join(text))
 
@@ -172,16 +272,23 @@ def model(name, height=1.1):
         placed = [((v[0] - centre[0]) * k, (v[1] - lo[1]) * k - 1, (v[2] - centre[2]) * k) for v in verts]
         base = os.path.dirname(os.path.abspath(out))
         write_ply(os.path.join(base, name + '-placed.ply'), placed, faces)
-        text, _ = room(MATERIALS[:4])  # white, red, green and the light
+        text = [ROOM] + [material(d, e) for d, e in MATERIALS[:4]]  # white, red, green, the light
+        room(text)
         text.append('#mesh %s-placed.ply 0 0\n' % name)
         with open(out, 'w') as f:
             f.write(''.join(text))
     return make
 
 
-SCENES = {'objects': objects, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
+SCENES = {'objects': objects, 'many-lights': many_lights, 'mesh-light': mesh_light,
+          'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
 
 if __name__ == '__main__':
-    if len(sys.argv) != 3 or sys.argv[1] not in SCENES:
-        sys.exit('usage: mkscenes.py {%s} OUT.ray' % ','.join(SCENES))
+    if len(sys.argv) not in (3, 5) or sys.argv[1] not in SCENES:
+        sys.exit('usage: mkscenes.py {%s} OUT.ray [WIDTH HEIGHT]' % ','.join(SCENES))
     SCENES[sys.argv[1]](sys.argv[2])
+    if len(sys.argv) == 5:
+        with open(sys.argv[2]) as f:
+            text = f.read().replace('#resolution 320 240', '#resolution %s %s' % (sys.argv[3], sys.argv[4]), 1)
+        with open(sys.argv[2], 'w') as f:
+            f.write(text)

@@ -54,6 +54,12 @@ fn agrees_with_regular_on_the_glass_and_mirror_spheres() {
 }
 
 #[test]
+fn agrees_with_regular_under_many_lights_and_a_mesh_light() {
+    check_agreement("many-lights", &load("many-lights.ray"), 2, 0.02);
+    check_agreement("mesh-light", &load("mesh-light.ray"), 2, 0.02);
+}
+
+#[test]
 fn agrees_with_regular_on_the_textured_scene() {
     check_agreement("textured", &load("textured.ray"), 2, 0.02);
 }

@@ -280,9 +280,14 @@ fn every_example_scene_loads() {
     for scene in &scenes {
         let loaded = rayfile::world::load(scene).unwrap_or_else(|e| panic!("{e}"));
         assert!(loaded.rendered_warnings().is_empty(), "{}", scene.display());
+        // The knot's file is triangle strips: 160 bands of 24 triangles; the mesh light
+        // is a torus of 24 rings of 20 quads.
+        let triangles = match scene.file_name().and_then(|n| n.to_str()) {
+            Some("mesh-light.ray") => 960,
+            _ => 3840,
+        };
         for mesh in &loaded.assets.meshes {
-            // The knot's file is triangle strips: 160 bands of 24 triangles.
-            assert_eq!(mesh.triangles.len(), 3840, "{}", scene.display());
+            assert_eq!(mesh.triangles.len(), triangles, "{}", scene.display());
         }
     }
 }

@@ -53,6 +53,34 @@ fn depth_limited_renders_match_depth_8_references() {
     }
 }
 
+/// The rooms lit by many lights (24 spheres and triangles of different power) and by a
+/// mesh light (a torus of 960 emitting triangles and a dim ceiling light), against
+/// Mitsuba at depth 8.
+#[test]
+fn many_lights_and_mesh_lights_match_their_references() {
+    for (scene, reference, n) in
+        [("many-lights.ray", "many-lights-d8.pfm", 4), ("mesh-light.ray", "mesh-light-d8.pfm", 4)]
+    {
+        let opts = RenderOptions {
+            samples_per_cell: Some(n),
+            max_depth: Some(8),
+            no_russian: true,
+            ..Default::default()
+        };
+        let img = render(&load(scene), &opts);
+        let r = common::reference(reference);
+        println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
+        assert!(
+            (mean(&img) / mean(&r) - 1.0).abs() < 0.02,
+            "{scene}: mean {} vs reference {}",
+            mean(&img),
+            mean(&r)
+        );
+        let block = block_rel_error(&img, &r, 8, 1e-3);
+        assert!(block < 0.04, "{scene}: 8x8 block error {block}");
+    }
+}
+
 /// A diffuse plane under a sphere light: direct light only, L = a L_e (r/d)^2 cos(theta),
 /// with d the distance to the centre and theta its angle to the normal.
 #[test]
