@@ -34,23 +34,32 @@ fn textured_matches_reference() {
     check_against_reference("textured.ray", "textured.pfm", 2);
 }
 
+/// Renders `scene` at depth 8 without roulette, `n` samples per cell, and holds it to
+/// the depth-8 reference: mean within 2%, 8 x 8 block error below 4%.
+fn check_depth_8(scene: &str, reference: &str, n: u32) {
+    let opts = RenderOptions {
+        samples_per_cell: Some(n),
+        max_depth: Some(8),
+        no_russian: true,
+        ..Default::default()
+    };
+    let img = render(&load(scene), &opts);
+    let r = common::reference(reference);
+    println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
+    assert!(
+        (mean(&img) / mean(&r) - 1.0).abs() < 0.02,
+        "{scene}: mean {} vs reference {}",
+        mean(&img),
+        mean(&r)
+    );
+    let block = block_rel_error(&img, &r, 8, 1e-3);
+    assert!(block < 0.04, "{scene}: 8x8 block error {block}");
+}
+
 #[test]
 fn depth_limited_renders_match_depth_8_references() {
-    for (scene, reference, n) in
-        [("cornell.ray", "cornell-d8.pfm", 4), ("cornell-spheres.ray", "cornell-spheres-d8.pfm", 16)]
-    {
-        let opts = RenderOptions {
-            samples_per_cell: Some(n),
-            max_depth: Some(8),
-            no_russian: true,
-            ..Default::default()
-        };
-        let img = render(&load(scene), &opts);
-        let r = common::reference(reference);
-        println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
-        assert!((mean(&img) / mean(&r) - 1.0).abs() < 0.02, "{scene}");
-        assert!(block_rel_error(&img, &r, 8, 1e-3) < 0.04, "{scene}");
-    }
+    check_depth_8("cornell.ray", "cornell-d8.pfm", 4);
+    check_depth_8("cornell-spheres.ray", "cornell-spheres-d8.pfm", 16);
 }
 
 /// The rooms lit by many lights (24 spheres and triangles of different power) and by a
@@ -58,27 +67,8 @@ fn depth_limited_renders_match_depth_8_references() {
 /// Mitsuba at depth 8.
 #[test]
 fn many_lights_and_mesh_lights_match_their_references() {
-    for (scene, reference, n) in
-        [("many-lights.ray", "many-lights-d8.pfm", 4), ("mesh-light.ray", "mesh-light-d8.pfm", 4)]
-    {
-        let opts = RenderOptions {
-            samples_per_cell: Some(n),
-            max_depth: Some(8),
-            no_russian: true,
-            ..Default::default()
-        };
-        let img = render(&load(scene), &opts);
-        let r = common::reference(reference);
-        println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
-        assert!(
-            (mean(&img) / mean(&r) - 1.0).abs() < 0.02,
-            "{scene}: mean {} vs reference {}",
-            mean(&img),
-            mean(&r)
-        );
-        let block = block_rel_error(&img, &r, 8, 1e-3);
-        assert!(block < 0.04, "{scene}: 8x8 block error {block}");
-    }
+    check_depth_8("many-lights.ray", "many-lights-d8.pfm", 4);
+    check_depth_8("mesh-light.ray", "mesh-light-d8.pfm", 4);
 }
 
 /// A diffuse plane under a sphere light: direct light only, L = a L_e (r/d)^2 cos(theta),
