@@ -90,6 +90,18 @@ def render_to_exr(scene, path):
     return time.monotonic() - t, load_exr(path)
 
 
+def render_stopped(scene, path, passes):
+    """render_to_exr with Esc pressed once `passes` passes are done."""
+    from rayfile_blender import engine
+
+    original = engine.RayfileRenderEngine.stop_requested
+    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= passes
+    try:
+        return render_to_exr(scene, path)
+    finally:
+        engine.RayfileRenderEngine.stop_requested = original
+
+
 def load_exr(path):
     """RGB floats of an image file, rows bottom to top."""
     img = bpy.data.images.load(path)
@@ -575,13 +587,8 @@ def test_engine(args):
     rows.append(("engine (command)", mean(cli), 0.0, None, None, None, t, None))
 
     # Esc after the first pass: the render stops and keeps that pass.
-    original = engine.RayfileRenderEngine.stop_requested
-    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= 1
     p.samples = 4096
-    try:
-        t_stop, stopped = render_to_exr(scene, os.path.join(work, "stopped.exr"))
-    finally:
-        engine.RayfileRenderEngine.stop_requested = original
+    t_stop, stopped = render_stopped(scene, os.path.join(work, "stopped.exr"), 1)
     log = dict(engine.last_render)
     check(
         log["stopped"] and log["stop_reason"] == "interrupted" and t_stop < 10.0,
@@ -633,12 +640,8 @@ def test_engine(args):
     d = mean(img) / mean(cli64) - 1.0
     check(abs(d) <= 0.02, f"engine: the module's image mean within 2% of the command's ({d:+.2%})")
     rows.append(("engine (module)", mean(img), d, None, None, None, t_mod, None))
-    engine.RayfileRenderEngine.stop_requested = lambda self: engine.last_render.get("passes", 0) >= 2
     p.samples = 4096
-    try:
-        t_stop, stopped = render_to_exr(scene, os.path.join(work, "module-stopped.exr"))
-    finally:
-        engine.RayfileRenderEngine.stop_requested = original
+    t_stop, stopped = render_stopped(scene, os.path.join(work, "module-stopped.exr"), 2)
     log = dict(engine.last_render)
     d = mean(stopped) / mean(cli64) - 1.0
     check(
