@@ -33,7 +33,7 @@ fn a_tie_on_a_shared_edge_goes_to_the_lower_shape() {
         let name = isa.name();
         let one = bvh.intersect(&ray).expect("the ray meets the room");
         assert_eq!((one.prim, one.t.to_bits()), (0, all.t.to_bits()), "the hierarchy, one ray ({name})");
-        for (k, hit) in bvh.intersect16(&[ray; PACKET_RAYS], (1 << PACKET_RAYS) - 1).iter().enumerate() {
+        for (k, hit) in bvh.intersect16(&[ray; PACKET_RAYS], u32::MAX).iter().enumerate() {
             assert_eq!(hit.map(|h| h.prim), Some(0), "ray {k} of a packet of 16 ({name})");
         }
         for (k, hit) in bvh.intersect8(&[ray; 8]).iter().enumerate() {

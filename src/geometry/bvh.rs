@@ -33,6 +33,9 @@ pub use super::layout::Bvh;
 /// packets are faster, as they halve the nodes and the memory traffic.
 const SINGLE_SHAPE_LEAVES: usize = 128;
 
+/// The bits of `live` that name rays of a packet (the others are ignored).
+const ALL_RAYS: u32 = ((1u64 << PACKET_RAYS) - 1) as u32;
+
 impl Bvh {
     /// Builds the hierarchy over all shapes of `geo`, each triangle of a mesh on its
     /// own, in shape order (so that a mesh and the same triangles as shapes give the
@@ -121,11 +124,13 @@ impl Bvh {
 
 impl Bvh {
     /// The nearest hits of the rays of `rays` that `live` marks (bit `l` for `rays[l]`;
-    /// the others get None), as [`Bvh::intersect`] finds them one by one. The rays walk
-    /// the tree as one packet while they agree on where to go, and alone after that
-    /// (`hybrid.rs`): for rays from nearly one point, such as one pixel's samples.
+    /// the others get None; bits past the last ray are ignored), as [`Bvh::intersect`]
+    /// finds them one by one. The rays walk the tree as one packet while they agree on
+    /// where to go, and alone after that (`hybrid.rs`): for rays from nearly one point,
+    /// such as one pixel's samples.
     #[inline]
     pub fn intersect16(&self, rays: &[Ray; PACKET_RAYS], live: u32) -> [Option<Hit>; PACKET_RAYS] {
+        let live = live & ALL_RAYS;
         match self.isa {
             // SAFETY: as in `intersect`.
             #[cfg(target_arch = "x86_64")]
@@ -141,6 +146,7 @@ impl Bvh {
     /// [`Bvh::intersect16`]).
     #[inline]
     pub fn occluded16(&self, rays: &[Ray; PACKET_RAYS], live: u32) -> u32 {
+        let live = live & ALL_RAYS;
         match self.isa {
             // SAFETY: as in `intersect`.
             #[cfg(target_arch = "x86_64")]
