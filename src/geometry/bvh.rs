@@ -43,30 +43,26 @@ impl Bvh {
     pub fn build(geo: &Geometry) -> Bvh {
         let (first_ids, runs) = numbering(geo);
         let single = first_ids.last().map_or(0, |&(_, end)| end as usize) <= SINGLE_SHAPE_LEAVES;
-        let (nodes, refs) = sah::build_binary(geo, single);
+        let (nodes, refs) = sah::build_binary(geo, &first_ids, single);
+        // The wide tree over the binary one (nothing for a scene without shapes).
+        let mut part = Part::default();
+        if !refs.is_empty() {
+            let plan = Plan::new(&nodes, single);
+            let wide = Collapse { geo, first_ids: &first_ids, refs: &refs, bin: &nodes, plan: &plan };
+            let root = wide.node(0, &mut part);
+            debug_assert_eq!(root, 0);
+        }
         let mut bvh = Bvh {
-            wide: Vec::new(),
-            blocks: Vec::new(),
-            leaves: Vec::new(),
-            others: Vec::new(),
-            other_ids: Vec::new(),
+            wide: part.wide,
+            blocks: part.blocks,
+            leaves: part.leaves,
+            others: part.others,
+            other_ids: part.other_ids,
             runs,
-            depth: 0,
-            triangles: 0,
+            depth: part.depth,
+            triangles: part.triangles,
             isa: Isa::selected(),
         };
-        if refs.is_empty() {
-            return bvh;
-        }
-        let plan = Plan::new(&nodes, single);
-        let wide = Collapse { geo, first_ids: &first_ids, refs: &refs, bin: &nodes, plan: &plan };
-        let mut part = Part::default();
-        let root = wide.node(0, &mut part);
-        debug_assert_eq!(root, 0);
-        bvh.depth = part.depth;
-        bvh.triangles = part.triangles;
-        (bvh.wide, bvh.blocks, bvh.leaves, bvh.others, bvh.other_ids) =
-            (part.wide, part.blocks, part.leaves, part.others, part.other_ids);
         bvh.wide.shrink_to_fit();
         bvh.blocks.shrink_to_fit();
         assert!(

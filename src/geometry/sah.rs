@@ -157,9 +157,10 @@ impl Extent {
 /// its nodes, root first, and the primitives in leaf order. With `single`, every leaf
 /// holds one shape (unless their centroids coincide). The tree is the same for any
 /// number of threads.
-pub(super) fn build_binary(geo: &Geometry, single: bool) -> (Vec<Node>, Vec<Ref>) {
+/// `ids` gives each shape's first primitive number and the one after its last.
+pub(super) fn build_binary(geo: &Geometry, ids: &[(u32, u32)], single: bool) -> (Vec<Node>, Vec<Ref>) {
     use rayon::prelude::*;
-    let mut refs = primitives(geo);
+    let mut refs = primitives(geo, ids);
     let mut nodes = Vec::with_capacity(refs.len() / 2 + 1);
     if !refs.is_empty() {
         let extent = refs.par_chunks(CHUNK).map(Extent::of).reduce(|| Extent::EMPTY, Extent::join);
@@ -180,30 +181,21 @@ pub(super) fn leaf_cost(n: u32, single: bool) -> f32 {
 const CHUNK: usize = PARALLEL_MIN / 4;
 
 /// The build's primitives: every shape, meshes as their triangles, in shape order.
-fn primitives(geo: &Geometry) -> Vec<Ref> {
+fn primitives(geo: &Geometry, ids: &[(u32, u32)]) -> Vec<Ref> {
     use rayon::prelude::*;
-    // First ref of each shape, so that chunks of refs can be filled in parallel.
-    let mut first = Vec::with_capacity(geo.prims.len() + 1);
-    let mut total = 0usize;
-    for p in &geo.prims {
-        first.push(total);
-        total += match p {
-            Prim::Mesh(m) => geo.meshes[*m as usize].len(),
-            _ => 1,
-        };
-    }
-    first.push(total);
+    let total = ids.last().map_or(0, |&(_, end)| end as usize);
     let mut refs = vec![Ref { lo: Vec4::ZERO, hi: Vec4::ZERO }; total];
+    // Chunks of refs in parallel, each starting from the shape that holds its first.
     refs.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
         let start = c * CHUNK;
-        // The shape holding ref `start`: the last one that begins at or before it.
-        let mut shape = first.partition_point(|&f| f <= start) - 1;
+        // The shape holding ref `start`: the first one that ends after it.
+        let mut shape = ids.partition_point(|&(_, end)| end as usize <= start);
         for (k, r) in chunk.iter_mut().enumerate() {
             let id = start + k;
-            while first[shape + 1] <= id {
+            while ids[shape].1 as usize <= id {
                 shape += 1;
             }
-            let tri = id - first[shape];
+            let tri = id - ids[shape].0 as usize;
             let bounds = match geo.prims[shape] {
                 Prim::Mesh(m) => {
                     let p = geo.meshes[m as usize].corners(tri);
