@@ -117,14 +117,6 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Processor time of the whole process (the render's pool threads included).
-fn process_seconds() -> f64 {
-    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: `t` is a valid timespec to write.
-    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
-}
-
 fn with_ext(out: &Path, ext: &str) -> PathBuf {
     let mut s = out.as_os_str().to_owned();
     s.push(ext);
@@ -225,9 +217,18 @@ fn write_f32(path: &Path, v: &[f32]) {
 /// Processor time of the calling thread in seconds: what other work on the machine
 /// takes from a run does not count.
 fn thread_seconds() -> f64 {
+    cpu_seconds(libc::CLOCK_THREAD_CPUTIME_ID)
+}
+
+/// Processor time of the whole process (the render's pool threads included).
+fn process_seconds() -> f64 {
+    cpu_seconds(libc::CLOCK_PROCESS_CPUTIME_ID)
+}
+
+fn cpu_seconds(clock: libc::clockid_t) -> f64 {
     let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `t` is a valid timespec to write.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    unsafe { libc::clock_gettime(clock, &mut t) };
     t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
@@ -241,8 +242,7 @@ fn rate(rounds: usize, n: usize, mut f: impl FnMut() -> usize) -> (f64, usize) {
         found = std::hint::black_box(f());
         rates.push(n as f64 / (thread_seconds() - t) / 1e6);
     }
-    rates.sort_by(f64::total_cmp);
-    (rates[rates.len() / 2], found)
+    (median(rates), found)
 }
 
 /// Hits (or blocked rays) of `rays`, one at a time.
