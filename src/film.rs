@@ -321,7 +321,10 @@ pub fn encode_exr_channels(width: u32, height: u32, channels: &[Channel]) -> Res
         .map(|c| AnyChannel::new(c.name.as_str(), FlatSamples::F32(c.values.clone())))
         .collect();
     let size = (width as usize, height as usize);
-    let layer = Layer::new(size, LayerAttributes::default(), Encoding::default(), AnyChannels::sort(list));
+    // Tiles compressed in parallel are written as they finish unless the order is set:
+    // in increasing order, equal images are equal files whatever the threads did.
+    let encoding = Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS };
+    let layer = Layer::new(size, LayerAttributes::default(), encoding, AnyChannels::sort(list));
     let mut cursor = std::io::Cursor::new(Vec::new());
     exr::prelude::Image::from_layer(layer).write().to_buffered(&mut cursor).map_err(|e| fail(&e))?;
     Ok(cursor.into_inner())
@@ -463,6 +466,28 @@ mod tests {
         let e = Image::read_linear(&dir.join("bad.exr")).unwrap_err().to_string();
         assert!(e.contains("bad.exr") && e.contains("not a valid EXR file"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Tiles are compressed in parallel; the file holds them in increasing order (and
+    /// says so), so that the same image always gives the same bytes.
+    #[test]
+    fn exr_files_of_equal_images_are_equal() {
+        use exr::prelude::*;
+        let (w, h) = (300u32, 200u32);
+        let channels: Vec<Channel> = ["A", "B", "G", "R", "albedo.R", "normal.X"]
+            .iter()
+            .enumerate()
+            .map(|(c, name)| Channel {
+                name: name.to_string(),
+                values: (0..w * h).map(|i| ((i * 7 + c as u32 * 13) % 97) as f32 * 0.01).collect(),
+            })
+            .collect();
+        let first = encode_exr_channels(w, h, &channels).unwrap();
+        for _ in 0..8 {
+            assert!(encode_exr_channels(w, h, &channels).unwrap() == first);
+        }
+        let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&first), false).unwrap();
+        assert!(meta.headers.iter().all(|h| h.line_order == LineOrder::Increasing));
     }
 
     #[test]
