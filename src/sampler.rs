@@ -2,6 +2,7 @@
 //! (seed, pixel, sample index), so images do not depend on thread scheduling.
 
 use crate::base::hash::mix64;
+use crate::base::wide::{W, Wf, Wm, Wq, Wu};
 use glam::Vec2;
 
 /// Where the steps of a path draw their numbers from: a camera sample's [`Sampler`]
@@ -101,35 +102,44 @@ mod tests {
     /// and lanes that sit out, into the stream past the scrambled dimensions.
     #[test]
     fn lanes_draw_their_samplers_numbers() {
-        let seeds: Vec<PixelSeeds> = (0..8).map(|p| PixelSeeds::new(11, p)).collect();
-        let mut lanes = SamplerLanes::<8>::new(&seeds[0]);
+        let seeds: Vec<PixelSeeds> = (0..W as u64).map(|p| PixelSeeds::new(11, p)).collect();
+        let mut lanes = SamplerLanes::new(&seeds[0]);
         let mut alone: Vec<Sampler> =
-            (0..8).map(|i| Sampler::of_pixel(&seeds[i], 3 * i as u64 + 1)).collect();
-        (0..8).for_each(|i| lanes.start(i, &seeds[i], 3 * i as u64 + 1));
+            (0..W).map(|i| Sampler::of_pixel(&seeds[i], 3 * i as u64 + 1)).collect();
+        (0..W).for_each(|i| lanes.start(i, &seeds[i], 3 * i as u64 + 1));
         let mut rng = Rng::new(1, 2, 3);
-        for step in 0..60 {
-            let mask: [bool; 8] = std::array::from_fn(|_| rng.uniform() < 0.8);
-            match step % 3 {
+        for step in 0..90 {
+            let mask: [bool; W] = std::array::from_fn(|_| rng.uniform() < 0.8);
+            let m = Wm::from_bools(&mask);
+            match step % 4 {
                 0 => {
-                    let got = lanes.uniform(&mask);
-                    for i in (0..8).filter(|&i| mask[i]) {
-                        assert_eq!(got[i].to_bits(), alone[i].uniform().to_bits(), "step {step}, lane {i}");
+                    let got = lanes.uniform(m);
+                    for i in 0..W {
+                        let want = if mask[i] { alone[i].uniform() } else { 0.0 };
+                        assert_eq!(got.0[i].to_bits(), want.to_bits(), "step {step}, lane {i}");
                     }
                 }
                 1 => {
-                    let (x, y) = lanes.uniform2(&mask);
-                    for i in (0..8).filter(|&i| mask[i]) {
-                        let want = alone[i].uniform2();
+                    let (x, y) = lanes.uniform2(m);
+                    for i in 0..W {
+                        let want = if mask[i] { alone[i].uniform2() } else { Vec2::ZERO };
                         assert_eq!(
-                            (x[i].to_bits(), y[i].to_bits()),
+                            (x.0[i].to_bits(), y.0[i].to_bits()),
                             (want.x.to_bits(), want.y.to_bits()),
-                            "step {step}"
+                            "step {step}, lane {i}"
                         );
                     }
                 }
+                2 => {
+                    lanes.skip(m);
+                    (0..W).filter(|&i| mask[i]).for_each(|i| alone[i].skip(1));
+                }
                 _ => {
-                    lanes.skip(&mask);
-                    (0..8).filter(|&i| mask[i]).for_each(|i| alone[i].skip(1));
+                    // A lane served on its own, by its sampler, and taken back.
+                    let i = step % W;
+                    let mut one = lanes.lane(i);
+                    assert_eq!(one.uniform2(), alone[i].uniform2());
+                    lanes.set_lane(i, &one);
                 }
             }
         }
@@ -354,29 +364,33 @@ impl Random for Sampler<'_> {
     }
 }
 
-/// The samplers of a batch of camera samples, one per lane, drawing side by side.
-/// Each lane draws the very numbers its own [`Sampler`] would (the hashes are the same
-/// operations, run over the lanes as vector instructions).
+/// The samplers of a batch of camera samples, one per lane ([`W`] lanes), drawing side
+/// by side. Each lane draws the very numbers its own [`Sampler`] would: the scrambles,
+/// the Sobol point and the PCG streams past the scrambled dimensions are the same
+/// operations, run over the lanes as vector instructions.
 #[derive(Clone, Debug)]
-pub struct SamplerLanes<'a, const L: usize> {
-    seeds: [&'a PixelSeeds; L],
-    index: [u32; L],
-    reversed: [u32; L],
-    dim: [u32; L],
-    rng: [Option<Rng>; L],
+pub struct SamplerLanes<'a> {
+    seeds: [&'a PixelSeeds; W],
+    index: Wu,
+    reversed: Wu,
+    dim: Wu,
+    /// The PCG streams (`Rng`), of the lanes where `streaming` is set.
+    state: Wq,
+    inc: Wq,
+    streaming: Wm,
 }
 
-// Lane loops index several arrays by the lane: the form the vectorizer wants.
-#[allow(clippy::needless_range_loop)]
-impl<'a, const L: usize> SamplerLanes<'a, L> {
+impl<'a> SamplerLanes<'a> {
     /// Lanes all holding sample 0 of the pixel of `seeds` (until they start their own).
-    pub fn new(seeds: &'a PixelSeeds) -> SamplerLanes<'a, L> {
+    pub fn new(seeds: &'a PixelSeeds) -> SamplerLanes<'a> {
         SamplerLanes {
-            seeds: [seeds; L],
-            index: [0; L],
-            reversed: [0; L],
-            dim: [0; L],
-            rng: [const { None }; L],
+            seeds: [seeds; W],
+            index: Wu::splat(0),
+            reversed: Wu::splat(0),
+            dim: Wu::splat(0),
+            state: Wq::splat(0),
+            inc: Wq::splat(0),
+            streaming: Wm::FALSE,
         }
     }
 
@@ -385,20 +399,21 @@ impl<'a, const L: usize> SamplerLanes<'a, L> {
     pub fn start(&mut self, i: usize, seeds: &'a PixelSeeds, sample: u64) {
         let index = sample as u32;
         self.seeds[i] = seeds;
-        self.index[i] = index;
-        self.reversed[i] = index.reverse_bits();
-        self.dim[i] = 0;
-        self.rng[i] = None;
+        self.index.0[i] = index;
+        self.reversed.0[i] = index.reverse_bits();
+        self.dim.0[i] = 0;
+        self.streaming.set(i, false);
     }
 
     /// Lane `i`'s sampler on its own, in the state the lane left it.
     pub fn lane(&self, i: usize) -> Sampler<'a> {
+        let rng = self.streaming.get(i).then(|| Rng { state: self.state.0[i], inc: self.inc.0[i] });
         Sampler {
-            index: self.index[i],
-            reversed_index: self.reversed[i],
+            index: self.index.0[i],
+            reversed_index: self.reversed.0[i],
             seeds: std::borrow::Cow::Borrowed(self.seeds[i]),
-            dim: self.dim[i],
-            rng: self.rng[i].clone(),
+            dim: self.dim.0[i],
+            rng,
         }
     }
 
@@ -406,79 +421,112 @@ impl<'a, const L: usize> SamplerLanes<'a, L> {
     /// [`SamplerLanes::lane`]) after the requests it served.
     #[inline(always)]
     pub fn set_lane(&mut self, i: usize, s: &Sampler<'a>) {
-        debug_assert_eq!(s.index, self.index[i], "another sample's sampler");
-        self.dim[i] = s.dim;
-        self.rng[i] = s.rng.clone();
+        debug_assert_eq!(s.index, self.index.0[i], "another sample's sampler");
+        self.dim.0[i] = s.dim;
+        self.streaming.set(i, s.rng.is_some());
+        if let Some(r) = &s.rng {
+            (self.state.0[i], self.inc.0[i]) = (r.state, r.inc);
+        }
     }
 
     /// Moves the lanes of `mask` past one request.
     #[inline(always)]
-    pub fn skip(&mut self, mask: &[bool; L]) {
-        for i in 0..L {
-            self.dim[i] += u32::from(mask[i]);
-        }
+    pub fn skip(&mut self, mask: Wm) {
+        self.dim = mask.select_u(self.dim + Wu::splat(1), self.dim);
     }
 
-    /// The next dimension's seeds of each lane of `mask`, and which lanes are past the
-    /// scrambled dimensions (they draw from their streams).
+    /// The next dimension of the lanes of `mask`: its seeds (shuffle, first and second
+    /// coordinate; any numbers where the lane is past the scrambled dimensions), the
+    /// lanes that draw from their scrambled dimensions and those that draw from their
+    /// streams, which are started here where they were not.
     #[inline(always)]
-    fn dimension_seeds(&mut self, mask: &[bool; L]) -> ([[u32; 3]; L], [bool; L]) {
-        let mut seeds = [[0u32; 3]; L];
-        let mut streamed = [false; L];
-        for i in 0..L {
-            if !mask[i] {
-                continue;
+    fn dimension(&mut self, mask: Wm) -> ([Wu; 3], Wm, Wm) {
+        let last = SOBOL_DIMENSIONS - 1;
+        let scrambled = mask & self.dim.lt(Wu::splat(SOBOL_DIMENSIONS));
+        let mut seeds = [Wu::splat(0); 3];
+        for i in 0..W {
+            let s = &self.seeds[i].dims[self.dim.0[i].min(last) as usize];
+            for c in 0..3 {
+                seeds[c].0[i] = s[c];
             }
-            match self.seeds[i].dims.get(self.dim[i] as usize) {
-                Some(s) => seeds[i] = *s,
-                None => streamed[i] = true,
-            }
-            self.dim[i] += 1;
         }
-        (seeds, streamed)
+        self.skip(mask);
+        let streamed = scrambled.andnot(mask);
+        let starting = self.streaming.andnot(streamed);
+        if starting.any() {
+            for i in (0..W).filter(|&i| starting.get(i)) {
+                let r = Rng::new(self.seeds[i].seed, self.index.0[i] as u64, 0x5052_4e47);
+                (self.state.0[i], self.inc.0[i]) = (r.state, r.inc);
+            }
+            self.streaming = self.streaming | starting;
+        }
+        (seeds, scrambled, streamed)
     }
 
-    /// The stream of lane `i`, started on first use as [`Sampler`] starts its own.
-    fn stream(&mut self, i: usize) -> &mut Rng {
-        let (seed, index) = (self.seeds[i].seed, self.index[i]);
-        self.rng[i].get_or_insert_with(|| Rng::new(seed, index as u64, 0x5052_4e47))
+    /// `Rng::next_u32` of the streams of the lanes of `mask` (the others keep their
+    /// state and give any number).
+    #[inline(always)]
+    fn next_u32(&mut self, mask: Wm) -> Wu {
+        let old = self.state;
+        self.state = mask.select_q(old * Wq::splat(6_364_136_223_846_793_005) + self.inc, old);
+        let xorshifted = (((old >> 18) ^ old) >> 27).low();
+        xorshifted.rotate_right((old >> 59).low())
+    }
+
+    /// The shuffled index of each lane in the dimension whose shuffle seeds are `shuffle`.
+    #[inline(always)]
+    fn shuffled(&self, shuffle: Wu) -> Wu {
+        laine_karras_lanes(self.reversed, shuffle).reverse_bits()
     }
 
     /// Uniform in [0, 1) for each lane of `mask` (zero for the others).
     #[inline(always)]
-    pub fn uniform(&mut self, mask: &[bool; L]) -> [f32; L] {
-        let (seeds, streamed) = self.dimension_seeds(mask);
-        let mut out = [0.0f32; L];
-        for i in 0..L {
-            let idx = laine_karras(self.reversed[i], seeds[i][0]).reverse_bits();
-            out[i] = unit(laine_karras(idx, seeds[i][1]).reverse_bits());
+    pub fn uniform(&mut self, mask: Wm) -> Wf {
+        let ([shuffle, sx, _], scrambled, streamed) = self.dimension(mask);
+        let idx = self.shuffled(shuffle);
+        let mut x = scrambled.select(laine_karras_lanes(idx, sx).reverse_bits().unit(), Wf::splat(0.0));
+        if streamed.any() {
+            x = streamed.select(self.next_u32(streamed).unit(), x);
         }
-        for i in 0..L {
-            if streamed[i] {
-                out[i] = self.stream(i).uniform();
-            }
-        }
-        out
+        x
     }
 
     /// A point uniform in [0, 1)^2 for each lane of `mask` (zero for the others).
     #[inline(always)]
-    pub fn uniform2(&mut self, mask: &[bool; L]) -> ([f32; L], [f32; L]) {
-        let (seeds, streamed) = self.dimension_seeds(mask);
-        let (mut x, mut y) = ([0.0f32; L], [0.0f32; L]);
-        for i in 0..L {
-            let idx = laine_karras(self.reversed[i], seeds[i][0]).reverse_bits();
-            x[i] = unit(laine_karras(idx, seeds[i][1]).reverse_bits());
-            y[i] = unit(laine_karras(sobol_dim1_reversed(idx), seeds[i][2]).reverse_bits());
-        }
-        for i in 0..L {
-            if streamed[i] {
-                let u = self.stream(i).uniform2();
-                (x[i], y[i]) = (u.x, u.y);
-            }
+    pub fn uniform2(&mut self, mask: Wm) -> (Wf, Wf) {
+        let ([shuffle, sx, sy], scrambled, streamed) = self.dimension(mask);
+        let idx = self.shuffled(shuffle);
+        let zero = Wf::splat(0.0);
+        let mut x = scrambled.select(laine_karras_lanes(idx, sx).reverse_bits().unit(), zero);
+        let sobol = sobol_dim1_reversed_lanes(idx);
+        let mut y = scrambled.select(laine_karras_lanes(sobol, sy).reverse_bits().unit(), zero);
+        if streamed.any() {
+            x = streamed.select(self.next_u32(streamed).unit(), x);
+            y = streamed.select(self.next_u32(streamed).unit(), y);
         }
         (x, y)
     }
+}
+
+/// [`laine_karras`] of each lane.
+#[inline(always)]
+fn laine_karras_lanes(mut v: Wu, seed: Wu) -> Wu {
+    v = v + seed;
+    v = v ^ (v * Wu::splat(0x6c50_b47c));
+    v = v ^ (v * Wu::splat(0xb82f_1e52));
+    v = v ^ (v * Wu::splat(0xc7af_e638));
+    v = v ^ (v * Wu::splat(0x8d22_f6e6));
+    v
+}
+
+/// [`sobol_dim1_reversed`] of each lane: four table lookups, one per byte.
+#[inline(always)]
+fn sobol_dim1_reversed_lanes(index: Wu) -> Wu {
+    let t = &SOBOL_DIM1_TABLES;
+    index.gather(&t[0])
+        ^ (index >> 8).gather(&t[1])
+        ^ (index >> 16).gather(&t[2])
+        ^ (index >> 24).gather(&t[3])
 }
 
 #[cfg(test)]

@@ -5,5 +5,6 @@ pub mod color;
 pub mod fs;
 pub mod hash;
 pub mod memory;
+pub mod wide;
 
 pub use color::Rgb;

@@ -1,29 +1,29 @@
 //! The regular tracer over a batch of paths at once: [`LANES`] camera paths advance
-//! together, their state held field by field (structure of arrays), and each step runs
-//! as a loop over the lanes that the compiler turns into vector instructions.
+//! together, their state held field by field in the vector types of
+//! [`crate::base::wide`] (structure of arrays), and each step that runs side by side is
+//! written in their operations: masks and selections where the scalar code branches.
 //!
 //! Every lane computes what [`super::path::trace`] computes for its sample, operation
-//! for operation (the loops are the same scalar arithmetic, with selections where the
-//! scalar code branches), so a sample's value is the same bits whichever way it is
-//! traced: the scalar tracer is the lane-by-lane reference that the tests hold this one
-//! to.
+//! for operation, so a sample's value is the same bits whichever way it is traced: the
+//! scalar tracer is the lane-by-lane reference that the tests hold this one to.
 //!
-//! The steps the batch runs side by side are those of a diffuse bounce: a Lambertian,
-//! untextured surface where bounces are not guided, which is what most vertices of
-//! most scenes are. A lane at any other surface (glossy, mirror, glass, textured, or
-//! any surface where bounces are guided toward mirrors and glass) takes the scalar
-//! steps of [`super::walk`] there, lane by lane, and stays in the batch: its shadow
-//! ray and its next ray go with the others'. With depositories (`#backandreg`) every
-//! lane looks up the caustics they hold and leaves out the light they already count,
-//! as the scalar tracer does. Lanes whose paths end take new samples, so the batch
-//! stays full until the stream runs out. Light points on triangle lights, camera rays
-//! of a pinhole, and rays through scenes of a few shapes (see
-//! [`crate::geometry::small`]) are computed side by side too; other lights, lenses and
-//! larger scenes lane by lane, with the scalar code.
+//! The steps the batch runs side by side are the sampler's numbers, the camera rays
+//! (pinhole and lens), next-event estimation toward triangle lights (the point on the
+//! light, the shadow ray, the MIS weight) and the diffuse bounce with its roulette: a
+//! Lambertian, untextured surface where bounces are not guided, which is what most
+//! vertices of most scenes are. A lane at any other surface (glossy, mirror, glass,
+//! textured, or any surface where bounces are guided toward mirrors and glass) takes
+//! the scalar steps of [`super::walk`] there, lane by lane, and stays in the batch: its
+//! shadow ray and its next ray go with the others'. With depositories (`#backandreg`)
+//! every lane looks up the caustics they hold and leaves out the light they already
+//! count, as the scalar tracer does. Lanes whose paths end take new samples, so the
+//! batch stays full until the stream runs out. Rays through scenes of a few shapes (see
+//! [`crate::geometry::small`]) are tested side by side too; other lights and larger
+//! scenes' rays go lane by lane.
 //!
-//! The vector width is chosen when the program runs: the loops are compiled for
-//! AVX-512, for AVX2 and for the baseline, and [`trace_stream`] picks the widest the
-//! processor has.
+//! The vector width is chosen when the program runs: the batch is compiled for
+//! AVX-512 (one `zmm` register a vector), for AVX2 (two `ymm`) and for the baseline,
+//! and [`trace_stream`] picks the widest the processor has.
 
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
@@ -33,6 +33,7 @@ use super::path::CausticChain;
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
 use crate::base::Rgb;
+use crate::base::wide::{W, W3, Wf, Wm, Wu};
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::Isa;
 use crate::geometry::record::{self, RayKind};
@@ -41,13 +42,12 @@ use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
-use crate::sampling::{Frame, ONE_MINUS_EPS, power_heuristic, sin_cos_quarter};
 use crate::world::World;
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 
 /// Paths per batch.
-pub const LANES: usize = 16;
+pub const LANES: usize = W;
 
 /// Whether the batch traces `world` faster than single paths do. It traces every scene
 /// (the same bits either way), but where bounces are guided toward mirrors and glass
@@ -102,41 +102,6 @@ unsafe fn stream_avx2(
     caustics: Option<&Depositories>,
 ) {
     stream(world, samples, out, counters, caustics)
-}
-
-type F = [f32; LANES];
-type Mask = [bool; LANES];
-
-/// Three coordinates per lane.
-#[derive(Clone, Copy, Debug)]
-struct V3 {
-    x: F,
-    y: F,
-    z: F,
-}
-
-impl V3 {
-    const ZERO: V3 = V3 { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES] };
-
-    #[inline(always)]
-    fn get(&self, i: usize) -> Vec3 {
-        Vec3::new(self.x[i], self.y[i], self.z[i])
-    }
-
-    #[inline(always)]
-    fn set(&mut self, i: usize, v: Vec3) {
-        self.x[i] = v.x;
-        self.y[i] = v.y;
-        self.z[i] = v.z;
-    }
-
-    /// Lane `i` becomes `v` where `m` holds.
-    #[inline(always)]
-    fn set_if(&mut self, m: bool, i: usize, v: Vec3) {
-        self.x[i] = if m { v.x } else { self.x[i] };
-        self.y[i] = if m { v.y } else { self.y[i] };
-        self.z[i] = if m { v.z } else { self.z[i] };
-    }
 }
 
 /// What the batch knows of a shape of a small scene, to make its surface points.
@@ -231,22 +196,22 @@ impl Tables {
 /// The paths of a batch, field by field.
 struct Lanes<'s> {
     /// Which lanes trace a sample, and which sample of the stream.
-    busy: Mask,
+    busy: Wm,
     job: [usize; LANES],
-    rng: SamplerLanes<'s, LANES>,
+    rng: SamplerLanes<'s>,
     /// The path's state (see [`PathState`]).
-    o: V3,
-    d: V3,
-    beta: V3,
-    l: V3,
-    depth: [u32; LANES],
-    last_from: V3,
-    last_pdf: F,
-    last_delta: Mask,
+    o: W3,
+    d: W3,
+    beta: W3,
+    l: W3,
+    depth: Wu,
+    last_from: W3,
+    last_pdf: Wf,
+    last_delta: Wm,
     /// The surface each lane's ray reached.
-    p: V3,
-    ng: V3,
-    ns: V3,
+    p: W3,
+    ng: W3,
+    ns: W3,
     uv: [Vec2; LANES],
     prim: [u32; LANES],
     tri: [u32; LANES],
@@ -260,20 +225,20 @@ struct Lanes<'s> {
 impl<'s> Lanes<'s> {
     fn new(first: &CameraSample<'s>) -> Lanes<'s> {
         Lanes {
-            busy: [false; LANES],
+            busy: Wm::FALSE,
             job: [0; LANES],
             rng: SamplerLanes::new(first.seeds),
-            o: V3::ZERO,
-            d: V3::ZERO,
-            beta: V3::ZERO,
-            l: V3::ZERO,
-            depth: [0; LANES],
-            last_from: V3::ZERO,
-            last_pdf: [0.0; LANES],
-            last_delta: [false; LANES],
-            p: V3::ZERO,
-            ng: V3::ZERO,
-            ns: V3::ZERO,
+            o: W3::ZERO,
+            d: W3::ZERO,
+            beta: W3::ZERO,
+            l: W3::ZERO,
+            depth: Wu::splat(0),
+            last_from: W3::ZERO,
+            last_pdf: Wf::splat(0.0),
+            last_delta: Wm::FALSE,
+            p: W3::ZERO,
+            ng: W3::ZERO,
+            ns: W3::ZERO,
             uv: [Vec2::ZERO; LANES],
             prim: [0; LANES],
             tri: [0; LANES],
@@ -286,9 +251,12 @@ impl<'s> Lanes<'s> {
     #[inline(always)]
     fn path(&self, i: usize) -> PathState {
         let ray = Ray::new(self.o.get(i), self.d.get(i));
-        let last =
-            LastScatter { from: self.last_from.get(i), pdf: self.last_pdf[i], delta: self.last_delta[i] };
-        PathState { ray, beta: self.beta.get(i), depth: self.depth[i], mode: TransportMode::Radiance, last }
+        let last = LastScatter {
+            from: self.last_from.get(i),
+            pdf: self.last_pdf.0[i],
+            delta: self.last_delta.get(i),
+        };
+        PathState { ray, beta: self.beta.get(i), depth: self.depth.0[i], mode: TransportMode::Radiance, last }
     }
 
     /// Lane `i` takes up the path `p` (after the scalar steps moved it on).
@@ -297,10 +265,10 @@ impl<'s> Lanes<'s> {
         self.o.set(i, p.ray.o);
         self.d.set(i, p.ray.d);
         self.beta.set(i, p.beta);
-        self.depth[i] = p.depth;
+        self.depth.0[i] = p.depth;
         self.last_from.set(i, p.last.from);
-        self.last_pdf[i] = p.last.pdf;
-        self.last_delta[i] = p.last.delta;
+        self.last_pdf.0[i] = p.last.pdf;
+        self.last_delta.set(i, p.last.delta);
     }
 
     /// Lane `i`'s surface point.
@@ -324,7 +292,19 @@ impl<'s> Lanes<'s> {
     #[inline(always)]
     fn finish(&mut self, i: usize, out: &mut [Rgb]) {
         out[self.job[i]] = self.l.get(i);
-        self.busy[i] = false;
+        self.busy.set(i, false);
+    }
+
+    /// The paths of the lanes of `done` end.
+    #[inline(always)]
+    fn finish_all(&mut self, done: Wm, out: &mut [Rgb]) {
+        let mut bits = done.bits();
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            out[self.job[i]] = self.l.get(i);
+        }
+        self.busy = done.andnot(self.busy);
     }
 }
 
@@ -356,7 +336,7 @@ fn stream(
     let mut general = [None; LANES];
     loop {
         start_samples(world, &mut lanes, samples, &mut next);
-        if !lanes.busy.iter().any(|&b| b) {
+        if !lanes.busy.any() {
             return;
         }
         intersect(world, &tables, &mut lanes, out, counters);
@@ -366,77 +346,83 @@ fn stream(
     }
 }
 
-/// Free lanes take the next samples of the stream, and their camera rays.
+/// Free lanes take the next samples of the stream, and their camera rays
+/// (`World::primary_ray`).
 #[inline(always)]
 fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSample<'s>], next: &mut usize) {
-    let mut fresh = [false; LANES];
-    let mut pixel = [Vec2::ZERO; LANES];
-    let mut film_cell = [(0.0f32, 0.0f32); LANES];
+    let mut fresh = Wm::FALSE;
+    let (mut px, mut py, mut cx, mut cy) = (Wf::splat(0.0), Wf::splat(0.0), Wf::splat(0.0), Wf::splat(0.0));
+    let strata_x = world.settings.strata_x as u64;
     for i in 0..LANES {
-        if lanes.busy[i] || *next >= samples.len() {
+        if lanes.busy.get(i) || *next >= samples.len() {
             continue;
         }
         let s = &samples[*next];
         lanes.rng.start(i, s.seeds, s.index);
-        lanes.busy[i] = true;
         lanes.job[i] = *next;
         lanes.sample_of[i] = (s.y * world.camera.width + s.x, s.index as u32);
         lanes.chain[i] = CausticChain::default();
         *next += 1;
-        fresh[i] = true;
-        let strata_x = world.settings.strata_x as u64;
-        film_cell[i] = ((s.cell % strata_x) as f32, (s.cell / strata_x) as f32);
-        pixel[i] = Vec2::new(s.x as f32, s.y as f32);
+        fresh.set(i, true);
+        (cx.0[i], cy.0[i]) = ((s.cell % strata_x) as f32, (s.cell / strata_x) as f32);
+        (px.0[i], py.0[i]) = (s.x as f32, s.y as f32);
     }
-    let (jx, jy) = lanes.rng.uniform2(&fresh);
+    if !fresh.any() {
+        return;
+    }
+    lanes.busy = lanes.busy | fresh;
+    let (jx, jy) = lanes.rng.uniform2(fresh);
     let cam = &world.camera;
     let st = &world.settings;
     let pinhole = cam.lens_radius <= 0.0;
     let (ux, uy) = if pinhole {
-        lanes.rng.skip(&fresh);
-        ([0.0; LANES], [0.0; LANES])
+        lanes.rng.skip(fresh);
+        (Wf::splat(0.0), Wf::splat(0.0))
     } else {
-        lanes.rng.uniform2(&fresh)
+        lanes.rng.uniform2(fresh)
     };
-    for i in 0..LANES {
-        let (cx, cy) = film_cell[i];
-        let film = Vec2::new(
-            pixel[i].x + (cx + jx[i]) / st.strata_x as f32,
-            pixel[i].y + (cy + jy[i]) / st.strata_y as f32,
-        );
-        let d = cam.direction_through(film);
-        let ray = if pinhole {
-            Ray::new(cam.position, d.normalize())
-        } else {
-            cam.generate_ray(film, Vec2::new(ux[i], uy[i]))
-        };
-        if fresh[i] {
-            lanes.o.set(i, ray.o);
-            lanes.d.set(i, ray.d);
-            lanes.beta.set(i, Rgb::ONE);
-            lanes.l.set(i, Rgb::ZERO);
-            lanes.depth[i] = 0;
-            // The camera's "bounce" is delta: nothing but this path sees its first hit.
-            lanes.last_from.set(i, ray.o);
-            lanes.last_pdf[i] = 0.0;
-            lanes.last_delta[i] = true;
-        }
-    }
+    // `Camera::direction_through` of the jittered film positions.
+    let one = Wf::splat(1.0);
+    let fx = px + (cx + jx) / Wf::splat(st.strata_x as f32);
+    let fy = py + (cy + jy) / Wf::splat(st.strata_y as f32);
+    let x = (Wf::splat(2.0) * fx / Wf::splat(cam.width as f32) - one) * cam.aspect * cam.tan_half;
+    let y = (one - Wf::splat(2.0) * fy / Wf::splat(cam.height as f32)) * cam.tan_half;
+    let d = W3::splat(cam.forward) + W3::splat(cam.right) * x + W3::splat(cam.up) * y;
+    let position = W3::splat(cam.position);
+    let (o, d) = if pinhole {
+        (position, d.normalize())
+    } else {
+        // `Camera::generate_ray`: a point on the lens toward the point in focus.
+        let focus = position + d * Wf::splat(cam.focal_distance);
+        let (lx, ly) = concentric_disk(ux, uy);
+        let (lx, ly) = (lx * cam.lens_radius, ly * cam.lens_radius);
+        let o = position + W3::splat(cam.right) * lx + W3::splat(cam.up) * ly;
+        (o, (focus - o).normalize())
+    };
+    lanes.o = fresh.select3(o, lanes.o);
+    lanes.d = fresh.select3(d, lanes.d);
+    lanes.beta = fresh.select3(W3::splat(Rgb::ONE), lanes.beta);
+    lanes.l = fresh.select3(W3::ZERO, lanes.l);
+    lanes.depth = fresh.select_u(Wu::splat(0), lanes.depth);
+    // The camera's "bounce" is delta: nothing but this path sees its first hit.
+    lanes.last_from = fresh.select3(o, lanes.last_from);
+    lanes.last_pdf = fresh.select(Wf::splat(0.0), lanes.last_pdf);
+    lanes.last_delta = lanes.last_delta | fresh;
 }
 
 /// Each busy lane's ray meets its surface (or its path ends).
 #[inline(always)]
 fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb], counters: &mut Counters) {
     let busy = lanes.busy;
-    counters.rays += busy.iter().filter(|&&b| b).count() as u64;
+    counters.rays += u64::from(busy.count());
     let Some(small) = &world.small else {
         for i in 0..LANES {
-            if busy[i] {
+            if busy.get(i) {
                 let ray = lanes.path(i).ray;
                 let (pixel, sample) = lanes.sample_of[i];
                 record::sample(pixel, sample);
-                let kind = if lanes.depth[i] == 0 { RayKind::Camera } else { RayKind::Bounce };
-                record::note(kind, lanes.depth[i], &ray);
+                let kind = if lanes.depth.0[i] == 0 { RayKind::Camera } else { RayKind::Bounce };
+                record::note(kind, lanes.depth.0[i], &ray);
                 match world.intersect(&ray) {
                     Some(sp) => lanes.set_surface(i, &sp),
                     None => lanes.finish(i, out),
@@ -446,7 +432,7 @@ fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb],
         return;
     };
     let rays: [Ray; LANES] = std::array::from_fn(|i| Ray::new(lanes.o.get(i), lanes.d.get(i)));
-    let hits = small.intersect(&Rays::new(&rays), &busy);
+    let hits = small.intersect(&Rays::new(&rays), &busy.bools());
     let mut scalar = [false; LANES];
     for i in 0..LANES {
         let Some(hit) = hits[i] else { continue };
@@ -476,7 +462,7 @@ fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb],
         lanes.tri[i] = 0;
     }
     for i in 0..LANES {
-        if !busy[i] {
+        if !busy.get(i) {
             continue;
         }
         match hits[i] {
@@ -494,15 +480,15 @@ fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb],
 /// What a diffuse bounce needs of each lane's surface: its BSDF's frame and colour.
 struct Diffuse {
     /// Lanes whose surface is plain Lambertian and whose path goes on.
-    on: Mask,
+    on: Wm,
     /// Shading frame, its normal on the side the path arrived from.
-    s: V3,
-    t: V3,
-    n: V3,
+    s: W3,
+    t: W3,
+    n: W3,
     /// Geometric normal on that side.
-    ng: V3,
+    ng: W3,
     /// The diffuse colour (1 - kt) D.
-    colour: V3,
+    colour: W3,
 }
 
 /// What a lane at a surface that the scalar steps serve carries from the surface to
@@ -530,42 +516,44 @@ fn surfaces(
     out: &mut [Rgb],
     counters: &mut Counters,
 ) -> Diffuse {
-    let mut colour = V3::ZERO;
-    let mut plain = [false; LANES];
-    let mut outside = [false; LANES];
-    for i in 0..LANES {
-        let wo = -lanes.d.get(i);
-        outside[i] = wo.dot(lanes.ng.get(i)) >= 0.0;
-        // Free lanes hold no shape (a scene may have none): they look up nothing.
-        let c = match lanes.busy[i] && !mode.guided {
-            true => {
+    let outside = (-lanes.d).dot(lanes.ng).ge(Wf::splat(0.0));
+    let mut colour = W3::ZERO;
+    let mut plain = Wm::FALSE;
+    if !mode.guided {
+        for i in 0..LANES {
+            // Free lanes hold no shape (a scene may have none): they look up nothing.
+            if lanes.busy.get(i) {
                 let m = world.geometry.material[lanes.prim[i] as usize] as usize;
-                tables.lambert[m][usize::from(!outside[i])]
+                if let Some(c) = tables.lambert[m][usize::from(!outside.get(i))] {
+                    plain.set(i, true);
+                    colour.set(i, c);
+                }
             }
-            false => None,
-        };
-        plain[i] = lanes.busy[i] && c.is_some();
-        colour.set(i, c.unwrap_or(Rgb::ZERO));
+        }
     }
+    let others = plain.andnot(lanes.busy);
     for i in 0..LANES {
         general[i] = None;
-        if lanes.busy[i] && !plain[i] {
+        if others.get(i) {
             general_surface(world, lanes, i, mode, &mut general[i], out, counters);
         }
     }
-    plain_surfaces(world, tables, lanes, mode, &plain, &colour, out);
-    let mut d = Diffuse { on: [false; LANES], s: V3::ZERO, t: V3::ZERO, n: V3::ZERO, ng: V3::ZERO, colour };
-    for i in 0..LANES {
-        // `Bsdf::placed`: the frame about the shading normal of the side arrived from.
-        let sign = if outside[i] { 1.0 } else { -1.0 };
-        let frame = Frame::new(lanes.ns.get(i) * sign);
-        d.on[i] = lanes.busy[i] && plain[i];
-        d.s.set(i, frame.s);
-        d.t.set(i, frame.t);
-        d.n.set(i, frame.n);
-        d.ng.set(i, lanes.ng.get(i) * sign);
-    }
-    d
+    plain_surfaces(world, tables, lanes, mode, plain, colour, out);
+    // `Bsdf::placed`: the frame about the shading normal of the side arrived from.
+    let sign = outside.select(Wf::splat(1.0), Wf::splat(-1.0));
+    let (s, t, n) = frame(lanes.ns * sign);
+    Diffuse { on: lanes.busy & plain, s, t, n, ng: lanes.ng * sign, colour }
+}
+
+/// `Frame::new` of each lane's unit vector `n`: the two tangents and `n`.
+#[inline(always)]
+fn frame(n: W3) -> (W3, W3, W3) {
+    let sign = n.z.sign();
+    let a = Wf::splat(-1.0) / (sign + n.z);
+    let b = n.x * n.y * a;
+    let s = W3 { x: Wf::splat(1.0) + sign * n.x * n.x * a, y: sign * b, z: -sign * n.x };
+    let t = W3 { x: b, y: sign + n.y * n.y * a, z: -n.y };
+    (s, t, n)
 }
 
 /// `CameraPath::bounce` up to its bounce, for lane `i`: emission, the depositories'
@@ -618,174 +606,181 @@ fn plain_surfaces(
     tables: &Tables,
     lanes: &mut Lanes,
     mode: &Mode,
-    plain: &Mask,
-    colour: &V3,
+    plain: Wm,
+    colour: W3,
     out: &mut [Rgb],
 ) {
     // Emission is rare: its lanes are sorted out side by side, then served one by one.
-    let (mut emits, mut last) = ([false; LANES], [false; LANES]);
+    let front = (-lanes.d).dot(lanes.ng).gt(Wf::splat(0.0));
     let caustic_light = mode.caustics.is_some();
-    for i in 0..LANES {
-        let wo = -lanes.d.get(i);
-        let front = wo.dot(lanes.ng.get(i)) > 0.0;
-        emits[i] = plain[i] && tables.emitter[lanes.prim[i] as usize] && front;
-        emits[i] &= !(caustic_light && lanes.chain[i].active);
-        last[i] = plain[i] && lanes.depth[i] >= world.path.max_depth;
-    }
-    for i in 0..LANES {
-        if emits[i] {
-            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
-            lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
-        }
+    let emits = Wm::of(|i| {
+        plain.get(i)
+            && tables.emitter[lanes.prim[i] as usize]
+            && front.get(i)
+            && !(caustic_light && lanes.chain[i].active)
+    });
+    let last = plain & !lanes.depth.lt(Wu::splat(world.path.max_depth));
+    let mut bits = emits.bits();
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+        lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
     }
     if let Some(deps) = mode.caustics {
         for i in 0..LANES {
-            if plain[i] && !last[i] {
+            if plain.get(i) && !last.get(i) {
                 let (sp, wo, beta) = (lanes.surface(i), -lanes.d.get(i), lanes.beta.get(i));
                 let r = deps.reflected_by(&world.geometry, beta, colour.get(i), &sp, wo);
                 lanes.l.set(i, lanes.l.get(i) + r);
             }
         }
     }
-    for i in 0..LANES {
-        if last[i] {
-            lanes.finish(i, out);
-        }
+    if last.any() {
+        lanes.finish_all(last, out);
     }
 }
 
 /// A light point chosen for each lane of `on` (see `Lights::sample`): the direction,
 /// distance, radiance and solid-angle density toward it, and the point itself.
 struct LightPoints {
-    found: Mask,
-    wi: V3,
-    radiance: V3,
-    pdf: F,
+    found: Wm,
+    wi: W3,
+    radiance: W3,
+    pdf: Wf,
     /// The point and its geometric normal.
-    q: V3,
-    qn: V3,
+    q: W3,
+    qn: W3,
 }
 
 /// `Lights::sample` for each lane of `on`: triangle lights side by side, other lights
 /// lane by lane.
 #[inline(always)]
-fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: &Mask) -> LightPoints {
+fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> LightPoints {
     let u_light = lanes.rng.uniform(on);
     let (ux, uy) = lanes.rng.uniform2(on);
     let mut lp = LightPoints {
-        found: [false; LANES],
-        wi: V3::ZERO,
-        radiance: V3::ZERO,
-        pdf: [0.0; LANES],
-        q: V3::ZERO,
-        qn: V3::ZERO,
+        found: Wm::FALSE,
+        wi: W3::ZERO,
+        radiance: W3::ZERO,
+        pdf: Wf::splat(0.0),
+        q: W3::ZERO,
+        qn: W3::ZERO,
     };
     // The light of each lane (`Distribution1D::sample`: the first whose cumulative
     // weight exceeds u times the total), side by side when the lights are few.
     let mut light = [usize::MAX; LANES];
-    let mut pick = [0.0f32; LANES];
+    let mut pick = Wf::splat(0.0);
     match &tables.choice {
         Some((cdf, n, total, pmf)) => {
             for i in 0..LANES {
-                let x = u_light[i] as f64 * total;
+                let x = u_light.0[i] as f64 * total;
                 let below = cdf.iter().filter(|&&c| c <= x).count();
                 let k = below.min(n - 1);
-                light[i] = if on[i] { k } else { usize::MAX };
-                pick[i] = pmf[k];
+                light[i] = if on.get(i) { k } else { usize::MAX };
+                pick.0[i] = pmf[k];
             }
         }
         None => {
             for i in 0..LANES {
-                if let Some((k, pk)) = world.lights.choose(u_light[i]).filter(|_| on[i]) {
-                    (light[i], pick[i]) = (k, pk);
+                if let Some((k, pk)) = world.lights.choose(u_light.0[i]).filter(|_| on.get(i)) {
+                    (light[i], pick.0[i]) = (k, pk);
                 }
             }
         }
     }
-    let mut chosen: [Option<TriangleLight>; LANES] = [None; LANES];
+    // The chosen triangles' corners, normals, emission and area, gathered into lanes;
+    // other lights sampled by the scalar code.
+    let mut triangle = Wm::FALSE;
+    let (mut c0, mut c1, mut c2, mut tn, mut emission) = (W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO);
+    let mut area = Wf::splat(1.0);
     for i in 0..LANES {
         if light[i] == usize::MAX {
             continue;
         }
         match tables.lights[light[i]] {
-            Some(t) => chosen[i] = Some(t),
+            Some(t) => {
+                triangle.set(i, true);
+                c0.set(i, t.corners[0]);
+                c1.set(i, t.corners[1]);
+                c2.set(i, t.corners[2]);
+                tn.set(i, t.normal);
+                emission.set(i, t.emission);
+                area.0[i] = t.area;
+            }
             None => {
                 let p = lanes.p.get(i);
-                if let Some(ls) = world.lights.sample(&world.geometry, p, u_light[i], Vec2::new(ux[i], uy[i]))
-                {
-                    lp.found[i] = true;
+                let u = Vec2::new(ux.0[i], uy.0[i]);
+                if let Some(ls) = world.lights.sample(&world.geometry, p, u_light.0[i], u) {
+                    lp.found.set(i, true);
                     lp.wi.set(i, ls.wi);
                     lp.radiance.set(i, ls.radiance);
-                    lp.pdf[i] = ls.pdf;
+                    lp.pdf.0[i] = ls.pdf;
                     lp.q.set(i, ls.point.p);
                     lp.qn.set(i, ls.point.ng);
                 }
             }
         }
     }
-    let zero = TriangleLight { corners: [Vec3::ZERO; 3], normal: Vec3::Z, emission: Rgb::ZERO, area: 1.0 };
-    for i in 0..LANES {
-        let t = chosen[i].unwrap_or(zero);
-        // `Geometry::sample_area` of a triangle: uniform barycentrics by the square root.
-        let su = ux[i].sqrt();
-        let b = Vec2::new(su * (1.0 - uy[i]), su * uy[i]);
-        let b0 = 1.0 - b.x - b.y;
-        let q = t.corners[0] * b0 + t.corners[1] * b.x + t.corners[2] * b.y;
-        let w = q - lanes.p.get(i);
-        let dist2 = w.length_squared();
-        let dist = dist2.sqrt();
-        let wi = w / dist;
-        let cos_l = -wi.dot(t.normal);
-        let pdf = pick[i] * dist2 / (cos_l * t.area);
-        if chosen[i].is_some() && dist != 0.0 && cos_l > 0.0 {
-            lp.found[i] = true;
-            lp.wi.set(i, wi);
-            lp.radiance.set(i, t.emission);
-            lp.pdf[i] = pdf;
-            lp.q.set(i, q);
-            lp.qn.set(i, t.normal);
-        }
+    if !triangle.any() {
+        return lp;
     }
+    // `Geometry::sample_area` of a triangle: uniform barycentrics by the square root.
+    let one = Wf::splat(1.0);
+    let su = ux.sqrt();
+    let (bx, by) = (su * (one - uy), su * uy);
+    let b0 = one - bx - by;
+    let q = c0 * b0 + c1 * bx + c2 * by;
+    let w = q - lanes.p;
+    let dist2 = w.length_squared();
+    let dist = dist2.sqrt();
+    let wi = w / dist;
+    let cos_l = -wi.dot(tn);
+    let pdf = pick * dist2 / (cos_l * area);
+    let ok = triangle & dist.ne(Wf::splat(0.0)) & cos_l.gt(Wf::splat(0.0));
+    lp.found = lp.found | ok;
+    lp.wi = ok.select3(wi, lp.wi);
+    lp.radiance = ok.select3(emission, lp.radiance);
+    lp.pdf = ok.select(pdf, lp.pdf);
+    lp.q = ok.select3(q, lp.q);
+    lp.qn = ok.select3(tn, lp.qn);
     lp
 }
 
 /// The diffuse lanes' light points, their BSDF toward them, and the shadow rays.
 struct DiffuseLight {
     lp: LightPoints,
-    f: V3,
+    f: W3,
     /// Lanes whose light point adds something if visible.
-    lit: Mask,
-    shadow: [Ray; LANES],
+    lit: Wm,
+    /// The shadow rays: origins, unit directions and lengths.
+    shadow_o: W3,
+    shadow_d: W3,
+    shadow_t: Wf,
     /// Lanes whose shadow ray is traced.
-    tested: Mask,
+    tested: Wm,
 }
 
 /// `Lights::sample` at every diffuse lane, the Lambertian BSDF toward the light, and the
 /// shadow ray between the two points (`World::shadow_ray`), side by side.
 #[inline(always)]
 fn diffuse_light(world: &World, tables: &Tables, lanes: &mut Lanes, d: &Diffuse) -> DiffuseLight {
-    let lp = sample_lights(world, tables, lanes, &d.on);
-    let mut f = V3::ZERO;
-    let mut lit = [false; LANES];
-    let mut shadow = [Ray::new(Vec3::ZERO, Vec3::Z); LANES];
-    let mut tested = [false; LANES];
-    for i in 0..LANES {
-        let w = lp.wi.get(i);
-        let reflect = w.dot(d.ng.get(i)) > 0.0;
-        let cos = w.dot(d.n.get(i));
-        let fi = if reflect && cos > 0.0 { d.colour.get(i) * FRAC_1_PI } else { Rgb::ZERO };
-        f.set(i, fi);
-        lit[i] = d.on[i] && lp.found[i] && fi != Rgb::ZERO;
-        let (a, an, b, bn) = (lanes.p.get(i), lanes.ng.get(i), lp.q.get(i), lp.qn.get(i));
-        let dir = b - a;
-        let o = offset_origin(a, an, dir);
-        let t = offset_origin(b, bn, -dir);
-        let seg = t - o;
-        let len = seg.length();
-        shadow[i] = Ray { o, d: seg / len, t_max: len * (1.0 - 1e-5) };
-        tested[i] = lit[i] && len > 0.0;
-    }
-    DiffuseLight { lp, f, lit, shadow, tested }
+    let lp = sample_lights(world, tables, lanes, d.on);
+    let zero = Wf::splat(0.0);
+    let w = lp.wi;
+    let reflect = w.dot(d.ng).gt(zero) & w.dot(d.n).gt(zero);
+    let f = reflect.select3(d.colour * Wf::splat(FRAC_1_PI), W3::ZERO);
+    let black = f.x.eq(zero) & f.y.eq(zero) & f.z.eq(zero);
+    let lit = black.andnot(d.on & lp.found);
+    let dir = lp.q - lanes.p;
+    let o = offset_origin(lanes.p, lanes.ng, dir);
+    let t = offset_origin(lp.q, lp.qn, -dir);
+    let seg = t - o;
+    let len = seg.length();
+    let shadow_d = seg / len;
+    let shadow_t = len * Wf::splat(1.0 - 1e-5);
+    let tested = lit & len.gt(zero);
+    DiffuseLight { lp, f, lit, shadow_o: o, shadow_d, shadow_t, tested }
 }
 
 /// Next-event estimation at every diffuse lane (weighted against the bounce's cosine
@@ -800,74 +795,103 @@ fn direct_light(
     general: &[Option<General>; LANES],
     counters: &mut Counters,
 ) {
-    let diffuse = d.on.iter().any(|&b| b).then(|| diffuse_light(world, tables, lanes, d));
-    let (mut shadow, mut tested) = match &diffuse {
-        Some(dl) => (dl.shadow, dl.tested),
-        None => ([Ray::new(Vec3::ZERO, Vec3::Z); LANES], [false; LANES]),
-    };
+    let diffuse = d.on.any().then(|| diffuse_light(world, tables, lanes, d));
+    let mut shadow = [Ray::new(Vec3::ZERO, Vec3::Z); LANES];
+    let mut tested = Wm::FALSE;
     if let Some(dl) = &diffuse {
-        counters.rays += dl.lit.iter().filter(|&&l| l).count() as u64;
-    }
-    let mut waiting = [false; LANES];
-    for i in 0..LANES {
-        if let Some(share) = general[i].as_ref().and_then(|g| g.light) {
-            waiting[i] = share.shadow.is_some();
-            if let Some(ray) = share.shadow {
-                shadow[i] = ray;
-            }
+        counters.rays += u64::from(dl.lit.count());
+        tested = dl.tested;
+        let mut bits = tested.bits();
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            shadow[i] = Ray { o: dl.shadow_o.get(i), d: dl.shadow_d.get(i), t_max: dl.shadow_t.0[i] };
         }
-        tested[i] |= waiting[i];
     }
+    let mut waiting = Wm::FALSE;
+    for i in 0..LANES {
+        if let Some(ray) = general[i].as_ref().and_then(|g| g.light).and_then(|s| s.shadow) {
+            waiting.set(i, true);
+            shadow[i] = ray;
+        }
+    }
+    tested = tested | waiting;
     let blocked = match &world.small {
-        Some(small) => small.occluded(&Rays::new(&shadow), &tested),
-        None => std::array::from_fn(|i| {
-            if tested[i] {
+        Some(small) => Wm::from_bools(&small.occluded(&Rays::new(&shadow), &tested.bools())),
+        None => {
+            let mut blocked = Wm::FALSE;
+            let mut bits = tested.bits();
+            while bits != 0 {
+                let i = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
                 record::sample(lanes.sample_of[i].0, lanes.sample_of[i].1);
-                record::note(RayKind::Shadow, lanes.depth[i], &shadow[i]);
+                record::note(RayKind::Shadow, lanes.depth.0[i], &shadow[i]);
+                blocked.set(i, world.blocked(&shadow[i]));
             }
-            tested[i] && world.blocked(&shadow[i])
-        }),
+            blocked
+        }
     };
     if let Some(DiffuseLight { lp, f, lit, .. }) = &diffuse {
-        for i in 0..LANES {
-            let w = lp.wi.get(i);
-            let n = d.n.get(i);
-            let cos = w.dot(n);
-            let bsdf_pdf = if w.dot(d.ng.get(i)) > 0.0 && cos > 0.0 { cos * FRAC_1_PI } else { 0.0 };
-            let weight = power_heuristic(lp.pdf[i], bsdf_pdf);
-            let c = lanes.beta.get(i) * f.get(i) * lp.radiance.get(i) * (w.dot(n).abs() * weight / lp.pdf[i]);
-            let add = lit[i] && !blocked[i];
-            lanes.l.set_if(add, i, lanes.l.get(i) + c);
-        }
+        let zero = Wf::splat(0.0);
+        let w = lp.wi;
+        let cos = w.dot(d.n);
+        let bsdf_pdf = (w.dot(d.ng).gt(zero) & cos.gt(zero)).select(cos * Wf::splat(FRAC_1_PI), zero);
+        let weight = power_heuristic(lp.pdf, bsdf_pdf);
+        let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
+        let add = blocked.andnot(*lit);
+        lanes.l = add.select3(lanes.l + c, lanes.l);
     }
     for i in 0..LANES {
         if let Some(share) = general[i].as_ref().and_then(|g| g.light)
-            && !(waiting[i] && blocked[i])
+            && !(waiting.get(i) && blocked.get(i))
         {
             lanes.l.set(i, lanes.l.get(i) + share.value);
         }
     }
 }
 
-/// `offset_origin`, with its branch as a selection.
+/// `power_heuristic` of each lane.
 #[inline(always)]
-fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
-    let eps = 2e-5 * (1.0 + p.abs().max_element());
-    let (up, down) = (p + ng * eps, p - ng * eps);
-    if ng.dot(dir) >= 0.0 { up } else { down }
+fn power_heuristic(a: Wf, b: Wf) -> Wf {
+    let (a2, b2) = (a * a, b * b);
+    let sum = a2 + b2;
+    let w = sum.eq(Wf::splat(0.0)).select(Wf::splat(0.0), a2 / sum);
+    a.is_infinite().select(Wf::splat(1.0), w)
 }
 
-/// `cosine_hemisphere` (by the concentric map), with its branches as selections.
+/// `offset_origin` of each lane.
 #[inline(always)]
-fn cosine_hemisphere(u: Vec2) -> Vec3 {
-    let o = 2.0 * u - Vec2::ONE;
-    let wide = o.x.abs() > o.y.abs();
-    let ratio = if wide { o.y / o.x } else { o.x / o.y };
-    let scale = if wide { o.x } else { o.y };
-    let (sin, cos) = sin_cos_quarter(FRAC_PI_4 * ratio);
-    let disk = if wide { Vec2::new(scale * cos, scale * sin) } else { Vec2::new(scale * sin, scale * cos) };
-    let disk = if o.x == 0.0 && o.y == 0.0 { Vec2::ZERO } else { disk };
-    Vec3::new(disk.x, disk.y, (1.0 - disk.length_squared()).max(0.0).sqrt())
+fn offset_origin(p: W3, ng: W3, dir: W3) -> W3 {
+    let eps = Wf::splat(2e-5) * (Wf::splat(1.0) + p.abs().max_element());
+    let (up, down) = (p + ng * eps, p - ng * eps);
+    ng.dot(dir).ge(Wf::splat(0.0)).select3(up, down)
+}
+
+/// `sin_cos_quarter` of each lane.
+#[inline(always)]
+fn sin_cos_quarter(x: Wf) -> (Wf, Wf) {
+    let z = x * x;
+    let sin = x + x
+        * z
+        * ((Wf::splat(-1.951_529_6e-4) * z + Wf::splat(8.332_161e-3)) * z - Wf::splat(1.666_665_5e-1));
+    let cos = Wf::splat(1.0) - Wf::splat(0.5) * z
+        + z * z
+            * ((Wf::splat(2.443_315_7e-5) * z - Wf::splat(1.388_731_6e-3)) * z + Wf::splat(4.166_664_6e-2));
+    (sin, cos)
+}
+
+/// `concentric_disk` of each lane, its branches as selections.
+#[inline(always)]
+fn concentric_disk(ux: Wf, uy: Wf) -> (Wf, Wf) {
+    let (two, one, zero) = (Wf::splat(2.0), Wf::splat(1.0), Wf::splat(0.0));
+    let (ox, oy) = (two * ux - one, two * uy - one);
+    let wide = ox.abs().gt(oy.abs());
+    let ratio = wide.select(oy, ox) / wide.select(ox, oy);
+    let scale = wide.select(ox, oy);
+    let (sin, cos) = sin_cos_quarter(Wf::splat(FRAC_PI_4) * ratio);
+    let (x, y) = (scale * wide.select(cos, sin), scale * wide.select(sin, cos));
+    let centre = ox.eq(zero) & oy.eq(zero);
+    (centre.select(zero, x), centre.select(zero, y))
 }
 
 /// Every lane bounces: the diffuse ones side by side, the others lane by lane.
@@ -879,7 +903,7 @@ fn bounce(
     general: &[Option<General>; LANES],
     out: &mut [Rgb],
 ) {
-    if d.on.iter().any(|&b| b) {
+    if d.on.any() {
         diffuse_bounce(world, lanes, d, out);
     }
     for i in 0..LANES {
@@ -889,56 +913,48 @@ fn bounce(
     }
 }
 
-/// The diffuse lanes bounce: a cosine-distributed direction, the throughput, roulette
-/// and the next ray.
+/// The diffuse lanes bounce: a cosine-distributed direction (`cosine_hemisphere`), the
+/// throughput, roulette and the next ray.
 #[inline(always)]
 fn diffuse_bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]) {
+    let (one, zero) = (Wf::splat(1.0), Wf::splat(0.0));
     // A Lambertian bounce has no lobe to choose: its number is skipped.
-    lanes.rng.skip(&d.on);
-    let (ux, uy) = lanes.rng.uniform2(&d.on);
-    let mut wi = V3::ZERO;
-    let mut ok = [false; LANES];
-    for i in 0..LANES {
-        let li = cosine_hemisphere(Vec2::new(ux[i], uy[i]));
-        let frame = Frame { s: d.s.get(i), t: d.t.get(i), n: d.n.get(i) };
-        let w = frame.to_world(li);
-        let pdf = li.z * FRAC_1_PI;
-        // As `sample_lambert` refuses it: `<=`, so that a NaN passes as it does there.
-        ok[i] = d.on[i] && !(w.dot(d.ng.get(i)) <= 0.0 || pdf <= 0.0);
-        wi.set(i, w);
-        let f = d.colour.get(i) * FRAC_1_PI;
-        let beta = lanes.beta.get(i) * (f * (w.dot(lanes.ns.get(i)).abs() / pdf));
-        lanes.beta.set_if(ok[i], i, beta);
-        lanes.depth[i] += u32::from(ok[i]);
-        lanes.last_from.set_if(ok[i], i, lanes.p.get(i));
-        lanes.last_pdf[i] = if ok[i] { pdf } else { lanes.last_pdf[i] };
-        lanes.last_delta[i] &= !ok[i];
-    }
+    lanes.rng.skip(d.on);
+    let (ux, uy) = lanes.rng.uniform2(d.on);
+    let (lx, ly) = concentric_disk(ux, uy);
+    let lz = (one - (lx * lx + ly * ly)).max(zero).sqrt();
+    let w = d.s * lx + d.t * ly + d.n * lz;
+    let pdf = lz * Wf::splat(FRAC_1_PI);
+    // As `sample_lambert` refuses it: `<=`, so that a NaN passes as it does there.
+    let ok = (w.dot(d.ng).le(zero) | pdf.le(zero)).andnot(d.on);
+    let f = d.colour * Wf::splat(FRAC_1_PI);
+    let beta = lanes.beta * (f * (w.dot(lanes.ns).abs() / pdf));
+    lanes.beta = ok.select3(beta, lanes.beta);
+    lanes.depth = ok.select_u(lanes.depth + Wu::splat(1), lanes.depth);
+    lanes.last_from = ok.select3(lanes.p, lanes.last_from);
+    lanes.last_pdf = ok.select(pdf, lanes.last_pdf);
+    lanes.last_delta = ok.andnot(lanes.last_delta);
     // Russian roulette (`PathSettings::survives`).
     let rr = world.path.russian_roulette;
-    let u = if rr > 0.0 { lanes.rng.uniform(&ok) } else { [ONE_MINUS_EPS; LANES] };
-    let mut go = [false; LANES];
-    for i in 0..LANES {
-        let mut beta = lanes.beta.get(i);
-        let survives = !(rr > 0.0 && u[i] < rr);
-        if rr > 0.0 {
-            beta /= 1.0 - rr;
-        }
-        go[i] = ok[i] && survives && beta.max_element() > 0.0 && beta.is_finite();
-        lanes.beta.set_if(go[i], i, beta);
-        let (p, ng, w) = (lanes.p.get(i), lanes.ng.get(i), wi.get(i));
-        lanes.o.set_if(go[i], i, offset_origin(p, ng, w));
-        lanes.d.set_if(go[i], i, w);
+    let mut go = ok;
+    let mut beta = lanes.beta;
+    if rr > 0.0 {
+        let u = lanes.rng.uniform(ok);
+        go = u.lt(Wf::splat(rr)).andnot(go);
+        beta = beta / Wf::splat(1.0 - rr);
     }
-    for i in 0..LANES {
-        // A diffuse scattering breaks a chain of delta ones.
-        if d.on[i] {
-            lanes.chain[i] = lanes.chain[i].after(false, false);
-        }
-        if d.on[i] && !go[i] {
-            lanes.finish(i, out);
-        }
+    go = go & beta.max_element().gt(zero) & beta.is_finite();
+    lanes.beta = go.select3(beta, lanes.beta);
+    lanes.o = go.select3(offset_origin(lanes.p, lanes.ng, w), lanes.o);
+    lanes.d = go.select3(w, lanes.d);
+    // A diffuse scattering breaks a chain of delta ones.
+    let mut bits = d.on.bits();
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        lanes.chain[i] = lanes.chain[i].after(false, false);
     }
+    lanes.finish_all(go.andnot(d.on), out);
 }
 
 /// `CameraPath::bounce` from its bounce on, for lane `i` at the surface of `g`: a

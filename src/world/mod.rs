@@ -117,10 +117,14 @@ impl World {
     /// The nearest surface along the ray.
     // The traversal and the surface point are inlined here: returned through memory,
     // the hit was read back in wider loads than its stores, which cannot forward and
-    // stall. (Inlining this function into the integrators in turn was slower.)
+    // stall. (Inlining this function into the integrators in turn was slower.) The hit
+    // is read where the traversal wrote it, field by field: moved out of the `Option`,
+    // it was copied in one 16-byte load across three of the traversal's stores, which
+    // stalled as well.
     pub fn intersect(&self, ray: &Ray) -> Option<SurfacePoint> {
-        let hit = self.bvh.intersect(ray)?;
-        Some(self.geometry.surface_point(ray, &hit))
+        let found = self.bvh.intersect(ray);
+        let hit = found.as_ref()?;
+        Some(self.geometry.surface_point(ray, hit))
     }
 
     /// Whether the segment between two surface points is blocked. Both ends are moved
