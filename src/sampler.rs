@@ -371,6 +371,9 @@ impl Random for Sampler<'_> {
 #[derive(Clone, Debug)]
 pub struct SamplerLanes<'a> {
     seeds: [&'a PixelSeeds; W],
+    /// The seed of each lane's pixel (`PixelSeeds::seed`), whose dimensions' seeds the
+    /// lanes hash side by side rather than gather from the pixels' tables.
+    pixel: Wq,
     index: Wu,
     reversed: Wu,
     dim: Wu,
@@ -385,6 +388,7 @@ impl<'a> SamplerLanes<'a> {
     pub fn new(seeds: &'a PixelSeeds) -> SamplerLanes<'a> {
         SamplerLanes {
             seeds: [seeds; W],
+            pixel: Wq::splat(seeds.seed),
             index: Wu::splat(0),
             reversed: Wu::splat(0),
             dim: Wu::splat(0),
@@ -399,6 +403,7 @@ impl<'a> SamplerLanes<'a> {
     pub fn start(&mut self, i: usize, seeds: &'a PixelSeeds, sample: u64) {
         let index = sample as u32;
         self.seeds[i] = seeds;
+        self.pixel.0[i] = seeds.seed;
         self.index.0[i] = index;
         self.reversed.0[i] = index.reverse_bits();
         self.dim.0[i] = 0;
@@ -435,21 +440,14 @@ impl<'a> SamplerLanes<'a> {
         self.dim = mask.select_u(self.dim + Wu::splat(1), self.dim);
     }
 
-    /// The next dimension of the lanes of `mask`: its seeds (shuffle, first and second
-    /// coordinate; any numbers where the lane is past the scrambled dimensions), the
-    /// lanes that draw from their scrambled dimensions and those that draw from their
-    /// streams, which are started here where they were not.
+    /// The next dimension of the lanes of `mask`: the hash its seeds come from (see
+    /// [`dimension_seeds`]; any number where the lane is past the scrambled
+    /// dimensions), the lanes that draw from their scrambled dimensions and those that
+    /// draw from their streams, which are started here where they were not.
     #[inline(always)]
-    fn dimension(&mut self, mask: Wm) -> ([Wu; 3], Wm, Wm) {
-        let last = SOBOL_DIMENSIONS - 1;
+    fn dimension(&mut self, mask: Wm) -> (Wq, Wm, Wm) {
         let scrambled = mask & self.dim.lt(Wu::splat(SOBOL_DIMENSIONS));
-        let mut seeds = [Wu::splat(0); 3];
-        for i in 0..W {
-            let s = &self.seeds[i].dims[self.dim.0[i].min(last) as usize];
-            for c in 0..3 {
-                seeds[c].0[i] = s[c];
-            }
-        }
+        let h = dimension_hash(self.pixel, self.dim);
         self.skip(mask);
         let streamed = scrambled.andnot(mask);
         let starting = self.streaming.andnot(streamed);
@@ -460,7 +458,7 @@ impl<'a> SamplerLanes<'a> {
             }
             self.streaming = self.streaming | starting;
         }
-        (seeds, scrambled, streamed)
+        (h, scrambled, streamed)
     }
 
     /// `Rng::next_u32` of the streams of the lanes of `mask` (the others keep their
@@ -482,7 +480,8 @@ impl<'a> SamplerLanes<'a> {
     /// Uniform in [0, 1) for each lane of `mask` (zero for the others).
     #[inline(always)]
     pub fn uniform(&mut self, mask: Wm) -> Wf {
-        let ([shuffle, sx, _], scrambled, streamed) = self.dimension(mask);
+        let (h, scrambled, streamed) = self.dimension(mask);
+        let (shuffle, sx) = (h.low(), (h >> 32).low());
         let idx = self.shuffled(shuffle);
         let mut x = scrambled.select(laine_karras_lanes(idx, sx).reverse_bits().unit(), Wf::splat(0.0));
         if streamed.any() {
@@ -494,7 +493,8 @@ impl<'a> SamplerLanes<'a> {
     /// A point uniform in [0, 1)^2 for each lane of `mask` (zero for the others).
     #[inline(always)]
     pub fn uniform2(&mut self, mask: Wm) -> (Wf, Wf) {
-        let ([shuffle, sx, sy], scrambled, streamed) = self.dimension(mask);
+        let (h, scrambled, streamed) = self.dimension(mask);
+        let (shuffle, sx, sy) = (h.low(), (h >> 32).low(), mix64_lanes(h).low());
         let idx = self.shuffled(shuffle);
         let zero = Wf::splat(0.0);
         let mut x = scrambled.select(laine_karras_lanes(idx, sx).reverse_bits().unit(), zero);
@@ -519,14 +519,35 @@ fn laine_karras_lanes(mut v: Wu, seed: Wu) -> Wu {
     v
 }
 
-/// [`sobol_dim1_reversed`] of each lane: four table lookups, one per byte.
+/// The hash of dimension `dim` of the pixels of seeds `pixel` whose words are the
+/// dimension's seeds (`PixelSeeds::new`: shuffle, first and second coordinate from
+/// `h`, `h >> 32` and `mix64(h)`).
+#[inline(always)]
+fn dimension_hash(pixel: Wq, dim: Wu) -> Wq {
+    mix64_lanes(pixel ^ (dim.widen() * Wq::splat(0xd1b5_4a32_d192_ed03)))
+}
+
+/// `mix64` of each lane.
+#[inline(always)]
+fn mix64_lanes(mut z: Wq) -> Wq {
+    z = (z ^ (z >> 30)) * Wq::splat(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)) * Wq::splat(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// [`sobol_dim1_reversed`] of each lane, without tables. Reversed direction number i
+/// is (1 + x)^i over GF(2): its bit j is set where j's bits are a subset of i's
+/// (Lucas). So bit j of the result is the parity of the index's set bits i that
+/// contain j, a superset sum over the five bits of a position, one shift and mask each.
 #[inline(always)]
 fn sobol_dim1_reversed_lanes(index: Wu) -> Wu {
-    let t = &SOBOL_DIM1_TABLES;
-    index.gather(&t[0])
-        ^ (index >> 8).gather(&t[1])
-        ^ (index >> 16).gather(&t[2])
-        ^ (index >> 24).gather(&t[3])
+    let mut w = index;
+    for (shift, keep) in
+        [(1, 0x5555_5555), (2, 0x3333_3333), (4, 0x0f0f_0f0f), (8, 0x00ff_00ff), (16, 0x0000_ffff)]
+    {
+        w = w ^ ((w >> shift) & Wu::splat(keep));
+    }
+    w
 }
 
 #[cfg(test)]
@@ -545,6 +566,14 @@ mod sobol_tests {
                 v ^= v >> 1;
             }
             assert_eq!(sobol_dim1_reversed(index), x.reverse_bits(), "index {index}");
+        }
+        let mut rng = Rng::new(4, 5, 6);
+        for _ in 0..1000 {
+            let index = Wu(std::array::from_fn(|_| rng.next_u32()));
+            let got = sobol_dim1_reversed_lanes(index);
+            for i in 0..W {
+                assert_eq!(got.0[i], sobol_dim1_reversed(index.0[i]), "index {}", index.0[i]);
+            }
         }
     }
 

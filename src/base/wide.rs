@@ -232,6 +232,12 @@ impl Wu {
         Wu(lanes!(|i| self.0[i].reverse_bits()))
     }
 
+    /// Each lane as a `u64`.
+    #[inline(always)]
+    pub fn widen(self) -> Wq {
+        Wq(lanes!(|i| self.0[i] as u64))
+    }
+
     /// Each lane rotated right by its own count (modulo 32).
     #[inline(always)]
     pub fn rotate_right(self, by: Wu) -> Wu {
@@ -241,12 +247,6 @@ impl Wu {
     #[inline(always)]
     pub fn lt(self, o: Wu) -> Wm {
         Wm::of(|i| self.0[i] < o.0[i])
-    }
-
-    /// `table[lane]` for each lane, every lane below `table.len()`.
-    #[inline(always)]
-    pub fn gather(self, table: &[u32; 256]) -> Wu {
-        Wu(lanes!(|i| table[(self.0[i] & 0xff) as usize]))
     }
 
     /// The top 24 bits as a uniform number in [0, 1) (what `Rng::uniform` makes of 32).
