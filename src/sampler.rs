@@ -452,7 +452,10 @@ impl<'a> SamplerLanes<'a> {
         let streamed = scrambled.andnot(mask);
         let starting = self.streaming.andnot(streamed);
         if starting.any() {
-            for i in (0..W).filter(|&i| starting.get(i)) {
+            for i in 0..W {
+                if !starting.get(i) {
+                    continue;
+                }
                 let r = Rng::new(self.seeds[i].seed, self.index.0[i] as u64, 0x5052_4e47);
                 (self.state.0[i], self.inc.0[i]) = (r.state, r.inc);
             }

@@ -57,6 +57,15 @@ macro_rules! lanes {
     }};
 }
 
+/// The mask whose lane `i` is the condition `c`. A macro, as [`lanes!`] is: a closure
+/// that the compiler leaves out of line is compiled without the target features of
+/// the build it serves (AVX-512, AVX2), and runs at the baseline's width.
+macro_rules! mask {
+    (|$i:ident| $c:expr) => {
+        Wm(lanes!(|$i| if $c { u32::MAX } else { 0 }))
+    };
+}
+
 macro_rules! binary {
     ($t:ident, $tr:ident, $f:ident, |$a:ident, $b:ident| $e:expr) => {
         impl $tr for $t {
@@ -173,44 +182,44 @@ impl Wf {
 
     #[inline(always)]
     pub fn lt(self, o: Wf) -> Wm {
-        Wm::of(|i| self.0[i] < o.0[i])
+        mask!(|i| self.0[i] < o.0[i])
     }
 
     #[inline(always)]
     pub fn le(self, o: Wf) -> Wm {
-        Wm::of(|i| self.0[i] <= o.0[i])
+        mask!(|i| self.0[i] <= o.0[i])
     }
 
     #[inline(always)]
     pub fn gt(self, o: Wf) -> Wm {
-        Wm::of(|i| self.0[i] > o.0[i])
+        mask!(|i| self.0[i] > o.0[i])
     }
 
     #[inline(always)]
     pub fn ge(self, o: Wf) -> Wm {
-        Wm::of(|i| self.0[i] >= o.0[i])
+        mask!(|i| self.0[i] >= o.0[i])
     }
 
     #[inline(always)]
     pub fn eq(self, o: Wf) -> Wm {
-        Wm::of(|i| self.0[i] == o.0[i])
+        mask!(|i| self.0[i] == o.0[i])
     }
 
     #[inline(always)]
     pub fn ne(self, o: Wf) -> Wm {
-        Wm::of(|i| self.0[i] != o.0[i])
+        mask!(|i| self.0[i] != o.0[i])
     }
 
     /// Lanes that are neither infinite nor NaN.
     #[inline(always)]
     pub fn is_finite(self) -> Wm {
-        Wm::of(|i| self.0[i].is_finite())
+        mask!(|i| self.0[i].is_finite())
     }
 
     /// Lanes that are infinite.
     #[inline(always)]
     pub fn is_infinite(self) -> Wm {
-        Wm::of(|i| self.0[i].is_infinite())
+        mask!(|i| self.0[i].is_infinite())
     }
 
     /// `1.0f32.copysign(x)` of each lane.
@@ -246,7 +255,7 @@ impl Wu {
 
     #[inline(always)]
     pub fn lt(self, o: Wu) -> Wm {
-        Wm::of(|i| self.0[i] < o.0[i])
+        mask!(|i| self.0[i] < o.0[i])
     }
 
     /// The top 24 bits as a uniform number in [0, 1) (what `Rng::uniform` makes of 32).
@@ -275,16 +284,10 @@ impl Wm {
     pub const FALSE: Wm = Wm([0; W]);
     pub const TRUE: Wm = Wm([u32::MAX; W]);
 
-    /// The mask whose lane `i` is `f(i)`.
-    #[inline(always)]
-    pub fn of(f: impl Fn(usize) -> bool) -> Wm {
-        Wm(lanes!(|i| if f(i) { u32::MAX } else { 0 }))
-    }
-
     /// The mask of an array of booleans.
     #[inline(always)]
     pub fn from_bools(b: &[bool; W]) -> Wm {
-        Wm::of(|i| b[i])
+        mask!(|i| b[i])
     }
 
     /// Lane `i` as a boolean.
@@ -542,7 +545,7 @@ mod tests {
             assert_eq!(u.rotate_right(u).0[i], u.0[i].rotate_right(u.0[i]));
             assert_eq!(u.unit().0[i], (u.0[i] >> 8) as f32 / (1u32 << 24) as f32);
         }
-        let m = Wm::of(|i| i.is_multiple_of(3));
+        let m = Wm::from_bools(&std::array::from_fn(|i| i.is_multiple_of(3)));
         assert_eq!(m.bits(), 0b1001_0010_0100_1001);
         assert_eq!(m.count(), 6);
         assert!(!Wm::FALSE.any() && Wm::TRUE.any());

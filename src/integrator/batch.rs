@@ -49,14 +49,6 @@ use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 /// Paths per batch.
 pub const LANES: usize = W;
 
-/// Whether the batch traces `world` faster than single paths do. It traces every scene
-/// (the same bits either way), but where bounces are guided toward mirrors and glass
-/// (no depositories, a scene with targets) every vertex takes the scalar steps lane by
-/// lane, and the batch measured 7% slower than single paths (`cornell-spheres.ray`).
-pub fn is_faster(world: &World, caustics: Option<&Depositories>) -> bool {
-    caustics.is_some() || world.targets.is_empty()
-}
-
 /// Traces the camera samples `samples` with the regular tracer, [`LANES`] at a time;
 /// `out[k]` gets the radiance of `samples[k]`. With `caustics`, L S+ D paths come from
 /// those depositories instead (`#backandreg`), as [`super::path::CameraPath`] takes them.
@@ -613,12 +605,11 @@ fn plain_surfaces(
     // Emission is rare: its lanes are sorted out side by side, then served one by one.
     let front = (-lanes.d).dot(lanes.ng).gt(Wf::splat(0.0));
     let caustic_light = mode.caustics.is_some();
-    let emits = Wm::of(|i| {
-        plain.get(i)
-            && tables.emitter[lanes.prim[i] as usize]
-            && front.get(i)
-            && !(caustic_light && lanes.chain[i].active)
-    });
+    let mut emits = Wm::FALSE;
+    for i in 0..LANES {
+        let e = plain.get(i) && front.get(i) && tables.emitter[lanes.prim[i] as usize];
+        emits.set(i, e && !(caustic_light && lanes.chain[i].active));
+    }
     let last = plain & !lanes.depth.lt(Wu::splat(world.path.max_depth));
     let mut bits = emits.bits();
     while bits != 0 {
@@ -683,7 +674,10 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
         }
         None => {
             for i in 0..LANES {
-                if let Some((k, pk)) = world.lights.choose(u_light.0[i]).filter(|_| on.get(i)) {
+                if !on.get(i) {
+                    continue;
+                }
+                if let Some((k, pk)) = world.lights.choose(u_light.0[i]) {
                     (light[i], pick.0[i]) = (k, pk);
                 }
             }
@@ -795,7 +789,8 @@ fn direct_light(
     general: &[Option<General>; LANES],
     counters: &mut Counters,
 ) {
-    let diffuse = d.on.any().then(|| diffuse_light(world, tables, lanes, d));
+    // No closures here: one left out of line runs without the build's target features.
+    let diffuse = if d.on.any() { Some(diffuse_light(world, tables, lanes, d)) } else { None };
     let mut shadow = [Ray::new(Vec3::ZERO, Vec3::Z); LANES];
     let mut tested = Wm::FALSE;
     if let Some(dl) = &diffuse {
@@ -810,9 +805,9 @@ fn direct_light(
     }
     let mut waiting = Wm::FALSE;
     for i in 0..LANES {
-        if let Some(ray) = general[i].as_ref().and_then(|g| g.light).and_then(|s| s.shadow) {
+        if let Some(General { light: Some(LightShare { shadow: Some(ray), .. }), .. }) = &general[i] {
             waiting.set(i, true);
-            shadow[i] = ray;
+            shadow[i] = *ray;
         }
     }
     tested = tested | waiting;
@@ -842,7 +837,7 @@ fn direct_light(
         lanes.l = add.select3(lanes.l + c, lanes.l);
     }
     for i in 0..LANES {
-        if let Some(share) = general[i].as_ref().and_then(|g| g.light)
+        if let Some(General { light: Some(share), .. }) = &general[i]
             && !(waiting.get(i) && blocked.get(i))
         {
             lanes.l.set(i, lanes.l.get(i) + share.value);

@@ -1,7 +1,6 @@
 //! The regular integrator: forward path tracing ([`super::path`]), its camera samples
 //! traced in batches of paths side by side ([`super::batch`]), with or without
-//! depositories for the caustics (`#backandreg`), except where guided bounces make
-//! every vertex take the scalar steps (see [`batch::is_faster`]).
+//! depositories for the caustics (`#backandreg`).
 
 use super::depository::Depositories;
 use super::path::trace;
@@ -26,14 +25,9 @@ impl Integrator for PathTracer<'_> {
         world: &World,
         samples: &[CameraSample],
         out: &mut [Rgb],
-        splats: &mut Vec<Splat>,
+        _splats: &mut Vec<Splat>,
         counters: &mut Counters,
     ) {
-        if batch::is_faster(world, self.caustics) {
-            return batch::trace_stream(world, samples, out, counters, self.caustics);
-        }
-        super::one_at_a_time(world, samples, out, splats, counters, |ray, ctx| {
-            trace(world, ray, ctx, self.caustics)
-        });
+        batch::trace_stream(world, samples, out, counters, self.caustics);
     }
 }
