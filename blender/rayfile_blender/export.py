@@ -14,14 +14,23 @@ from dataclasses import dataclass, field
 import bpy
 from mathutils import Vector
 
+try:
+    import numpy as np
+except ImportError:  # Debian's Blender: its Python has no numpy unless it is installed
+    np = None
+
 from . import units
-from .materials import MaterialConverter, rgb
-from .scenefile import Material, SceneText, write_ply
+from .materials import MaterialConverter, rgb, scale, uses_nodes
+from .scenefile import Bounds, Material, SceneText, write_ply
 
 # Sides of the polygon that stands for a disk or ellipse area light.
 DISK_SIDES = 32
 # Radius given to a point light of radius 0 (Cycles' delta light), in metres.
 POINT_RADIUS_MIN = 0.001
+# The sphere that stands for a world of one colour: its radius in half-diagonals of
+# the scene's bounds, and the subdivisions of its icosahedron (1280 triangles).
+ENCLOSURE_SCALE = 4.0
+ENCLOSURE_SUBDIVISIONS = 3
 # The back copy of an open emitting surface sits this far behind it, as a fraction
 # of the surface's size (see docs/blender.md, "Emission").
 BACK_OFFSET = 1e-4
@@ -75,10 +84,10 @@ def export(depsgraph, filepath, settings=None):
     converter = MaterialConverter(out_dir, stem, warn)
     names = set()
 
-    if bpy.app.version >= (4, 0, 0):
-        warn("Blender 4 changed light units; the export converts them as Blender 3.x defines them")
     _settings(scene, settings, text, depsgraph, warn)
-    _world(scene, warn)
+    world = _world(scene, warn)
+    if scene.camera is not None:
+        text.bounds.add_points([tuple(scene.camera.evaluated_get(depsgraph).matrix_world.translation)])
     for inst in depsgraph.object_instances:
         obj = inst.object
         if not inst.is_instance and obj.original.hide_render:
@@ -98,6 +107,8 @@ def export(depsgraph, filepath, settings=None):
             warn(f"object '{name}': volumes are not supported; skipped")
         elif obj.type in ("CURVES", "GPENCIL", "POINTCLOUD"):
             warn(f"object '{name}': {obj.type} objects are not supported; skipped")
+    if world is not None and max(world) > 0.0:
+        _enclosure(text, world, text.bounds)
     header = f"Exported from Blender {bpy.app.version_string} by rayfile_blender.\nScene '{scene.name}'."
     with open(filepath, "w", encoding="utf-8") as f:
         f.write(text.text(header))
@@ -157,14 +168,15 @@ def _camera(scene, width, height, depsgraph, warn):
 
 
 def _world(scene, warn):
+    """The radiance of the world where it is one colour (a Background node with a
+    constant colour and strength, or a world without nodes), else None with a
+    warning where the world lights the scene."""
     world = scene.world
     if world is None:
-        return
+        return None
     what = f"world '{world.name}'"
-    if not world.use_nodes or world.node_tree is None:
-        if any(c > 0.0 for c in world.color):
-            warn(f"{what}: world light is not supported; the world is black")
-        return
+    if not uses_nodes(world):
+        return rgb(world.color)
     for node in world.node_tree.nodes:
         if node.type != "OUTPUT_WORLD" or not node.is_active_output:
             continue
@@ -172,15 +184,33 @@ def _world(scene, warn):
             warn(f"{what}: world volume is not supported; ignored")
         surface = node.inputs["Surface"]
         if not surface.is_linked:
-            return
+            return None
         src = surface.links[0].from_node
-        lit = True
         if src.type == "BACKGROUND" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
-            lit = src.inputs["Strength"].default_value > 0.0 and any(
-                c > 0.0 for c in src.inputs["Color"].default_value[:3]
-            )
-        if lit:
-            warn(f"{what}: world light is not supported; the world is black")
+            return scale(rgb(src.inputs["Color"].default_value), src.inputs["Strength"].default_value)
+        warn(f"{what}: world light other than one colour is not supported; the world is black")
+        return None
+    return None
+
+
+def _enclosure(text, radiance, bounds):
+    """A world of one colour as the inside of a sphere around the scene, emitting that
+    radiance inward: every ray that leaves the scene meets it, as it would Cycles'
+    world, whatever the sphere's size. It is black otherwise, so it only emits.
+
+    Lights are sampled by area; on a sphere centred on the scene and large beside
+    it, that is nearly uniform in direction, as Cycles samples a world of one colour.
+    """
+    lo, hi = (bounds.lo, bounds.hi) if not bounds.empty() else ([-1.0] * 3, [1.0] * 3)
+    centre = [(a + b) / 2.0 for a, b in zip(lo, hi)]
+    radius = ENCLOSURE_SCALE * max(math.dist(lo, hi) / 2.0, 1.0)
+    mid = text.material(Material(emission=radiance, name="world"))
+    comment = "the world's colour, emitted into the scene from the inside of a sphere"
+    for tri in units.icosphere(ENCLOSURE_SUBDIVISIONS):
+        # Corners wound so that (v1-v0) x (v2-v0) points to the centre.
+        corners = [[centre[k] + radius * p[k] for k in range(3)] for p in reversed(tri)]
+        text.triangle_light(mid, corners, comment=comment)
+        comment = ""
 
 
 def _light(obj, matrix, name, text, warn):
@@ -200,7 +230,7 @@ def _light(obj, matrix, name, text, warn):
         if r <= 0.0:
             warn(f"{what}: radius 0 is not supported; exported with radius {POINT_RADIUS_MIN} m")
             r = POINT_RADIUS_MIN
-        radiance = units.point_light_radiance(light.energy, colour, r)
+        radiance = units.point_light_radiance(light.energy, colour, r, _normalized(light))
         mid = text.material(Material(emission=radiance, name=f"light {name}"))
         text.sphere_light(mid, matrix.translation, r, comment=f"{what}: {light.energy} W point light")
         return 1
@@ -215,7 +245,7 @@ def _light(obj, matrix, name, text, warn):
     if area <= 0.0:
         warn(f"{what}: zero area; skipped")
         return 0
-    radiance = units.area_light_radiance(light.energy, colour, area)
+    radiance = units.area_light_radiance(light.energy, colour, area, bpy.app.version, _normalized(light))
     mid = text.material(Material(emission=radiance, name=f"light {name}"))
     hx = light.size / 2.0
     hy = (light.size if light.shape in ("SQUARE", "DISK") else light.size_y) / 2.0
@@ -242,6 +272,12 @@ def _light(obj, matrix, name, text, warn):
     return 1
 
 
+def _normalized(light):
+    """Whether the light's power is spread over its size: always before Blender 4's
+    Normalize option, which is on by default."""
+    return getattr(light, "normalize", True)
+
+
 def _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn):
     """Write one object's triangles, a PLY file per material; returns the files."""
     try:
@@ -260,10 +296,95 @@ def _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn):
 
 
 def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, warn):
-    tris = me.loop_triangles
-    if len(tris) == 0:
+    if len(me.loop_triangles) == 0:
         return []
-    loops = me.loops
+    groups = _triangles_numpy(me, matrix) if np is not None else _triangles_python(me, matrix)
+    slots = obj.material_slots
+    files = []
+    for mat_index, (positions, normals, uvs, faces, closed) in sorted(groups.items()):
+        mat = slots[mat_index].material if mat_index < len(slots) else None
+        material = converter.convert(mat, name)
+        if material is None:
+            continue
+        mat_name = mat.name if mat is not None else "default"
+        base = _unique(names, _safe(f"{stem}-{name}-{mat_name}"))
+        light = material.emits()
+        mid = text.material(material)
+        path = f"{base}.ply"
+        write_ply(os.path.join(out_dir, path), positions, normals, uvs, faces)
+        text.mesh(path, mid, light, comment=f"object '{name}', material '{mat_name}'")
+        text.bounds.add_points(positions)
+        files.append(path)
+        if light and not closed:
+            # Cycles' emission leaves both sides of a face, the format's only the normal
+            # side: an open emitter gets a back copy, turned around and set a hair behind.
+            path = f"{base}-back.ply"
+            back_pos, back_nor, back_faces = _back(positions, normals, faces)
+            write_ply(os.path.join(out_dir, path), back_pos, back_nor, uvs, back_faces)
+            text.mesh(path, mid, True, comment=f"object '{name}': the back of its open emitting surface")
+            files.append(path)
+    return files
+
+
+def _triangles_numpy(me, matrix):
+    """The evaluated mesh's triangles in world space, per material index:
+    ``(positions, normals, uvs, faces, closed)``, numpy arrays read with
+    ``foreach_get``. A vertex of the file is a distinct (vertex, split normal, uv) of
+    the mesh, numbered in the order the triangles first use it."""
+    tris, loops = me.loop_triangles, me.loops
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    lnor = np.empty(len(loops) * 3, np.float32)
+    loops.foreach_get("normal", lnor)
+    lvert = np.empty(len(loops), np.int32)
+    loops.foreach_get("vertex_index", lvert)
+    uv = np.zeros(len(loops) * 2, np.float32)
+    if me.uv_layers.active is not None:
+        me.uv_layers.active.data.foreach_get("uv", uv)
+    tri_loops = np.empty(len(tris) * 3, np.int32)
+    tris.foreach_get("loops", tri_loops)
+    tri_mat = np.empty(len(tris), np.int32)
+    tris.foreach_get("material_index", tri_mat)
+    co, lnor, uv, tri_loops = co.reshape(-1, 3), lnor.reshape(-1, 3), uv.reshape(-1, 2), tri_loops.reshape(-1, 3)
+
+    m = np.array(matrix, np.float64)
+    linear, offset = m[:3, :3], m[:3, 3]
+    normal_matrix = np.array(matrix.to_3x3().inverted_safe().transposed(), np.float64)
+    flip = np.linalg.det(linear) < 0.0
+    key_type = np.dtype([("v", "<i4"), ("n", "<f4", 3), ("t", "<f4", 2)])
+    groups = {}
+    for mat_index in np.unique(tri_mat):
+        corners = tri_loops[tri_mat == mat_index].ravel()
+        keys = np.empty(len(corners), key_type)
+        keys["v"], keys["n"], keys["t"] = lvert[corners], lnor[corners], uv[corners]
+        _, first, inverse = np.unique(keys.view(f"V{key_type.itemsize}"), return_index=True, return_inverse=True)
+        # np.unique sorts; number the vertices by first use instead, as a loop would.
+        order = np.argsort(first)
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        faces = rank[inverse.ravel()].reshape(-1, 3)
+        used = corners[first[order]]
+        positions = co[lvert[used]] @ linear.T + offset
+        normals = lnor[used] @ normal_matrix.T
+        length = np.linalg.norm(normals, axis=1)
+        # A degenerate face's normal is zero: any unit normal will do.
+        degenerate = length == 0.0
+        normals[degenerate] = (0.0, 0.0, 1.0)
+        length[degenerate] = 1.0
+        normals /= length[:, None]
+        if flip:
+            faces = faces[:, [0, 2, 1]]
+        tri_verts = lvert[corners].reshape(-1, 3)
+        edges = np.sort(np.concatenate([tri_verts[:, [0, 1]], tri_verts[:, [1, 2]], tri_verts[:, [2, 0]]]), axis=1)
+        _, count = np.unique(edges, axis=0, return_counts=True)
+        groups[int(mat_index)] = (positions, normals, uv[used], faces, bool(np.all(count == 2)))
+    return groups
+
+
+def _triangles_python(me, matrix):
+    """``_triangles_numpy`` for a Blender whose Python has no numpy (Debian's), in
+    lists and a loop per corner."""
+    tris, loops = me.loop_triangles, me.loops
     n_loops = len(loops)
     co = [0.0] * (len(me.vertices) * 3)
     me.vertices.foreach_get("co", co)
@@ -281,17 +402,11 @@ def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, wa
 
     normal_matrix = matrix.to_3x3().inverted_safe().transposed()
     flip = matrix.to_3x3().determinant() < 0.0
-    slots = obj.material_slots
-    groups = {}
+    by_material = {}
     for t, m in enumerate(tri_mat):
-        groups.setdefault(m, []).append(t)
-
-    files = []
-    for mat_index, group in sorted(groups.items()):
-        mat = slots[mat_index].material if mat_index < len(slots) else None
-        material = converter.convert(mat, name)
-        if material is None:
-            continue
+        by_material.setdefault(m, []).append(t)
+    groups = {}
+    for mat_index, group in by_material.items():
         index_of = {}
         positions, normals, uvs, faces = [], [], [], []
         for t in group:
@@ -313,25 +428,20 @@ def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, wa
                     uvs.append(tc)
                 corners.append(i)
             faces.append((corners[0], corners[2], corners[1]) if flip else tuple(corners))
-        mat_name = mat.name if mat is not None else "default"
-        base = _unique(names, _safe(f"{stem}-{name}-{mat_name}"))
-        light = material.emits()
-        mid = text.material(material)
-        path = f"{base}.ply"
-        write_ply(os.path.join(out_dir, path), positions, normals, uvs, faces)
-        text.mesh(path, mid, light, comment=f"object '{name}', material '{mat_name}'")
-        files.append(path)
-        if light and not _closed([tuple(lvert[lo] for lo in tri_loops[3 * t : 3 * t + 3]) for t in group]):
-            # Cycles' emission leaves both sides of a face, the format's only the normal
-            # side: an open emitter gets a back copy, turned around and set a hair behind.
-            path = f"{base}-back.ply"
-            size = _extent(positions)
-            back_pos = [tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)]
-            back_nor = [tuple(-c for c in n) for n in normals]
-            write_ply(os.path.join(out_dir, path), back_pos, back_nor, uvs, [(a, c, b) for a, b, c in faces])
-            text.mesh(path, mid, True, comment=f"object '{name}': the back of its open emitting surface")
-            files.append(path)
-    return files
+        closed = _closed([tuple(lvert[lo] for lo in tri_loops[3 * t : 3 * t + 3]) for t in group])
+        groups[mat_index] = (positions, normals, uvs, faces, closed)
+    return groups
+
+
+def _back(positions, normals, faces):
+    """The back copy of an open emitting surface: set behind it by BACK_OFFSET of its
+    size, normals and winding turned."""
+    size = _extent(positions)
+    if np is not None and isinstance(positions, np.ndarray):
+        return positions - BACK_OFFSET * size * normals, -normals, faces[:, [0, 2, 1]]
+    back_pos = [tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)]
+    back_nor = [tuple(-c for c in n) for n in normals]
+    return back_pos, back_nor, [(a, c, b) for a, b, c in faces]
 
 
 def _closed(triangles):
@@ -345,9 +455,10 @@ def _closed(triangles):
 
 
 def _extent(points):
-    lo = [min(p[k] for p in points) for k in range(3)]
-    hi = [max(p[k] for p in points) for k in range(3)]
-    return max(math.dist(lo, hi), 1e-3)
+    """The length of the diagonal of the points' bounding box (at least 1 mm)."""
+    b = Bounds()
+    b.add_points(points)
+    return max(math.dist(b.lo, b.hi), 1e-3)
 
 
 def _safe(name):

@@ -7,6 +7,8 @@ what it could not hold and what it did instead.
 import os
 import shutil
 
+import bpy
+
 from . import units
 from .scenefile import Material
 
@@ -14,6 +16,15 @@ from .scenefile import Material
 DEFAULT_GREY = (0.8, 0.8, 0.8)
 # Image files the renderer decodes (docs/format.md, "Textures").
 TEXTURE_EXTENSIONS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm"}
+
+
+def uses_nodes(block):
+    """Whether a material, world or light is drawn by its node tree. Blender 5.0
+    always uses the tree (setting ``use_nodes`` there changes nothing, and reading it
+    is deprecated)."""
+    if block.node_tree is None:
+        return False
+    return bpy.app.version >= (5, 0, 0) or block.use_nodes
 
 
 def rgb(v):
@@ -47,7 +58,7 @@ class MaterialConverter:
         if mat is None:
             return Material(diffuse=DEFAULT_GREY, name="default grey")
         where = f"material '{mat.name}' of object '{owner}'"
-        if not mat.use_nodes or mat.node_tree is None:
+        if not uses_nodes(mat):
             return Material(diffuse=rgb(mat.diffuse_color), name=mat.name)
         output = _output_node(mat.node_tree)
         if output is None:
@@ -106,7 +117,9 @@ class MaterialConverter:
         metallic = min(max(self._value(node, "Metallic", where), 0.0), 1.0)
         transmission = min(max(self._value(node, "Transmission", where), 0.0), 1.0)
         specular = max(self._value(node, "Specular", where), 0.0)
-        n = units.phong_exponent(self._value(node, "Roughness", where))
+        roughness = self._value(node, "Roughness", where)
+        ior = self._value(node, "IOR", where)
+        n = units.phong_exponent(roughness)
         for name in ("Subsurface", "Sheen", "Clearcoat"):
             if self._value(node, name, where) > 0.0:
                 self.warn(f"{where}: Principled {name} ignored")
@@ -115,18 +128,21 @@ class MaterialConverter:
         emission, _ = self._colour(node, "Emission", where, texture=False)
         emission = scale(emission, self._value(node, "Emission Strength", where))
         kt = transmission * (1.0 - metallic)
-        m = Material(emission=emission, kt=kt, ior=self._value(node, "IOR", where), texture=tex)
+        m = Material(emission=emission, kt=kt, ior=ior, texture=tex)
         if kt > 0.0:
             m.transmit_specular = colour if tex is None else (1.0, 1.0, 1.0)
-            m.transmit_exponent = units.phong_exponent(self._value(node, "Transmission Roughness", where))
+            # Principled v2 (Blender 4) refracts with the surface's own Roughness.
+            if _input(node, "Transmission Roughness") is not None:
+                roughness = self._value(node, "Transmission Roughness", where)
+            m.transmit_exponent = units.phong_exponent(roughness)
         if kt < 1.0:
             # The format scales the reflective part by (1 - kt); Principled weighs its
             # diffuse by (1 - metallic)(1 - transmission) and its metal by metallic.
             rest = 1.0 - kt
             dielectric = (1.0 - metallic) * (1.0 - transmission)
-            # A dielectric's specular layer reflects about 0.08 * Specular at normal
-            # incidence; the format's Phong lobe has no Fresnel, so it is that constant.
-            f0 = min(0.08 * specular, 1.0)
+            # The format's Phong lobe has no Fresnel term: the dielectric layer
+            # reflects its reflectance at normal incidence, a constant.
+            f0 = units.principled_f0(bpy.app.version, specular, ior)
             m.diffuse = scale(colour, dielectric * (1.0 - f0) / rest)
             spec_metal = scale(colour if tex is None else (1.0, 1.0, 1.0), metallic / rest)
             m.specular = tuple(s + dielectric * f0 / rest for s in spec_metal)
@@ -181,8 +197,6 @@ class MaterialConverter:
             self.warn(f"{where}: image '{image.name}' is {image.colorspace_settings.name}; read as sRGB")
         if image.name in self.textures:
             return self.textures[image.name]
-        import bpy
-
         source = bpy.path.abspath(image.filepath, library=image.library) if image.filepath else ""
         ext = os.path.splitext(source)[1].lower()
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in os.path.splitext(image.name)[0])
@@ -205,7 +219,7 @@ class MaterialConverter:
         return name
 
 
-# Blender 4.0 renamed some of the Principled BSDF's inputs.
+# Blender 4.0's Principled BSDF (v2) renamed some of v1's inputs.
 RENAMED = {
     "Transmission": "Transmission Weight",
     "Specular": "Specular IOR Level",

@@ -64,15 +64,40 @@ def fmt3(v):
     return " ".join(fmt(c) for c in v)
 
 
+class Bounds:
+    """The axis-aligned bounding box of the points added (numpy arrays of rows, or
+    sequences of tuples)."""
+
+    def __init__(self):
+        self.lo = [math.inf] * 3
+        self.hi = [-math.inf] * 3
+
+    def empty(self):
+        return self.lo[0] > self.hi[0]
+
+    def add_points(self, points):
+        if len(points) == 0:
+            return
+        if hasattr(points, "min"):  # numpy: the extremes made in C
+            lo, hi = points.min(axis=0), points.max(axis=0)
+        else:
+            lo = [min(p[k] for p in points) for k in range(3)]
+            hi = [max(p[k] for p in points) for k in range(3)]
+        self.lo = [min(a, float(b)) for a, b in zip(self.lo, lo)]
+        self.hi = [max(a, float(b)) for a, b in zip(self.hi, hi)]
+
+
 @dataclass
 class SceneText:
-    """The commands of one scene, in order: settings, textures, materials, shapes."""
+    """The commands of one scene, in order: settings, textures, materials, shapes;
+    and the bounds of the shapes written."""
 
     settings: list = field(default_factory=list)
     textures: list = field(default_factory=list)
     materials: list = field(default_factory=list)
     shapes: list = field(default_factory=list)
     vertex_count: int = 0
+    bounds: Bounds = field(default_factory=Bounds)
     _material_ids: dict = field(default_factory=dict)
 
     def material(self, m):
@@ -106,12 +131,14 @@ class SceneText:
         for p in corners:
             self.shapes.append(f"#vertex {fmt3(p)}  0 0 1  0 0")
         self.vertex_count += 3
+        self.bounds.add_points([tuple(p) for p in corners])
         self.shapes.append(f"#shape_trianglelight {material_id}  {first} {first + 1} {first + 2}  0")
 
     def sphere_light(self, material_id, centre, radius, comment=""):
         if comment:
             self.shapes.append(f"// {comment}")
         self.shapes.append(f"#shape_spherelight {material_id}  {fmt3(centre)}  {fmt(radius)}")
+        self.bounds.add_points([tuple(c + s * radius for c in centre) for s in (-1.0, 1.0)])
 
     def mesh(self, path, material_id, light, comment=""):
         if comment:
@@ -143,10 +170,21 @@ def write_ply(path, positions, normals, uvs, triangles):
         f"element face {len(triangles)}\n"
         "property list uchar int vertex_indices\nend_header\n"
     )
-    vertex = struct.Struct("<8f")
-    face = struct.Struct("<B3i")
     with open(path, "wb") as f:
         f.write(header.encode("ascii"))
+        if hasattr(positions, "dtype"):
+            # numpy arrays: the same records, packed in C.
+            import numpy as np
+
+            vertices = np.empty(len(positions), [("p", "<f4", 3), ("n", "<f4", 3), ("t", "<f4", 2)])
+            vertices["p"], vertices["n"], vertices["t"] = positions, normals, uvs
+            faces = np.empty(len(triangles), [("k", "u1"), ("i", "<i4", 3)])
+            faces["k"], faces["i"] = 3, triangles
+            f.write(vertices.tobytes())
+            f.write(faces.tobytes())
+            return
+        vertex = struct.Struct("<8f")
+        face = struct.Struct("<B3i")
         f.write(b"".join(vertex.pack(*p, *n, *t) for p, n, t in zip(positions, normals, uvs)))
         f.write(b"".join(face.pack(3, *t) for t in triangles))
 

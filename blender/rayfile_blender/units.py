@@ -1,7 +1,9 @@
-"""Conversions from Blender's (Cycles 3.x) quantities to the Rayfile format's.
+"""Conversions from Blender's (Cycles') quantities to the Rayfile format's.
 
 Nothing here imports bpy, so the rules can be tested by a plain Python
-(``blender/tests/test_units.py``). Every figure follows ``docs/blender.md``.
+(``blender/tests/test_addon.py``). Every figure follows ``docs/blender.md``; where a
+rule differs between Blender versions, the functions take ``blender``, the version
+as a tuple like ``bpy.app.version``.
 """
 
 import math
@@ -25,18 +27,49 @@ def area_light_area(shape, size, size_y, scale_x=1.0, scale_y=1.0):
     return area
 
 
-def area_light_radiance(power, colour, area):
-    """Radiance of an area light of ``power`` watts over ``area``: Cycles 3.x gives
-    P / (4 A) (times the colour), emitted on one side."""
-    k = power / (4.0 * area)
+# Blender 4.0 made an area light's power what it emits: radiance P / (pi A), where
+# Blender 3 gave P / (4 A).
+AREA_POWER_EMITTED = (4, 0, 0)
+
+
+def area_light_radiance(power, colour, area, blender=(3, 4, 0), normalize=True):
+    """Radiance of an area light of ``power`` watts over ``area``, emitted on one side.
+
+    Blender 3: P / (4 A). Blender 4 and later: P / (pi A), so that P is the power
+    emitted; with the light's Normalize off, P / pi whatever its size (the radiance
+    of a square metre emitting P). Each checked against its own Cycles.
+    """
+    if blender < AREA_POWER_EMITTED:
+        k = power / (4.0 * area)
+    elif normalize:
+        k = power / (math.pi * area)
+    else:
+        k = power / math.pi
     return tuple(k * c for c in colour)
 
 
-def point_light_radiance(power, colour, radius):
-    """Radiance of a point light of ``power`` watts shown as a sphere of ``radius``:
-    P / (4 pi^2 r^2), so that its intensity is P / (4 pi) as in Cycles 3.x."""
-    k = power / (4.0 * math.pi * math.pi * radius * radius)
+def point_light_radiance(power, colour, radius, normalize=True):
+    """Radiance of a point or spot light of ``power`` watts shown as a sphere of
+    ``radius``: P / (4 pi^2 r^2), so that its intensity is P / (4 pi) (every Blender
+    from 3.4); with Normalize off (Blender 4 and later), P / pi, as an area light's."""
+    if not normalize:
+        k = power / math.pi
+    else:
+        k = power / (4.0 * math.pi * math.pi * radius * radius)
     return tuple(k * c for c in colour)
+
+
+def principled_f0(blender, specular, ior):
+    """Reflectance at normal incidence of the Principled BSDF's dielectric layer.
+
+    Principled v1 (Blender 3): 0.08 x Specular, whatever the IOR. v2 (Blender 4 and
+    later): the IOR's Fresnel reflectance ((ior - 1) / (ior + 1))^2, scaled by
+    2 x Specular IOR Level (0.5 leaves it as the IOR gives it)."""
+    if blender < (4, 0, 0):
+        f0 = 0.08 * specular
+    else:
+        f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * specular
+    return min(max(f0, 0.0), 1.0)
 
 
 def phong_exponent(roughness):
@@ -92,3 +125,28 @@ def disk_polygon_radius(radius, sides):
     ``radius``, so that a light drawn as that polygon keeps its power."""
     polygon_area_per_r2 = 0.5 * sides * math.sin(2.0 * math.pi / sides)
     return radius * math.sqrt(math.pi / polygon_area_per_r2)
+
+
+def icosphere(subdivisions):
+    """Triangles (each three unit vectors) of an icosahedron whose faces are split in
+    four ``subdivisions`` times, corners pushed onto the unit sphere; each wound so
+    that (v1-v0) x (v2-v0) points outward."""
+    t = (1.0 + math.sqrt(5.0)) / 2.0
+    corners = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t)]
+    corners += [(0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4)]
+    faces += [(11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8)]
+    faces += [(3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+
+    def unit(v):
+        n = math.sqrt(sum(c * c for c in v))
+        return tuple(c / n for c in v)
+
+    tris = [tuple(unit(corners[i]) for i in f) for f in faces]
+    for _ in range(subdivisions):
+        split = []
+        for a, b, c in tris:
+            ab, bc, ca = (unit(tuple((x + y) / 2.0 for x, y in zip(p, q))) for p, q in ((a, b), (b, c), (c, a)))
+            split += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        tris = split
+    return tris

@@ -2,6 +2,7 @@
 
     blender -b --factory-startup -noaudio --python blender/tests/blender_tests.py -- \
         --rayfile target/release/rayfile --work DIR [--site SITE_PACKAGES] [--only NAME]
+    VENV/bin/python blender/tests/blender_tests.py -- ...    (the bpy module)
 
 Builds the test scenes, exports them, renders them with rayfile and with Cycles, and
 holds the images to each other; checks the camera, lights and meshes the export
@@ -20,8 +21,8 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-import addon_utils  # noqa: E402
-import bpy  # noqa: E402
+import bpy  # noqa: E402  (first: as a Python module, bpy makes addon_utils importable)
+import addon_utils  # noqa: E402, I001
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
@@ -48,7 +49,7 @@ def parse():
     p = argparse.ArgumentParser()
     p.add_argument("--rayfile", required=True)
     p.add_argument("--work", required=True)
-    p.add_argument("--site", help="a site-packages folder holding the rayfile module")
+    p.add_argument("--site", help="a site-packages folder holding the rayfile module (and numpy)")
     p.add_argument("--only", action="append", help="run only these tests")
     p.add_argument("--room-size", default="96x72", help="the compared room's resolution, WxH")
     p.add_argument("--require-module", action="store_true", help="fail where the module is not importable")
@@ -70,7 +71,7 @@ def cycles(scene, samples, seed, bounces=BOUNCES):
     c.blur_glossy = 0.0
     c.light_sampling_threshold = 0.0
     c.max_bounces = bounces
-    for kind in ("diffuse", "glossy", "transmission", "transparent", "volume"):
+    for kind in ("diffuse", "glossy", "transmission", "transparent_max", "volume"):
         setattr(c, f"{kind}_bounces", bounces)
     c.caustics_reflective = True
     c.caustics_refractive = True
@@ -338,16 +339,60 @@ def test_lights(args):
     got = {m: sum(a for mm, a, _ in areas if mm == m) for m in {m for m, _, _ in areas}}
     check(abs(got[0] - rect_area) < 1e-6 and abs(got[1] - disk_area) < 1e-6, f"lights: triangle areas {got}")
     check(all(abs(z + 1.0) < 1e-6 for _, _, z in areas), "lights: area lights face their local -Z")
-    check(
-        abs(emissions[0] - 30.0 / (4 * rect_area)) < 1e-6 * emissions[0], f"lights: rectangle radiance {emissions[0]}"
-    )
-    check(abs(emissions[1] - 10.0 / (4 * disk_area)) < 1e-6 * emissions[1], f"lights: disk radiance {emissions[1]}")
+    # Radiance per watt and square metre: Blender 3's P / (4 A), Blender 4's P / (pi A);
+    # test_light_units holds both to Cycles.
+    per_watt = 0.25 if bpy.app.version < (4, 0, 0) else 1.0 / math.pi
+    want = 30.0 * per_watt / rect_area
+    check(abs(emissions[0] - want) < 1e-6 * want, f"lights: rectangle radiance {emissions[0]}, want {want}")
+    want = 10.0 * per_watt / disk_area
+    check(abs(emissions[1] - want) < 1e-6 * want, f"lights: disk radiance {emissions[1]}, want {want}")
     want = 100.0 / (4 * math.pi**2 * 0.25**2)
-    check(abs(emissions[2] - want) < 1e-6 * want, f"lights: point radiance {emissions[2]}")
+    check(abs(emissions[2] - want) < 1e-6 * want, f"lights: point radiance {emissions[2]}, want {want}")
     sphere = [l.split() for l in text.splitlines() if l.startswith("#shape_spherelight")]
     check(
         sphere == [["#shape_spherelight", "2", "0", "1.0", "1.0", "0.25"]], f"lights: point light as a sphere {sphere}"
     )
+
+
+def test_light_units(args):
+    """Each kind of light lights a floor as Cycles' light of the same settings does:
+    the direct light (0 bounces, our depth 1) on the floor beneath it, seen by a
+    camera under the light, within 2% of Cycles' mean. The cases are the units of
+    docs/blender.md: every area shape, scale, point lights, and Blender 4's Normalize
+    off and sphere lights without soft falloff."""
+    cases = {
+        "square": dict(kind="AREA", shape="SQUARE", size=0.5),
+        "rectangle": dict(kind="AREA", shape="RECTANGLE", size=0.5, size_y=0.2, scale=(2.0, 1.5, 1.0)),
+        "disk": dict(kind="AREA", shape="DISK", size=0.6),
+        "ellipse": dict(kind="AREA", shape="ELLIPSE", size=0.6, size_y=0.3),
+        "near square": dict(kind="AREA", shape="SQUARE", size=2.0, z=0.5),
+        "point": dict(kind="POINT", shadow_soft_size=0.1),
+    }
+    if bpy.app.version >= (4, 0, 0):
+        cases["square, not normalized"] = dict(kind="AREA", shape="SQUARE", size=0.5, normalize=False)
+        cases["disk, not normalized"] = dict(kind="AREA", shape="DISK", size=1.2, normalize=False)
+        cases["point, not normalized"] = dict(kind="POINT", shadow_soft_size=0.1, normalize=False)
+        # A sphere without the soft falloff is the format's sphere light, near too.
+        cases["near sphere"] = dict(kind="POINT", shadow_soft_size=0.5, z=0.9, use_soft_falloff=False)
+    work = os.path.join(args.work, "light-units")
+    for name, props in cases.items():
+        props = dict(props)
+        kind, z, scale = props.pop("kind"), props.pop("z", 1.5), props.pop("scale", (1.0, 1.0, 1.0))
+        scene = scenes.empty_scene()
+        floor = [(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)]
+        scenes.add_object("floor", scenes.quad("floor", floor), scenes.diffuse("grey", (0.5, 0.5, 0.5)))
+        # Below the light, looking down: the light stays out of view.
+        scenes.camera((0.2, 0.1, 0.3), (0.2, 0.1, 0.0), lens=12.0)
+        scene.render.resolution_x, scene.render.resolution_y = 32, 24
+        scenes.light("lamp", kind, (0.0, 0.0, z), energy=50.0, **props).scale = scale
+        slug = name.replace(" ", "-").replace(",", "")
+        ray = os.path.join(work, f"{slug}.ray")
+        warnings = export(scene, ray).warnings
+        _, img = ours(args, ray, os.path.join(work, f"{slug}.pfm"), samples=256, depth=1)
+        cycles(scene, 256, seed=1, bounces=0)
+        _, cyc = render_to_exr(scene, os.path.join(work, f"{slug}.exr"))
+        d = mean(img) / mean(cyc) - 1.0
+        check(not warnings and abs(d) <= 0.02, f"light units: {name}: our mean {d:+.2%} from Cycles' {warnings}")
 
 
 def _number(w):
@@ -381,6 +426,34 @@ def test_mesh(args):
         header = f.read(400).split(b"end_header")[0].decode()
     check("property float nx" in header and "property float u" in header, "mesh: normals and uvs in the PLY")
 
+    # Without numpy (Debian's Blender has none) the export loops in Python over the
+    # same arrays: the files hold the same triangles, within a float's rounding.
+    from rayfile_blender import export as exporter
+
+    numpy_module = exporter.np
+    if numpy_module is not None:
+        started = time.monotonic()
+        export(scene, ray)
+        t_numpy = time.monotonic() - started
+        exporter.np = None
+        try:
+            started = time.monotonic()
+            export(scene, os.path.join(args.work, "mesh-python", "mesh.ray"))
+            t_python = time.monotonic() - started
+        finally:
+            exporter.np = numpy_module
+        print(f"mesh: the room exported in {t_numpy:.2f} s with numpy, {t_python:.2f} s without")
+        a = read_ply(os.path.join(args.work, "mesh", "mesh-monkey-orange.ply"))
+        b = read_ply(os.path.join(args.work, "mesh-python", "mesh-monkey-orange.ply"))
+        same = a[2] == b[2] and all(
+            abs(x - y) <= 1e-5 for part in (0, 1, 3) for u, v in zip(a[part], b[part]) for x, y in zip(u, v)
+        )
+        check(same and len(a[0]) == len(b[0]), f"mesh: numpy and Python exports agree ({len(a[2])} triangles)")
+        names = sorted(os.listdir(os.path.join(args.work, "mesh")))
+        check(names == sorted(os.listdir(os.path.join(args.work, "mesh-python"))), f"mesh: the same files {names}")
+    else:
+        print("skip mesh numpy: this Blender's Python has no numpy")
+
     # A mirrored object (negative scale): its faces are turned so that their winding's
     # normal agrees with the (transformed) shading normals, as on any other object.
     scene = scenes.empty_scene()
@@ -391,7 +464,7 @@ def test_mesh(args):
     ray = os.path.join(args.work, "mirror", "mirror.ray")
     export(scene, ray)
     for name in ("plain", "mirrored"):
-        pos, nor, faces = read_ply(os.path.join(args.work, "mirror", f"mirror-{name}-default.ply"))
+        pos, nor, faces, _ = read_ply(os.path.join(args.work, "mirror", f"mirror-{name}-default.ply"))
         agree = all(
             (Vector(pos[b]) - Vector(pos[a])).cross(Vector(pos[c]) - Vector(pos[a])).dot(Vector(nor[a])) > 0.0
             for a, b, c in faces
@@ -400,7 +473,7 @@ def test_mesh(args):
 
 
 def read_ply(path):
-    """Positions, normals and faces of a PLY file written by the export."""
+    """Positions, normals, faces and uvs of a PLY file written by the export."""
     import struct
 
     with open(path, "rb") as f:
@@ -411,7 +484,7 @@ def read_ply(path):
     nf = int(words[words.index("face") + 1])
     verts = [struct.unpack_from("<8f", body, 32 * i) for i in range(nv)]
     faces = [struct.unpack_from("<B3i", body, 32 * nv + 13 * i)[1:] for i in range(nf)]
-    return [v[0:3] for v in verts], [v[3:6] for v in verts], faces
+    return [v[0:3] for v in verts], [v[3:6] for v in verts], faces, [v[6:8] for v in verts]
 
 
 def test_bounces(args):
@@ -471,6 +544,10 @@ def test_materials(args):
         scenes.node_material(
             "clear", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.0, "IOR": 1.45}
         ),
+        scenes.node_material(
+            "frosted", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.5, "IOR": 1.5}
+        ),
+        scenes.node_material("shiny", "ShaderNodeBsdfPrincipled", **{"Specular": 0.8, "IOR": 1.33}),
         textured,
     ]
     for i, mat in enumerate(mats):
@@ -480,7 +557,14 @@ def test_materials(args):
     ray = os.path.join(args.work, "materials", "materials.ray")
     export(scene, ray)
     got = materials_of(read(ray))
-    inf, f0 = math.inf, 0.08 * 0.5
+    inf = math.inf
+    # Principled v1 (Blender 3): f0 = 0.08 x Specular, IOR 1.45 by default, transmission
+    # by its own roughness. v2 (Blender 4): f0 from the IOR, 1.5 by default, times
+    # 2 x Specular IOR Level; transmission by the Roughness.
+    if bpy.app.version < (4, 0, 0):
+        ior, f0, shiny_f0, frosted_n = 1.45, 0.08 * 0.5, 0.08 * 0.8, inf
+    else:
+        ior, f0, shiny_f0, frosted_n = 1.5, 0.04 * 2 * 0.5, (0.33 / 2.33) ** 2 * 2 * 0.8, 30.0
     # sd(3) ss(3) sn, e(3), id(3) is(3) in, rd(3) rs(3) rn, kt ir texid
     want = {
         "diffuse": [0.2, 0.4, 0.6, 0, 0, 0, 0, 0, 0, 0, 0.2, 0.4, 0.6, 0, 0, 0, 0] + [0] * 7 + [0, 1, -1],
@@ -490,7 +574,7 @@ def test_materials(args):
         "metal": [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3), 0, 0, 0]
         + [0, 0, 0, 0.9, 0.6, 0.2, units.phong_exponent(0.3)]
         + [0] * 7
-        + [0, 1.45, -1],
+        + [0, ior, -1],
         "plastic": [0.8 * (1 - f0)] * 3
         + [f0] * 3
         + [30, 0, 0, 0]
@@ -498,8 +582,17 @@ def test_materials(args):
         + [f0] * 3
         + [30]
         + [0] * 7
-        + [0, 1.45, -1],
+        + [0, ior, -1],
         "clear": [0] * 17 + [0, 0, 0, 0.8, 0.8, 0.8, inf, 1, 1.45, -1],
+        "frosted": [0] * 17 + [0, 0, 0, 0.8, 0.8, 0.8, frosted_n, 1, 1.5, -1],
+        "shiny": [0.8 * (1 - shiny_f0)] * 3
+        + [shiny_f0] * 3
+        + [30, 0, 0, 0]
+        + [0.8 * (1 - shiny_f0)] * 3
+        + [shiny_f0] * 3
+        + [30]
+        + [0] * 7
+        + [0, 1.33, -1],
         "textured": [1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0] + [0] * 7 + [0, 1, 0],
     }
     for name, numbers in want.items():
@@ -543,18 +636,43 @@ def test_instances(args):
 
 
 def test_default_scene(args):
-    """Blender's default scene (cube, point light, camera, grey world) exports with
-    one warning, for the world, and renders."""
+    """Blender's default scene (cube, point light, camera, grey world) exports without
+    a warning, its world the enclosing emitter, and renders: with the command, and
+    with F12 through the engine, by the command and by the module."""
+    from rayfile_blender import engine
+
     bpy.ops.wm.read_homefile(use_factory_startup=True)
+    scene = bpy.context.scene
     ray = os.path.join(args.work, "default", "default.ray")
-    result = export(bpy.context.scene, ray)
-    check(len(result.warnings) == 1 and "world light" in result.warnings[0], f"default scene: {result.warnings}")
+    result = export(scene, ray)
+    check(not result.warnings, f"default scene: exported without warnings {result.warnings}")
+    world = [l for l in read(ray).splitlines() if l.startswith("#material") and "world" in l]
+    check(len(world) == 1, f"default scene: the world is an emitter {world}")
     proc = subprocess.run(
         [args.rayfile, "render", ray, "-o", ray[:-4] + ".png", "--samples", "1", "--resolution", "96x54", "--quiet"],
         capture_output=True,
         text=True,
     )
     check(proc.returncode == 0, f"default scene: renders {proc.stderr[-300:]}")
+    bpy.context.preferences.addons["rayfile_blender"].preferences.rayfile_command = os.path.abspath(args.rayfile)
+    scene.render.engine = "RAYFILE"
+    scene.render.resolution_percentage = 5
+    scene.rayfile.samples = 4
+    for use_module in (False, True):
+        if use_module and engine.find_module() is None:
+            continue
+        scene.rayfile.use_module = use_module
+        _, img = render_to_exr(scene, os.path.join(args.work, "default", f"f12-{use_module}.exr"))
+        log = dict(engine.last_render)
+        check(
+            log["error"] is None and log["way"] == ("module" if use_module else "command") and mean(img) > 0.0,
+            f"default scene: F12 renders through the {log['way']} (mean {mean(img):.4g})",
+        )
+
+
+def test_world(args):
+    """A world of one colour lights a scene as Cycles' does: the enclosing emitter."""
+    compare(args, "world", scenes.world_lit())
 
 
 def test_engine(args):
@@ -624,8 +742,6 @@ def test_engine(args):
     else:
         print("skip engine denoise: no RAYFILE_OIDN")
 
-    if args.site:
-        sys.path.insert(0, args.site)
     if engine.find_module() is None:
         if args.require_module:
             check(False, "engine: the rayfile module is importable (--site)")
@@ -653,6 +769,7 @@ def test_engine(args):
 TESTS = {
     "camera": test_camera,
     "lights": test_lights,
+    "light-units": test_light_units,
     "mesh": test_mesh,
     "materials": test_materials,
     "instances": test_instances,
@@ -663,6 +780,7 @@ TESTS = {
     "room": test_room,
     "plane": test_plane,
     "emitters": test_emitters,
+    "world": test_world,
 }
 
 
@@ -670,6 +788,9 @@ def main():
     args = parse()
     args.work = os.path.abspath(args.work)
     os.makedirs(args.work, exist_ok=True)
+    if args.site:
+        # Last, so that a Blender's own numpy is kept where it has one.
+        sys.path.append(os.path.abspath(args.site))
     if args.addon_zip:
         # Installed as a user would, into the user scripts folder (BLENDER_USER_SCRIPTS).
         bpy.ops.preferences.addon_install(filepath=os.path.abspath(args.addon_zip), overwrite=True)

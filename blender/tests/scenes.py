@@ -12,22 +12,38 @@ def empty_scene():
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     world = bpy.data.worlds.new("black")
-    world.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
     scene.world = world
     return scene
 
 
+def socket(node, name):
+    """Input ``name`` of ``node`` by its Blender 3 name, also where Blender 4 renamed it."""
+    from rayfile_blender.materials import _input
+
+    return _input(node, name)
+
+
+def new_material(name):
+    """A material drawn by its node tree (Blender 5.0 always uses the tree and
+    deprecates ``use_nodes``)."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    return mat
+
+
 def node_material(name, kind, **inputs):
     """A material whose surface is one shader node of ``kind`` with ``inputs`` set."""
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+    mat = new_material(name)
     tree = mat.node_tree
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     shader = tree.nodes.new(kind)
     for key, value in inputs.items():
-        shader.inputs[key].default_value = value
+        socket(shader, key).default_value = value
     tree.links.new(shader.outputs[0], out.inputs["Surface"])
     return mat
 
@@ -172,8 +188,7 @@ def textured_plane(texture_path, width=96, height=72):
     """A textured plane and a grey box under a point light, seen with depth of field."""
     scene = empty_scene()
     pattern_png(texture_path)
-    mat = bpy.data.materials.new("waves")
-    mat.use_nodes = True
+    mat = new_material("waves")
     tree = mat.node_tree
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
@@ -218,28 +233,29 @@ def unsupported():
     """A scene of everything the format cannot hold, each named for its warning."""
     scene = room(32, 24)
     bpy.data.objects.remove(bpy.data.objects["strip"])
+    # A world of more than one colour: a gradient drives its background.
     bg = scene.world.node_tree.nodes["Background"]
     bg.inputs["Strength"].default_value = 1.0
+    gradient = scene.world.node_tree.nodes.new("ShaderNodeTexGradient")
+    scene.world.node_tree.links.new(gradient.outputs["Color"], bg.inputs["Color"])
     light("the sun", "SUN", (0, 0, 5), energy=3.0)
-    light("the spot", "SPOT", (0.5, -0.5, 1.8), energy=20.0, spot_size=0.6)
+    light("the spot", "SPOT", (0.5, -0.5, 1.8), energy=20.0, spot_size=0.6, shadow_soft_size=0.25)
     light("tiny point", "POINT", (0.0, 0.5, 1.5), energy=5.0, shadow_soft_size=0.0)
     light("narrow area", "AREA", (0.5, 0.5, 1.9), shape="DISK", size=0.2, energy=5.0, spread=math.radians(60))
     # A cube of smoke: a volume shader on its material.
-    fog = bpy.data.materials.new("fog")
-    fog.use_nodes = True
+    fog = new_material("fog")
     tree = fog.node_tree
     tree.nodes.remove(tree.nodes["Principled BSDF"])
     vol = tree.nodes.new("ShaderNodeVolumePrincipled")
     tree.links.new(vol.outputs[0], tree.nodes["Material Output"].inputs["Volume"])
     add_object("smoke", primitive(bpy.ops.mesh.primitive_cube_add, size=0.3), fog, location=(0.6, -0.6, 1.2))
     # A mix shader and a noise texture on a base colour.
-    mixed = bpy.data.materials.new("mixed")
-    mixed.use_nodes = True
+    mixed = new_material("mixed")
     tree = mixed.node_tree
     principled = tree.nodes["Principled BSDF"]
     noise = tree.nodes.new("ShaderNodeTexNoise")
     tree.links.new(noise.outputs["Color"], principled.inputs["Base Color"])
-    principled.inputs["Subsurface"].default_value = 0.5
+    socket(principled, "Subsurface").default_value = 0.5
     mix = tree.nodes.new("ShaderNodeMixShader")
     tree.links.new(principled.outputs[0], mix.inputs[1])
     tree.links.new(tree.nodes.new("ShaderNodeBsdfTranslucent").outputs[0], mix.inputs[2])
@@ -256,4 +272,30 @@ def unsupported():
     cam.dof.focus_distance = 2.5
     cam.dof.aperture_fstop = 2.8
     cam.dof.aperture_blades = 6
+    return scene
+
+
+def world_lit(width=48, height=36):
+    """A floor, a smooth monkey and a box under a sky of one colour, nothing else."""
+    scene = empty_scene()
+    bg = scene.world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (0.5, 0.65, 0.9, 1.0)
+    bg.inputs["Strength"].default_value = 1.5
+    grey = diffuse("grey", (0.6, 0.6, 0.6))
+    add_object("floor", quad("floor", [(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)]), grey)
+    monkey = add_object(
+        "monkey",
+        primitive(bpy.ops.mesh.primitive_monkey_add, size=1.0),
+        diffuse("orange", (0.8, 0.45, 0.15)),
+        location=(0.3, 0.2, 0.5),
+        rotation=(math.radians(-15), 0, math.radians(-20)),
+        scale=(0.5, 0.5, 0.5),
+    )
+    for p in monkey.data.polygons:
+        p.use_smooth = True
+    box = primitive(bpy.ops.mesh.primitive_cube_add, size=0.5)
+    add_object("box", box, diffuse("red", (0.7, 0.12, 0.1)), location=(-0.6, -0.1, 0.25), rotation=(0, 0, 0.4))
+    camera((0, -3.0, 1.4), (0, 0, 0.35))
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
     return scene

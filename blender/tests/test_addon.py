@@ -30,12 +30,54 @@ class Units(unittest.TestCase):
         self.assertAlmostEqual(units.area_light_area("ELLIPSE", 2.0, 1.0), math.pi / 2)
 
     def test_radiance(self):
-        # Cycles 3.x: P / (4 A) for area lights, P / (4 pi^2 r^2) for point lights.
-        self.assertEqual(units.area_light_radiance(40.0, (1.0, 0.5, 0.0), 0.25), (40.0, 20.0, 0.0))
+        # Blender 3: P / (4 A) for area lights, P / (4 pi^2 r^2) for point lights.
+        self.assertEqual(units.area_light_radiance(40.0, (1.0, 0.5, 0.0), 0.25, (3, 4, 1)), (40.0, 20.0, 0.0))
         r = units.point_light_radiance(100.0, (1.0, 1.0, 1.0), 0.5)
         self.assertAlmostEqual(r[0], 100.0 / math.pi**2)
         # Seen from afar the sphere is a disk of area pi r^2: intensity P / (4 pi).
         self.assertAlmostEqual(r[0] * math.pi * 0.5**2, 100.0 / (4 * math.pi), places=9)
+
+    def test_radiance_blender_4(self):
+        # Blender 4 and later: an area light emits its power, pi L A = P; 4/pi times
+        # Blender 3's radiance. With Normalize off the size does not count: P / pi.
+        for version in ((4, 0, 0), (4, 5, 18), (5, 0, 1)):
+            r = units.area_light_radiance(40.0, (1.0, 0.5, 0.0), 0.25, version)
+            self.assertAlmostEqual(math.pi * r[0] * 0.25, 40.0)
+            self.assertAlmostEqual(r[0] / units.area_light_radiance(40.0, (1, 1, 1), 0.25, (3, 6, 0))[0], 4 / math.pi)
+            self.assertAlmostEqual(r[1], r[0] / 2)
+            for area in (0.25, 3.0):
+                r = units.area_light_radiance(40.0, (1.0, 1.0, 1.0), area, version, normalize=False)
+                self.assertAlmostEqual(r[0], 40.0 / math.pi)
+        self.assertAlmostEqual(units.point_light_radiance(50.0, (1, 1, 1), 0.1, normalize=False)[0], 50.0 / math.pi)
+
+    def test_principled_f0(self):
+        # v1: 0.08 x Specular whatever the IOR; v2: the IOR's Fresnel reflectance,
+        # which Specular IOR Level 0.5 leaves as it is and 0 removes.
+        self.assertAlmostEqual(units.principled_f0((3, 4, 1), 0.5, 1.33), 0.04)
+        self.assertAlmostEqual(units.principled_f0((3, 4, 1), 1.0, 1.5), 0.08)
+        self.assertAlmostEqual(units.principled_f0((4, 5, 18), 0.5, 1.5), 0.04)
+        self.assertAlmostEqual(units.principled_f0((5, 0, 1), 0.5, 1.33), (0.33 / 2.33) ** 2)
+        self.assertEqual(units.principled_f0((5, 0, 1), 0.0, 1.5), 0.0)
+        self.assertEqual(units.principled_f0((5, 0, 1), 1.0, 1000.0), 1.0)
+
+    def test_icosphere(self):
+        tris = units.icosphere(2)
+        self.assertEqual(len(tris), 20 * 16)
+        edges = {}
+        area = 0.0
+        for a, b, c in tris:
+            u = [b[k] - a[k] for k in range(3)]
+            v = [c[k] - a[k] for k in range(3)]
+            n = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+            self.assertGreater(sum(n[k] * (a[k] + b[k] + c[k]) for k in range(3)), 0.0)  # outward
+            area += math.sqrt(sum(x * x for x in n)) / 2.0
+            for p, q in ((a, b), (b, c), (c, a)):
+                key = tuple(sorted((tuple(round(x, 9) for x in p), tuple(round(x, 9) for x in q))))
+                edges[key] = edges.get(key, 0) + 1
+            for p in (a, b, c):
+                self.assertAlmostEqual(sum(x * x for x in p), 1.0)
+        self.assertTrue(all(n == 2 for n in edges.values()))  # closed: no ray leaves it
+        self.assertAlmostEqual(area / (4 * math.pi), 1.0, delta=0.02)
 
     def test_phong_exponent(self):
         self.assertEqual(units.phong_exponent(0.0), math.inf)
