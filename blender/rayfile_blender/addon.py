@@ -116,9 +116,10 @@ class RAYFILE_PT_render(bpy.types.Panel):
 def _compatible_panels():
     """Blender's panels that make sense for this engine: the generic ones (listed for
     the legacy engine name BLENDER_RENDER: output, format, colour management, camera,
-    light and mesh data) and the material slots and surface, which draw the node tree
-    the export reads."""
-    extra = ("EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface")
+    light and mesh data) and the material slots and surface and the world's surface,
+    which draw the node trees the export reads (EEVEE's panels: the same names in
+    Blender 3.4 to 5.0)."""
+    extra = ("EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface", "EEVEE_WORLD_PT_surface")
     return [
         panel
         for panel in bpy.types.Panel.__subclasses__()

@@ -454,6 +454,29 @@ def test_mesh(args):
     else:
         print("skip mesh numpy: this Blender's Python has no numpy")
 
+    # Smooth shading with sharp edges by angle (Blender 3's auto smooth, Blender 4.1's
+    # sharp edges from an angle): a smooth cube's 90-degree edges are sharp, so each
+    # face keeps its own normal; without them the corners' normals are averaged.
+    for sharp in (False, True):
+        scene = scenes.empty_scene()
+        scenes.camera((0, -3, 1), (0, 0, 0))
+        me = scenes.primitive(bpy.ops.mesh.primitive_cube_add, size=1.0)
+        me.uv_layers.remove(me.uv_layers[0])  # its seams would split the corners too
+        for poly in me.polygons:
+            poly.use_smooth = True
+        if sharp and bpy.app.version < (4, 1, 0):
+            me.use_auto_smooth = True
+            me.auto_smooth_angle = math.radians(30.0)
+        elif sharp:
+            me.set_sharp_from_angle(angle=math.radians(30.0))
+        scenes.add_object("cube", me)
+        ray = os.path.join(args.work, "smooth", "smooth.ray")
+        export(scene, ray)
+        pos, nor, faces, _ = read_ply(os.path.join(args.work, "smooth", "smooth-cube-default.ply"))
+        axis_aligned = all(max(abs(c) for c in n) > 0.9999 for n in nor)
+        ok = (len(pos), axis_aligned) == ((24, True) if sharp else (8, False))
+        check(ok and len(faces) == 12, f"mesh: a smooth cube {'with' if sharp else 'without'} sharp edges, {len(pos)} vertices")
+
     # A mirrored object (negative scale): its faces are turned so that their winding's
     # normal agrees with the (transformed) shading normals, as on any other object.
     scene = scenes.empty_scene()
@@ -679,6 +702,13 @@ def test_engine(args):
     """F12's path: the render engine renders through the command, shows its passes,
     gives the command's very image, and Esc keeps what it has."""
     from rayfile_blender import engine
+
+    # The panels a user sets the scene with show for the engine in every version.
+    wanted = ["RENDER_PT_format", "DATA_PT_camera", "DATA_PT_lens", "DATA_PT_light"]
+    wanted += ["EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface", "EEVEE_WORLD_PT_surface"]
+    panels = {panel.__name__: panel for panel in bpy.types.Panel.__subclasses__()}
+    missing = [n for n in wanted if "RAYFILE" not in getattr(panels.get(n), "COMPAT_ENGINES", ())]
+    check(not missing, f"engine: Blender's panels show for it (missing: {missing})")
 
     scene = scenes.room(48, 36)
     p = scene.rayfile
