@@ -27,6 +27,11 @@ from .scenefile import Bounds, Material, SceneText, write_ply
 DISK_SIDES = 32
 # Radius given to a point light of radius 0 (Cycles' delta light), in metres.
 POINT_RADIUS_MIN = 0.001
+# A sun is a disk this many half-diagonals of the scene away (its light then varies
+# by about 0.2% across the scene), and at least this wide, in radians (Cycles
+# takes 0 as a sun of no size).
+SUN_DISTANCE = 1000.0
+SUN_ANGLE_MIN = 1e-3
 # The sphere that stands for a world of one colour: its radius in half-diagonals of
 # the scene's bounds, and the subdivisions of its icosahedron (1280 triangles).
 ENCLOSURE_SCALE = 4.0
@@ -88,6 +93,7 @@ def export(depsgraph, filepath, settings=None):
     world = _world(scene, warn)
     if scene.camera is not None:
         text.bounds.add_points([tuple(scene.camera.evaluated_get(depsgraph).matrix_world.translation)])
+    suns = []
     for inst in depsgraph.object_instances:
         obj = inst.object
         if not inst.is_instance and obj.original.hide_render:
@@ -97,7 +103,9 @@ def export(depsgraph, filepath, settings=None):
             continue
         matrix = inst.matrix_world.copy()
         name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
-        if obj.type == "LIGHT":
+        if obj.type == "LIGHT" and obj.data.type == "SUN":
+            suns.append((obj.data, matrix, name))  # placed once the scene's size is known
+        elif obj.type == "LIGHT":
             result.lights += _light(obj, matrix, name, text, warn)
         elif obj.type in ("MESH", "CURVE", "SURFACE", "META", "FONT"):
             files = _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn)
@@ -107,6 +115,9 @@ def export(depsgraph, filepath, settings=None):
             warn(f"object '{name}': volumes are not supported; skipped")
         elif obj.type in ("CURVES", "GPENCIL", "POINTCLOUD"):
             warn(f"object '{name}': {obj.type} objects are not supported; skipped")
+    scene_bounds = text.bounds.copy()
+    for light, matrix, name in suns:
+        result.lights += _sun(light, matrix, name, text, scene_bounds, warn)
     if world is not None and max(world) > 0.0:
         _enclosure(text, world, text.bounds)
     header = f"Exported from Blender {bpy.app.version_string} by rayfile_blender.\nScene '{scene.name}'."
@@ -220,9 +231,6 @@ def _light(obj, matrix, name, text, warn):
     if light.use_nodes:
         warn(f"{what}: light nodes are not supported; its colour and power are used")
     colour = rgb(light.color)
-    if light.type == "SUN":
-        warn(f"{what}: sun lights are not supported; skipped")
-        return 0
     if light.type in ("POINT", "SPOT"):
         if light.type == "SPOT":
             warn(f"{what}: spot cone is not supported; exported as a point light of the same power")
@@ -268,6 +276,42 @@ def _light(obj, matrix, name, text, warn):
         if flip:
             corners = [corners[0], corners[2], corners[1]]
         text.triangle_light(mid, corners, comment=comment)
+        comment = ""
+    return 1
+
+
+def _sun(light, matrix, name, text, bounds, warn):
+    """A sun as a far disk (a polygon of its area) in the direction the sun shines
+    from, facing the scene, subtending the sun's angle: its radiance gives the sun's
+    strength as the irradiance of a surface facing it. Returns 1."""
+    what = f"light '{name}'"
+    if light.use_nodes:
+        warn(f"{what}: light nodes are not supported; its colour and power are used")
+    angle = light.angle
+    if angle < SUN_ANGLE_MIN:
+        warn(f"{what}: angle {angle:.3g} rad is not supported; {SUN_ANGLE_MIN} rad")
+        angle = SUN_ANGLE_MIN
+    lo, hi = (bounds.lo, bounds.hi) if not bounds.empty() else ([-1.0] * 3, [1.0] * 3)
+    centre = Vector([(a + b) / 2.0 for a, b in zip(lo, hi)])
+    distance = SUN_DISTANCE * max(math.dist(lo, hi) / 2.0, 1.0)
+    rot = matrix.to_3x3().normalized()
+    # The sun shines along its local -Z: it is seen toward local +Z.
+    towards_sun = (rot @ Vector((0.0, 0.0, 1.0))).normalized()
+    u = rot @ Vector((1.0, 0.0, 0.0))
+    u = (u - u.dot(towards_sun) * towards_sun).normalized()
+    v = towards_sun.cross(u)
+    radius = distance * math.tan(angle / 2.0)
+    radiance = units.sun_radiance(light.energy, rgb(light.color), angle)
+    mid = text.material(Material(emission=radiance, name=f"light {name}"))
+    k = radius * units.disk_polygon_radius(1.0, DISK_SIDES)
+    middle = centre + distance * towards_sun
+    turns = [2.0 * math.pi * i / DISK_SIDES for i in range(DISK_SIDES)]
+    ring = [middle + k * (math.cos(t) * u + math.sin(t) * v) for t in turns]
+    comment = f"{what}: {light.energy} W/m^2 sun, {math.degrees(angle):.3g} degrees across, {distance:.6g} m away"
+    for i in range(DISK_SIDES):
+        # Wound so that (v1-v0) x (v2-v0) points back at the scene: the ring turns
+        # counter-clockwise about the direction to the sun.
+        text.triangle_light(mid, [middle, ring[(i + 1) % DISK_SIDES], ring[i]], comment=comment)
         comment = ""
     return 1
 

@@ -75,6 +75,11 @@ class Bounds:
     def empty(self):
         return self.lo[0] > self.hi[0]
 
+    def copy(self):
+        b = Bounds()
+        b.lo, b.hi = list(self.lo), list(self.hi)
+        return b
+
     def add_points(self, points):
         if len(points) == 0:
             return

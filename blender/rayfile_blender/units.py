@@ -59,6 +59,13 @@ def point_light_radiance(power, colour, radius, normalize=True):
     return tuple(k * c for c in colour)
 
 
+def sun_radiance(strength, colour, angle):
+    """Radiance of a disk of angular diameter ``angle`` whose irradiance on a surface
+    facing it is the sun's ``strength`` (W/m^2): E = L pi sin^2(angle / 2)."""
+    k = strength / (math.pi * math.sin(angle / 2.0) ** 2)
+    return tuple(k * c for c in colour)
+
+
 def principled_f0(blender, specular, ior):
     """Reflectance at normal incidence of the Principled BSDF's dielectric layer.
 

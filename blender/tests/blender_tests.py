@@ -207,7 +207,6 @@ def test_unsupported(args):
     ray = os.path.join(args.work, "unsupported", "unsupported.ray")
     warnings = export(scene, ray).warnings
     expected = [
-        ("the sun", "sun"),
         ("the spot", "spot cone"),
         ("tiny point", "radius 0"),
         ("narrow area", "spread"),
@@ -367,6 +366,8 @@ def test_light_units(args):
         "ellipse": dict(kind="AREA", shape="ELLIPSE", size=0.6, size_y=0.3),
         "near square": dict(kind="AREA", shape="SQUARE", size=2.0, z=0.5),
         "point": dict(kind="POINT", shadow_soft_size=0.1),
+        "sun": dict(kind="SUN", angle=math.radians(2.0)),
+        "tilted sun": dict(kind="SUN", angle=math.radians(0.526), rotation=(0.6, 0.0, 0.3)),
     }
     if bpy.app.version >= (4, 0, 0):
         cases["square, not normalized"] = dict(kind="AREA", shape="SQUARE", size=0.5, normalize=False)
@@ -378,13 +379,15 @@ def test_light_units(args):
     for name, props in cases.items():
         props = dict(props)
         kind, z, scale = props.pop("kind"), props.pop("z", 1.5), props.pop("scale", (1.0, 1.0, 1.0))
+        rotation = props.pop("rotation", (0.0, 0.0, 0.0))
         scene = scenes.empty_scene()
         floor = [(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)]
         scenes.add_object("floor", scenes.quad("floor", floor), scenes.diffuse("grey", (0.5, 0.5, 0.5)))
         # Below the light, looking down: the light stays out of view.
         scenes.camera((0.2, 0.1, 0.3), (0.2, 0.1, 0.0), lens=12.0)
         scene.render.resolution_x, scene.render.resolution_y = 32, 24
-        scenes.light("lamp", kind, (0.0, 0.0, z), energy=50.0, **props).scale = scale
+        energy = 2.0 if kind == "SUN" else 50.0  # W/m^2 for a sun, W for the others
+        scenes.light("lamp", kind, (0.0, 0.0, z), rotation, energy=energy, **props).scale = scale
         slug = name.replace(" ", "-").replace(",", "")
         ray = os.path.join(work, f"{slug}.ray")
         warnings = export(scene, ray).warnings

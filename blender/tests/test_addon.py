@@ -50,6 +50,15 @@ class Units(unittest.TestCase):
                 self.assertAlmostEqual(r[0], 40.0 / math.pi)
         self.assertAlmostEqual(units.point_light_radiance(50.0, (1, 1, 1), 0.1, normalize=False)[0], 50.0 / math.pi)
 
+    def test_sun(self):
+        # A disk of angular diameter 2a and radiance L gives a surface facing it the
+        # irradiance L pi sin^2 a: the sun's strength.
+        angle = math.radians(0.526)
+        r = units.sun_radiance(3.0, (1.0, 0.5, 0.0), angle)
+        self.assertAlmostEqual(r[0] * math.pi * math.sin(angle / 2) ** 2, 3.0)
+        self.assertEqual(r[2], 0.0)
+        self.assertAlmostEqual(r[1], r[0] / 2)
+
     def test_principled_f0(self):
         # v1: 0.08 x Specular whatever the IOR; v2: the IOR's Fresnel reflectance,
         # which Specular IOR Level 0.5 leaves as it is and 0 removes.
