@@ -395,14 +395,12 @@ def _triangles_numpy(me, matrix):
     linear, offset = m[:3, :3], m[:3, 3]
     normal_matrix = np.array(matrix.to_3x3().inverted_safe().transposed(), np.float64)
     flip = np.linalg.det(linear) < 0.0
-    key_type = np.dtype([("v", "<i4"), ("n", "<f4", 3), ("t", "<f4", 2)])
     groups = {}
     for mat_index in np.unique(tri_mat):
         corners = tri_loops[tri_mat == mat_index].ravel()
-        keys = np.empty(len(corners), key_type)
-        keys["v"], keys["n"], keys["t"] = lvert[corners], lnor[corners], uv[corners]
-        _, first, inverse = np.unique(keys.view(f"V{key_type.itemsize}"), return_index=True, return_inverse=True)
-        # np.unique sorts; number the vertices by first use instead, as a loop would.
+        vertex = _vertex_numbers(corners, lvert, lnor, uv)
+        # Number the vertices by first use, as the loop of _triangles_python does.
+        _, first, inverse = np.unique(vertex, return_index=True, return_inverse=True)
         order = np.argsort(first)
         rank = np.empty_like(order)
         rank[order] = np.arange(len(order))
@@ -418,11 +416,29 @@ def _triangles_numpy(me, matrix):
         normals /= length[:, None]
         if flip:
             faces = faces[:, [0, 2, 1]]
-        tri_verts = lvert[corners].reshape(-1, 3)
+        tri_verts = lvert[corners].reshape(-1, 3).astype(np.int64)
         edges = np.sort(np.concatenate([tri_verts[:, [0, 1]], tri_verts[:, [1, 2]], tri_verts[:, [2, 0]]]), axis=1)
-        _, count = np.unique(edges, axis=0, return_counts=True)
+        _, count = np.unique(edges[:, 0] * len(co) + edges[:, 1], return_counts=True)
         groups[int(mat_index)] = (positions, normals, uv[used], faces, bool(np.all(count == 2)))
     return groups
+
+
+def _vertex_numbers(corners, lvert, lnor, uv):
+    """For each corner (a loop), a number shared by the corners of the same vertex,
+    split normal and uv: the rows of (vertex, normal, uv) sorted as integers."""
+    loops, loop_of_corner = np.unique(corners, return_inverse=True)
+    rows = np.empty((len(loops), 6), np.int32)
+    rows[:, 0] = lvert[loops]
+    # + 0.0 turns -0.0 into 0.0, which a comparison of floats holds equal too.
+    rows[:, 1:4] = (lnor[loops] + np.float32(0.0)).view(np.int32)
+    rows[:, 4:6] = (uv[loops] + np.float32(0.0)).view(np.int32)
+    order = np.lexsort(rows.T[::-1])
+    ordered = rows[order]
+    new = np.ones(len(loops), bool)
+    new[1:] = (ordered[1:] != ordered[:-1]).any(axis=1)
+    number = np.empty(len(loops), np.int64)
+    number[order] = np.cumsum(new) - 1
+    return number[loop_of_corner.ravel()]
 
 
 def _triangles_python(me, matrix):
