@@ -1,8 +1,9 @@
 """Export of an evaluated Blender scene (a depsgraph) to a Rayfile scene.
 
 Meshes go to binary PLY files beside the ``.ray`` file, one per object (or instance)
-and material, in world space; lights become emitting triangles and sphere lights;
-the active camera, resolution and samples become the format's settings. Whatever
+and material, in world space; lights become emitting triangles and sphere lights, a
+sun a far disk and a world of one colour an emitting sphere around it all; every
+unit as the running Blender defines it (``units``). The active camera, resolution and samples become the format's settings. Whatever
 the format cannot hold is a warning that names the object and what was done
 instead; nothing in an ordinary scene makes the export fail.
 """
@@ -113,7 +114,7 @@ def export(depsgraph, filepath, settings=None):
             result.meshes += len(files)
         elif obj.type == "VOLUME":
             warn(f"object '{name}': volumes are not supported; skipped")
-        elif obj.type in ("CURVES", "GPENCIL", "POINTCLOUD"):
+        elif obj.type in ("CURVES", "GPENCIL", "GREASEPENCIL", "POINTCLOUD"):  # GREASEPENCIL: 4.3 on
             warn(f"object '{name}': {obj.type} objects are not supported; skipped")
     scene_bounds = text.bounds.copy()
     for light, matrix, name in suns:

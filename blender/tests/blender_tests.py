@@ -36,6 +36,8 @@ REFERENCE_SAMPLES = 1024
 
 failures = []
 rows = []
+# Whether Cycles guides its paths (--cycles-guiding).
+GUIDING = False
 
 
 def check(ok, what):
@@ -53,6 +55,9 @@ def parse():
     p.add_argument("--only", action="append", help="run only these tests")
     p.add_argument("--room-size", default="96x72", help="the compared room's resolution, WxH")
     p.add_argument("--require-module", action="store_true", help="fail where the module is not importable")
+    p.add_argument(
+        "--cycles-guiding", action="store_true", help="Cycles with path guiding (Blender 3.4 and later, CPU only)"
+    )
     p.add_argument("--addon-zip", help="install the add-on from this zip (else use the source folder)")
     return p.parse_args(argv)
 
@@ -77,6 +82,10 @@ def cycles(scene, samples, seed, bounces=BOUNCES):
     c.caustics_refractive = True
     c.pixel_filter_type = "BOX"
     c.filter_width = 1.0
+    # Cycles' defaults otherwise: its light tree on (Blender 3.5 and later), path
+    # guiding off unless asked for.
+    c.use_guiding = GUIDING
+    c.use_surface_guiding = c.use_volume_guiding = True
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.render.threads_mode = "AUTO"
@@ -818,7 +827,9 @@ TESTS = {
 
 
 def main():
+    global GUIDING
     args = parse()
+    GUIDING = args.cycles_guiding
     args.work = os.path.abspath(args.work)
     os.makedirs(args.work, exist_ok=True)
     if args.site:
