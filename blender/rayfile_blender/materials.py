@@ -120,7 +120,8 @@ class MaterialConverter:
         roughness = self._value(node, "Roughness", where)
         ior = self._value(node, "IOR", where)
         n = units.phong_exponent(roughness)
-        for name in ("Subsurface", "Sheen", "Clearcoat"):
+        # Thin film and diffuse roughness are v2's (4.2 and 4.3 on); v1 has neither.
+        for name in ("Subsurface", "Sheen", "Clearcoat", "Thin Film Thickness", "Diffuse Roughness"):
             if self._value(node, name, where) > 0.0:
                 self.warn(f"{where}: Principled {name} ignored")
         if self._value(node, "Alpha", where) < 1.0:
@@ -145,11 +146,25 @@ class MaterialConverter:
             f0 = units.principled_f0(bpy.app.version, specular, ior)
             m.diffuse = scale(colour, dielectric * (1.0 - f0) / rest)
             spec_metal = scale(colour if tex is None else (1.0, 1.0, 1.0), metallic / rest)
-            m.specular = tuple(s + dielectric * f0 / rest for s in spec_metal)
+            tint = self._specular_tint(node, colour, where)
+            m.specular = tuple(s + dielectric * f0 * t / rest for s, t in zip(spec_metal, tint))
             m.exponent = n
             if tex is not None and metallic > 0.0:
                 self.warn(f"{where}: a texture colours only the diffuse part; metal kept white")
         return m
+
+    def _specular_tint(self, node, base, where):
+        """The colour that multiplies the dielectric layer's reflectance: v2's
+        Specular Tint colour; v1's Specular Tint t mixes white with the base colour's
+        hue, (1 - t) + t x base / luminance(base)."""
+        socket = _input(node, "Specular Tint")
+        if socket is None:
+            return (1.0, 1.0, 1.0)
+        if socket.type == "RGBA":
+            tint, _ = self._colour(node, "Specular Tint", where, texture=False)
+            return tint
+        t = min(max(self._value(node, "Specular Tint", where), 0.0), 1.0)
+        return units.principled_v1_tint(t, base)
 
     def _value(self, node, name, where):
         socket = _input(node, name)

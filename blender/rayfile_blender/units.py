@@ -134,6 +134,15 @@ def disk_polygon_radius(radius, sides):
     return radius * math.sqrt(math.pi / polygon_area_per_r2)
 
 
+def principled_v1_tint(tint, base):
+    """Principled v1's specular colour for Specular Tint ``tint``: white mixed with
+    the base colour divided by its luminance (Rec. 709 weights), its hue at full
+    brightness; white for a black base."""
+    lum = 0.2126 * base[0] + 0.7152 * base[1] + 0.0722 * base[2]
+    hue = tuple(c / lum for c in base) if lum > 0.0 else (1.0, 1.0, 1.0)
+    return tuple(1.0 - tint + tint * h for h in hue)
+
+
 def icosphere(subdivisions):
     """Triangles (each three unit vectors) of an icosahedron whose faces are split in
     four ``subdivisions`` times, corners pushed onto the unit sphere; each wound so

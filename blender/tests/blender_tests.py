@@ -583,8 +583,12 @@ def test_materials(args):
             "frosted", "ShaderNodeBsdfPrincipled", **{"Transmission": 1.0, "Roughness": 0.5, "IOR": 1.5}
         ),
         scenes.node_material("shiny", "ShaderNodeBsdfPrincipled", **{"Specular": 0.8, "IOR": 1.33}),
+        scenes.node_material("tinted", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.8, 0.2, 0.1, 1.0)}),
         textured,
     ]
+    # v1's Specular Tint is a number, v2's a colour.
+    tint_socket = scenes.socket(bpy.data.materials["tinted"].node_tree.nodes["Principled BSDF"], "Specular Tint")
+    tint_socket.default_value = 0.5 if tint_socket.type == "VALUE" else (1.0, 0.5, 0.25, 1.0)
     for i, mat in enumerate(mats):
         scenes.add_object(
             mat.name, scenes.quad(mat.name, [(i, 0, 0), (i + 0.5, 0, 0), (i + 0.5, 0.5, 0), (i, 0.5, 0)]), mat
@@ -600,6 +604,12 @@ def test_materials(args):
         ior, f0, shiny_f0, frosted_n = 1.45, 0.08 * 0.5, 0.08 * 0.8, inf
     else:
         ior, f0, shiny_f0, frosted_n = 1.5, 0.04 * 2 * 0.5, (0.33 / 2.33) ** 2 * 2 * 0.8, 30.0
+    if bpy.app.version < (4, 0, 0):
+        lum = 0.2126 * 0.8 + 0.7152 * 0.2 + 0.0722 * 0.1
+        tint = [f0 * (0.5 + 0.5 * c / lum) for c in (0.8, 0.2, 0.1)]
+    else:
+        tint = [f0 * c for c in (1.0, 0.5, 0.25)]
+    tinted = [0.8 * (1 - f0), 0.2 * (1 - f0), 0.1 * (1 - f0)] + tint + [30]
     # sd(3) ss(3) sn, e(3), id(3) is(3) in, rd(3) rs(3) rn, kt ir texid
     want = {
         "diffuse": [0.2, 0.4, 0.6, 0, 0, 0, 0, 0, 0, 0, 0.2, 0.4, 0.6, 0, 0, 0, 0] + [0] * 7 + [0, 1, -1],
@@ -628,6 +638,7 @@ def test_materials(args):
         + [30]
         + [0] * 7
         + [0, 1.33, -1],
+        "tinted": tinted + [0, 0, 0] + tinted + [0] * 7 + [0, ior, -1],
         "textured": [1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0] + [0] * 7 + [0, 1, 0],
     }
     for name, numbers in want.items():

@@ -69,6 +69,16 @@ class Units(unittest.TestCase):
         self.assertEqual(units.principled_f0((5, 0, 1), 0.0, 1.5), 0.0)
         self.assertEqual(units.principled_f0((5, 0, 1), 1.0, 1000.0), 1.0)
 
+    def test_principled_v1_tint(self):
+        self.assertEqual(units.principled_v1_tint(0.0, (0.8, 0.2, 0.1)), (1.0, 1.0, 1.0))
+        lum = 0.2126 * 0.8 + 0.7152 * 0.2 + 0.0722 * 0.1
+        full = units.principled_v1_tint(1.0, (0.8, 0.2, 0.1))
+        for got, want in zip(full, (0.8 / lum, 0.2 / lum, 0.1 / lum)):
+            self.assertAlmostEqual(got, want)
+        half = units.principled_v1_tint(0.5, (0.8, 0.2, 0.1))
+        self.assertAlmostEqual(half[0], 0.5 + 0.5 * 0.8 / lum)
+        self.assertEqual(units.principled_v1_tint(1.0, (0.0, 0.0, 0.0)), (1.0, 1.0, 1.0))
+
     def test_icosphere(self):
         tris = units.icosphere(2)
         self.assertEqual(len(tris), 20 * 16)
