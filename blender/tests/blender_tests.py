@@ -21,8 +21,9 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-import bpy  # noqa: E402  (first: as a Python module, bpy makes addon_utils importable)
-import addon_utils  # noqa: E402, I001
+# bpy first: as a Python module (the wheels), importing it makes addon_utils importable.
+import bpy  # noqa: E402, I001
+import addon_utils  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
