@@ -121,6 +121,8 @@ def export(depsgraph, filepath, settings=None):
         result.lights += _sun(light, matrix, name, text, scene_bounds, warn)
     if world is not None and max(world) > 0.0:
         _enclosure(text, world, text.bounds)
+        if scene.render.film_transparent:
+            warn(f"scene '{scene.name}': a transparent film is not supported; the world is seen behind the scene")
     header = f"Exported from Blender {bpy.app.version_string} by rayfile_blender.\nScene '{scene.name}'."
     with open(filepath, "w", encoding="utf-8") as f:
         f.write(text.text(header))

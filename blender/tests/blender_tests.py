@@ -719,7 +719,12 @@ def test_default_scene(args):
 
 def test_world(args):
     """A world of one colour lights a scene as Cycles' does: the enclosing emitter."""
-    compare(args, "world", scenes.world_lit())
+    scene = scenes.world_lit()
+    compare(args, "world", scene)
+    # Cycles' transparent film hides the world from the camera; the format cannot.
+    scene.render.film_transparent = True
+    warnings = export(scene, os.path.join(args.work, "world", "transparent.ray")).warnings
+    check(len(warnings) == 1 and "transparent film" in warnings[0], f"world: a transparent film warns {warnings}")
 
 
 def test_engine(args):
