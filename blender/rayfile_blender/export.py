@@ -192,7 +192,7 @@ def _world(scene, warn):
     if not uses_nodes(world):
         return rgb(world.color)
     for node in world.node_tree.nodes:
-        if node.type != "OUTPUT_WORLD" or not node.is_active_output:
+        if node.bl_idname != "ShaderNodeOutputWorld" or not node.is_active_output:
             continue
         if node.inputs["Volume"].is_linked:
             warn(f"{what}: world volume is not supported; ignored")
@@ -200,7 +200,7 @@ def _world(scene, warn):
         if not surface.is_linked:
             return None
         src = surface.links[0].from_node
-        if src.type == "BACKGROUND" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
+        if src.bl_idname == "ShaderNodeBackground" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
             return scale(rgb(src.inputs["Color"].default_value), src.inputs["Strength"].default_value)
         warn(f"{what}: world light other than one colour is not supported; the world is black")
         return None

@@ -80,36 +80,41 @@ class MaterialConverter:
         return m
 
     def _shader(self, node, where):
-        kind = node.type
-        if kind == "BSDF_DIFFUSE":
+        # By class name: Blender 4.4 names the Diffuse BSDF's ``type`` DIFFUSE_BSDF,
+        # every other version BSDF_DIFFUSE.
+        kind = node.bl_idname
+        if kind == "ShaderNodeBsdfDiffuse":
             colour, tex = self._colour(node, "Color", where)
             if self._value(node, "Roughness", where) > 0.0:
                 self.warn(f"{where}: Diffuse roughness (Oren-Nayar) ignored: Lambertian")
             return Material(diffuse=colour, texture=tex)
-        if kind == "BSDF_GLOSSY":
+        # Blender 4 made Glossy and Anisotropic one node, of the second's class name.
+        if kind in ("ShaderNodeBsdfGlossy", "ShaderNodeBsdfAnisotropic"):
             colour, _ = self._colour(node, "Color", where, texture=False)
+            if self._value(node, "Anisotropy", where) != 0.0:
+                self.warn(f"{where}: {node.name} anisotropy ignored: isotropic")
             n = units.phong_exponent(self._value(node, "Roughness", where))
             return Material(specular=colour, exponent=n)
-        if kind == "BSDF_GLASS":
+        if kind == "ShaderNodeBsdfGlass":
             colour, _ = self._colour(node, "Color", where, texture=False)
             n = units.phong_exponent(self._value(node, "Roughness", where))
             ior = self._value(node, "IOR", where)
             return Material(transmit_specular=colour, transmit_exponent=n, kt=1.0, ior=ior)
-        if kind == "EMISSION":
+        if kind == "ShaderNodeEmission":
             colour, _ = self._colour(node, "Color", where, texture=False)
             return Material(emission=scale(colour, self._value(node, "Strength", where)))
-        if kind == "BSDF_PRINCIPLED":
+        if kind == "ShaderNodeBsdfPrincipled":
             return self._principled(node, where)
-        if kind in ("MIX_SHADER", "ADD_SHADER"):
+        if kind in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
             # Keep the first connected shader: the closest single lobe the format holds.
             for socket in node.inputs:
                 if socket.type == "SHADER" and socket.is_linked:
                     self.warn(
-                        f"{where}: {node.name} ({kind}) cannot be held; exported its first shader, "
+                        f"{where}: {node.name} ({node.type}) cannot be held; exported its first shader, "
                         f"{socket.links[0].from_node.name}"
                     )
                     return self._shader(socket.links[0].from_node, where)
-        self.warn(f"{where}: shader node {node.name} ({kind}) is not supported; exported as grey diffuse")
+        self.warn(f"{where}: shader node {node.name} ({node.type}) is not supported; exported as grey diffuse")
         return Material(diffuse=DEFAULT_GREY)
 
     def _principled(self, node, where):
@@ -186,7 +191,7 @@ class MaterialConverter:
         if not socket.is_linked:
             return colour, None
         source = socket.links[0].from_node
-        if texture and source.type == "TEX_IMAGE" and source.image is not None:
+        if texture and source.bl_idname == "ShaderNodeTexImage" and source.image is not None:
             tex = self._texture(source, where)
             if tex is not None:
                 return (1.0, 1.0, 1.0), tex
@@ -254,7 +259,7 @@ def _input(node, name):
 
 
 def _output_node(tree):
-    outputs = [n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"]
+    outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     for n in outputs:
         if n.is_active_output and n.target in ("ALL", "CYCLES"):
             return n

@@ -379,10 +379,11 @@ def test_light_units(args):
         "sun": dict(kind="SUN", angle=math.radians(2.0)),
         "tilted sun": dict(kind="SUN", angle=math.radians(0.526), rotation=(0.6, 0.0, 0.3)),
     }
-    if bpy.app.version >= (4, 0, 0):
+    if "normalize" in bpy.types.AreaLight.bl_rna.properties:  # Blender 4.5 on
         cases["square, not normalized"] = dict(kind="AREA", shape="SQUARE", size=0.5, normalize=False)
         cases["disk, not normalized"] = dict(kind="AREA", shape="DISK", size=1.2, normalize=False)
         cases["point, not normalized"] = dict(kind="POINT", shadow_soft_size=0.1, normalize=False)
+    if bpy.app.version >= (4, 0, 0):
         # A sphere without the soft falloff is the format's sphere light, near too.
         cases["near sphere"] = dict(kind="POINT", shadow_soft_size=0.5, z=0.9, use_soft_falloff=False)
     work = os.path.join(args.work, "light-units")
