@@ -320,8 +320,8 @@ def _sun(light, matrix, name, text, bounds, warn):
 
 
 def _normalized(light):
-    """Whether the light's power is spread over its size: always before Blender 4's
-    Normalize option, which is on by default."""
+    """Whether the light's power is spread over its size: always before Blender
+    4.5's Normalize option, which is on by default."""
     return getattr(light, "normalize", True)
 
 

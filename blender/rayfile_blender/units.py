@@ -36,8 +36,9 @@ def area_light_radiance(power, colour, area, blender=(3, 4, 0), normalize=True):
     """Radiance of an area light of ``power`` watts over ``area``, emitted on one side.
 
     Blender 3: P / (4 A). Blender 4 and later: P / (pi A), so that P is the power
-    emitted; with the light's Normalize off, P / pi whatever its size (the radiance
-    of a square metre emitting P). Each checked against its own Cycles.
+    emitted; with the light's Normalize off (an option from 4.5), P / pi whatever its
+    size (the radiance of a square metre emitting P). Each checked against its own
+    Cycles.
     """
     if blender < AREA_POWER_EMITTED:
         k = power / (4.0 * area)
@@ -51,7 +52,7 @@ def area_light_radiance(power, colour, area, blender=(3, 4, 0), normalize=True):
 def point_light_radiance(power, colour, radius, normalize=True):
     """Radiance of a point or spot light of ``power`` watts shown as a sphere of
     ``radius``: P / (4 pi^2 r^2), so that its intensity is P / (4 pi) (every Blender
-    from 3.4); with Normalize off (Blender 4 and later), P / pi, as an area light's."""
+    from 3.4); with Normalize off (Blender 4.5 and later), P / pi, as an area light's."""
     if not normalize:
         k = power / math.pi
     else:
