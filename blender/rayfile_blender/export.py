@@ -104,6 +104,9 @@ def export(depsgraph, filepath, settings=None):
             continue
         matrix = inst.matrix_world.copy()
         name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        links = getattr(obj, "light_linking", None)  # Blender 4.0 on
+        if links is not None and (links.receiver_collection or links.blocker_collection):
+            warn(f"object '{name}': light and shadow linking are not supported; it lights and shadows everything")
         if obj.type == "LIGHT" and obj.data.type == "SUN":
             suns.append((obj.data, matrix, name))  # placed once the scene's size is known
         elif obj.type == "LIGHT":

@@ -229,6 +229,8 @@ def test_unsupported(args):
         ("camera", "lens shift"),
         ("camera", "6-bladed"),
     ]
+    if bpy.app.version >= (4, 0, 0):
+        expected.append(("the spot", "light and shadow linking"))
     for obj, what in expected:
         hit = [w for w in warnings if f"'{obj}'" in w and what in w]
         check(len(hit) == 1, f"unsupported: one warning names '{obj}' and says '{what}'")

@@ -239,7 +239,11 @@ def unsupported():
     gradient = scene.world.node_tree.nodes.new("ShaderNodeTexGradient")
     scene.world.node_tree.links.new(gradient.outputs["Color"], bg.inputs["Color"])
     light("the sun", "SUN", (0, 0, 5), energy=3.0)
-    light("the spot", "SPOT", (0.5, -0.5, 1.8), energy=20.0, spot_size=0.6, shadow_soft_size=0.25)
+    spot = light("the spot", "SPOT", (0.5, -0.5, 1.8), energy=20.0, spot_size=0.6, shadow_soft_size=0.25)
+    if hasattr(spot, "light_linking"):  # Blender 4.0 on: the spot lights only the walls
+        walls = bpy.data.collections.new("walls")
+        walls.objects.link(bpy.data.objects["floor"])
+        spot.light_linking.receiver_collection = walls
     light("tiny point", "POINT", (0.0, 0.5, 1.5), energy=5.0, shadow_soft_size=0.0)
     light("narrow area", "AREA", (0.5, 0.5, 1.9), shape="DISK", size=0.2, energy=5.0, spread=math.radians(60))
     # A cube of smoke: a volume shader on its material.
