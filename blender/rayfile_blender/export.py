@@ -28,6 +28,8 @@ from .scenefile import Bounds, Material, SceneText, write_ply
 DISK_SIDES = 32
 # Radius given to a point light of radius 0 (Cycles' delta light), in metres.
 POINT_RADIUS_MIN = 0.001
+# Cycles' ray visibility of an object (Object > Visibility > Ray Visibility).
+RAY_VISIBILITY = ("camera", "diffuse", "glossy", "transmission", "volume_scatter", "shadow")
 # A sun is a disk this many half-diagonals of the scene away (its light then varies
 # by about 0.2% across the scene), and at least this wide, in radians (Cycles
 # takes 0 as a sun of no size).
@@ -112,6 +114,9 @@ def export(depsgraph, filepath, settings=None):
         elif obj.type == "LIGHT":
             result.lights += _light(obj, matrix, name, text, warn)
         elif obj.type in ("MESH", "CURVE", "SURFACE", "META", "FONT"):
+            hidden = [f for f in RAY_VISIBILITY if not getattr(obj, f"visible_{f}", True)]
+            if hidden:
+                warn(f"object '{name}': hiding it from {', '.join(hidden)} rays is not supported; seen by all")
             files = _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn)
             result.files.extend(files)
             result.meshes += len(files)

@@ -226,6 +226,7 @@ def test_unsupported(args):
         ("blob", "Noise Texture"),
         ("blob", "Subsurface"),
         ("label", "Toon"),
+        ("label", "shadow rays"),
         ("camera", "lens shift"),
         ("camera", "6-bladed"),
     ]

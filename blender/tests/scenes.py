@@ -269,7 +269,8 @@ def unsupported():
     text = bpy.data.curves.new("label", "FONT")
     text.body = "Ray"
     text.size = 0.2
-    add_object("label", text, node_material("toon", "ShaderNodeBsdfToon"), location=(-0.5, 0.5, 0.05))
+    label = add_object("label", text, node_material("toon", "ShaderNodeBsdfToon"), location=(-0.5, 0.5, 0.05))
+    label.visible_shadow = False
     cam = scene.camera.data
     cam.shift_x = 0.05
     cam.dof.use_dof = True
