@@ -1,8 +1,9 @@
 """Export of an evaluated Blender scene (a depsgraph) to a Rayfile scene.
 
 Meshes go to binary PLY files beside the ``.ray`` file, one per object (or instance)
-and material, in world space; lights become emitting triangles and sphere lights;
-the active camera, resolution and samples become the format's settings. Whatever
+and material, in world space; lights become emitting triangles and sphere lights, a
+sun a far disk and a world of one colour an emitting sphere around it all; every
+unit as the running Blender defines it (``units``). The active camera, resolution and samples become the format's settings. Whatever
 the format cannot hold is a warning that names the object and what was done
 instead; nothing in an ordinary scene makes the export fail.
 """
@@ -14,14 +15,30 @@ from dataclasses import dataclass, field
 import bpy
 from mathutils import Vector
 
+try:
+    import numpy as np
+except ImportError:  # Debian's Blender: its Python has no numpy unless it is installed
+    np = None
+
 from . import units
-from .materials import MaterialConverter, rgb
-from .scenefile import Material, SceneText, write_ply
+from .materials import MaterialConverter, rgb, scale, uses_nodes
+from .scenefile import Bounds, Material, SceneText, write_ply
 
 # Sides of the polygon that stands for a disk or ellipse area light.
 DISK_SIDES = 32
 # Radius given to a point light of radius 0 (Cycles' delta light), in metres.
 POINT_RADIUS_MIN = 0.001
+# Cycles' ray visibility of an object (Object > Visibility > Ray Visibility).
+RAY_VISIBILITY = ("camera", "diffuse", "glossy", "transmission", "volume_scatter", "shadow")
+# A sun is a disk this many half-diagonals of the scene away (its light then varies
+# by about 0.2% across the scene), and at least this wide, in radians (Cycles
+# takes 0 as a sun of no size).
+SUN_DISTANCE = 1000.0
+SUN_ANGLE_MIN = 1e-3
+# The sphere that stands for a world of one colour: its radius in half-diagonals of
+# the scene's bounds, and the subdivisions of its icosahedron (1280 triangles).
+ENCLOSURE_SCALE = 4.0
+ENCLOSURE_SUBDIVISIONS = 3
 # The back copy of an open emitting surface sits this far behind it, as a fraction
 # of the surface's size (see docs/blender.md, "Emission").
 BACK_OFFSET = 1e-4
@@ -75,10 +92,11 @@ def export(depsgraph, filepath, settings=None):
     converter = MaterialConverter(out_dir, stem, warn)
     names = set()
 
-    if bpy.app.version >= (4, 0, 0):
-        warn("Blender 4 changed light units; the export converts them as Blender 3.x defines them")
     _settings(scene, settings, text, depsgraph, warn)
-    _world(scene, warn)
+    world = _world(scene, warn)
+    if scene.camera is not None:
+        text.bounds.add_points([tuple(scene.camera.evaluated_get(depsgraph).matrix_world.translation)])
+    suns = []
     for inst in depsgraph.object_instances:
         obj = inst.object
         if not inst.is_instance and obj.original.hide_render:
@@ -88,16 +106,31 @@ def export(depsgraph, filepath, settings=None):
             continue
         matrix = inst.matrix_world.copy()
         name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
-        if obj.type == "LIGHT":
+        links = getattr(obj, "light_linking", None)  # Blender 4.0 on
+        if links is not None and (links.receiver_collection or links.blocker_collection):
+            warn(f"object '{name}': light and shadow linking are not supported; it lights and shadows everything")
+        if obj.type == "LIGHT" and obj.data.type == "SUN":
+            suns.append((obj.data, matrix, name))  # placed once the scene's size is known
+        elif obj.type == "LIGHT":
             result.lights += _light(obj, matrix, name, text, warn)
         elif obj.type in ("MESH", "CURVE", "SURFACE", "META", "FONT"):
+            hidden = [f for f in RAY_VISIBILITY if not getattr(obj, f"visible_{f}", True)]
+            if hidden:
+                warn(f"object '{name}': hiding it from {', '.join(hidden)} rays is not supported; seen by all")
             files = _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn)
             result.files.extend(files)
             result.meshes += len(files)
         elif obj.type == "VOLUME":
             warn(f"object '{name}': volumes are not supported; skipped")
-        elif obj.type in ("CURVES", "GPENCIL", "POINTCLOUD"):
+        elif obj.type in ("CURVES", "GPENCIL", "GREASEPENCIL", "POINTCLOUD"):  # GREASEPENCIL: 4.3 on
             warn(f"object '{name}': {obj.type} objects are not supported; skipped")
+    scene_bounds = text.bounds.copy()
+    for light, matrix, name in suns:
+        result.lights += _sun(light, matrix, name, text, scene_bounds, warn)
+    if world is not None and max(world) > 0.0:
+        _enclosure(text, world, text.bounds)
+        if scene.render.film_transparent:
+            warn(f"scene '{scene.name}': a transparent film is not supported; the world is seen behind the scene")
     header = f"Exported from Blender {bpy.app.version_string} by rayfile_blender.\nScene '{scene.name}'."
     with open(filepath, "w", encoding="utf-8") as f:
         f.write(text.text(header))
@@ -157,30 +190,49 @@ def _camera(scene, width, height, depsgraph, warn):
 
 
 def _world(scene, warn):
+    """The radiance of the world where it is one colour (a Background node with a
+    constant colour and strength, or a world without nodes), else None with a
+    warning where the world lights the scene."""
     world = scene.world
     if world is None:
-        return
+        return None
     what = f"world '{world.name}'"
-    if not world.use_nodes or world.node_tree is None:
-        if any(c > 0.0 for c in world.color):
-            warn(f"{what}: world light is not supported; the world is black")
-        return
+    if not uses_nodes(world):
+        return rgb(world.color)
     for node in world.node_tree.nodes:
-        if node.type != "OUTPUT_WORLD" or not node.is_active_output:
+        if node.bl_idname != "ShaderNodeOutputWorld" or not node.is_active_output:
             continue
         if node.inputs["Volume"].is_linked:
             warn(f"{what}: world volume is not supported; ignored")
         surface = node.inputs["Surface"]
         if not surface.is_linked:
-            return
+            return None
         src = surface.links[0].from_node
-        lit = True
-        if src.type == "BACKGROUND" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
-            lit = src.inputs["Strength"].default_value > 0.0 and any(
-                c > 0.0 for c in src.inputs["Color"].default_value[:3]
-            )
-        if lit:
-            warn(f"{what}: world light is not supported; the world is black")
+        if src.bl_idname == "ShaderNodeBackground" and not src.inputs["Color"].is_linked and not src.inputs["Strength"].is_linked:
+            return scale(rgb(src.inputs["Color"].default_value), src.inputs["Strength"].default_value)
+        warn(f"{what}: world light other than one colour is not supported; the world is black")
+        return None
+    return None
+
+
+def _enclosure(text, radiance, bounds):
+    """A world of one colour as the inside of a sphere around the scene, emitting that
+    radiance inward: every ray that leaves the scene meets it, as it would Cycles'
+    world, whatever the sphere's size. It is black otherwise, so it only emits.
+
+    Lights are sampled by area; on a sphere centred on the scene and large beside
+    it, that is nearly uniform in direction, as Cycles samples a world of one colour.
+    """
+    lo, hi = (bounds.lo, bounds.hi) if not bounds.empty() else ([-1.0] * 3, [1.0] * 3)
+    centre = [(a + b) / 2.0 for a, b in zip(lo, hi)]
+    radius = ENCLOSURE_SCALE * max(math.dist(lo, hi) / 2.0, 1.0)
+    mid = text.material(Material(emission=radiance, name="world"))
+    comment = "the world's colour, emitted into the scene from the inside of a sphere"
+    for tri in units.icosphere(ENCLOSURE_SUBDIVISIONS):
+        # Corners wound so that (v1-v0) x (v2-v0) points to the centre.
+        corners = [[centre[k] + radius * p[k] for k in range(3)] for p in reversed(tri)]
+        text.triangle_light(mid, corners, comment=comment)
+        comment = ""
 
 
 def _light(obj, matrix, name, text, warn):
@@ -190,9 +242,6 @@ def _light(obj, matrix, name, text, warn):
     if light.use_nodes:
         warn(f"{what}: light nodes are not supported; its colour and power are used")
     colour = rgb(light.color)
-    if light.type == "SUN":
-        warn(f"{what}: sun lights are not supported; skipped")
-        return 0
     if light.type in ("POINT", "SPOT"):
         if light.type == "SPOT":
             warn(f"{what}: spot cone is not supported; exported as a point light of the same power")
@@ -200,7 +249,7 @@ def _light(obj, matrix, name, text, warn):
         if r <= 0.0:
             warn(f"{what}: radius 0 is not supported; exported with radius {POINT_RADIUS_MIN} m")
             r = POINT_RADIUS_MIN
-        radiance = units.point_light_radiance(light.energy, colour, r)
+        radiance = units.point_light_radiance(light.energy, colour, r, _normalized(light))
         mid = text.material(Material(emission=radiance, name=f"light {name}"))
         text.sphere_light(mid, matrix.translation, r, comment=f"{what}: {light.energy} W point light")
         return 1
@@ -215,7 +264,7 @@ def _light(obj, matrix, name, text, warn):
     if area <= 0.0:
         warn(f"{what}: zero area; skipped")
         return 0
-    radiance = units.area_light_radiance(light.energy, colour, area)
+    radiance = units.area_light_radiance(light.energy, colour, area, bpy.app.version, _normalized(light))
     mid = text.material(Material(emission=radiance, name=f"light {name}"))
     hx = light.size / 2.0
     hy = (light.size if light.shape in ("SQUARE", "DISK") else light.size_y) / 2.0
@@ -242,6 +291,48 @@ def _light(obj, matrix, name, text, warn):
     return 1
 
 
+def _sun(light, matrix, name, text, bounds, warn):
+    """A sun as a far disk (a polygon of its area) in the direction the sun shines
+    from, facing the scene, subtending the sun's angle: its radiance gives the sun's
+    strength as the irradiance of a surface facing it. Returns 1."""
+    what = f"light '{name}'"
+    if light.use_nodes:
+        warn(f"{what}: light nodes are not supported; its colour and power are used")
+    angle = light.angle
+    if angle < SUN_ANGLE_MIN:
+        warn(f"{what}: angle {angle:.3g} rad is not supported; {SUN_ANGLE_MIN} rad")
+        angle = SUN_ANGLE_MIN
+    lo, hi = (bounds.lo, bounds.hi) if not bounds.empty() else ([-1.0] * 3, [1.0] * 3)
+    centre = Vector([(a + b) / 2.0 for a, b in zip(lo, hi)])
+    distance = SUN_DISTANCE * max(math.dist(lo, hi) / 2.0, 1.0)
+    rot = matrix.to_3x3().normalized()
+    # The sun shines along its local -Z: it is seen toward local +Z.
+    towards_sun = (rot @ Vector((0.0, 0.0, 1.0))).normalized()
+    u = rot @ Vector((1.0, 0.0, 0.0))
+    u = (u - u.dot(towards_sun) * towards_sun).normalized()
+    v = towards_sun.cross(u)
+    radius = distance * math.tan(angle / 2.0)
+    radiance = units.sun_radiance(light.energy, rgb(light.color), angle)
+    mid = text.material(Material(emission=radiance, name=f"light {name}"))
+    k = radius * units.disk_polygon_radius(1.0, DISK_SIDES)
+    middle = centre + distance * towards_sun
+    turns = [2.0 * math.pi * i / DISK_SIDES for i in range(DISK_SIDES)]
+    ring = [middle + k * (math.cos(t) * u + math.sin(t) * v) for t in turns]
+    comment = f"{what}: {light.energy} W/m^2 sun, {math.degrees(angle):.3g} degrees across, {distance:.6g} m away"
+    for i in range(DISK_SIDES):
+        # Wound so that (v1-v0) x (v2-v0) points back at the scene: the ring turns
+        # counter-clockwise about the direction to the sun.
+        text.triangle_light(mid, [middle, ring[(i + 1) % DISK_SIDES], ring[i]], comment=comment)
+        comment = ""
+    return 1
+
+
+def _normalized(light):
+    """Whether the light's power is spread over its size: always before Blender
+    4.5's Normalize option, which is on by default."""
+    return getattr(light, "normalize", True)
+
+
 def _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn):
     """Write one object's triangles, a PLY file per material; returns the files."""
     try:
@@ -260,10 +351,111 @@ def _mesh(obj, matrix, name, text, converter, out_dir, stem, names, warn):
 
 
 def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, warn):
-    tris = me.loop_triangles
-    if len(tris) == 0:
+    if len(me.loop_triangles) == 0:
         return []
-    loops = me.loops
+    groups = _triangles_numpy(me, matrix) if np is not None else _triangles_python(me, matrix)
+    slots = obj.material_slots
+    files = []
+    for mat_index, (positions, normals, uvs, faces, closed) in sorted(groups.items()):
+        mat = slots[mat_index].material if mat_index < len(slots) else None
+        material = converter.convert(mat, name)
+        if material is None:
+            continue
+        mat_name = mat.name if mat is not None else "default"
+        base = _unique(names, _safe(f"{stem}-{name}-{mat_name}"))
+        light = material.emits()
+        mid = text.material(material)
+        path = f"{base}.ply"
+        write_ply(os.path.join(out_dir, path), positions, normals, uvs, faces)
+        text.mesh(path, mid, light, comment=f"object '{name}', material '{mat_name}'")
+        text.bounds.add_points(positions)
+        files.append(path)
+        if light and not closed:
+            # Cycles' emission leaves both sides of a face, the format's only the normal
+            # side: an open emitter gets a back copy, turned around and set a hair behind.
+            path = f"{base}-back.ply"
+            back_pos, back_nor, back_faces = _back(positions, normals, faces)
+            write_ply(os.path.join(out_dir, path), back_pos, back_nor, uvs, back_faces)
+            text.mesh(path, mid, True, comment=f"object '{name}': the back of its open emitting surface")
+            files.append(path)
+    return files
+
+
+def _triangles_numpy(me, matrix):
+    """The evaluated mesh's triangles in world space, per material index:
+    ``(positions, normals, uvs, faces, closed)``, numpy arrays read with
+    ``foreach_get``. A vertex of the file is a distinct (vertex, split normal, uv) of
+    the mesh, numbered in the order the triangles first use it."""
+    tris, loops = me.loop_triangles, me.loops
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    lnor = np.empty(len(loops) * 3, np.float32)
+    loops.foreach_get("normal", lnor)
+    lvert = np.empty(len(loops), np.int32)
+    loops.foreach_get("vertex_index", lvert)
+    uv = np.zeros(len(loops) * 2, np.float32)
+    if me.uv_layers.active is not None:
+        me.uv_layers.active.data.foreach_get("uv", uv)
+    tri_loops = np.empty(len(tris) * 3, np.int32)
+    tris.foreach_get("loops", tri_loops)
+    tri_mat = np.empty(len(tris), np.int32)
+    tris.foreach_get("material_index", tri_mat)
+    co, lnor, uv, tri_loops = co.reshape(-1, 3), lnor.reshape(-1, 3), uv.reshape(-1, 2), tri_loops.reshape(-1, 3)
+
+    m = np.array(matrix, np.float64)
+    linear, offset = m[:3, :3], m[:3, 3]
+    normal_matrix = np.array(matrix.to_3x3().inverted_safe().transposed(), np.float64)
+    flip = np.linalg.det(linear) < 0.0
+    groups = {}
+    for mat_index in np.unique(tri_mat):
+        corners = tri_loops[tri_mat == mat_index].ravel()
+        vertex = _vertex_numbers(corners, lvert, lnor, uv)
+        # Number the vertices by first use, as the loop of _triangles_python does.
+        _, first, inverse = np.unique(vertex, return_index=True, return_inverse=True)
+        order = np.argsort(first)
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        faces = rank[inverse.ravel()].reshape(-1, 3)
+        used = corners[first[order]]
+        positions = co[lvert[used]] @ linear.T + offset
+        normals = lnor[used] @ normal_matrix.T
+        length = np.linalg.norm(normals, axis=1)
+        # A degenerate face's normal is zero: any unit normal will do.
+        degenerate = length == 0.0
+        normals[degenerate] = (0.0, 0.0, 1.0)
+        length[degenerate] = 1.0
+        normals /= length[:, None]
+        if flip:
+            faces = faces[:, [0, 2, 1]]
+        tri_verts = lvert[corners].reshape(-1, 3).astype(np.int64)
+        edges = np.sort(np.concatenate([tri_verts[:, [0, 1]], tri_verts[:, [1, 2]], tri_verts[:, [2, 0]]]), axis=1)
+        _, count = np.unique(edges[:, 0] * len(co) + edges[:, 1], return_counts=True)
+        groups[int(mat_index)] = (positions, normals, uv[used], faces, bool(np.all(count == 2)))
+    return groups
+
+
+def _vertex_numbers(corners, lvert, lnor, uv):
+    """For each corner (a loop), a number shared by the corners of the same vertex,
+    split normal and uv: the rows of (vertex, normal, uv) sorted as integers."""
+    loops, loop_of_corner = np.unique(corners, return_inverse=True)
+    rows = np.empty((len(loops), 6), np.int32)
+    rows[:, 0] = lvert[loops]
+    # + 0.0 turns -0.0 into 0.0, which a comparison of floats holds equal too.
+    rows[:, 1:4] = (lnor[loops] + np.float32(0.0)).view(np.int32)
+    rows[:, 4:6] = (uv[loops] + np.float32(0.0)).view(np.int32)
+    order = np.lexsort(rows.T[::-1])
+    ordered = rows[order]
+    new = np.ones(len(loops), bool)
+    new[1:] = (ordered[1:] != ordered[:-1]).any(axis=1)
+    number = np.empty(len(loops), np.int64)
+    number[order] = np.cumsum(new) - 1
+    return number[loop_of_corner.ravel()]
+
+
+def _triangles_python(me, matrix):
+    """``_triangles_numpy`` for a Blender whose Python has no numpy (Debian's), in
+    lists and a loop per corner."""
+    tris, loops = me.loop_triangles, me.loops
     n_loops = len(loops)
     co = [0.0] * (len(me.vertices) * 3)
     me.vertices.foreach_get("co", co)
@@ -281,17 +473,11 @@ def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, wa
 
     normal_matrix = matrix.to_3x3().inverted_safe().transposed()
     flip = matrix.to_3x3().determinant() < 0.0
-    slots = obj.material_slots
-    groups = {}
+    by_material = {}
     for t, m in enumerate(tri_mat):
-        groups.setdefault(m, []).append(t)
-
-    files = []
-    for mat_index, group in sorted(groups.items()):
-        mat = slots[mat_index].material if mat_index < len(slots) else None
-        material = converter.convert(mat, name)
-        if material is None:
-            continue
+        by_material.setdefault(m, []).append(t)
+    groups = {}
+    for mat_index, group in by_material.items():
         index_of = {}
         positions, normals, uvs, faces = [], [], [], []
         for t in group:
@@ -313,25 +499,20 @@ def _write_mesh(obj, me, matrix, name, text, converter, out_dir, stem, names, wa
                     uvs.append(tc)
                 corners.append(i)
             faces.append((corners[0], corners[2], corners[1]) if flip else tuple(corners))
-        mat_name = mat.name if mat is not None else "default"
-        base = _unique(names, _safe(f"{stem}-{name}-{mat_name}"))
-        light = material.emits()
-        mid = text.material(material)
-        path = f"{base}.ply"
-        write_ply(os.path.join(out_dir, path), positions, normals, uvs, faces)
-        text.mesh(path, mid, light, comment=f"object '{name}', material '{mat_name}'")
-        files.append(path)
-        if light and not _closed([tuple(lvert[lo] for lo in tri_loops[3 * t : 3 * t + 3]) for t in group]):
-            # Cycles' emission leaves both sides of a face, the format's only the normal
-            # side: an open emitter gets a back copy, turned around and set a hair behind.
-            path = f"{base}-back.ply"
-            size = _extent(positions)
-            back_pos = [tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)]
-            back_nor = [tuple(-c for c in n) for n in normals]
-            write_ply(os.path.join(out_dir, path), back_pos, back_nor, uvs, [(a, c, b) for a, b, c in faces])
-            text.mesh(path, mid, True, comment=f"object '{name}': the back of its open emitting surface")
-            files.append(path)
-    return files
+        closed = _closed([tuple(lvert[lo] for lo in tri_loops[3 * t : 3 * t + 3]) for t in group])
+        groups[mat_index] = (positions, normals, uvs, faces, closed)
+    return groups
+
+
+def _back(positions, normals, faces):
+    """The back copy of an open emitting surface: set behind it by BACK_OFFSET of its
+    size, normals and winding turned."""
+    size = _extent(positions)
+    if np is not None and isinstance(positions, np.ndarray):
+        return positions - BACK_OFFSET * size * normals, -normals, faces[:, [0, 2, 1]]
+    back_pos = [tuple(p[k] - BACK_OFFSET * size * n[k] for k in range(3)) for p, n in zip(positions, normals)]
+    back_nor = [tuple(-c for c in n) for n in normals]
+    return back_pos, back_nor, [(a, c, b) for a, b, c in faces]
 
 
 def _closed(triangles):
@@ -345,9 +526,10 @@ def _closed(triangles):
 
 
 def _extent(points):
-    lo = [min(p[k] for p in points) for k in range(3)]
-    hi = [max(p[k] for p in points) for k in range(3)]
-    return max(math.dist(lo, hi), 1e-3)
+    """The length of the diagonal of the points' bounding box (at least 1 mm)."""
+    b = Bounds()
+    b.add_points(points)
+    return max(math.dist(b.lo, b.hi), 1e-3)
 
 
 def _safe(name):

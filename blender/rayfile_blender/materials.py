@@ -7,6 +7,8 @@ what it could not hold and what it did instead.
 import os
 import shutil
 
+import bpy
+
 from . import units
 from .scenefile import Material
 
@@ -14,6 +16,15 @@ from .scenefile import Material
 DEFAULT_GREY = (0.8, 0.8, 0.8)
 # Image files the renderer decodes (docs/format.md, "Textures").
 TEXTURE_EXTENSIONS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm"}
+
+
+def uses_nodes(block):
+    """Whether a material, world or light is drawn by its node tree. Blender 5.0
+    always uses the tree (setting ``use_nodes`` there changes nothing, and reading it
+    is deprecated)."""
+    if block.node_tree is None:
+        return False
+    return bpy.app.version >= (5, 0, 0) or block.use_nodes
 
 
 def rgb(v):
@@ -47,7 +58,7 @@ class MaterialConverter:
         if mat is None:
             return Material(diffuse=DEFAULT_GREY, name="default grey")
         where = f"material '{mat.name}' of object '{owner}'"
-        if not mat.use_nodes or mat.node_tree is None:
+        if not uses_nodes(mat):
             return Material(diffuse=rgb(mat.diffuse_color), name=mat.name)
         output = _output_node(mat.node_tree)
         if output is None:
@@ -69,36 +80,41 @@ class MaterialConverter:
         return m
 
     def _shader(self, node, where):
-        kind = node.type
-        if kind == "BSDF_DIFFUSE":
+        # By class name: Blender 4.4 names the Diffuse BSDF's ``type`` DIFFUSE_BSDF,
+        # every other version BSDF_DIFFUSE.
+        kind = node.bl_idname
+        if kind == "ShaderNodeBsdfDiffuse":
             colour, tex = self._colour(node, "Color", where)
             if self._value(node, "Roughness", where) > 0.0:
                 self.warn(f"{where}: Diffuse roughness (Oren-Nayar) ignored: Lambertian")
             return Material(diffuse=colour, texture=tex)
-        if kind == "BSDF_GLOSSY":
+        # Blender 4 made Glossy and Anisotropic one node, of the second's class name.
+        if kind in ("ShaderNodeBsdfGlossy", "ShaderNodeBsdfAnisotropic"):
             colour, _ = self._colour(node, "Color", where, texture=False)
+            if self._value(node, "Anisotropy", where) != 0.0:
+                self.warn(f"{where}: {node.name} anisotropy ignored: isotropic")
             n = units.phong_exponent(self._value(node, "Roughness", where))
             return Material(specular=colour, exponent=n)
-        if kind == "BSDF_GLASS":
+        if kind == "ShaderNodeBsdfGlass":
             colour, _ = self._colour(node, "Color", where, texture=False)
             n = units.phong_exponent(self._value(node, "Roughness", where))
             ior = self._value(node, "IOR", where)
             return Material(transmit_specular=colour, transmit_exponent=n, kt=1.0, ior=ior)
-        if kind == "EMISSION":
+        if kind == "ShaderNodeEmission":
             colour, _ = self._colour(node, "Color", where, texture=False)
             return Material(emission=scale(colour, self._value(node, "Strength", where)))
-        if kind == "BSDF_PRINCIPLED":
+        if kind == "ShaderNodeBsdfPrincipled":
             return self._principled(node, where)
-        if kind in ("MIX_SHADER", "ADD_SHADER"):
+        if kind in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
             # Keep the first connected shader: the closest single lobe the format holds.
             for socket in node.inputs:
                 if socket.type == "SHADER" and socket.is_linked:
                     self.warn(
-                        f"{where}: {node.name} ({kind}) cannot be held; exported its first shader, "
+                        f"{where}: {node.name} ({node.type}) cannot be held; exported its first shader, "
                         f"{socket.links[0].from_node.name}"
                     )
                     return self._shader(socket.links[0].from_node, where)
-        self.warn(f"{where}: shader node {node.name} ({kind}) is not supported; exported as grey diffuse")
+        self.warn(f"{where}: shader node {node.name} ({node.type}) is not supported; exported as grey diffuse")
         return Material(diffuse=DEFAULT_GREY)
 
     def _principled(self, node, where):
@@ -106,8 +122,11 @@ class MaterialConverter:
         metallic = min(max(self._value(node, "Metallic", where), 0.0), 1.0)
         transmission = min(max(self._value(node, "Transmission", where), 0.0), 1.0)
         specular = max(self._value(node, "Specular", where), 0.0)
-        n = units.phong_exponent(self._value(node, "Roughness", where))
-        for name in ("Subsurface", "Sheen", "Clearcoat"):
+        roughness = self._value(node, "Roughness", where)
+        ior = self._value(node, "IOR", where)
+        n = units.phong_exponent(roughness)
+        # Thin film and diffuse roughness are v2's (4.2 and 4.3 on); v1 has neither.
+        for name in ("Subsurface", "Sheen", "Clearcoat", "Thin Film Thickness", "Diffuse Roughness"):
             if self._value(node, name, where) > 0.0:
                 self.warn(f"{where}: Principled {name} ignored")
         if self._value(node, "Alpha", where) < 1.0:
@@ -115,25 +134,42 @@ class MaterialConverter:
         emission, _ = self._colour(node, "Emission", where, texture=False)
         emission = scale(emission, self._value(node, "Emission Strength", where))
         kt = transmission * (1.0 - metallic)
-        m = Material(emission=emission, kt=kt, ior=self._value(node, "IOR", where), texture=tex)
+        m = Material(emission=emission, kt=kt, ior=ior, texture=tex)
         if kt > 0.0:
             m.transmit_specular = colour if tex is None else (1.0, 1.0, 1.0)
-            m.transmit_exponent = units.phong_exponent(self._value(node, "Transmission Roughness", where))
+            # Principled v2 (Blender 4) refracts with the surface's own Roughness.
+            if _input(node, "Transmission Roughness") is not None:
+                roughness = self._value(node, "Transmission Roughness", where)
+            m.transmit_exponent = units.phong_exponent(roughness)
         if kt < 1.0:
             # The format scales the reflective part by (1 - kt); Principled weighs its
             # diffuse by (1 - metallic)(1 - transmission) and its metal by metallic.
             rest = 1.0 - kt
             dielectric = (1.0 - metallic) * (1.0 - transmission)
-            # A dielectric's specular layer reflects about 0.08 * Specular at normal
-            # incidence; the format's Phong lobe has no Fresnel, so it is that constant.
-            f0 = min(0.08 * specular, 1.0)
+            # The format's Phong lobe has no Fresnel term: the dielectric layer
+            # reflects its reflectance at normal incidence, a constant.
+            f0 = units.principled_f0(bpy.app.version, specular, ior)
             m.diffuse = scale(colour, dielectric * (1.0 - f0) / rest)
             spec_metal = scale(colour if tex is None else (1.0, 1.0, 1.0), metallic / rest)
-            m.specular = tuple(s + dielectric * f0 / rest for s in spec_metal)
+            tint = self._specular_tint(node, colour, where)
+            m.specular = tuple(s + dielectric * f0 * t / rest for s, t in zip(spec_metal, tint))
             m.exponent = n
             if tex is not None and metallic > 0.0:
                 self.warn(f"{where}: a texture colours only the diffuse part; metal kept white")
         return m
+
+    def _specular_tint(self, node, base, where):
+        """The colour that multiplies the dielectric layer's reflectance: v2's
+        Specular Tint colour; v1's Specular Tint t mixes white with the base colour's
+        hue, (1 - t) + t x base / luminance(base)."""
+        socket = _input(node, "Specular Tint")
+        if socket is None:
+            return (1.0, 1.0, 1.0)
+        if socket.type == "RGBA":
+            tint, _ = self._colour(node, "Specular Tint", where, texture=False)
+            return tint
+        t = min(max(self._value(node, "Specular Tint", where), 0.0), 1.0)
+        return units.principled_v1_tint(t, base)
 
     def _value(self, node, name, where):
         socket = _input(node, name)
@@ -155,7 +191,7 @@ class MaterialConverter:
         if not socket.is_linked:
             return colour, None
         source = socket.links[0].from_node
-        if texture and source.type == "TEX_IMAGE" and source.image is not None:
+        if texture and source.bl_idname == "ShaderNodeTexImage" and source.image is not None:
             tex = self._texture(source, where)
             if tex is not None:
                 return (1.0, 1.0, 1.0), tex
@@ -181,8 +217,6 @@ class MaterialConverter:
             self.warn(f"{where}: image '{image.name}' is {image.colorspace_settings.name}; read as sRGB")
         if image.name in self.textures:
             return self.textures[image.name]
-        import bpy
-
         source = bpy.path.abspath(image.filepath, library=image.library) if image.filepath else ""
         ext = os.path.splitext(source)[1].lower()
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in os.path.splitext(image.name)[0])
@@ -205,7 +239,7 @@ class MaterialConverter:
         return name
 
 
-# Blender 4.0 renamed some of the Principled BSDF's inputs.
+# Blender 4.0's Principled BSDF (v2) renamed some of v1's inputs.
 RENAMED = {
     "Transmission": "Transmission Weight",
     "Specular": "Specular IOR Level",
@@ -225,7 +259,7 @@ def _input(node, name):
 
 
 def _output_node(tree):
-    outputs = [n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"]
+    outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     for n in outputs:
         if n.is_active_output and n.target in ("ALL", "CYCLES"):
             return n
