@@ -51,7 +51,7 @@ def test_the_gil_is_released_while_rendering():
     started = time.monotonic()
     try:
         # One render thread leaves a core to the counting one on a small machine.
-        scene.render(samples=2, resolution=(160, 120), threads=1, progress=False)
+        scene.render(samples=8, resolution=(160, 120), threads=1, progress=False)
     finally:
         ended = time.monotonic()
         done.set()

@@ -40,6 +40,11 @@ pub struct Wu(pub [u32; W]);
 #[repr(C, align(64))]
 pub struct Wq(pub [u64; W]);
 
+/// [`W`] lanes of `f64`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Wd(pub [f64; W]);
+
 /// A mask of [`W`] lanes: each lane all bits set (true) or none (false), as vector
 /// comparisons give them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -90,6 +95,7 @@ binary!(Wu, Mul, mul, |a, b| a.wrapping_mul(b));
 binary!(Wu, BitXor, bitxor, |a, b| a ^ b);
 binary!(Wu, BitAnd, bitand, |a, b| a & b);
 binary!(Wu, BitOr, bitor, |a, b| a | b);
+binary!(Wd, Mul, mul, |a, b| a * b);
 binary!(Wq, Add, add, |a, b| a.wrapping_add(b));
 binary!(Wq, Mul, mul, |a, b| a.wrapping_mul(b));
 binary!(Wq, BitXor, bitxor, |a, b| a ^ b);
@@ -222,6 +228,12 @@ impl Wf {
         mask!(|i| self.0[i].is_infinite())
     }
 
+    /// Each lane as an `f64` (exactly).
+    #[inline(always)]
+    pub fn to_f64(self) -> Wd {
+        Wd(lanes!(|i| self.0[i] as f64))
+    }
+
     /// `1.0f32.copysign(x)` of each lane.
     #[inline(always)]
     pub fn sign(self) -> Wf {
@@ -258,11 +270,34 @@ impl Wu {
         mask!(|i| self.0[i] < o.0[i])
     }
 
+    #[inline(always)]
+    pub fn eq(self, o: Wu) -> Wm {
+        mask!(|i| self.0[i] == o.0[i])
+    }
+
+    #[inline(always)]
+    pub fn min(self, o: Wu) -> Wu {
+        Wu(lanes!(|i| self.0[i].min(o.0[i])))
+    }
+
     /// The top 24 bits as a uniform number in [0, 1) (what `Rng::uniform` makes of 32).
     #[inline(always)]
     pub fn unit(self) -> Wf {
         // Below 2^24 the signed conversion is the unsigned one, and it has a vector form.
         Wf(lanes!(|i| (self.0[i] >> 8) as i32 as f32 * (1.0 / (1u32 << 24) as f32)))
+    }
+}
+
+impl Wd {
+    /// Every lane `x`.
+    #[inline(always)]
+    pub fn splat(x: f64) -> Wd {
+        Wd([x; W])
+    }
+
+    #[inline(always)]
+    pub fn le(self, o: Wd) -> Wm {
+        mask!(|i| self.0[i] <= o.0[i])
     }
 }
 

@@ -33,7 +33,7 @@ use super::path::CausticChain;
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
 use crate::base::Rgb;
-use crate::base::wide::{W, W3, Wf, Wm, Wu};
+use crate::base::wide::{W, W3, Wd, Wf, Wm, Wu};
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::Isa;
 use crate::geometry::record::{self, RayKind};
@@ -658,21 +658,45 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
         q: W3::ZERO,
         qn: W3::ZERO,
     };
-    // The light of each lane (`Distribution1D::sample`: the first whose cumulative
-    // weight exceeds u times the total), side by side when the lights are few.
-    let mut light = [usize::MAX; LANES];
+    // The chosen triangles' corners, normals, emission and area, gathered into lanes;
+    // other lights sampled by the scalar code.
+    let mut triangle = Wm::FALSE;
+    let (mut c0, mut c1, mut c2, mut tn, mut emission) = (W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO);
+    let mut area = Wf::splat(1.0);
     let mut pick = Wf::splat(0.0);
     match &tables.choice {
+        // The light of each lane (`Distribution1D::sample`: the first whose cumulative
+        // weight exceeds u times the total), side by side when the lights are few, and
+        // each light's triangle selected into the lanes that chose it.
         Some((cdf, n, total, pmf)) => {
-            for i in 0..LANES {
-                let x = u_light.0[i] as f64 * total;
-                let below = cdf.iter().filter(|&&c| c <= x).count();
-                let k = below.min(n - 1);
-                light[i] = if on.get(i) { k } else { usize::MAX };
-                pick.0[i] = pmf[k];
+            let x = u_light.to_f64() * Wd::splat(*total);
+            let mut k = Wu::splat(0);
+            for c in &cdf[..*n] {
+                k = k + (Wu(Wd::splat(*c).le(x).0) >> 31);
+            }
+            let k = k.min(Wu::splat(*n as u32 - 1));
+            for j in 0..*n {
+                let chose = on & k.eq(Wu::splat(j as u32));
+                if !chose.any() {
+                    continue;
+                }
+                pick = chose.select(Wf::splat(pmf[j]), pick);
+                match tables.lights[j] {
+                    Some(t) => {
+                        triangle = triangle | chose;
+                        c0 = chose.select3(W3::splat(t.corners[0]), c0);
+                        c1 = chose.select3(W3::splat(t.corners[1]), c1);
+                        c2 = chose.select3(W3::splat(t.corners[2]), c2);
+                        tn = chose.select3(W3::splat(t.normal), tn);
+                        emission = chose.select3(W3::splat(t.emission), emission);
+                        area = chose.select(Wf::splat(t.area), area);
+                    }
+                    None => sample_other_lights(world, lanes, chose, u_light, ux, uy, &mut lp),
+                }
             }
         }
         None => {
+            let mut light = [usize::MAX; LANES];
             for i in 0..LANES {
                 if !on.get(i) {
                     continue;
@@ -681,37 +705,32 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                     (light[i], pick.0[i]) = (k, pk);
                 }
             }
-        }
-    }
-    // The chosen triangles' corners, normals, emission and area, gathered into lanes;
-    // other lights sampled by the scalar code.
-    let mut triangle = Wm::FALSE;
-    let (mut c0, mut c1, mut c2, mut tn, mut emission) = (W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO);
-    let mut area = Wf::splat(1.0);
-    for i in 0..LANES {
-        if light[i] == usize::MAX {
-            continue;
-        }
-        match tables.lights[light[i]] {
-            Some(t) => {
-                triangle.set(i, true);
-                c0.set(i, t.corners[0]);
-                c1.set(i, t.corners[1]);
-                c2.set(i, t.corners[2]);
-                tn.set(i, t.normal);
-                emission.set(i, t.emission);
-                area.0[i] = t.area;
-            }
-            None => {
-                let p = lanes.p.get(i);
-                let u = Vec2::new(ux.0[i], uy.0[i]);
-                if let Some(ls) = world.lights.sample(&world.geometry, p, u_light.0[i], u) {
-                    lp.found.set(i, true);
-                    lp.wi.set(i, ls.wi);
-                    lp.radiance.set(i, ls.radiance);
-                    lp.pdf.0[i] = ls.pdf;
-                    lp.q.set(i, ls.point.p);
-                    lp.qn.set(i, ls.point.ng);
+            for i in 0..LANES {
+                if light[i] == usize::MAX {
+                    continue;
+                }
+                match tables.lights[light[i]] {
+                    Some(t) => {
+                        triangle.set(i, true);
+                        c0.set(i, t.corners[0]);
+                        c1.set(i, t.corners[1]);
+                        c2.set(i, t.corners[2]);
+                        tn.set(i, t.normal);
+                        emission.set(i, t.emission);
+                        area.0[i] = t.area;
+                    }
+                    None => {
+                        let p = lanes.p.get(i);
+                        let u = Vec2::new(ux.0[i], uy.0[i]);
+                        if let Some(ls) = world.lights.sample(&world.geometry, p, u_light.0[i], u) {
+                            lp.found.set(i, true);
+                            lp.wi.set(i, ls.wi);
+                            lp.radiance.set(i, ls.radiance);
+                            lp.pdf.0[i] = ls.pdf;
+                            lp.q.set(i, ls.point.p);
+                            lp.qn.set(i, ls.point.ng);
+                        }
+                    }
                 }
             }
         }
@@ -739,6 +758,34 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
     lp.q = ok.select3(q, lp.q);
     lp.qn = ok.select3(tn, lp.qn);
     lp
+}
+
+/// `Lights::sample` by the scalar code, at the lanes of `on`: lights the batch does not
+/// sample itself.
+#[inline(always)]
+fn sample_other_lights(
+    world: &World,
+    lanes: &Lanes,
+    on: Wm,
+    u_light: Wf,
+    ux: Wf,
+    uy: Wf,
+    lp: &mut LightPoints,
+) {
+    let mut bits = on.bits();
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        let u = Vec2::new(ux.0[i], uy.0[i]);
+        if let Some(ls) = world.lights.sample(&world.geometry, lanes.p.get(i), u_light.0[i], u) {
+            lp.found.set(i, true);
+            lp.wi.set(i, ls.wi);
+            lp.radiance.set(i, ls.radiance);
+            lp.pdf.0[i] = ls.pdf;
+            lp.q.set(i, ls.point.p);
+            lp.qn.set(i, ls.point.ng);
+        }
+    }
 }
 
 /// The diffuse lanes' light points, their BSDF toward them, and the shadow rays.
@@ -1058,7 +1105,9 @@ mod tests {
     /// Every sample of the batch is the bits of the same sample traced alone, on every
     /// test scene: all-diffuse ones (the batch's own steps), glossy and textured
     /// surfaces, mirrors and glass with guided bounces (lanes that take the scalar
-    /// steps), a lens; with depositories for the caustics and without.
+    /// steps), a lens, more lights than the batch chooses among side by side (24 spheres,
+    /// a mesh light's triangles), a hierarchy of meshes; with depositories for the
+    /// caustics and without.
     #[test]
     fn batch_samples_are_the_scalar_samples_bit_for_bit() {
         let scenes = [
@@ -1067,6 +1116,9 @@ mod tests {
             "glossy-glass.ray",
             "cornell-spheres.ray",
             "cornell-mesh.ray",
+            "many-lights.ray",
+            "mesh-light.ray",
+            "objects.ray",
             "",
         ];
         for scene in scenes {
