@@ -658,12 +658,15 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
         q: W3::ZERO,
         qn: W3::ZERO,
     };
-    // The chosen triangles' corners, normals, emission and area, gathered into lanes;
-    // other lights sampled by the scalar code.
-    let mut triangle = Wm::FALSE;
-    let (mut c0, mut c1, mut c2, mut tn, mut emission) = (W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO, W3::ZERO);
-    let mut area = Wf::splat(1.0);
-    let mut pick = Wf::splat(0.0);
+    // The chosen triangles gathered into lanes; other lights sampled by the scalar code.
+    let mut ch = Chosen {
+        triangle: Wm::FALSE,
+        corners: [W3::ZERO; 3],
+        normal: W3::ZERO,
+        emission: W3::ZERO,
+        area: Wf::splat(1.0),
+        pick: Wf::splat(0.0),
+    };
     match &tables.choice {
         // The light of each lane (`Distribution1D::sample`: the first whose cumulative
         // weight exceeds u times the total), side by side when the lights are few, and
@@ -680,16 +683,16 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                 if !chose.any() {
                     continue;
                 }
-                pick = chose.select(Wf::splat(pmf[j]), pick);
+                ch.pick = chose.select(Wf::splat(pmf[j]), ch.pick);
                 match tables.lights[j] {
                     Some(t) => {
-                        triangle = triangle | chose;
-                        c0 = chose.select3(W3::splat(t.corners[0]), c0);
-                        c1 = chose.select3(W3::splat(t.corners[1]), c1);
-                        c2 = chose.select3(W3::splat(t.corners[2]), c2);
-                        tn = chose.select3(W3::splat(t.normal), tn);
-                        emission = chose.select3(W3::splat(t.emission), emission);
-                        area = chose.select(Wf::splat(t.area), area);
+                        ch.triangle = ch.triangle | chose;
+                        for c in 0..3 {
+                            ch.corners[c] = chose.select3(W3::splat(t.corners[c]), ch.corners[c]);
+                        }
+                        ch.normal = chose.select3(W3::splat(t.normal), ch.normal);
+                        ch.emission = chose.select3(W3::splat(t.emission), ch.emission);
+                        ch.area = chose.select(Wf::splat(t.area), ch.area);
                     }
                     None => sample_other_lights(world, lanes, chose, u_light, ux, uy, &mut lp),
                 }
@@ -702,7 +705,7 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                     continue;
                 }
                 if let Some((k, pk)) = world.lights.choose(u_light.0[i]) {
-                    (light[i], pick.0[i]) = (k, pk);
+                    (light[i], ch.pick.0[i]) = (k, pk);
                 }
             }
             for i in 0..LANES {
@@ -711,13 +714,13 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                 }
                 match tables.lights[light[i]] {
                     Some(t) => {
-                        triangle.set(i, true);
-                        c0.set(i, t.corners[0]);
-                        c1.set(i, t.corners[1]);
-                        c2.set(i, t.corners[2]);
-                        tn.set(i, t.normal);
-                        emission.set(i, t.emission);
-                        area.0[i] = t.area;
+                        ch.triangle.set(i, true);
+                        for c in 0..3 {
+                            ch.corners[c].set(i, t.corners[c]);
+                        }
+                        ch.normal.set(i, t.normal);
+                        ch.emission.set(i, t.emission);
+                        ch.area.0[i] = t.area;
                     }
                     None => {
                         let p = lanes.p.get(i);
@@ -735,29 +738,46 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
             }
         }
     }
-    if !triangle.any() {
-        return lp;
+    if ch.triangle.any() {
+        triangle_light_points(lanes, &ch, ux, uy, &mut lp);
     }
+    lp
+}
+
+/// The triangle lights chosen at the lanes of `triangle`, side by side: corners,
+/// normal, emission, area, and the probability of the choice (of every lane).
+struct Chosen {
+    triangle: Wm,
+    corners: [W3; 3],
+    normal: W3,
+    emission: W3,
+    area: Wf,
+    pick: Wf,
+}
+
+/// A point on each chosen triangle (`Lights::sample` of a triangle light), into `lp`.
+#[inline(always)]
+fn triangle_light_points(lanes: &Lanes, ch: &Chosen, ux: Wf, uy: Wf, lp: &mut LightPoints) {
     // `Geometry::sample_area` of a triangle: uniform barycentrics by the square root.
     let one = Wf::splat(1.0);
     let su = ux.sqrt();
     let (bx, by) = (su * (one - uy), su * uy);
     let b0 = one - bx - by;
+    let [c0, c1, c2] = ch.corners;
     let q = c0 * b0 + c1 * bx + c2 * by;
     let w = q - lanes.p;
     let dist2 = w.length_squared();
     let dist = dist2.sqrt();
     let wi = w / dist;
-    let cos_l = -wi.dot(tn);
-    let pdf = pick * dist2 / (cos_l * area);
-    let ok = triangle & dist.ne(Wf::splat(0.0)) & cos_l.gt(Wf::splat(0.0));
+    let cos_l = -wi.dot(ch.normal);
+    let pdf = ch.pick * dist2 / (cos_l * ch.area);
+    let ok = ch.triangle & dist.ne(Wf::splat(0.0)) & cos_l.gt(Wf::splat(0.0));
     lp.found = lp.found | ok;
     lp.wi = ok.select3(wi, lp.wi);
-    lp.radiance = ok.select3(emission, lp.radiance);
+    lp.radiance = ok.select3(ch.emission, lp.radiance);
     lp.pdf = ok.select(pdf, lp.pdf);
     lp.q = ok.select3(q, lp.q);
-    lp.qn = ok.select3(tn, lp.qn);
-    lp
+    lp.qn = ok.select3(ch.normal, lp.qn);
 }
 
 /// `Lights::sample` by the scalar code, at the lanes of `on`: lights the batch does not
