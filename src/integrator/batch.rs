@@ -9,11 +9,12 @@
 //!
 //! The steps the batch runs side by side are the sampler's numbers, the camera rays
 //! (pinhole and lens), next-event estimation toward triangle lights (the point on the
-//! light, the shadow ray, the MIS weight) and the diffuse bounce with its roulette: a
-//! Lambertian, untextured surface where bounces are not guided, which is what most
-//! vertices of most scenes are. A lane at any other surface (glossy, mirror, glass,
-//! textured, or any surface where bounces are guided toward mirrors and glass) takes
-//! the scalar steps of [`super::walk`] there, lane by lane, and stays in the batch: its
+//! light, the shadow ray, the MIS weight) and the diffuse bounce with its roulette,
+//! guided toward mirrors and glass where the scalar tracer guides it (the targets'
+//! cones made and sampled lane by lane, the mixture's densities side by side): a
+//! Lambertian, untextured surface, which is what most vertices of most scenes are. A
+//! lane at any other surface (glossy, mirror, glass, textured) takes the scalar steps
+//! of [`super::walk`] there, lane by lane, and stays in the batch: its
 //! shadow ray and its next ray go with the others'. With depositories (`#backandreg`)
 //! every lane looks up the caustics they hold and leaves out the light they already
 //! count, as the scalar tracer does. Lanes whose paths end take new samples, so the
@@ -28,7 +29,7 @@
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
 use super::depository::Depositories;
-use super::guide::CameraScatter;
+use super::guide::{CameraScatter, GUIDED_SHARE};
 use super::path::CausticChain;
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
@@ -42,6 +43,7 @@ use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
+use crate::targets::TargetCones;
 use crate::world::World;
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
@@ -326,15 +328,16 @@ fn stream(
     // Kept across steps and filled in place: the array is large (a BSDF per lane), and
     // returning it by value copied it at every step.
     let mut general = [None; LANES];
+    let mut cones = [TargetCones::NONE; LANES];
     loop {
         start_samples(world, &mut lanes, samples, &mut next);
         if !lanes.busy.any() {
             return;
         }
         intersect(world, &tables, &mut lanes, out, counters);
-        let diffuse = surfaces(world, &tables, &mut lanes, &mode, &mut general, out, counters);
-        direct_light(world, &tables, &mut lanes, &diffuse, &general, counters);
-        bounce(world, &mut lanes, &diffuse, &general, out);
+        let diffuse = surfaces(world, &tables, &mut lanes, &mode, (&mut general, &mut cones), out, counters);
+        direct_light(world, &tables, &mut lanes, (&diffuse, &cones), &general, counters);
+        bounce(world, &mut lanes, (&diffuse, &cones), &general, out);
     }
 }
 
@@ -481,6 +484,9 @@ struct Diffuse {
     ng: W3,
     /// The diffuse colour (1 - kt) D.
     colour: W3,
+    /// Lanes whose bounce is guided toward the targets (`CameraScatter::Guided`); the
+    /// targets' cones each of them sees are in the stream's `cones`.
+    guide: Wm,
 }
 
 /// What a lane at a surface that the scalar steps serve carries from the surface to
@@ -504,22 +510,20 @@ fn surfaces(
     tables: &Tables,
     lanes: &mut Lanes,
     mode: &Mode,
-    general: &mut [Option<General>; LANES],
+    (general, cones): (&mut [Option<General>; LANES], &mut [TargetCones; LANES]),
     out: &mut [Rgb],
     counters: &mut Counters,
 ) -> Diffuse {
     let outside = (-lanes.d).dot(lanes.ng).ge(Wf::splat(0.0));
     let mut colour = W3::ZERO;
     let mut plain = Wm::FALSE;
-    if !mode.guided {
-        for i in 0..LANES {
-            // Free lanes hold no shape (a scene may have none): they look up nothing.
-            if lanes.busy.get(i) {
-                let m = world.geometry.material[lanes.prim[i] as usize] as usize;
-                if let Some(c) = tables.lambert[m][usize::from(!outside.get(i))] {
-                    plain.set(i, true);
-                    colour.set(i, c);
-                }
+    for i in 0..LANES {
+        // Free lanes hold no shape (a scene may have none): they look up nothing.
+        if lanes.busy.get(i) {
+            let m = world.geometry.material[lanes.prim[i] as usize] as usize;
+            if let Some(c) = tables.lambert[m][usize::from(!outside.get(i))] {
+                plain.set(i, true);
+                colour.set(i, c);
             }
         }
     }
@@ -534,7 +538,33 @@ fn surfaces(
     // `Bsdf::placed`: the frame about the shading normal of the side arrived from.
     let sign = outside.select(Wf::splat(1.0), Wf::splat(-1.0));
     let (s, t, n) = frame(lanes.ns * sign);
-    Diffuse { on: lanes.busy & plain, s, t, n, ng: lanes.ng * sign, colour }
+    let (on, ng) = (lanes.busy & plain, lanes.ng * sign);
+    // `CameraScatter::new`: a Lambertian bounce is guided where a target is in view.
+    let mut guide = Wm::FALSE;
+    if mode.guided {
+        let mut bits = on.bits();
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            cones[i] = world.targets.cones(lanes.p.get(i), ng.get(i));
+            guide.set(i, !cones[i].is_empty());
+        }
+    }
+    Diffuse { on, s, t, n, ng, colour, guide }
+}
+
+/// `CameraScatter::mix` at the guided lanes of `d`: the mixture's density of the
+/// directions `w` whose Lambertian density is `pdf`.
+#[inline(always)]
+fn mix_guided(d: &Diffuse, cones: &[TargetCones; LANES], pdf: Wf, w: W3) -> Wf {
+    let mut mixed = pdf;
+    let mut bits = d.guide.bits();
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        mixed.0[i] = (1.0 - GUIDED_SHARE) * pdf.0[i] + cones[i].density(GUIDED_SHARE, w.get(i));
+    }
+    mixed
 }
 
 /// `Frame::new` of each lane's unit vector `n`: the two tangents and `n`.
@@ -852,7 +882,7 @@ fn direct_light(
     world: &World,
     tables: &Tables,
     lanes: &mut Lanes,
-    d: &Diffuse,
+    (d, cones): (&Diffuse, &[TargetCones; LANES]),
     general: &[Option<General>; LANES],
     counters: &mut Counters,
 ) {
@@ -898,7 +928,7 @@ fn direct_light(
         let w = lp.wi;
         let cos = w.dot(d.n);
         let bsdf_pdf = (w.dot(d.ng).gt(zero) & cos.gt(zero)).select(cos * Wf::splat(FRAC_1_PI), zero);
-        let weight = power_heuristic(lp.pdf, bsdf_pdf);
+        let weight = power_heuristic(lp.pdf, mix_guided(d, cones, bsdf_pdf, w));
         let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
         let add = blocked.andnot(*lit);
         lanes.l = add.select3(lanes.l + c, lanes.l);
@@ -961,12 +991,12 @@ fn concentric_disk(ux: Wf, uy: Wf) -> (Wf, Wf) {
 fn bounce(
     world: &World,
     lanes: &mut Lanes,
-    d: &Diffuse,
+    (d, cones): (&Diffuse, &[TargetCones; LANES]),
     general: &[Option<General>; LANES],
     out: &mut [Rgb],
 ) {
     if d.on.any() {
-        diffuse_bounce(world, lanes, d, out);
+        diffuse_bounce(world, lanes, d, cones, out);
     }
     for i in 0..LANES {
         if let Some(g) = &general[i] {
@@ -978,17 +1008,30 @@ fn bounce(
 /// The diffuse lanes bounce: a cosine-distributed direction (`cosine_hemisphere`), the
 /// throughput, roulette and the next ray.
 #[inline(always)]
-fn diffuse_bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]) {
+fn diffuse_bounce(
+    world: &World,
+    lanes: &mut Lanes,
+    d: &Diffuse,
+    cones: &[TargetCones; LANES],
+    out: &mut [Rgb],
+) {
     let (one, zero) = (Wf::splat(1.0), Wf::splat(0.0));
-    // A Lambertian bounce has no lobe to choose: its number is skipped.
-    lanes.rng.skip(d.on);
+    // An unguided Lambertian bounce has no lobe to choose: its number is skipped.
+    let u_lobe = match d.guide.any() {
+        true => lanes.rng.uniform(d.on & d.guide),
+        false => Wf::splat(1.0),
+    };
+    lanes.rng.skip(d.guide.andnot(d.on));
     let (ux, uy) = lanes.rng.uniform2(d.on);
     let (lx, ly) = concentric_disk(ux, uy);
     let lz = (one - (lx * lx + ly * ly)).max(zero).sqrt();
-    let w = d.s * lx + d.t * ly + d.n * lz;
-    let pdf = lz * Wf::splat(FRAC_1_PI);
+    let mut w = d.s * lx + d.t * ly + d.n * lz;
+    let mut pdf = lz * Wf::splat(FRAC_1_PI);
     // As `sample_lambert` refuses it: `<=`, so that a NaN passes as it does there.
-    let ok = (w.dot(d.ng).le(zero) | pdf.le(zero)).andnot(d.on);
+    let mut ok = (w.dot(d.ng).le(zero) | pdf.le(zero)).andnot(d.on);
+    if d.guide.any() {
+        (w, pdf, ok) = guided_bounce(d, cones, u_lobe, (ux, uy), (w, pdf, ok));
+    }
     let f = d.colour * Wf::splat(FRAC_1_PI);
     let beta = lanes.beta * (f * (w.dot(lanes.ns).abs() / pdf));
     lanes.beta = ok.select3(beta, lanes.beta);
@@ -1017,6 +1060,40 @@ fn diffuse_bounce(world: &World, lanes: &mut Lanes, d: &Diffuse, out: &mut [Rgb]
         lanes.chain[i] = lanes.chain[i].after(false, false);
     }
     lanes.finish_all(go.andnot(d.on), out);
+}
+
+/// `CameraScatter::sample` at the guided lanes of `d` (whose cones are `cones`), given
+/// the cosine-distributed directions `w` (density `pdf`, made where `ok`) of every
+/// lane: a share of them go into the targets' cones instead, and every guided direction
+/// takes the mixture's density (`sample_guided`).
+#[inline(always)]
+fn guided_bounce(
+    d: &Diffuse,
+    cones: &[TargetCones; LANES],
+    u_lobe: Wf,
+    (ux, uy): (Wf, Wf),
+    (w, pdf, ok): (W3, Wf, Wm),
+) -> (W3, Wf, Wm) {
+    let zero = Wf::splat(0.0);
+    let coned = d.guide & u_lobe.lt(Wf::splat(GUIDED_SHARE));
+    let mut toward = w;
+    let mut bits = coned.bits();
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        toward.set(i, cones[i].sample(Vec2::new(ux.0[i], uy.0[i])));
+    }
+    // The Lambertian BSDF's value and density toward the cones' directions: `eval`
+    // and `pdf`, which agree on where they are zero.
+    let cos = toward.dot(d.n);
+    let seen = toward.dot(d.ng).gt(zero) & cos.gt(zero);
+    let cone_pdf = seen.select(cos * Wf::splat(FRAC_1_PI), zero);
+    let w = coned.select3(toward, w);
+    let pdf = mix_guided(d, cones, coned.select(cone_pdf, pdf), w);
+    // A cone's direction is refused where the BSDF is black or the density is not
+    // positive (`!(pdf > 0)`, so that a NaN is refused as there).
+    let cone_ok = seen & pdf.gt(zero);
+    (w, pdf, coned.select_m(cone_ok, ok))
 }
 
 /// `CameraPath::bounce` from its bounce on, for lane `i` at the surface of `g`: a
