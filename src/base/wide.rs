@@ -365,6 +365,12 @@ impl Wm {
         b
     }
 
+    /// The set lanes' numbers, lowest first.
+    #[inline(always)]
+    pub fn lanes(self) -> SetLanes {
+        SetLanes(self.bits())
+    }
+
     /// How many lanes are set.
     #[inline(always)]
     pub fn count(self) -> u32 {
@@ -399,6 +405,24 @@ impl Wm {
     #[inline(always)]
     pub fn select_m(self, a: Wm, b: Wm) -> Wm {
         Wm(lanes!(|i| if self.0[i] != 0 { a.0[i] } else { b.0[i] }))
+    }
+}
+
+/// The numbers of a mask's set lanes, lowest first ([`Wm::lanes`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SetLanes(u32);
+
+impl Iterator for SetLanes {
+    type Item = usize;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        if self.0 == 0 {
+            return None;
+        }
+        let i = self.0.trailing_zeros() as usize;
+        self.0 &= self.0 - 1;
+        Some(i)
     }
 }
 
@@ -583,6 +607,7 @@ mod tests {
         let m = Wm::from_bools(&std::array::from_fn(|i| i.is_multiple_of(3)));
         assert_eq!(m.bits(), 0b1001_0010_0100_1001);
         assert_eq!(m.count(), 6);
+        assert_eq!(m.lanes().collect::<Vec<_>>(), vec![0, 3, 6, 9, 12, 15]);
         assert!(!Wm::FALSE.any() && Wm::TRUE.any());
     }
 }

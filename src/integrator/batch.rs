@@ -292,10 +292,7 @@ impl<'s> Lanes<'s> {
     /// The paths of the lanes of `done` end.
     #[inline(always)]
     fn finish_all(&mut self, done: Wm, out: &mut [Rgb]) {
-        let mut bits = done.bits();
-        while bits != 0 {
-            let i = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
+        for i in done.lanes() {
             out[self.job[i]] = self.l.get(i);
         }
         self.busy = done.andnot(self.busy);
@@ -542,10 +539,7 @@ fn surfaces(
     // `CameraScatter::new`: a Lambertian bounce is guided where a target is in view.
     let mut guide = Wm::FALSE;
     if mode.guided {
-        let mut bits = on.bits();
-        while bits != 0 {
-            let i = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
+        for i in on.lanes() {
             cones[i] = world.targets.cones(lanes.p.get(i), ng.get(i));
             guide.set(i, !cones[i].is_empty());
         }
@@ -558,10 +552,7 @@ fn surfaces(
 #[inline(always)]
 fn mix_guided(d: &Diffuse, cones: &[TargetCones; LANES], pdf: Wf, w: W3) -> Wf {
     let mut mixed = pdf;
-    let mut bits = d.guide.bits();
-    while bits != 0 {
-        let i = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
+    for i in d.guide.lanes() {
         mixed.0[i] = (1.0 - GUIDED_SHARE) * pdf.0[i] + cones[i].density(GUIDED_SHARE, w.get(i));
     }
     mixed
@@ -641,10 +632,7 @@ fn plain_surfaces(
         emits.set(i, e && !(caustic_light && lanes.chain[i].active));
     }
     let last = plain & !lanes.depth.lt(Wu::splat(world.path.max_depth));
-    let mut bits = emits.bits();
-    while bits != 0 {
-        let i = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
+    for i in emits.lanes() {
         let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
         lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
     }
@@ -822,10 +810,7 @@ fn sample_other_lights(
     uy: Wf,
     lp: &mut LightPoints,
 ) {
-    let mut bits = on.bits();
-    while bits != 0 {
-        let i = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
+    for i in on.lanes() {
         let u = Vec2::new(ux.0[i], uy.0[i]);
         if let Some(ls) = world.lights.sample(&world.geometry, lanes.p.get(i), u_light.0[i], u) {
             lp.found.set(i, true);
@@ -893,10 +878,7 @@ fn direct_light(
     if let Some(dl) = &diffuse {
         counters.rays += u64::from(dl.lit.count());
         tested = dl.tested;
-        let mut bits = tested.bits();
-        while bits != 0 {
-            let i = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
+        for i in tested.lanes() {
             shadow[i] = Ray { o: dl.shadow_o.get(i), d: dl.shadow_d.get(i), t_max: dl.shadow_t.0[i] };
         }
     }
@@ -912,10 +894,7 @@ fn direct_light(
         Some(small) => Wm::from_bools(&small.occluded(&Rays::new(&shadow), &tested.bools())),
         None => {
             let mut blocked = Wm::FALSE;
-            let mut bits = tested.bits();
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
+            for i in tested.lanes() {
                 record::sample(lanes.sample_of[i].0, lanes.sample_of[i].1);
                 record::note(RayKind::Shadow, lanes.depth.0[i], &shadow[i]);
                 blocked.set(i, world.blocked(&shadow[i]));
@@ -1053,10 +1032,7 @@ fn diffuse_bounce(
     lanes.o = go.select3(offset_origin(lanes.p, lanes.ng, w), lanes.o);
     lanes.d = go.select3(w, lanes.d);
     // A diffuse scattering breaks a chain of delta ones.
-    let mut bits = d.on.bits();
-    while bits != 0 {
-        let i = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
+    for i in d.on.lanes() {
         lanes.chain[i] = lanes.chain[i].after(false, false);
     }
     lanes.finish_all(go.andnot(d.on), out);
@@ -1077,10 +1053,7 @@ fn guided_bounce(
     let zero = Wf::splat(0.0);
     let coned = d.guide & u_lobe.lt(Wf::splat(GUIDED_SHARE));
     let mut toward = w;
-    let mut bits = coned.bits();
-    while bits != 0 {
-        let i = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
+    for i in coned.lanes() {
         toward.set(i, cones[i].sample(Vec2::new(ux.0[i], uy.0[i])));
     }
     // The Lambertian BSDF's value and density toward the cones' directions: `eval`
