@@ -41,6 +41,7 @@ use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
+use crate::light::LightSample;
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
 use crate::targets::TargetCones;
@@ -662,6 +663,19 @@ struct LightPoints {
     qn: W3,
 }
 
+impl LightPoints {
+    /// Lane `i` takes the light point `ls` that the scalar code sampled.
+    #[inline(always)]
+    fn set(&mut self, i: usize, ls: &LightSample) {
+        self.found.set(i, true);
+        self.wi.set(i, ls.wi);
+        self.radiance.set(i, ls.radiance);
+        self.pdf.0[i] = ls.pdf;
+        self.q.set(i, ls.point.p);
+        self.qn.set(i, ls.point.ng);
+    }
+}
+
 /// `Lights::sample` for each lane of `on`: triangle lights side by side, other lights
 /// lane by lane.
 #[inline(always)]
@@ -744,12 +758,7 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                         let p = lanes.p.get(i);
                         let u = Vec2::new(ux.0[i], uy.0[i]);
                         if let Some(ls) = world.lights.sample(&world.geometry, p, u_light.0[i], u) {
-                            lp.found.set(i, true);
-                            lp.wi.set(i, ls.wi);
-                            lp.radiance.set(i, ls.radiance);
-                            lp.pdf.0[i] = ls.pdf;
-                            lp.q.set(i, ls.point.p);
-                            lp.qn.set(i, ls.point.ng);
+                            lp.set(i, &ls);
                         }
                     }
                 }
@@ -813,12 +822,7 @@ fn sample_other_lights(
     for i in on.lanes() {
         let u = Vec2::new(ux.0[i], uy.0[i]);
         if let Some(ls) = world.lights.sample(&world.geometry, lanes.p.get(i), u_light.0[i], u) {
-            lp.found.set(i, true);
-            lp.wi.set(i, ls.wi);
-            lp.radiance.set(i, ls.radiance);
-            lp.pdf.0[i] = ls.pdf;
-            lp.q.set(i, ls.point.p);
-            lp.qn.set(i, ls.point.ng);
+            lp.set(i, &ls);
         }
     }
 }
