@@ -1,7 +1,7 @@
 //! Deterministic random numbers: every pixel sample has its own stream, derived from
 //! (seed, pixel, sample index), so images do not depend on thread scheduling.
 
-use crate::base::hash::mix64;
+use crate::base::hash::{mix64, mix64_lanes};
 use crate::base::wide::{W, Wf, Wm, Wq, Wu};
 use glam::Vec2;
 
@@ -162,12 +162,18 @@ mod tests {
 #[inline]
 fn laine_karras(mut v: u32, seed: u32) -> u32 {
     v = v.wrapping_add(seed);
-    v ^= v.wrapping_mul(0x6c50_b47c);
-    v ^= v.wrapping_mul(0xb82f_1e52);
-    v ^= v.wrapping_mul(0xc7af_e638);
-    v ^= v.wrapping_mul(0x8d22_f6e6);
+    for m in LAINE_KARRAS {
+        v ^= v.wrapping_mul(m);
+    }
     v
 }
+
+/// The multipliers of [`laine_karras`]'s four steps.
+const LAINE_KARRAS: [u32; 4] = [0x6c50_b47c, 0xb82f_1e52, 0xc7af_e638, 0x8d22_f6e6];
+
+/// What a dimension's number is multiplied by before it is mixed into its pixel's seed
+/// (`PixelSeeds::new`).
+const DIMENSION_MIX: u64 = 0xd1b5_4a32_d192_ed03;
 
 /// Nested uniform (Owen) scrambling of `x`: reverse the bits, permute, reverse back.
 #[cfg(test)]
@@ -265,7 +271,7 @@ impl PixelSeeds {
     pub fn new(seed: u64, pixel: u64) -> PixelSeeds {
         let pixel_seed = mix64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mix64(pixel ^ 0x5555_5555_0000));
         let dims = std::array::from_fn(|d| {
-            let h = mix64(pixel_seed ^ (d as u64).wrapping_mul(0xd1b5_4a32_d192_ed03));
+            let h = mix64(pixel_seed ^ (d as u64).wrapping_mul(DIMENSION_MIX));
             [h as u32, (h >> 32) as u32, mix64(h) as u32]
         });
         PixelSeeds { seed: pixel_seed, dims }
@@ -441,7 +447,7 @@ impl<'a> SamplerLanes<'a> {
     }
 
     /// The next dimension of the lanes of `mask`: the hash its seeds come from (see
-    /// [`dimension_seeds`]; any number where the lane is past the scrambled
+    /// [`dimension_hash`]; any number where the lane is past the scrambled
     /// dimensions), the lanes that draw from their scrambled dimensions and those that
     /// draw from their streams, which are started here where they were not.
     #[inline(always)]
@@ -452,10 +458,7 @@ impl<'a> SamplerLanes<'a> {
         let streamed = scrambled.andnot(mask);
         let starting = self.streaming.andnot(streamed);
         if starting.any() {
-            for i in 0..W {
-                if !starting.get(i) {
-                    continue;
-                }
+            for i in starting.lanes() {
                 let r = Rng::new(self.seeds[i].seed, self.index.0[i] as u64, 0x5052_4e47);
                 (self.state.0[i], self.inc.0[i]) = (r.state, r.inc);
             }
@@ -515,10 +518,9 @@ impl<'a> SamplerLanes<'a> {
 #[inline(always)]
 fn laine_karras_lanes(mut v: Wu, seed: Wu) -> Wu {
     v = v + seed;
-    v = v ^ (v * Wu::splat(0x6c50_b47c));
-    v = v ^ (v * Wu::splat(0xb82f_1e52));
-    v = v ^ (v * Wu::splat(0xc7af_e638));
-    v = v ^ (v * Wu::splat(0x8d22_f6e6));
+    for m in LAINE_KARRAS {
+        v = v ^ (v * Wu::splat(m));
+    }
     v
 }
 
@@ -527,15 +529,7 @@ fn laine_karras_lanes(mut v: Wu, seed: Wu) -> Wu {
 /// `h`, `h >> 32` and `mix64(h)`).
 #[inline(always)]
 fn dimension_hash(pixel: Wq, dim: Wu) -> Wq {
-    mix64_lanes(pixel ^ (dim.widen() * Wq::splat(0xd1b5_4a32_d192_ed03)))
-}
-
-/// `mix64` of each lane.
-#[inline(always)]
-fn mix64_lanes(mut z: Wq) -> Wq {
-    z = (z ^ (z >> 30)) * Wq::splat(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)) * Wq::splat(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    mix64_lanes(pixel ^ (dim.widen() * Wq::splat(DIMENSION_MIX)))
 }
 
 /// [`sobol_dim1_reversed`] of each lane, without tables. Reversed direction number i
@@ -624,7 +618,7 @@ mod sobol_tests {
         for s in [0u64, 1, 5, 63, 1000] {
             let mut sm = Sampler::new(3, 9, s);
             for d in 0..6u64 {
-                let h = mix64(sm.seeds.seed ^ d.wrapping_mul(0xd1b5_4a32_d192_ed03));
+                let h = mix64(sm.seeds.seed ^ d.wrapping_mul(DIMENSION_MIX));
                 let i = nested_uniform_scramble(s as u32, h as u32);
                 let x = nested_uniform_scramble(i.reverse_bits(), (h >> 32) as u32);
                 if d % 2 == 0 {

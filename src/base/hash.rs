@@ -1,5 +1,7 @@
 //! Hashes: FNV-1a to recognise files, SplitMix64's finaliser to derive seeds.
 
+use super::wide::Wq;
+
 /// FNV-1a, 64 bits: a fast, well-known hash to recognise files (not a defence against
 /// deliberate collisions, which nothing here needs).
 pub fn fnv1a(bytes: &[u8]) -> u64 {
@@ -13,10 +15,21 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
 /// SplitMix64's finaliser: a strong 64-bit mix.
 #[inline]
 pub fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z = (z ^ (z >> 30)).wrapping_mul(MIX64[0]);
+    z = (z ^ (z >> 27)).wrapping_mul(MIX64[1]);
     z ^ (z >> 31)
 }
+
+/// [`mix64`] of each lane.
+#[inline(always)]
+pub fn mix64_lanes(mut z: Wq) -> Wq {
+    z = (z ^ (z >> 30)) * Wq::splat(MIX64[0]);
+    z = (z ^ (z >> 27)) * Wq::splat(MIX64[1]);
+    z ^ (z >> 31)
+}
+
+/// The multipliers of [`mix64`]'s two steps.
+const MIX64: [u64; 2] = [0xbf58_476d_1ce4_e5b9, 0x94d0_49bb_1331_11eb];
 
 #[cfg(test)]
 mod tests {

@@ -707,7 +707,7 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
             let x = u_light.to_f64() * Wd::splat(*total);
             let mut k = Wu::splat(0);
             for c in &cdf[..*n] {
-                k = k + (Wu(Wd::splat(*c).le(x).0) >> 31);
+                k = k + Wd::splat(*c).le(x).select_u(Wu::splat(1), Wu::splat(0));
             }
             let k = k.min(Wu::splat(*n as u32 - 1));
             for j in 0..*n {
