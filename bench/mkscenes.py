@@ -1,6 +1,6 @@
 """Benchmark and test scenes that are generated rather than stored.
 
-usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,bunny,ogre} OUT.ray [WIDTH HEIGHT]
+usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,bunny,ogre} OUT.ray [WIDTH HEIGHT]
 
 `objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
 triangles) with 35 small meshes on its floor, loaded by `#mesh` from two OBJ files
@@ -15,6 +15,10 @@ in the air, with two diffuse boxes on the floor casting their shadows.
 
 `mesh-light`: the same room lit by a torus of 960 triangles under `#meshlight` (an OBJ
 file written beside OUT.ray), floating above the floor, and a dim ceiling light.
+
+`corridor`: a corridor 13 units long seen from one end, lit by 16 small square lights
+along its ceiling (32 emitting triangles): where choosing lights by power sends most
+samples to lights far from the point lit.
 
 `bunny`, `ogre`: the lit room around one real model from bench/models (the scanned
 Stanford Bunny, 69,451 triangles; the modelled Ogre, 124,008 triangles), scaled to
@@ -280,7 +284,39 @@ def model(name, height=1.1):
     return make
 
 
-SCENES = {'objects': objects, 'many-lights': many_lights, 'mesh-light': mesh_light,
+def corridor(out):
+    """A corridor 2 wide and high and 13 long, seen from one end, lit by 16 small square
+    lights along its ceiling: most lights are far from most of what the camera sees."""
+    length = 12.0
+    text = ['#resolution 320 240\n#SW 4\n#SH 4\n#N 4\n#camera 0 0 0.9  0 0 -1  0 1 0  0.5\n']
+    for d, e in [((0.8, 0.8, 0.8), (0, 0, 0)), ((0.57, 0.043, 0.044), (0, 0, 0)),
+                 ((0.105, 0.378, 0.076), (0, 0, 0)), ((0, 0, 0), (30, 30, 30))]:
+        text.append(material(d, e))
+    z0, z1 = -length, 1.0
+    # Material, corners (counter-clockwise seen from inside), normal.
+    faces = [(0, [(-1, -1, z1), (1, -1, z1), (1, -1, z0), (-1, -1, z0)], (0, 1, 0)),
+             (0, [(-1, 1, z0), (1, 1, z0), (1, 1, z1), (-1, 1, z1)], (0, -1, 0)),
+             (1, [(-1, -1, z0), (-1, 1, z0), (-1, 1, z1), (-1, -1, z1)], (1, 0, 0)),
+             (2, [(1, -1, z1), (1, 1, z1), (1, 1, z0), (1, -1, z0)], (-1, 0, 0)),
+             (0, [(-1, -1, z0), (1, -1, z0), (1, 1, z0), (-1, 1, z0)], (0, 0, 1)),
+             (0, [(-1, -1, z1), (-1, 1, z1), (1, 1, z1), (1, -1, z1)], (0, 0, -1))]
+    n, h = 16, 0.12
+    for k in range(n):
+        z = 0.5 - (length - 0.5) * k / (n - 1)
+        faces.append((3, [(-h, 0.98, z - h), (h, 0.98, z - h), (h, 0.98, z + h), (-h, 0.98, z + h)], (0, -1, 0)))
+    vertex = 0
+    for m, corners, normal in faces:
+        for c in corners:
+            text.append('#vertex %g %g %g  %g %g %g  0 0\n' % (tuple(c) + normal))
+        kind = '#shape_trianglelight' if m == 3 else '#shape_triangle'
+        text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 1, vertex + 2))
+        text.append('%s %d %d %d %d 0\n' % (kind, m, vertex, vertex + 2, vertex + 3))
+        vertex += 4
+    with open(out, 'w') as f:
+        f.write(''.join(text))
+
+
+SCENES = {'objects': objects, 'many-lights': many_lights, 'mesh-light': mesh_light, 'corridor': corridor,
           'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
 
 if __name__ == '__main__':

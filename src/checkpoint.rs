@@ -53,7 +53,7 @@ use std::path::{Path, PathBuf};
 /// First bytes of every checkpoint and part file.
 pub const MAGIC: &[u8; 8] = b"RFSTATE\0";
 /// The version of the layout this program reads and writes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// The usual extension of checkpoints.
 pub const CHECKPOINT_EXTENSION: &str = "rfck";
 /// The extension of part files.
@@ -231,6 +231,9 @@ pub struct Fingerprint {
     pub aovs: AovSet,
     /// How samples are spent: uniform, with error estimates, adaptive to a target.
     pub sampling: Sampling,
+    /// How next-event estimation chooses lights, as the render resolved it (`power` or
+    /// `tree`).
+    pub light_sampler: String,
 }
 
 impl Fingerprint {
@@ -277,7 +280,15 @@ impl Fingerprint {
             passes,
             aovs: AovSet::NONE,
             sampling: Sampling::Uniform,
+            light_sampler: "power".to_string(),
         }
+    }
+
+    /// This fingerprint for a render whose next-event estimation chooses lights by the
+    /// light tree (`tree`) or by power.
+    pub fn with_light_tree(self, tree: bool) -> Fingerprint {
+        let light_sampler = if tree { "tree" } else { "power" }.to_string();
+        Fingerprint { light_sampler, ..self }
     }
 
     /// This fingerprint for a render that keeps the AOVs `aovs` and spends its samples
@@ -313,6 +324,7 @@ impl Fingerprint {
             ("passes".to_string(), self.passes.to_string()),
             ("AOVs".to_string(), self.aovs.to_string()),
             ("sampling".to_string(), self.sampling.describe()),
+            ("light sampler".to_string(), self.light_sampler.clone()),
         ]);
         f
     }
@@ -385,6 +397,7 @@ impl Fingerprint {
                 put_u64(w, target_error.to_bits());
             }
         }
+        put_str(w, &self.light_sampler);
     }
 
     fn read(r: &mut Reader) -> Result<Fingerprint, Corruption> {
@@ -423,6 +436,7 @@ impl Fingerprint {
                 2 => Sampling::Adaptive { target_error: f64::from_bits(r.u64("target error")?) },
                 k => return Err(format!("unknown sampling {k}").into()),
             },
+            light_sampler: r.string("light sampler")?,
         })
     }
 }
@@ -879,6 +893,7 @@ mod tests {
             passes: 5,
             aovs: "albedo,depth,spp".parse().expect("AOVs"),
             sampling: Sampling::Adaptive { target_error: 0.005 },
+            light_sampler: "tree".into(),
         }
     }
 
@@ -965,7 +980,7 @@ mod tests {
         bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
         let e = decode(&bytes).unwrap_err();
         assert_eq!(e, FormatProblem::Version(1));
-        assert_eq!(e.to_string(), "has format version 1, but this rayfile reads version 2 only");
+        assert_eq!(e.to_string(), "has format version 1, but this rayfile reads version 3 only");
     }
 
     /// Sums that the fingerprint's AOVs and sampling do not call for are corruption.

@@ -8,6 +8,7 @@ use rayfile::denoise::{DenoiseError, Denoised, Denoiser, Inputs};
 use rayfile::display::DisplaySink;
 use rayfile::film::{Format, Image, ImageError};
 use rayfile::interrupt::{SignalError, StopFlag};
+use rayfile::light::LightSampler;
 use rayfile::merge::MergeError;
 use rayfile::passes::Subset;
 use rayfile::race::{GivenReference, Outputs, RaceError, RaceOptions};
@@ -83,6 +84,12 @@ struct RenderArgs {
     /// #backandreg).
     #[arg(long, value_name = "R")]
     light_paths: Option<u64>,
+    /// How next-event estimation chooses a light: power (each emitting shape by its
+    /// power, a mesh light's triangles by area), tree (a light tree over every emitter,
+    /// each triangle of a mesh light its own, weighed by what it can send to the
+    /// receiving point), or auto (the tree where a scene has 8 or more emitters).
+    #[arg(long, value_name = "SAMPLER", default_value = "auto")]
+    light_sampler: LightSampler,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -473,6 +480,7 @@ fn render_options(args: &RenderArgs, started: Instant, stop: &StopFlag) -> Rende
         max_depth: args.max_depth,
         no_russian: args.no_russian,
         integrator: args.integrator,
+        light_sampler: args.light_sampler,
         light_paths: args.light_paths,
         seed: args.seed,
         threads: args.threads,

@@ -16,6 +16,7 @@ use crate::integrator::bdpt::{Bidirectional, StrategyImages};
 use crate::integrator::depository::{Depositories, Layout};
 use crate::integrator::regular::PathTracer;
 use crate::interrupt::StopFlag;
+use crate::light::LightSampler;
 use crate::passes::{LARGEST_PASS, LARGEST_TARGET_PASS, SampleSet, Schedule, Subset};
 use crate::render::{Accumulator, Keep, render_pixels};
 use crate::scene::{DepositorySettings, IntegratorKind, check_image_memory};
@@ -38,6 +39,8 @@ pub struct RenderOptions {
     pub no_russian: bool,
     /// Replaces the integrator the scene chooses.
     pub integrator: Option<IntegratorKind>,
+    /// How next-event estimation chooses lights.
+    pub light_sampler: LightSampler,
     /// Replaces `r` of `#backward` and `#backandreg` (light paths per light); only for
     /// those integrators.
     pub light_paths: Option<u64>,
@@ -211,6 +214,8 @@ pub struct RenderStats {
     pub height: u32,
     /// Integrator name.
     pub integrator: &'static str,
+    /// How next-event estimation chose lights: `power` or `tree`.
+    pub light_sampler: &'static str,
     /// Maximum depth used.
     pub max_depth: u32,
     /// Russian roulette probability used (0: none).
@@ -286,6 +291,7 @@ impl RenderStats {
             ("width", self.width.to_string()),
             ("height", self.height.to_string()),
             ("integrator", format!("\"{}\"", self.integrator)),
+            ("light_sampler", format!("\"{}\"", self.light_sampler)),
             ("max_depth", self.max_depth.to_string()),
             ("russian_roulette", self.russian_roulette.to_string()),
             ("seed", self.seed.to_string()),
@@ -692,6 +698,9 @@ impl Progress {
 /// The scene's world at the plan's resolution, with the sample count of the options.
 fn world_of(loaded: &LoadedScene, opts: &RenderOptions, plan: &Plan) -> World {
     let mut world = World::new(loaded, plan.width, plan.height, plan.path);
+    if opts.light_sampler != LightSampler::Auto {
+        world.set_light_sampler(opts.light_sampler);
+    }
     if let Some(n) = opts.samples_per_cell {
         world.settings.samples_per_cell = n;
     }
@@ -727,7 +736,8 @@ fn render_planned(
         opts.seed,
         schedule.len() as u32,
     )
-    .with_outputs(kept_aovs(opts), plan.sampling);
+    .with_outputs(kept_aovs(opts), plan.sampling)
+    .with_light_tree(world.lights.uses_tree());
     let mut progress = Progress::new(&world, plan, crate::checkpoint::keep_of(&fingerprint), light);
     if let Some(ck) = &opts.checkpoint {
         progress.resume(ck, &fingerprint, opts.subset, &schedule)?;
@@ -771,6 +781,7 @@ fn render_planned(
         width: plan.width,
         height: plan.height,
         integrator: plan.integrator.name(),
+        light_sampler: if world.lights.uses_tree() { "tree" } else { "power" },
         max_depth: plan.path.max_depth,
         russian_roulette: plan.path.russian_roulette,
         seed: opts.seed,

@@ -6,6 +6,7 @@ mod common;
 use common::*;
 use rayfile::film::Image;
 use rayfile::integrator::bdpt::{Bidirectional, StrategyImages, StrategyRates};
+use rayfile::light::LightSampler;
 use rayfile::metrics::{mean, rel_mse};
 use rayfile::render::{Accumulator, render_pass};
 use rayfile::scene::IntegratorKind;
@@ -57,6 +58,34 @@ fn agrees_with_regular_on_the_glass_and_mirror_spheres() {
 fn agrees_with_regular_under_many_lights_and_a_mesh_light() {
     check_agreement("many-lights", &load("many-lights.ray"), 2, 0.02);
     check_agreement("mesh-light", &load("mesh-light.ray"), 2, 0.02);
+}
+
+/// The same with next-event estimation choosing by the light tree in both integrators
+/// (and bidirectional's MIS weighing its connections to lights by the tree's density),
+/// and by power, against the Mitsuba reference.
+#[test]
+fn agrees_with_the_reference_under_both_light_samplers() {
+    for sampler in [LightSampler::Tree, LightSampler::Power] {
+        for (scene, reference) in
+            [("many-lights.ray", "many-lights-d8.pfm"), ("mesh-light.ray", "mesh-light-d8.pfm")]
+        {
+            let o = RenderOptions {
+                samples_per_cell: Some(2),
+                max_depth: Some(8),
+                no_russian: true,
+                integrator: Some(IntegratorKind::Bidirectional),
+                light_sampler: sampler,
+                ..Default::default()
+            };
+            let img = render(&load(scene), &o);
+            let r = common::reference(reference);
+            println!("{scene}, {}: {}", sampler.name(), rayfile::metrics::summary(&img, &r));
+            let ratio = mean(&img) / mean(&r);
+            assert!((ratio - 1.0).abs() < 0.02, "{scene}, {}: mean ratio {ratio}", sampler.name());
+            let block = rayfile::metrics::block_rel_error(&img, &r, 8, 1e-3);
+            assert!(block < 0.05, "{scene}, {}: 8x8 block error {block}", sampler.name());
+        }
+    }
 }
 
 #[test]

@@ -5,8 +5,10 @@ mod common;
 
 use common::*;
 use rayfile::film::Image;
+use rayfile::light::LightSampler;
 use rayfile::metrics::{block_rel_error, mean};
 use rayfile::session::RenderOptions;
+use rayfile::world::PathSettings;
 
 fn check_against_reference(scene: &str, reference: &str, samples_per_cell: u32) {
     let img = render(&load(scene), &samples(samples_per_cell));
@@ -37,15 +39,21 @@ fn textured_matches_reference() {
 /// Renders `scene` at depth 8 without roulette, `n` samples per cell, and holds it to
 /// the depth-8 reference: mean within 2%, 8 x 8 block error below 4%.
 fn check_depth_8(scene: &str, reference: &str, n: u32) {
+    check_depth_8_by(scene, reference, n, LightSampler::Auto);
+}
+
+/// [`check_depth_8`] with lights chosen by `sampler`.
+fn check_depth_8_by(scene: &str, reference: &str, n: u32, sampler: LightSampler) {
     let opts = RenderOptions {
         samples_per_cell: Some(n),
         max_depth: Some(8),
         no_russian: true,
+        light_sampler: sampler,
         ..Default::default()
     };
     let img = render(&load(scene), &opts);
     let r = common::reference(reference);
-    println!("{scene} depth 8: {}", rayfile::metrics::summary(&img, &r));
+    println!("{scene} depth 8, {}: {}", sampler.name(), rayfile::metrics::summary(&img, &r));
     assert!(
         (mean(&img) / mean(&r) - 1.0).abs() < 0.02,
         "{scene}: mean {} vs reference {}",
@@ -64,11 +72,29 @@ fn depth_limited_renders_match_depth_8_references() {
 
 /// The rooms lit by many lights (24 spheres and triangles of different power) and by a
 /// mesh light (a torus of 960 emitting triangles and a dim ceiling light), against
-/// Mitsuba at depth 8.
+/// Mitsuba at depth 8, with lights chosen by power and by the light tree.
 #[test]
 fn many_lights_and_mesh_lights_match_their_references() {
-    check_depth_8("many-lights.ray", "many-lights-d8.pfm", 4);
-    check_depth_8("mesh-light.ray", "mesh-light-d8.pfm", 4);
+    for sampler in [LightSampler::Power, LightSampler::Tree] {
+        check_depth_8_by("many-lights.ray", "many-lights-d8.pfm", 4, sampler);
+        check_depth_8_by("mesh-light.ray", "mesh-light-d8.pfm", 4, sampler);
+    }
+}
+
+/// `auto` takes the light tree where it pays and power elsewhere: the mesh light's
+/// room by the tree, the room of 24 lights (where the tree measured slower to the same
+/// error) and the Cornell box (two emitting triangles) by power.
+#[test]
+fn auto_chooses_the_tree_where_it_pays() {
+    for (scene, tree) in [("mesh-light.ray", true), ("many-lights.ray", false), ("cornell.ray", false)] {
+        let world = rayfile::world::World::new(
+            &load(scene),
+            32,
+            24,
+            PathSettings { max_depth: 4, russian_roulette: 0.0 },
+        );
+        assert_eq!(world.lights.uses_tree(), tree, "{scene}");
+    }
 }
 
 /// A diffuse plane under a sphere light: direct light only, L = a L_e (r/d)^2 cos(theta),
@@ -136,8 +162,17 @@ fn plane_under_sphere_light() {
 
 #[test]
 fn any_thread_count_gives_the_same_bytes() {
-    let loaded = load("cornell-spheres.ray");
+    for (scene, sampler) in
+        [("cornell-spheres.ray", LightSampler::Auto), ("many-lights.ray", LightSampler::Tree)]
+    {
+        same_bytes_for_any_thread_count(scene, sampler);
+    }
+}
+
+fn same_bytes_for_any_thread_count(scene: &str, light_sampler: LightSampler) {
+    let loaded = load(scene);
     let opts = |t| RenderOptions {
+        light_sampler,
         samples_per_cell: Some(1),
         resolution: Some((64, 48)),
         threads: Some(t),

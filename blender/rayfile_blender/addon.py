@@ -14,12 +14,24 @@ INTEGRATORS = [
     ("backandreg", "Backward and regular", "Caustic depositories plus regular path tracing"),
 ]
 
+LIGHT_SAMPLERS = [
+    ("auto", "Auto", "The light tree where it pays (many emitters, mesh lights), by power elsewhere"),
+    ("power", "Power", "Each light by its power, a mesh light's triangles by area"),
+    ("tree", "Light Tree", "A light tree over every emitter, weighed by what each can send to the point lit"),
+]
+
 
 class RayfileSceneProperties(bpy.types.PropertyGroup):
     """The render properties of the Rayfile engine, also what the export writes."""
 
     samples: IntProperty(name="Samples", description="Samples per pixel (#N)", default=64, min=1, soft_max=4096)
     integrator: EnumProperty(name="Integrator", items=INTEGRATORS, default="regular")
+    light_sampler: EnumProperty(
+        name="Light Sampler",
+        description="How next-event estimation chooses a light (--light-sampler)",
+        items=LIGHT_SAMPLERS,
+        default="auto",
+    )
     max_depth: IntProperty(
         name="Max Depth",
         description="Largest number of scattering events of a path; Cycles' Max Bounces + 1",
@@ -105,7 +117,7 @@ class RAYFILE_PT_render(bpy.types.Panel):
         p = context.scene.rayfile
         layout = self.layout
         layout.use_property_split = True
-        for name in ("integrator", "samples", "max_depth", "time_limit", "denoise", "seed", "threads"):
+        for name in ("integrator", "light_sampler", "samples", "max_depth", "time_limit", "denoise", "seed", "threads"):
             layout.prop(p, name)
         if p.integrator in ("backward", "backandreg"):
             layout.prop(p, "depository_size")

@@ -42,6 +42,18 @@ def test_settings_change_the_render_as_their_options_do(cli, tmp_path):
     assert same_bits(image, read_pfm(tmp_path / "out.pfm"))
 
 
+@pytest.mark.parametrize("sampler", ["power", "tree"])
+def test_the_light_sampler_is_the_command_lines(cli, tmp_path, sampler):
+    cli("render", DATA / "many-lights.ray", "-o", "out.pfm", "--samples", 1, "--resolution", "64x48",
+        "--light-sampler", sampler, "--quiet")
+    scene = rayfile.load(DATA / "many-lights.ray")
+    image = scene.render(samples=1, resolution=(64, 48), light_sampler=sampler, progress=False)
+    assert same_bits(image, read_pfm(tmp_path / "out.pfm"))
+    # The two choices draw other light points.
+    other = "tree" if sampler == "power" else "power"
+    assert not same_bits(image, scene.render(samples=1, resolution=(64, 48), light_sampler=other, progress=False))
+
+
 def test_the_aov_dict_holds_the_command_lines_aov_files(cli, tmp_path):
     cli("render", DATA / "textured.ray", "-o", "out.pfm", "--samples", 1, "--resolution", "96x72",
         "--aov", "albedo,normal,depth,spp", "--quiet")
@@ -117,6 +129,7 @@ def test_bad_settings_are_refused_by_name():
         (dict(seed=-1), ValueError, "seed must be at least 0"),
         (dict(resolution=(0, 10)), ValueError, "width must be at least 1"),
         (dict(integrator="forward"), ValueError, "unknown integrator `forward`"),
+        (dict(light_sampler="bvh"), ValueError, "unknown light sampler `bvh`"),
         (dict(aov=("albedo", "colour")), ValueError, "unknown AOV `colour`"),
         (dict(aov=3), TypeError, "aov must be a sequence"),
         (dict(adaptive=True), ValueError, "adaptive=True needs target_error"),

@@ -51,6 +51,78 @@ pub struct Wd(pub [f64; W]);
 #[repr(C, align(64))]
 pub struct Wm(pub [u32; W]);
 
+/// How [`Wu::gather_f32`] reads its lanes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Gather {
+    /// Lane by lane, in any build.
+    Lanes,
+    /// By AVX2's gather instructions.
+    Avx2,
+    /// By AVX-512's gather instruction.
+    Avx512,
+}
+
+impl Gather {
+    /// AVX2's gathers.
+    ///
+    /// # Safety
+    /// Only where the processor has AVX2.
+    pub unsafe fn avx2() -> Gather {
+        Gather::Avx2
+    }
+
+    /// AVX-512's gathers.
+    ///
+    /// # Safety
+    /// Only where the processor has AVX-512 F.
+    pub unsafe fn avx512() -> Gather {
+        Gather::Avx512
+    }
+}
+
+/// The gathers of [`Gather::Avx2`] and [`Gather::Avx512`].
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{W, Wf, Wu};
+    use std::arch::x86_64::*;
+
+    /// `base[index]` of each lane, by one AVX-512 gather.
+    ///
+    /// # Safety
+    /// The processor has AVX-512 F, and every index (read as `i32`) is in the table.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn gather_avx512(base: *const f32, index: &Wu) -> Wf {
+        const { assert!(W == 16) };
+        let mut out = Wf::splat(0.0);
+        // SAFETY: the caller's; `Wu` and `Wf` are 64-byte aligned arrays of 16 lanes.
+        unsafe {
+            let i = _mm512_load_si512(index.0.as_ptr().cast());
+            _mm512_store_ps(out.0.as_mut_ptr(), _mm512_i32gather_ps::<4>(i, base.cast()));
+        }
+        out
+    }
+
+    /// `base[index]` of each lane, by two AVX2 gathers.
+    ///
+    /// # Safety
+    /// The processor has AVX2, and every index (read as `i32`) is in the table.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn gather_avx2(base: *const f32, index: &Wu) -> Wf {
+        const { assert!(W == 16) };
+        let mut out = Wf::splat(0.0);
+        // SAFETY: as above; each half is 32-byte aligned.
+        unsafe {
+            for h in 0..2 {
+                let i = _mm256_load_si256(index.0.as_ptr().add(8 * h).cast());
+                _mm256_store_ps(out.0.as_mut_ptr().add(8 * h), _mm256_i32gather_ps::<4>(base, i));
+            }
+        }
+        out
+    }
+}
+
 /// Applies `f` to each lane, into a new array.
 macro_rules! lanes {
     (|$i:ident| $e:expr) => {{
@@ -246,6 +318,36 @@ impl Wu {
     #[inline(always)]
     pub fn splat(x: u32) -> Wu {
         Wu([x; W])
+    }
+
+    /// Each lane `table[self]`, an index past the end read as the last entry (so that
+    /// the reads need no bounds checks and become one gather); all zero for an empty
+    /// table.
+    #[inline(always)]
+    pub fn gather(self, table: &[u32]) -> Wu {
+        let Some(last) = table.len().checked_sub(1) else { return Wu::splat(0) };
+        Wu(lanes!(|i| table[(self.0[i] as usize).min(last)]))
+    }
+
+    /// [`Wu::gather`] of `f32`s, by the processor's gather instructions where `how`
+    /// says the build has them (the compiler makes sixteen loads of the lanes).
+    #[inline(always)]
+    pub fn gather_f32(self, table: &[f32], how: Gather) -> Wf {
+        let Some(last) = table.len().checked_sub(1) else { return Wf::splat(0.0) };
+        #[cfg(target_arch = "x86_64")]
+        if let (Gather::Avx512 | Gather::Avx2, Ok(last)) = (how, i32::try_from(last)) {
+            let index = Wu(lanes!(|i| self.0[i].min(last as u32)));
+            // SAFETY: `Gather`'s variants other than `Lanes` are made only where the
+            // processor has their instructions; every index is in the table.
+            return unsafe {
+                match how {
+                    Gather::Avx512 => x86::gather_avx512(table.as_ptr(), &index),
+                    _ => x86::gather_avx2(table.as_ptr(), &index),
+                }
+            };
+        }
+        let _ = how;
+        Wf(lanes!(|i| table[(self.0[i] as usize).min(last)]))
     }
 
     #[inline(always)]
@@ -564,6 +666,32 @@ mod tests {
                 (k % 1000) as f32 * 0.37 - 170.0
             }
         }))
+    }
+
+    #[test]
+    fn gathers_read_each_lanes_entry() {
+        let table: Vec<u32> = (0..40).map(|k| k * 3 + 1).collect();
+        let floats: Vec<f32> = table.iter().map(|&k| k as f32 * 0.5).collect();
+        let index = Wu(lanes!(|i| (i as u32 * 7) % 45));
+        let mut ways = vec![Gather::Lanes];
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: each where the processor has it.
+            if is_x86_feature_detected!("avx2") {
+                ways.push(unsafe { Gather::avx2() });
+            }
+            if is_x86_feature_detected!("avx512f") {
+                ways.push(unsafe { Gather::avx512() });
+            }
+        }
+        for how in ways {
+            let (u, f) = (index.gather(&table), index.gather_f32(&floats, how));
+            for i in 0..W {
+                let k = (index.0[i] as usize).min(39);
+                assert_eq!((u.0[i], f.0[i]), (table[k], floats[k]), "{how:?}");
+            }
+        }
+        assert_eq!(index.gather(&[]), Wu::splat(0));
     }
 
     /// Each lane of each operation is the scalar operation's bits.

@@ -34,7 +34,7 @@ use super::path::CausticChain;
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
 use crate::base::Rgb;
-use crate::base::wide::{W, W3, Wd, Wf, Wm, Wu};
+use crate::base::wide::{Gather, W, W3, Wd, Wf, Wm, Wu};
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::Isa;
 use crate::geometry::record::{self, RayKind};
@@ -72,7 +72,7 @@ pub fn trace_stream(
         Isa::Avx2 => return unsafe { stream_avx2(world, samples, out, counters, caustics) },
         Isa::Baseline => {}
     }
-    stream(world, samples, out, counters, caustics)
+    stream(world, samples, out, counters, caustics, Gather::Lanes)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -84,7 +84,8 @@ unsafe fn stream_avx512(
     counters: &mut Counters,
     caustics: Option<&Depositories>,
 ) {
-    stream(world, samples, out, counters, caustics)
+    // SAFETY: this function runs only where the processor has AVX-512.
+    stream(world, samples, out, counters, caustics, unsafe { Gather::avx512() })
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -96,7 +97,8 @@ unsafe fn stream_avx2(
     counters: &mut Counters,
     caustics: Option<&Depositories>,
 ) {
-    stream(world, samples, out, counters, caustics)
+    // SAFETY: this function runs only where the processor has AVX2.
+    stream(world, samples, out, counters, caustics, unsafe { Gather::avx2() })
 }
 
 /// What the batch knows of a shape of a small scene, to make its surface points.
@@ -133,13 +135,18 @@ struct Tables {
     /// choose among them side by side: cumulative weights, their total, and each
     /// light's probability.
     choice: Option<([f64; MAX_LIGHTS], usize, f64, [f32; MAX_LIGHTS])>,
+    /// How this build of the batch gathers lanes from tables.
+    gather: Gather,
+    /// Of each emitter of the light tree (when it is used): its triangle, when it is
+    /// one the batch samples.
+    tree_triangles: Vec<Option<TriangleLight>>,
 }
 
 /// Lights chosen side by side, at most.
 const MAX_LIGHTS: usize = 8;
 
 impl Tables {
-    fn new(world: &World) -> Tables {
+    fn new(world: &World, gather: Gather) -> Tables {
         let geo = &world.geometry;
         let shading = match world.small {
             None => Vec::new(),
@@ -179,12 +186,19 @@ impl Tables {
         let emitter = (0..geo.prims.len()).map(|i| world.lights.of_shape(i as u32).is_some()).collect();
         let d = world.lights.choice();
         let n = d.cdf().len();
-        let choice = (n > 0 && n <= MAX_LIGHTS && d.total() > 0.0).then(|| {
+        let by_power = !world.lights.uses_tree();
+        let choice = (by_power && n > 0 && n <= MAX_LIGHTS && d.total() > 0.0).then(|| {
             let mut cdf = [f64::INFINITY; MAX_LIGHTS];
             cdf[..n].copy_from_slice(d.cdf());
             (cdf, n, d.total(), std::array::from_fn(|k| d.pmf(k)))
         });
-        Tables { shading, lambert, lights, emitter, choice }
+        let tree_triangles = (0..world.lights.emitter_count())
+            .map(|e| {
+                let (corners, normal, emission, area) = world.lights.flat_emitter(geo, e)?;
+                Some(TriangleLight { corners, normal, emission, area })
+            })
+            .collect();
+        Tables { shading, lambert, lights, emitter, choice, gather, tree_triangles }
     }
 }
 
@@ -203,6 +217,7 @@ struct Lanes<'s> {
     last_from: W3,
     last_pdf: Wf,
     last_delta: Wm,
+    last_n: W3,
     /// The surface each lane's ray reached.
     p: W3,
     ng: W3,
@@ -231,6 +246,7 @@ impl<'s> Lanes<'s> {
             last_from: W3::ZERO,
             last_pdf: Wf::splat(0.0),
             last_delta: Wm::FALSE,
+            last_n: W3::ZERO,
             p: W3::ZERO,
             ng: W3::ZERO,
             ns: W3::ZERO,
@@ -250,6 +266,7 @@ impl<'s> Lanes<'s> {
             from: self.last_from.get(i),
             pdf: self.last_pdf.0[i],
             delta: self.last_delta.get(i),
+            n: self.last_n.get(i),
         };
         PathState { ray, beta: self.beta.get(i), depth: self.depth.0[i], mode: TransportMode::Radiance, last }
     }
@@ -264,6 +281,7 @@ impl<'s> Lanes<'s> {
         self.last_from.set(i, p.last.from);
         self.last_pdf.0[i] = p.last.pdf;
         self.last_delta.set(i, p.last.delta);
+        self.last_n.set(i, p.last.n);
     }
 
     /// Lane `i`'s surface point.
@@ -317,9 +335,10 @@ fn stream(
     out: &mut [Rgb],
     counters: &mut Counters,
     caustics: Option<&Depositories>,
+    gather: Gather,
 ) {
     let Some(first) = samples.first() else { return };
-    let tables = Tables::new(world);
+    let tables = Tables::new(world, gather);
     let mode = Mode { caustics, guided: caustics.is_none() && !world.targets.is_empty() };
     let mut lanes = Lanes::new(first);
     let mut next = 0;
@@ -401,6 +420,7 @@ fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSamp
     lanes.last_from = fresh.select3(o, lanes.last_from);
     lanes.last_pdf = fresh.select(Wf::splat(0.0), lanes.last_pdf);
     lanes.last_delta = lanes.last_delta | fresh;
+    lanes.last_n = fresh.select3(W3::ZERO, lanes.last_n);
 }
 
 /// Each busy lane's ray meets its surface (or its path ends).
@@ -691,14 +711,7 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
         qn: W3::ZERO,
     };
     // The chosen triangles gathered into lanes; other lights sampled by the scalar code.
-    let mut ch = Chosen {
-        triangle: Wm::FALSE,
-        corners: [W3::ZERO; 3],
-        normal: W3::ZERO,
-        emission: W3::ZERO,
-        area: Wf::splat(1.0),
-        pick: Wf::splat(0.0),
-    };
+    let mut ch = Chosen::none();
     match &tables.choice {
         // The light of each lane (`Distribution1D::sample`: the first whose cumulative
         // weight exceeds u times the total), side by side when the lights are few, and
@@ -730,6 +743,9 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                 }
             }
         }
+        None if world.lights.uses_tree() => {
+            tree_light_points(world, tables, lanes, on, (u_light, ux, uy), &mut lp)
+        }
         None => {
             let mut light = [usize::MAX; LANES];
             for i in 0..LANES {
@@ -745,19 +761,11 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                     continue;
                 }
                 match tables.lights[light[i]] {
-                    Some(t) => {
-                        ch.triangle.set(i, true);
-                        for c in 0..3 {
-                            ch.corners[c].set(i, t.corners[c]);
-                        }
-                        ch.normal.set(i, t.normal);
-                        ch.emission.set(i, t.emission);
-                        ch.area.0[i] = t.area;
-                    }
+                    Some(t) => ch.take(i, &t),
                     None => {
-                        let p = lanes.p.get(i);
+                        let (p, n) = (lanes.p.get(i), lanes.ng.get(i));
                         let u = Vec2::new(ux.0[i], uy.0[i]);
-                        if let Some(ls) = world.lights.sample(&world.geometry, p, u_light.0[i], u) {
+                        if let Some(ls) = world.lights.sample(&world.geometry, p, n, u_light.0[i], u) {
                             lp.set(i, &ls);
                         }
                     }
@@ -780,6 +788,33 @@ struct Chosen {
     emission: W3,
     area: Wf,
     pick: Wf,
+}
+
+impl Chosen {
+    /// No lane's triangle yet.
+    #[inline(always)]
+    fn none() -> Chosen {
+        Chosen {
+            triangle: Wm::FALSE,
+            corners: [W3::ZERO; 3],
+            normal: W3::ZERO,
+            emission: W3::ZERO,
+            area: Wf::splat(1.0),
+            pick: Wf::splat(0.0),
+        }
+    }
+
+    /// Lane `i` chose triangle `t` (its probability set apart).
+    #[inline(always)]
+    fn take(&mut self, i: usize, t: &TriangleLight) {
+        self.triangle.set(i, true);
+        for c in 0..3 {
+            self.corners[c].set(i, t.corners[c]);
+        }
+        self.normal.set(i, t.normal);
+        self.emission.set(i, t.emission);
+        self.area.0[i] = t.area;
+    }
 }
 
 /// A point on each chosen triangle (`Lights::sample` of a triangle light), into `lp`.
@@ -821,9 +856,45 @@ fn sample_other_lights(
 ) {
     for i in on.lanes() {
         let u = Vec2::new(ux.0[i], uy.0[i]);
-        if let Some(ls) = world.lights.sample(&world.geometry, lanes.p.get(i), u_light.0[i], u) {
+        let (p, n) = (lanes.p.get(i), lanes.ng.get(i));
+        if let Some(ls) = world.lights.sample(&world.geometry, p, n, u_light.0[i], u) {
             lp.set(i, &ls);
         }
+    }
+}
+
+/// `Lights::sample` by the light tree at the lanes of `on`: the lanes go down the
+/// tree side by side, then each samples its emitter.
+#[inline(always)]
+fn tree_light_points(
+    world: &World,
+    tables: &Tables,
+    lanes: &Lanes,
+    on: Wm,
+    (u_light, ux, uy): (Wf, Wf, Wf),
+    lp: &mut LightPoints,
+) {
+    let Some(choice) = world.lights.choose_lanes(&lanes.p, &lanes.ng, u_light, on, tables.gather) else {
+        return;
+    };
+    let mut ch = Chosen::none();
+    ch.pick = choice.pmf;
+    for i in choice.found.lanes() {
+        let e = choice.emitter.0[i] as usize;
+        match tables.tree_triangles[e] {
+            Some(t) => ch.take(i, &t),
+            None => {
+                let u = Vec2::new(ux.0[i], uy.0[i]);
+                if let Some(ls) =
+                    world.lights.sample_chosen(&world.geometry, e, choice.pmf.0[i], lanes.p.get(i), u)
+                {
+                    lp.set(i, &ls);
+                }
+            }
+        }
+    }
+    if ch.triangle.any() {
+        triangle_light_points(lanes, &ch, ux, uy, lp);
     }
 }
 
@@ -1022,6 +1093,7 @@ fn diffuse_bounce(
     lanes.last_from = ok.select3(lanes.p, lanes.last_from);
     lanes.last_pdf = ok.select(pdf, lanes.last_pdf);
     lanes.last_delta = ok.andnot(lanes.last_delta);
+    lanes.last_n = ok.select3(lanes.ng, lanes.last_n);
     // Russian roulette (`PathSettings::survives`).
     let rr = world.path.russian_roulette;
     let mut go = ok;
@@ -1161,7 +1233,8 @@ mod tests {
 
     /// The batch's builds this processor runs, and the baseline.
     fn widths() -> Vec<(&'static str, Stream)> {
-        let mut widths: Vec<(&str, Stream)> = vec![("baseline", stream)];
+        let mut widths: Vec<(&str, Stream)> =
+            vec![("baseline", |w, s, o, c, d| stream(w, s, o, c, d, Gather::Lanes))];
         #[cfg(target_arch = "x86_64")]
         {
             if crate::geometry::Isa::Avx2.is_available() {

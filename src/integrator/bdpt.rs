@@ -396,7 +396,11 @@ struct Reverse {
 ///
 /// with terms that would join at a delta vertex left out. Light subpaths are the same
 /// with i from 0. Each strategy's weight then costs the same, whatever its length.
-fn mis_tails(path: &mut [Vertex], rates: &StrategyRates, mode: TransportMode) {
+///
+/// `nee` is the s = 1 strategy's area density of y_0 over the light subpath's, for the
+/// path through y_0 and y_1 (see [`mis_weight`]); its term, added at y_1, is scaled by
+/// its square. Camera subpaths ignore it.
+fn mis_tails(path: &mut [Vertex], rates: &StrategyRates, mode: TransportMode, nee: f32) {
     let mut tail = 0.0f32;
     // z_0 (the lens) begins no camera-side term; y_0 begins the light-side ones.
     let first = match mode {
@@ -413,7 +417,10 @@ fn mis_tails(path: &mut [Vertex], rates: &StrategyRates, mode: TransportMode) {
             TransportMode::Importance => rates.of(m, 2),
         };
         if !blocked {
-            tail += n * n;
+            tail += match mode {
+                TransportMode::Importance if m == 1 => n * n * (nee * nee),
+                _ => n * n,
+            };
         }
         let ratio = remap0(v.pdf_rev) / remap0(v.pdf_fwd);
         // (0 stays 0 should a ratio overflow.)
@@ -435,6 +442,12 @@ fn mis_tails(path: &mut [Vertex], rates: &StrategyRates, mode: TransportMode) {
 /// here; the others come from [`mis_tails`]. A strategy that would connect at a delta
 /// vertex cannot make the path and is left out; remapping a delta's 0 densities to 1
 /// lets its factors cancel in the ratios.
+///
+/// The ratios take y_0's density to be the light subpath's (`Lights::origin_pdf`) in
+/// every strategy; but s = 1 chooses its light point by next-event estimation, whose
+/// area density is `nee` times that (one when lights are chosen by power, the light
+/// tree's own otherwise). So the term of (1, s + t - 1) is scaled by `nee` squared.
+#[allow(clippy::too_many_arguments)]
 fn mis_weight(
     rates: &StrategyRates,
     camera: &[Vertex],
@@ -443,6 +456,7 @@ fn mis_weight(
     t: usize,
     rev: &Reverse,
     qs_fwd: f32,
+    nee: f32,
 ) -> f32 {
     if s + t == 2 {
         return 1.0;
@@ -450,12 +464,14 @@ fn mis_weight(
     // Each term is n_i^2 r_i^2, with n_i the rate of its strategy; dividing by this
     // strategy's rate is left to the end.
     let mut sum = 0.0f32;
+    let nee2 = nee * nee;
     // Strategies that move the connection toward the camera: (s + 1, t - 1), ...
     if t >= 2 {
         let r = remap0(rev.pt) / remap0(camera[t - 1].pdf_fwd);
         if !camera[t - 2].delta {
             let n = rates.of(s + 1, t - 1);
-            sum += (n * r) * (n * r);
+            let term = (n * r) * (n * r);
+            sum += if s == 0 { term * nee2 } else { term };
         }
         if t >= 3 {
             let pm = &camera[t - 2];
@@ -473,14 +489,16 @@ fn mis_weight(
         // Area lights are never delta, so y_0 never blocks (1, ...).
         if !(s >= 2 && light[s - 2].delta) {
             let n = rates.of(s - 1, t + 1);
-            sum += (n * r) * (n * r);
+            let term = (n * r) * (n * r);
+            sum += if s == 2 { term * nee2 } else { term };
         }
         if s >= 2 {
             let qm = &light[s - 2];
             let r = r * (remap0(rev.qs_minus) / remap0(qm.pdf_fwd));
             if !(qm.delta || (s >= 3 && light[s - 3].delta)) {
                 let n = rates.of(s - 2, t + 2);
-                sum += (n * r) * (n * r);
+                let term = (n * r) * (n * r);
+                sum += if s == 3 { term * nee2 } else { term };
             }
             if s >= 3 {
                 sum += r * r * light[s - 3].mis_tail;
@@ -488,7 +506,8 @@ fn mis_weight(
         }
     }
     let rate = rates.of(s, t);
-    let w = rate * rate / (rate * rate + sum);
+    let own = if s == 1 { rate * rate * nee2 } else { rate * rate };
+    let w = own / (own + sum);
     if w.is_finite() { w } else { 0.0 }
 }
 
@@ -500,6 +519,9 @@ struct Connection {
     rev: Reverse,
     /// The forward density of y_{s-1} (s = 1: of the light point chosen afresh).
     qs_fwd: f32,
+    /// The s = 1 strategy's density of the path's light point over its light subpath
+    /// density (see [`mis_weight`]); for s >= 2, the light subpath's own.
+    nee: f32,
     /// The image position (t = 1).
     raster: Option<Vec2>,
     /// The shadow ray that must be clear (all but s = 0; None for s = 0 and for
@@ -507,20 +529,21 @@ struct Connection {
     shadow: Option<Ray>,
 }
 
-/// Strategy (s, t)'s path; None when it adds nothing.
+/// Strategy (s, t)'s path; None when it adds nothing. `light_nee` is the light
+/// subpath's [`light_nee`].
 fn connect(
     world: &World,
     camera: &[Vertex],
     light: &[Vertex],
-    s: usize,
-    t: usize,
+    (s, t): (usize, usize),
+    light_nee: f32,
     ctx: &mut SampleContext,
 ) -> Option<Connection> {
     if s == 0 {
-        return connect_emitter(world, &camera[t - 1]);
+        return connect_emitter(world, &camera[t - 1], &camera[t - 2]);
     }
     if t == 1 {
-        return connect_lens(world, &light[s - 1], ctx);
+        return connect_lens(world, &light[s - 1], light_nee, ctx);
     }
     // t >= 2: z_{t-1} is a surface.
     let pt = &camera[t - 1];
@@ -530,11 +553,29 @@ fn connect(
     if s == 1 {
         return connect_light(world, pt, ctx);
     }
-    connect_inner(world, &light[s - 1], pt)
+    connect_inner(world, &light[s - 1], light_nee, pt)
 }
 
-/// s = 0: the camera subpath ends on an emitter by itself.
-fn connect_emitter(world: &World, pt: &Vertex) -> Option<Connection> {
+/// [`Connection::nee`] of a path whose light point is `q` and whose next vertex is
+/// `next`, a surface where next-event estimation could have chosen `q`.
+fn nee_ratio(world: &World, q: &SurfacePoint, next: &Vertex) -> f32 {
+    match next.kind {
+        Kind::Surface(_) => world.lights.sample_over_origin(&world.geometry, next.p(), next.sp.ng, q),
+        Kind::Camera | Kind::Light => 1.0,
+    }
+}
+
+/// [`Connection::nee`] of the paths that keep light subpath `light`'s first two
+/// vertices (one where it has fewer): `light_nee` of [`connect`].
+fn light_nee(world: &World, light: &[Vertex]) -> f32 {
+    match light {
+        [y0, y1, ..] => nee_ratio(world, &y0.sp, y1),
+        _ => 1.0,
+    }
+}
+
+/// s = 0: the camera subpath ends on an emitter by itself (`pt`, after `before`).
+fn connect_emitter(world: &World, pt: &Vertex, before: &Vertex) -> Option<Connection> {
     let le = world.emitted(&pt.sp, pt.wo);
     if le == Rgb::ZERO {
         return None;
@@ -544,12 +585,13 @@ fn connect_emitter(world: &World, pt: &Vertex) -> Option<Connection> {
         pt_minus: emission_pdf(world, &pt.sp, pt.wo) * pt.to_prev_area,
         ..Reverse::default()
     };
-    Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, raster: None, shadow: None })
+    let nee = nee_ratio(world, &pt.sp, before);
+    Some(Connection { value: pt.beta * le, rev, qs_fwd: 0.0, nee, raster: None, shadow: None })
 }
 
 /// t = 1: y_{s-1} (s >= 2, a surface) joined to a lens point; the value lands where
 /// that ray meets the image.
-fn connect_lens(world: &World, qs: &Vertex, ctx: &mut SampleContext) -> Option<Connection> {
+fn connect_lens(world: &World, qs: &Vertex, nee: f32, ctx: &mut SampleContext) -> Option<Connection> {
     if !qs.connectible() {
         return None;
     }
@@ -573,6 +615,7 @@ fn connect_lens(world: &World, qs: &Vertex, ctx: &mut SampleContext) -> Option<C
         value: l,
         rev,
         qs_fwd: qs.pdf_fwd,
+        nee,
         raster: Some(ls.raster),
         shadow: world.shadow_ray(&qs.sp, &lens),
     })
@@ -581,7 +624,7 @@ fn connect_lens(world: &World, qs: &Vertex, ctx: &mut SampleContext) -> Option<C
 /// s = 1, next-event estimation: z_{t-1} joined to a fresh point on a light.
 fn connect_light(world: &World, pt: &Vertex, ctx: &mut SampleContext) -> Option<Connection> {
     let (u_light, u_pos) = (ctx.rng.uniform(), ctx.rng.uniform2());
-    let ls = world.lights.sample(&world.geometry, pt.p(), u_light, u_pos)?;
+    let ls = world.lights.sample(&world.geometry, pt.p(), pt.sp.ng, u_light, u_pos)?;
     let (f, pdf_w, pdf_back) = pt.scatter(world, ls.wi, TransportMode::Radiance);
     let l = pt.beta * f * ls.radiance / ls.pdf;
     if l == Rgb::ZERO {
@@ -600,13 +643,14 @@ fn connect_light(world: &World, pt: &Vertex, ctx: &mut SampleContext) -> Option<
         value: l,
         rev,
         qs_fwd: world.lights.origin_pdf(&ls.point),
+        nee: nee_ratio(world, &ls.point, pt),
         raster: None,
         shadow: world.shadow_ray(&pt.sp, &ls.point),
     })
 }
 
 /// s >= 2, t >= 2: y_{s-1} and z_{t-1} joined by a shadow ray.
-fn connect_inner(world: &World, qs: &Vertex, pt: &Vertex) -> Option<Connection> {
+fn connect_inner(world: &World, qs: &Vertex, nee: f32, pt: &Vertex) -> Option<Connection> {
     if !qs.connectible() {
         return None;
     }
@@ -635,6 +679,7 @@ fn connect_inner(world: &World, qs: &Vertex, pt: &Vertex) -> Option<Connection> 
         value: l,
         rev,
         qs_fwd: qs.pdf_fwd,
+        nee,
         raster: None,
         shadow: world.shadow_ray(&qs.sp, &pt.sp),
     })
@@ -684,9 +729,10 @@ impl Bidirectional {
             light_subpath(world, u_emit, light, ctx);
         }
         let inner = light_numbers.is_some_and(|(_, inner)| inner);
+        let light_nee = light_nee(world, light);
         if self.mis {
-            mis_tails(camera, rates, TransportMode::Radiance);
-            mis_tails(light, rates, TransportMode::Importance);
+            mis_tails(camera, rates, TransportMode::Radiance, 1.0);
+            mis_tails(light, rates, TransportMode::Importance, light_nee);
         }
         let max_depth = world.path.max_depth as usize;
         // The pixel of this camera sample, for strategy images only, found from its ray
@@ -706,9 +752,9 @@ impl Bidirectional {
                 if s + t < 2 || (s, t) == (1, 1) {
                     continue;
                 }
-                let Some(conn) = connect(world, camera, light, s, t, ctx) else { continue };
+                let Some(conn) = connect(world, camera, light, (s, t), light_nee, ctx) else { continue };
                 let w = if self.mis {
-                    mis_weight(rates, camera, light, s, t, &conn.rev, conn.qs_fwd)
+                    mis_weight(rates, camera, light, s, t, &conn.rev, conn.qs_fwd, conn.nee)
                 } else {
                     1.0
                 };
@@ -843,6 +889,7 @@ mod tests {
 
     /// The MIS weight as Veach writes it: the products of density ratios walked one
     /// vertex at a time, in f64. [`mis_weight`] must give the same from its prefix sums.
+    #[allow(clippy::too_many_arguments)]
     fn direct_weight(
         rates: &StrategyRates,
         camera: &[Vertex],
@@ -851,7 +898,11 @@ mod tests {
         t: usize,
         rev: &Reverse,
         qs_fwd: f32,
+        nee: f32,
     ) -> f64 {
+        // The term of strategy (1, ...) has next-event estimation's density.
+        let nee2 = f64::from(nee).powi(2);
+        let scale = |strategy: usize| if strategy == 1 { nee2 } else { 1.0 };
         if s + t == 2 {
             return 1.0;
         }
@@ -871,7 +922,7 @@ mod tests {
             let delta = i != t - 1 && camera[i].delta;
             if !delta && !camera[i - 1].delta {
                 let n = f64::from(rates.of(s + t - i, i)) / rate;
-                sum += (n * r).powi(2);
+                sum += (n * r).powi(2) * scale(s + t - i);
             }
         }
         let mut r = 1.0f64;
@@ -888,10 +939,10 @@ mod tests {
             let delta_before = i > 0 && light[i - 1].delta;
             if !delta && !delta_before {
                 let n = f64::from(rates.of(i, s + t - i)) / rate;
-                sum += (n * r).powi(2);
+                sum += (n * r).powi(2) * scale(i);
             }
         }
-        1.0 / (1.0 + sum)
+        1.0 / (1.0 + sum / scale(s))
     }
 
     /// A made-up density over several orders of magnitude, now and then a delta's 0.
@@ -916,8 +967,10 @@ mod tests {
     /// (`camera[j]`) sample each point x_j of a complete path x_0 (on a light) ..
     /// x_{m-1}, seen from the lens at `lens`, computed from scratch along the path: what
     /// each strategy's density p_s = prod_{j<s} light[j] prod_{j>=s} camera[j] is made of
-    /// (the lens's own density is common to all and left out).
-    fn path_densities(world: &World, x: &[SurfacePoint], lens: Vec3) -> (Vec<f64>, Vec<f64>) {
+    /// (the lens's own density is common to all and left out); and the area density
+    /// with which next-event estimation at x_1 chooses x_0, which replaces light[0] in
+    /// p_1 (zero where x_1 is the lens).
+    fn path_densities(world: &World, x: &[SurfacePoint], lens: Vec3) -> (Vec<f64>, Vec<f64>, f64) {
         let m = x.len();
         let to_area = |from: Vec3, j: usize| {
             let d = x[j].p - from;
@@ -948,7 +1001,14 @@ mod tests {
             let from = if j + 1 < m { x[j + 1].p } else { lens };
             camera[j] = f64::from(pdf) * to_area(from, j);
         }
-        (light, camera)
+        let nee = match x.get(1) {
+            Some(x1) => {
+                let wi = (x[0].p - x1.p).normalize();
+                f64::from(world.lights.pdf(&world.geometry, x1.p, x1.ng, &x[0], wi)) * to_area(x1.p, 0)
+            }
+            None => 0.0,
+        };
+        (light, camera, nee)
     }
 
     /// Every strategy weighs the path it made by densities that each other strategy would
@@ -974,6 +1034,31 @@ mod tests {
         }
         let checked = weights.len();
         assert!(checked > 1000 && guided > checked / 4, "{checked} weights checked, {guided} guided");
+    }
+
+    /// The same with next-event estimation choosing by the light tree, whose density
+    /// of a light point differs from the light subpath's: in `cornell-spheres.ray` (the
+    /// two triangles of its light weighed by where they face) and in `many-lights.ray`
+    /// (spheres and triangles of many powers). In the second a few light subpaths leave
+    /// their light toward a wall close by, where the ray's moved origin (see the glossy
+    /// glass test below) moves the light side's densities by a few tenths of a percent:
+    /// so nearly all weights must match as closely as above, and every one within 1%.
+    /// (With the light subpath's density standing in for the tree's, as by power, the
+    /// weights of many-lights miss by factors.)
+    #[test]
+    fn weights_match_the_power_heuristic_with_the_light_tree() {
+        for scene in ["cornell-spheres.ray", "many-lights.ray"] {
+            let mut world = World::of_test_scene(scene, 32, 24, 6);
+            world.set_light_sampler(crate::light::LightSampler::Tree);
+            let (weights, _) = weights_along_paths(&world, |_, _| false);
+            let close = weights.iter().filter(|(deviation, _)| *deviation <= 2e-3).count();
+            for (deviation, what) in &weights {
+                assert!(*deviation <= 1e-2, "{scene}: {what}");
+            }
+            let checked = weights.len();
+            assert!(close as f64 >= 0.995 * checked as f64, "{scene}: {close} of {checked} within 2e-3");
+            assert!(checked > 1000, "{scene}: {checked} weights checked");
+        }
     }
 
     /// The same through glossy glass, whose refraction lobe light paths sample about
@@ -1023,15 +1108,18 @@ mod tests {
             let u_emit = (ctx.rng.uniform(), ctx.rng.uniform2(), ctx.rng.uniform2());
             camera_subpath(world, ray, &mut camera, &mut ctx);
             light_subpath(world, u_emit, &mut light, &mut ctx);
-            mis_tails(&mut camera, &rates, TransportMode::Radiance);
-            mis_tails(&mut light, &rates, TransportMode::Importance);
+            let light_nee = light_nee(world, &light);
+            mis_tails(&mut camera, &rates, TransportMode::Radiance, 1.0);
+            mis_tails(&mut light, &rates, TransportMode::Importance, light_nee);
             for t in 1..=camera.len() {
                 for s in 0..=light.len().max(1) {
                     if s + t < 2 || (s, t) == (1, 1) || s + t > 8 {
                         continue;
                     }
                     let numbers = ctx.rng.clone();
-                    let Some(conn) = connect(world, &camera, &light, s, t, &mut ctx) else { continue };
+                    let Some(conn) = connect(world, &camera, &light, (s, t), light_nee, &mut ctx) else {
+                        continue;
+                    };
                     if conn.value == Rgb::ZERO
                         || camera[..t].iter().any(|v| v.delta)
                         || light[..s.min(light.len())].iter().any(|v| v.delta)
@@ -1042,7 +1130,8 @@ mod tests {
                     let mut again = numbers;
                     let mut x: Vec<SurfacePoint> = if s == 1 {
                         let (u_light, u_pos) = (again.uniform(), again.uniform2());
-                        let ls = world.lights.sample(&world.geometry, camera[t - 1].p(), u_light, u_pos);
+                        let pt = &camera[t - 1];
+                        let ls = world.lights.sample(&world.geometry, pt.p(), pt.sp.ng, u_light, u_pos);
                         vec![ls.expect("the connection found this light point").point]
                     } else {
                         light[..s].iter().map(|v| v.sp).collect()
@@ -1054,15 +1143,28 @@ mod tests {
                         camera[0].p()
                     };
                     x.extend(camera[1..t].iter().rev().map(|v| v.sp));
-                    let (lp, cp) = path_densities(world, &x, lens);
+                    let (lp, cp, nee) = path_densities(world, &x, lens);
                     let m = x.len();
                     let density = |i: usize| {
-                        let p: f64 = lp[..i].iter().product::<f64>() * cp[i..].iter().product::<f64>();
+                        // Strategy (1, ...) chooses x_0 by next-event estimation.
+                        let first = if i == 1 { nee } else { lp[0] };
+                        let p: f64 =
+                            lp[1..i.max(1)].iter().product::<f64>() * cp[i..].iter().product::<f64>();
+                        let p = if i == 0 { p } else { first * p };
                         f64::from(rates.of(i, m + 1 - i)) * p
                     };
                     let sum: f64 = (0..=m).filter(|&i| !(i == 1 && m == 1)).map(|i| density(i).powi(2)).sum();
                     let want = density(s).powi(2) / sum;
-                    let w = f64::from(mis_weight(&rates, &camera, &light, s, t, &conn.rev, conn.qs_fwd));
+                    let w = f64::from(mis_weight(
+                        &rates,
+                        &camera,
+                        &light,
+                        s,
+                        t,
+                        &conn.rev,
+                        conn.qs_fwd,
+                        conn.nee,
+                    ));
                     checked.push((
                         (w - want).abs() / want.max(0.05),
                         format!("sample {sample}, ({s}, {t}): weight {w}, power heuristic {want}"),
@@ -1084,8 +1186,10 @@ mod tests {
                 let (nc, nl) = (1 + (rng.uniform() * 9.0) as usize, (rng.uniform() * 9.0) as usize);
                 let mut camera = subpath(&mut rng, Kind::Camera, nc);
                 let mut light = subpath(&mut rng, Kind::Light, nl);
-                mis_tails(&mut camera, &rates, TransportMode::Radiance);
-                mis_tails(&mut light, &rates, TransportMode::Importance);
+                // Next-event estimation's density of y_0 over the light subpath's.
+                let light_nee = (10.0f32).powf(2.0 * rng.uniform() - 1.0);
+                mis_tails(&mut camera, &rates, TransportMode::Radiance, 1.0);
+                mis_tails(&mut light, &rates, TransportMode::Importance, light_nee);
                 for t in 1..=camera.len() {
                     for s in 0..=light.len().max(1) {
                         if s + t < 2 || (s, t) == (1, 1) {
@@ -1098,8 +1202,9 @@ mod tests {
                             qs_minus: density(&mut rng),
                         };
                         let qs_fwd = density(&mut rng);
-                        let w = mis_weight(&rates, &camera, &light, s, t, &rev, qs_fwd);
-                        let want = direct_weight(&rates, &camera, &light, s, t, &rev, qs_fwd);
+                        let nee = if s >= 2 { light_nee } else { (10.0f32).powf(2.0 * rng.uniform() - 1.0) };
+                        let w = mis_weight(&rates, &camera, &light, s, t, &rev, qs_fwd, nee);
+                        let want = direct_weight(&rates, &camera, &light, s, t, &rev, qs_fwd, nee);
                         assert!(
                             (f64::from(w) - want).abs() <= 1e-4 * want.max(1e-6),
                             "({s}, {t}): {w} against {want}"

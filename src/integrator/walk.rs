@@ -38,6 +38,9 @@ pub struct LastScatter {
     /// Whether nothing but this path could have chosen the direction (a delta lobe or
     /// the camera's primary ray): no other strategy weighs what it finds.
     pub delta: bool,
+    /// The geometric normal at `from`, by which next-event estimation there chose its
+    /// light (zero at the lens or a light).
+    pub n: Vec3,
 }
 
 /// One path between two scattering events.
@@ -59,7 +62,7 @@ impl PathState {
     /// A camera path starting along the primary ray `ray`, whose direction nothing
     /// else samples (the first hit's emission counts in full).
     pub fn camera(ray: Ray) -> PathState {
-        let last = LastScatter { from: ray.o, pdf: 0.0, delta: true };
+        let last = LastScatter { from: ray.o, pdf: 0.0, delta: true, n: Vec3::ZERO };
         PathState { ray, beta: Rgb::ONE, depth: 0, mode: TransportMode::Radiance, last }
     }
 
@@ -67,7 +70,7 @@ impl PathState {
     /// solid-angle density `pdf` (a light path leaving its light, or a camera path
     /// whose lens density matters).
     pub fn new(ray: Ray, beta: Rgb, pdf: f32, mode: TransportMode) -> PathState {
-        let last = LastScatter { from: ray.o, pdf, delta: false };
+        let last = LastScatter { from: ray.o, pdf, delta: false, n: Vec3::ZERO };
         PathState { ray, beta, depth: 0, mode, last }
     }
 }
@@ -113,7 +116,7 @@ pub fn emitted(world: &World, path: &PathState, hit: &Hit) -> Rgb {
     if path.last.delta {
         path.beta * le
     } else {
-        path.beta * le * bounce_hit_weight(world, path.last.from, path.last.pdf, &hit.sp, path.ray.d)
+        path.beta * le * bounce_hit_weight(world, &path.last, &hit.sp, path.ray.d)
     }
 }
 
@@ -165,7 +168,7 @@ pub fn light_share(
     rng: &mut impl Random,
 ) -> Option<LightShare> {
     let (u_light, u_pos) = (rng.uniform(), rng.uniform2());
-    let ls = world.lights.sample(&world.geometry, hit.sp.p, u_light, u_pos)?;
+    let ls = world.lights.sample(&world.geometry, hit.sp.p, hit.sp.ng, u_light, u_pos)?;
     let f = bsdf.eval(hit.wo, ls.wi, TransportMode::Radiance);
     if f == Rgb::ZERO {
         return None;
@@ -223,7 +226,7 @@ pub fn scatter_onward(
 pub fn take_scattering(path: &mut PathState, hit: &Hit, s: &BsdfSample) {
     path.beta *= s.f * (scattering_cosine(&hit.sp, hit.wo, s.wi, path.mode) / s.pdf);
     path.depth += 1;
-    path.last = LastScatter { from: hit.sp.p, pdf: s.pdf, delta: s.delta };
+    path.last = LastScatter { from: hit.sp.p, pdf: s.pdf, delta: s.delta, n: hit.sp.ng };
 }
 
 /// The path's next ray, leaving `hit` in direction `wi`.
@@ -239,11 +242,11 @@ fn light_sample_weight(scatter: &CameraScatter, bsdf: &Bsdf, wo: Vec3, wi: Vec3,
     power_heuristic(light_pdf, scatter.pdf(bsdf, wo, wi))
 }
 
-/// The MIS weight of emitter point `sp`, hit in direction `d` by a bounce from `prev_p`
-/// of solid-angle density `bounce_pdf`, against light sampling from `prev_p`.
+/// The MIS weight of emitter point `sp`, hit in direction `d` by the bounce `last`,
+/// against light sampling from where that bounce left (its point and normal).
 #[inline(always)]
-fn bounce_hit_weight(world: &World, prev_p: Vec3, bounce_pdf: f32, sp: &SurfacePoint, d: Vec3) -> f32 {
-    power_heuristic(bounce_pdf, world.lights.pdf(&world.geometry, prev_p, sp, d))
+fn bounce_hit_weight(world: &World, last: &LastScatter, sp: &SurfacePoint, d: Vec3) -> f32 {
+    power_heuristic(last.pdf, world.lights.pdf(&world.geometry, last.from, last.n, sp, d))
 }
 
 #[cfg(test)]
@@ -270,7 +273,8 @@ mod tests {
             if !scatter.is_guided() {
                 continue;
             }
-            let Some(ls) = world.lights.sample(&world.geometry, sp.p, rng.uniform(), rng.uniform2()) else {
+            let Some(ls) = world.lights.sample(&world.geometry, sp.p, sp.ng, rng.uniform(), rng.uniform2())
+            else {
                 continue;
             };
             let bounce_pdf = scatter.pdf(&bsdf, wo, ls.wi);
@@ -278,7 +282,8 @@ mod tests {
                 continue;
             }
             let w_light = light_sample_weight(&scatter, &bsdf, wo, ls.wi, ls.pdf);
-            let w_bounce = bounce_hit_weight(&world, sp.p, bounce_pdf, &ls.point, ls.wi);
+            let last = LastScatter { from: sp.p, pdf: bounce_pdf, delta: false, n: sp.ng };
+            let w_bounce = bounce_hit_weight(&world, &last, &ls.point, ls.wi);
             assert!((w_light + w_bounce - 1.0).abs() < 1e-4, "weights {w_light} + {w_bounce}");
             checked += 1;
             in_cones += usize::from(scatter.mix(0.0, ls.wi) > 0.0);

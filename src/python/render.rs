@@ -6,6 +6,7 @@
 use super::errors::render_error;
 use crate::aov::AovSet;
 use crate::interrupt::StopFlag;
+use crate::light::LightSampler;
 use crate::scene::IntegratorKind;
 use crate::session::{self, PassObserver, PassReport, ProgressSink, RenderOptions, StopReason, TimeLimit};
 use crate::world::LoadedScene;
@@ -39,6 +40,16 @@ pub struct Settings {
     pub target_error: Option<f64>,
     pub adaptive: bool,
     pub denoise: bool,
+    pub light_sampler: LightSampler,
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for LightSampler {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let name: String = obj.extract().map_err(|_| PyTypeError::new_err("light_sampler must be a str"))?;
+        name.parse().map_err(|e: crate::light::UnknownLightSampler| PyValueError::new_err(e.to_string()))
+    }
 }
 
 impl<'a, 'py> FromPyObject<'a, 'py> for IntegratorKind {
@@ -184,6 +195,7 @@ fn options(
         max_depth: settings.max_depth,
         no_russian: !settings.russian,
         integrator: settings.integrator,
+        light_sampler: settings.light_sampler,
         seed: settings.seed,
         threads: settings.threads,
         progress: Some(work),

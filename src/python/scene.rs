@@ -3,6 +3,7 @@
 
 use super::errors::{SceneWarning, io_error, scene_error};
 use super::render::{AovArg, Progress, Settings, whole};
+use crate::light::LightSampler;
 use crate::scene::{self, IntegratorKind};
 use crate::world::LoadedScene;
 use pyo3::prelude::*;
@@ -168,6 +169,8 @@ impl Scene {
     /// denoise: denoise the image with Open Image Denoise (`--denoise`; the
     ///     library as the command line finds it, e.g. `pip install pyoidn`); with
     ///     aov, the dict holds the noisy image as "noisy" too.
+    /// light_sampler: how next-event estimation chooses a light: "power", "tree"
+    ///     or "auto", the default (`--light-sampler`).
     /// progress: True shows a progress bar on sys.stderr when it is a terminal or a
     ///     notebook's; False shows nothing; a callable is called as
     ///     progress(done, total) with the passes done and the passes in all after
@@ -179,8 +182,8 @@ impl Scene {
     /// Bad settings raise ValueError (TypeError for a wrong type), a render that
     /// would not fit in memory MemoryError.
     #[pyo3(
-        signature = (samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=true, resolution=None, aov=AovArg::default(), time_limit=None, target_error=None, adaptive=false, denoise=false, progress=Progress::default()),
-        text_signature = "($self, samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=True, resolution=None, aov=(), time_limit=None, target_error=None, adaptive=False, denoise=False, progress=True)"
+        signature = (samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=true, resolution=None, aov=AovArg::default(), time_limit=None, target_error=None, adaptive=false, denoise=false, light_sampler=LightSampler::Auto, progress=Progress::default()),
+        text_signature = "($self, samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=True, resolution=None, aov=(), time_limit=None, target_error=None, adaptive=False, denoise=False, light_sampler='auto', progress=True)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
@@ -198,6 +201,7 @@ impl Scene {
         target_error: Option<f64>,
         adaptive: bool,
         denoise: bool,
+        light_sampler: LightSampler,
         progress: Progress,
     ) -> PyResult<Bound<'py, PyAny>> {
         let resolution = match resolution {
@@ -219,6 +223,7 @@ impl Scene {
             target_error,
             adaptive,
             denoise,
+            light_sampler,
         };
         super::render::render(py, &self.loaded, &settings, progress)
     }
@@ -273,7 +278,7 @@ fn loaded(py: Python<'_>, file: scene::SceneFile) -> PyResult<Scene> {
 /// path: the scene file (str or os.PathLike).
 /// settings: the keyword arguments of Scene.render (samples, integrator, seed,
 ///     threads, max_depth, russian, resolution, aov, time_limit, target_error,
-///     adaptive, denoise, progress).
+///     adaptive, denoise, light_sampler, progress).
 ///
 /// Returns and raises what rayfile.load and Scene.render return and raise.
 #[pyfunction]

@@ -9,7 +9,7 @@ use crate::base::Rgb;
 use crate::camera::Camera;
 use crate::geometry::small::SmallScene;
 use crate::geometry::{Bvh, Geometry, Ray, SurfacePoint, offset_origin};
-use crate::light::Lights;
+use crate::light::{LightSampler, Lights};
 use crate::material::Bsdf;
 use crate::material::texture::Texture;
 use crate::sampler::Sampler;
@@ -82,6 +82,24 @@ pub struct World {
     unplaced: Vec<Option<[Bsdf; 2]>>,
 }
 
+/// The points and normals that the camera sees first through a grid of 16 x 12
+/// points of its image: where `auto` weighs the light samplers.
+fn seen_points(bvh: &Bvh, geo: &Geometry, camera: &Camera) -> Vec<(Vec3, Vec3)> {
+    let (w, h) = (camera.width as f32, camera.height as f32);
+    let mut seen = Vec::new();
+    for j in 0..12 {
+        for i in 0..16 {
+            let film = Vec2::new((i as f32 + 0.5) / 16.0 * w, (j as f32 + 0.5) / 12.0 * h);
+            let ray = camera.generate_ray(film, Vec2::splat(0.5));
+            if let Some(hit) = bvh.intersect(&ray).as_ref() {
+                let sp = geo.surface_point(&ray, hit);
+                seen.push((sp.p, sp.ng));
+            }
+        }
+    }
+    seen
+}
+
 impl World {
     /// Builds the world of a loaded scene at `width x height`.
     pub fn new(loaded: &LoadedScene, width: u32, height: u32, path: PathSettings) -> World {
@@ -89,9 +107,10 @@ impl World {
         let geometry = Geometry::new(scene, &loaded.assets.meshes);
         let bvh = Bvh::build(&geometry);
         let small = SmallScene::new(&geometry);
-        let lights = Lights::new(&geometry, &scene.materials);
-        let targets = Targets::new(&geometry, &scene.materials);
         let camera = Camera::new(&scene.camera, scene.settings.depth_of_field, width, height);
+        let receivers = seen_points(&bvh, &geometry, &camera);
+        let lights = Lights::new(&geometry, &scene.materials, LightSampler::Auto, &receivers);
+        let targets = Targets::new(&geometry, &scene.materials);
         let unplaced = scene
             .materials
             .iter()
@@ -112,6 +131,12 @@ impl World {
             settings: scene.settings.clone(),
             path,
         }
+    }
+
+    /// Next-event estimation chooses its lights as `sampler` says (`auto` when not set).
+    pub fn set_light_sampler(&mut self, sampler: LightSampler) {
+        let receivers = seen_points(&self.bvh, &self.geometry, &self.camera);
+        self.lights = Lights::new(&self.geometry, &self.materials, sampler, &receivers);
     }
 
     /// The nearest surface along the ray.

@@ -1,0 +1,801 @@
+//! A bounding volume hierarchy over the emitters, to choose one for a receiving point in
+//! proportion to an estimate of what it contributes there (Conty Estevez and Kulla 2018,
+//! as pbrt-v4's `BVHLightSampler` does it): each node bounds its emitters' positions,
+//! total power and directions of emission, and a traversal goes down one child at a
+//! time with probability proportional to the children's importance.
+//!
+//! Every emitter emits over the hemisphere about its normal (a triangle's emitting
+//! side, each point of a sphere or box outward), so a node's emission is the cone of
+//! its normals (half-angle theta_o about `axis`) widened by a right angle.
+
+use crate::base::wide::{Gather, W3, Wf, Wm, Wu};
+use crate::geometry::Aabb;
+use glam::{Vec3, Vec4};
+use std::f32::consts::{FRAC_PI_2, PI};
+
+/// What the tree knows of an emitter, or of a node's emitters together.
+#[derive(Clone, Copy, Debug)]
+pub struct LightBounds {
+    /// Where they lie.
+    pub bounds: Aabb,
+    /// Their power (mean of the channels).
+    pub phi: f32,
+    /// The axis of the cone that holds their normals.
+    pub axis: Vec3,
+    /// Cosine of the cone's half-angle (-1: every direction).
+    pub cos_theta_o: f32,
+}
+
+/// cos(max(0, a - b)) from the sines and cosines of angles a and b in [0, pi].
+#[inline]
+fn cos_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
+    if cos_a > cos_b { 1.0 } else { cos_a * cos_b + sin_a * sin_b }
+}
+
+/// sin(max(0, a - b)), as [`cos_sub_clamped`].
+#[inline]
+fn sin_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
+    if cos_a > cos_b { 0.0 } else { sin_a * cos_b - cos_a * sin_b }
+}
+
+#[inline]
+fn safe_sqrt(x: f32) -> f32 {
+    x.max(0.0).sqrt()
+}
+
+impl LightBounds {
+    /// Bounds of emitters at `bounds` with power `phi` whose normals are all `axis`
+    /// (`cos_theta_o` 1), or any (-1).
+    pub fn new(bounds: Aabb, phi: f32, axis: Vec3, cos_theta_o: f32) -> LightBounds {
+        LightBounds { bounds, phi: phi.max(0.0), axis, cos_theta_o }
+    }
+
+    /// Both sets of emitters together; emitters without power add nothing to the cone.
+    pub fn union(&self, o: &LightBounds) -> LightBounds {
+        if self.phi == 0.0 {
+            return LightBounds { bounds: self.bounds.union(o.bounds), ..*o };
+        }
+        if o.phi == 0.0 {
+            return LightBounds { bounds: self.bounds.union(o.bounds), ..*self };
+        }
+        let (axis, cos_theta_o) = cone_union(self.axis, self.cos_theta_o, o.axis, o.cos_theta_o);
+        LightBounds { bounds: self.bounds.union(o.bounds), phi: self.phi + o.phi, axis, cos_theta_o }
+    }
+
+    /// An upper estimate of what the emitters send to point `p` of unit normal `n`; see
+    /// `NodeBounds::importance`.
+    pub fn importance(&self, p: Vec3, n: Vec3) -> f32 {
+        NodeBounds::new(self).importance(p, n)
+    }
+}
+
+/// [`LightBounds`] as a traversal reads them: the bounding sphere of the box, and the
+/// cone's sine beside its cosine.
+#[derive(Clone, Copy, Debug)]
+struct NodeBounds {
+    center: Vec3,
+    radius: f32,
+    axis: Vec3,
+    cos_theta_o: f32,
+    sin_theta_o: f32,
+    phi: f32,
+}
+
+impl NodeBounds {
+    fn new(b: &LightBounds) -> NodeBounds {
+        let center = b.bounds.center();
+        NodeBounds {
+            center,
+            radius: (b.bounds.max - center).length(),
+            axis: b.axis,
+            cos_theta_o: b.cos_theta_o,
+            sin_theta_o: safe_sqrt(1.0 - b.cos_theta_o * b.cos_theta_o),
+            phi: b.phi,
+        }
+    }
+
+    /// An upper estimate of what the emitters send to point `p` of unit normal `n`
+    /// (zero: no receiving normal, the cosine there is left out): power over squared
+    /// distance, times the cosines of the smallest angles, over the bounding sphere,
+    /// between the emitters' normals and the direction to `p` and between `n` and the
+    /// direction to them. Zero only when no emitter can send light to `p`.
+    #[inline(always)]
+    fn importance(&self, p: Vec3, n: Vec3) -> f32 {
+        if self.phi == 0.0 {
+            return 0.0;
+        }
+        let d = p - self.center;
+        let len2 = d.length_squared();
+        let r2 = self.radius * self.radius;
+        if !(len2 > r2) {
+            // Inside the bounding sphere every direction is possible; the distance is
+            // kept from going to zero.
+            return self.phi / r2.max(f32::MIN_POSITIVE);
+        }
+        let inv_len = 1.0 / len2.sqrt();
+        // The cone of directions from p to the bounding sphere.
+        let sin_b = self.radius * inv_len;
+        let cos_b = safe_sqrt(1.0 - sin_b * sin_b);
+        let cos_p = if self.cos_theta_o <= -1.0 {
+            1.0
+        } else {
+            // The smallest angle between a normal and the direction to p.
+            let cos_w = self.axis.dot(d) * inv_len;
+            let sin_w = safe_sqrt(1.0 - cos_w * cos_w);
+            let cos_x = cos_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+            let sin_x = sin_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+            cos_sub_clamped(sin_x, cos_x, sin_b, cos_b)
+        };
+        if cos_p <= 0.0 {
+            return 0.0;
+        }
+        let mut importance = self.phi * cos_p / len2;
+        if n != Vec3::ZERO {
+            // Two-sided at the receiver: transmission takes light from behind.
+            let cos_i = n.dot(d).abs() * inv_len;
+            let sin_i = safe_sqrt(1.0 - cos_i * cos_i);
+            importance *= cos_sub_clamped(sin_i, cos_i, sin_b, cos_b);
+        }
+        importance.max(0.0)
+    }
+}
+
+/// The smallest cone (axis, cosine of its half-angle) that holds the cones `a` and `b`.
+fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
+    let theta_a = cos_a.clamp(-1.0, 1.0).acos();
+    let theta_b = cos_b.clamp(-1.0, 1.0).acos();
+    let theta_d = wa.dot(wb).clamp(-1.0, 1.0).acos();
+    if (theta_d + theta_b).min(PI) <= theta_a {
+        return (wa, cos_a);
+    }
+    if (theta_d + theta_a).min(PI) <= theta_b {
+        return (wb, cos_b);
+    }
+    let theta_o = (theta_a + theta_d + theta_b) * 0.5;
+    if theta_o >= PI {
+        return (wa, -1.0);
+    }
+    // Turn a's axis toward b's by the angle that puts the new cone's edge at a's far edge.
+    let turn = theta_o - theta_a;
+    let about = wa.cross(wb);
+    if about.length_squared() < 1e-12 {
+        return (wa, -1.0);
+    }
+    let about = about.normalize();
+    let (s, c) = turn.sin_cos();
+    // Rodrigues' rotation of wa about a perpendicular axis.
+    let axis = (wa * c + about.cross(wa) * s).normalize();
+    (axis, theta_o.cos())
+}
+
+/// The solid-angle measure of a bounds' emission (Conty Estevez and Kulla's M_Omega):
+/// the cone of normals widened by a right angle, weighted by the cosine.
+fn emission_measure(cos_theta_o: f32) -> f32 {
+    let theta_o = cos_theta_o.clamp(-1.0, 1.0).acos();
+    let theta_w = (theta_o + FRAC_PI_2).min(PI);
+    let sin_o = theta_o.sin();
+    2.0 * PI * (1.0 - cos_theta_o)
+        + FRAC_PI_2
+            * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o + cos_theta_o)
+}
+
+/// A node of the binary tree that the build makes.
+#[derive(Clone, Copy, Debug)]
+struct BuildNode {
+    bounds: LightBounds,
+    /// The second child (the first is right after it), or the emitter of a leaf.
+    index: u32,
+    leaf: bool,
+}
+
+/// Children per node of the tree that traversals read.
+const WIDTH: usize = 4;
+
+/// A node of up to four children (a binary node's grandchildren), their bounds held
+/// field by field in four-lane vectors, so that their importances are computed side by
+/// side.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    center: [Vec4; 3],
+    radius: Vec4,
+    axis: [Vec4; 3],
+    cos_theta_o: Vec4,
+    sin_theta_o: Vec4,
+    /// Zero for an absent child.
+    phi: Vec4,
+    /// Each child's node, or its emitter when it is a leaf.
+    child: [u32; WIDTH],
+    leaf: [bool; WIDTH],
+}
+
+/// [`cos_sub_clamped`] lane by lane.
+#[inline(always)]
+fn cos_sub_clamped4(sin_a: Vec4, cos_a: Vec4, sin_b: Vec4, cos_b: Vec4) -> Vec4 {
+    Vec4::select(cos_a.cmpgt(cos_b), Vec4::ONE, cos_a * cos_b + sin_a * sin_b)
+}
+
+/// [`sin_sub_clamped`] lane by lane.
+#[inline(always)]
+fn sin_sub_clamped4(sin_a: Vec4, cos_a: Vec4, sin_b: Vec4, cos_b: Vec4) -> Vec4 {
+    Vec4::select(cos_a.cmpgt(cos_b), Vec4::ZERO, sin_a * cos_b - cos_a * sin_b)
+}
+
+#[inline(always)]
+fn safe_sqrt4(x: Vec4) -> Vec4 {
+    x.max(Vec4::ZERO).sqrt()
+}
+
+impl Node {
+    /// The importance of each child for a receiver at `p` with normal `n`: what
+    /// [`NodeBounds::importance`] computes, four lanes at a time with selections.
+    #[inline(always)]
+    fn importances(&self, p: Vec3, n: Vec3) -> Vec4 {
+        let d = [
+            Vec4::splat(p.x) - self.center[0],
+            Vec4::splat(p.y) - self.center[1],
+            Vec4::splat(p.z) - self.center[2],
+        ];
+        let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r2 = self.radius * self.radius;
+        let outside = len2.cmpgt(r2);
+        let inv_len = Vec4::ONE / len2.sqrt();
+        let sin_b = self.radius * inv_len;
+        let cos_b = safe_sqrt4(Vec4::ONE - sin_b * sin_b);
+        let (cos_o, sin_o) = (self.cos_theta_o, self.sin_theta_o);
+        let cos_w = (self.axis[0] * d[0] + self.axis[1] * d[1] + self.axis[2] * d[2]) * inv_len;
+        let sin_w = safe_sqrt4(Vec4::ONE - cos_w * cos_w);
+        let cos_x = cos_sub_clamped4(sin_w, cos_w, sin_o, cos_o);
+        let sin_x = sin_sub_clamped4(sin_w, cos_w, sin_o, cos_o);
+        let cos_p =
+            Vec4::select(cos_o.cmple(Vec4::NEG_ONE), Vec4::ONE, cos_sub_clamped4(sin_x, cos_x, sin_b, cos_b));
+        let mut far = self.phi * cos_p / len2;
+        if n != Vec3::ZERO {
+            let cos_i =
+                (Vec4::splat(n.x) * d[0] + Vec4::splat(n.y) * d[1] + Vec4::splat(n.z) * d[2]).abs() * inv_len;
+            let sin_i = safe_sqrt4(Vec4::ONE - cos_i * cos_i);
+            far *= cos_sub_clamped4(sin_i, cos_i, sin_b, cos_b);
+        }
+        let far = Vec4::select(cos_p.cmpgt(Vec4::ZERO), far, Vec4::ZERO);
+        let near = self.phi / r2.max(Vec4::splat(f32::MIN_POSITIVE));
+        let importance = Vec4::select(outside, far, near);
+        // `max` first, so that a NaN of a lane inside its sphere (0 / 0) becomes zero
+        // only where it is not selected away.
+        Vec4::select(self.phi.cmpeq(Vec4::ZERO), Vec4::ZERO, importance.max(Vec4::ZERO))
+    }
+
+    /// The probability of each child, or None when none can light the receiver.
+    #[inline(always)]
+    fn probabilities(&self, p: Vec3, n: Vec3) -> Option<[f32; WIDTH]> {
+        let w = self.importances(p, n).to_array();
+        let total = w[0] + w[1] + w[2] + w[3];
+        (total > 0.0).then(|| w.map(|x| x / total))
+    }
+}
+
+/// The light tree.
+#[derive(Clone, Debug, Default)]
+pub struct LightTree {
+    nodes: Vec<Node>,
+    /// The nodes' bounds again, for the lanes to gather: [`LANE_FIELDS`] fields of
+    /// four children per node, field by field (centre x, y, z, axis x, y, z, radius,
+    /// cos and sin of the normals' cone, power).
+    flat: Vec<f32>,
+    /// Each node's four children, as `child` of [`Node`], a leaf's with [`LEAF`] set.
+    kids: Vec<u32>,
+    /// Of each emitter, its way down from the root: two bits per level, the child taken.
+    trail: Vec<u64>,
+}
+
+/// Floats per node in [`LightTree`]'s `flat`.
+const LANE_FIELDS: usize = 10 * WIDTH;
+/// The bit of a leaf in [`LightTree`]'s `kids`.
+const LEAF: u32 = 1 << 31;
+
+/// Splitting buckets per axis.
+const BUCKETS: usize = 12;
+/// Deeper than this, nodes split at the median, so that a trail fits its 64 bits (at
+/// most 32 levels of four children: 30 binary levels, then at most 32 of medians).
+const MAX_SAH_DEPTH: u32 = 30;
+
+impl LightTree {
+    /// The tree over emitters with bounds `lights` (indexed as given).
+    pub fn new(lights: &[LightBounds]) -> LightTree {
+        let mut tree =
+            LightTree { nodes: Vec::new(), flat: Vec::new(), kids: Vec::new(), trail: vec![0; lights.len()] };
+        if lights.is_empty() {
+            return tree;
+        }
+        let mut binary = Vec::with_capacity(2 * lights.len());
+        let mut order: Vec<u32> = (0..lights.len() as u32).collect();
+        build(lights, &mut order, 0, &mut binary);
+        tree.widen(&binary, 0, 0, 0);
+        for node in &tree.nodes {
+            let fields = [
+                node.center[0],
+                node.center[1],
+                node.center[2],
+                node.axis[0],
+                node.axis[1],
+                node.axis[2],
+                node.radius,
+                node.cos_theta_o,
+                node.sin_theta_o,
+                node.phi,
+            ];
+            tree.flat.extend(fields.iter().flat_map(|f| f.to_array()));
+            tree.kids.extend((0..WIDTH).map(|k| node.child[k] | if node.leaf[k] { LEAF } else { 0 }));
+        }
+        tree
+    }
+
+    /// Whether it holds no emitter.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// Makes the node whose children are binary node `at`'s grandchildren (or `at`
+    /// itself, for a leaf at the root), at `depth` with `trail` so far; returns its index.
+    fn widen(&mut self, binary: &[BuildNode], at: usize, depth: u32, trail: u64) -> u32 {
+        let mut kids = Vec::with_capacity(WIDTH);
+        let b = &binary[at];
+        if b.leaf {
+            kids.push(at);
+        } else {
+            for c in [at + 1, b.index as usize] {
+                if binary[c].leaf {
+                    kids.push(c);
+                } else {
+                    kids.extend([c + 1, binary[c].index as usize]);
+                }
+            }
+        }
+        let me = self.nodes.len();
+        let empty = NodeBounds {
+            center: Vec3::ZERO,
+            radius: 0.0,
+            axis: Vec3::Z,
+            cos_theta_o: 1.0,
+            sin_theta_o: 0.0,
+            phi: 0.0,
+        };
+        let nb: [NodeBounds; WIDTH] =
+            std::array::from_fn(|k| kids.get(k).map_or(empty, |&c| NodeBounds::new(&binary[c].bounds)));
+        let lanes = |f: &dyn Fn(&NodeBounds) -> f32| Vec4::from_array(nb.each_ref().map(f));
+        self.nodes.push(Node {
+            center: [lanes(&|b| b.center.x), lanes(&|b| b.center.y), lanes(&|b| b.center.z)],
+            radius: lanes(&|b| b.radius),
+            axis: [lanes(&|b| b.axis.x), lanes(&|b| b.axis.y), lanes(&|b| b.axis.z)],
+            cos_theta_o: lanes(&|b| b.cos_theta_o),
+            sin_theta_o: lanes(&|b| b.sin_theta_o),
+            phi: lanes(&|b| b.phi),
+            child: [0; WIDTH],
+            leaf: [true; WIDTH],
+        });
+        for (k, &c) in kids.iter().enumerate() {
+            let t = trail | ((k as u64) << (2 * depth));
+            if binary[c].leaf {
+                let e = binary[c].index;
+                self.trail[e as usize] = t;
+                self.nodes[me].child[k] = e;
+            } else {
+                let child = self.widen(binary, c, depth + 1, t);
+                self.nodes[me].child[k] = child;
+                self.nodes[me].leaf[k] = false;
+            }
+        }
+        me as u32
+    }
+
+    /// An emitter for a receiver at `p` with unit normal `n` (or zero), chosen with `u`
+    /// in [0, 1), and its probability; None when no emitter can light `p`.
+    pub fn sample(&self, p: Vec3, n: Vec3, mut u: f32) -> Option<(usize, f32)> {
+        let mut node = self.nodes.first()?;
+        let mut pmf = 1.0f32;
+        loop {
+            let prob = node.probabilities(p, n)?;
+            // The first child whose share reaches past u (the last one with any share,
+            // where rounding leaves u beyond them all).
+            let (mut k, mut below) = (0, 0.0);
+            for (j, &pj) in prob.iter().enumerate() {
+                if pj > 0.0 {
+                    k = j;
+                    if u < below + pj {
+                        break;
+                    }
+                    below += pj;
+                }
+            }
+            u = ((u - below) / prob[k]).clamp(0.0, crate::sampling::ONE_MINUS_EPS);
+            pmf *= prob[k];
+            if node.leaf[k] {
+                return Some((node.child[k] as usize, pmf));
+            }
+            node = &self.nodes[node.child[k] as usize];
+        }
+    }
+
+    /// The probability with which [`LightTree::sample`] chooses emitter `e` for a
+    /// receiver at `p` with normal `n`: the same products along its trail.
+    pub fn pmf(&self, p: Vec3, n: Vec3, e: usize) -> f32 {
+        let (Some(mut node), Some(&trail)) = (self.nodes.first(), self.trail.get(e)) else { return 0.0 };
+        let (mut pmf, mut depth) = (1.0f32, 0u32);
+        loop {
+            let Some(prob) = node.probabilities(p, n) else { return 0.0 };
+            let k = (trail >> (2 * depth) & 3) as usize;
+            pmf *= prob[k];
+            if pmf == 0.0 {
+                return 0.0;
+            }
+            if node.leaf[k] {
+                return pmf;
+            }
+            node = &self.nodes[node.child[k] as usize];
+            depth += 1;
+        }
+    }
+}
+
+/// What [`LightTree::sample_lanes`] chose at each lane.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneChoice {
+    /// Lanes that chose an emitter.
+    pub found: Wm,
+    /// The emitter of each lane that found one.
+    pub emitter: Wu,
+    /// The probability of its choice.
+    pub pmf: Wf,
+}
+
+/// [`cos_sub_clamped`] on the lanes.
+#[inline(always)]
+fn cos_sub_clamped_w(sin_a: Wf, cos_a: Wf, sin_b: Wf, cos_b: Wf) -> Wf {
+    cos_a.gt(cos_b).select(Wf::splat(1.0), cos_a * cos_b + sin_a * sin_b)
+}
+
+/// [`sin_sub_clamped`] on the lanes.
+#[inline(always)]
+fn sin_sub_clamped_w(sin_a: Wf, cos_a: Wf, sin_b: Wf, cos_b: Wf) -> Wf {
+    cos_a.gt(cos_b).select(Wf::splat(0.0), sin_a * cos_b - cos_a * sin_b)
+}
+
+#[inline(always)]
+fn safe_sqrt_w(x: Wf) -> Wf {
+    x.max(Wf::splat(0.0)).sqrt()
+}
+
+impl LightTree {
+    /// [`LightTree::sample`] for a receiver at each lane of `on` (points `p`, normals
+    /// `n`, numbers `u`; node data read as `how` says), the lanes going down side by
+    /// side, each in its own node: the
+    /// same choices and probabilities, bit for bit (each importance is the same
+    /// operations in the same order as `Node::importances`).
+    #[inline]
+    pub fn sample_lanes(&self, p: &W3, n: &W3, u: Wf, on: Wm, how: Gather) -> LaneChoice {
+        // A function of its own per build, so that its lane loops are vectorized on
+        // their own rather than inside the batch's.
+        #[cfg(target_arch = "x86_64")]
+        match how {
+            // SAFETY: `Gather::Avx512` is made only where the processor has AVX-512.
+            Gather::Avx512 => return unsafe { self.descend_avx512(p, n, u, on) },
+            // SAFETY: as above, for AVX2.
+            Gather::Avx2 => return unsafe { self.descend_avx2(p, n, u, on) },
+            Gather::Lanes => {}
+        }
+        self.descend(p, n, u, on, Gather::Lanes)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma")]
+    #[inline(never)]
+    unsafe fn descend_avx512(&self, p: &W3, n: &W3, u: Wf, on: Wm) -> LaneChoice {
+        // SAFETY: this function runs only where the processor has AVX-512.
+        self.descend(p, n, u, on, unsafe { Gather::avx512() })
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    unsafe fn descend_avx2(&self, p: &W3, n: &W3, u: Wf, on: Wm) -> LaneChoice {
+        // SAFETY: this function runs only where the processor has AVX2.
+        self.descend(p, n, u, on, unsafe { Gather::avx2() })
+    }
+
+    /// [`LightTree::sample_lanes`]'s work, gathering as `how` says.
+    #[inline(always)]
+    fn descend(&self, p: &W3, n: &W3, mut u: Wf, on: Wm, how: Gather) -> LaneChoice {
+        let (zero, one) = (Wf::splat(0.0), Wf::splat(1.0));
+        let mut choice = LaneChoice { found: Wm::FALSE, emitter: Wu::splat(0), pmf: one };
+        if self.nodes.is_empty() {
+            return choice;
+        }
+        let has_n = !(n.x.eq(zero) & n.y.eq(zero) & n.z.eq(zero));
+        let mut at = Wu::splat(0);
+        let mut live = on;
+        while live.any() {
+            let base = at * Wu::splat(LANE_FIELDS as u32);
+            // Where every live lane is in the same node (the root, and often the
+            // levels below it when the receivers are close), its fields are read once
+            // for all lanes instead of gathered.
+            let first = live.lanes().next().map_or(0, |i| at.0[i]);
+            let one_node = at.eq(Wu::splat(first)).bits() | !live.bits() == u32::MAX;
+            let row = first as usize * LANE_FIELDS;
+            // (A macro, not a closure: see `base::wide`'s `mask!`.)
+            macro_rules! field {
+                ($f:expr, $k:expr) => {
+                    if one_node {
+                        Wf::splat(self.flat[row + $f * WIDTH + $k])
+                    } else {
+                        (base + Wu::splat(($f * WIDTH + $k) as u32)).gather_f32(&self.flat, how)
+                    }
+                };
+            }
+            let mut w = [zero; WIDTH];
+            for (k, wk) in w.iter_mut().enumerate() {
+                let center = W3 { x: field!(0, k), y: field!(1, k), z: field!(2, k) };
+                let axis = W3 { x: field!(3, k), y: field!(4, k), z: field!(5, k) };
+                let (radius, cos_o, sin_o, phi) = (field!(6, k), field!(7, k), field!(8, k), field!(9, k));
+                let d = W3 { x: p.x - center.x, y: p.y - center.y, z: p.z - center.z };
+                let len2 = d.x * d.x + d.y * d.y + d.z * d.z;
+                let r2 = radius * radius;
+                let outside = len2.gt(r2);
+                let inv_len = one / len2.sqrt();
+                let sin_b = radius * inv_len;
+                let cos_b = safe_sqrt_w(one - sin_b * sin_b);
+                let cos_w = (axis.x * d.x + axis.y * d.y + axis.z * d.z) * inv_len;
+                let sin_w = safe_sqrt_w(one - cos_w * cos_w);
+                let cos_x = cos_sub_clamped_w(sin_w, cos_w, sin_o, cos_o);
+                let sin_x = sin_sub_clamped_w(sin_w, cos_w, sin_o, cos_o);
+                let cos_p =
+                    cos_o.le(Wf::splat(-1.0)).select(one, cos_sub_clamped_w(sin_x, cos_x, sin_b, cos_b));
+                let mut far = phi * cos_p / len2;
+                let cos_i = (n.x * d.x + n.y * d.y + n.z * d.z).abs() * inv_len;
+                let sin_i = safe_sqrt_w(one - cos_i * cos_i);
+                far = has_n.select(far * cos_sub_clamped_w(sin_i, cos_i, sin_b, cos_b), far);
+                let far = cos_p.gt(zero).select(far, zero);
+                let near = phi / r2.max(Wf::splat(f32::MIN_POSITIVE));
+                let importance = outside.select(far, near);
+                *wk = phi.eq(zero).select(zero, importance.max(zero));
+            }
+            let total = w[0] + w[1] + w[2] + w[3];
+            // No child can light the receiver: the lane chooses nothing.
+            live = total.gt(zero) & live;
+            let prob = w.map(|x| x / total);
+            // `sample`'s walk over the children: the first whose share reaches past u.
+            let (mut k, mut below, mut broke) = (Wu::splat(0), zero, Wm::FALSE);
+            for (j, &pj) in prob.iter().enumerate() {
+                let positive = broke.andnot(pj.gt(zero));
+                k = positive.select_u(Wu::splat(j as u32), k);
+                let reaches = positive & u.lt(below + pj);
+                broke = broke | reaches;
+                below = reaches.andnot(positive).select(below + pj, below);
+            }
+            let mut pk = prob[0];
+            for (j, &pj) in prob.iter().enumerate().skip(1) {
+                pk = k.eq(Wu::splat(j as u32)).select(pj, pk);
+            }
+            let x = (u - below) / pk;
+            let x = x.lt(zero).select(zero, x);
+            u = x
+                .gt(Wf::splat(crate::sampling::ONE_MINUS_EPS))
+                .select(Wf::splat(crate::sampling::ONE_MINUS_EPS), x);
+            choice.pmf = live.select(choice.pmf * pk, choice.pmf);
+            let kid = (at * Wu::splat(WIDTH as u32) + k).gather(&self.kids);
+            let leaf = (kid & Wu::splat(LEAF)).eq(Wu::splat(LEAF));
+            let next = kid & Wu::splat(!LEAF);
+            let arrived = live & leaf;
+            choice.found = choice.found | arrived;
+            choice.emitter = arrived.select_u(next, choice.emitter);
+            live = leaf.andnot(live);
+            at = live.select_u(next, Wu::splat(0));
+        }
+        choice
+    }
+}
+
+/// Builds the binary tree over `order` into `nodes` (a node's first child right after
+/// it) and returns its bounds.
+fn build(lights: &[LightBounds], order: &mut [u32], depth: u32, nodes: &mut Vec<BuildNode>) -> LightBounds {
+    let at = nodes.len();
+    if order.len() == 1 {
+        let e = order[0];
+        nodes.push(BuildNode { bounds: lights[e as usize], index: e, leaf: true });
+        return lights[e as usize];
+    }
+    nodes.push(BuildNode { bounds: lights[order[0] as usize], index: 0, leaf: false });
+    let mid = split(lights, order, depth);
+    let (first, second) = order.split_at_mut(mid);
+    let a = build(lights, first, depth + 1, nodes);
+    let second_at = nodes.len() as u32;
+    let b = build(lights, second, depth + 1, nodes);
+    let bounds = a.union(&b);
+    nodes[at] = BuildNode { bounds, index: second_at, leaf: false };
+    bounds
+}
+
+/// Reorders `order` and returns where its two halves meet: the split of least cost
+/// (power times emission measure times surface area, over 12 buckets of the centroids
+/// on each axis, the axis's cost scaled by how thin the bounds are along it), or the
+/// median of the longest axis where buckets cannot separate the emitters.
+fn split(lights: &[LightBounds], order: &mut [u32], depth: u32) -> usize {
+    let all = order.iter().fold(Aabb::EMPTY, |b, &e| b.union(lights[e as usize].bounds));
+    let centroids = order.iter().fold(Aabb::EMPTY, |b, &e| b.grow(lights[e as usize].bounds.center()));
+    let extent = (centroids.max - centroids.min).max(Vec3::ZERO);
+    let longest = if extent.x >= extent.y && extent.x >= extent.z {
+        0
+    } else if extent.y >= extent.z {
+        1
+    } else {
+        2
+    };
+    let centre = |e: u32| lights[e as usize].bounds.center();
+    let median = |order: &mut [u32], axis: usize| {
+        let mid = order.len() / 2;
+        order.select_nth_unstable_by(mid, |&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]));
+        mid
+    };
+    if depth >= MAX_SAH_DEPTH || extent.max_element() <= 0.0 {
+        return median(order, longest);
+    }
+    let cost = |b: &LightBounds| b.phi * emission_measure(b.cos_theta_o) * b.bounds.half_area();
+    let bounds_extent = (all.max - all.min).max(Vec3::ZERO);
+    let mut best: Option<(f32, usize, usize)> = None;
+    for axis in 0..3 {
+        if extent[axis] <= 0.0 {
+            continue;
+        }
+        let bucket = |e: u32| {
+            let t = (centre(e)[axis] - centroids.min[axis]) / extent[axis];
+            ((t * BUCKETS as f32) as usize).min(BUCKETS - 1)
+        };
+        let mut buckets: [Option<LightBounds>; BUCKETS] = [None; BUCKETS];
+        for &e in order.iter() {
+            let k = bucket(e);
+            let lb = lights[e as usize];
+            buckets[k] = Some(buckets[k].map_or(lb, |b| b.union(&lb)));
+        }
+        let thin = bounds_extent.max_element() / bounds_extent[axis].max(1e-12);
+        for cut in 1..BUCKETS {
+            let side = |range: std::ops::Range<usize>| {
+                buckets[range]
+                    .iter()
+                    .flatten()
+                    .fold(None, |acc: Option<LightBounds>, b| Some(acc.map_or(*b, |a| a.union(b))))
+            };
+            let (Some(lo), Some(hi)) = (side(0..cut), side(cut..BUCKETS)) else { continue };
+            let c = thin * (cost(&lo) + cost(&hi));
+            if best.is_none_or(|(bc, _, _)| c < bc) {
+                best = Some((c, axis, cut));
+            }
+        }
+    }
+    let Some((_, axis, cut)) = best else { return median(order, longest) };
+    let below = |e: &u32| {
+        let t = (centre(*e)[axis] - centroids.min[axis]) / extent[axis];
+        ((t * BUCKETS as f32) as usize).min(BUCKETS - 1) < cut
+    };
+    let mut mid = 0;
+    for k in 0..order.len() {
+        if below(&order[k]) {
+            order.swap(k, mid);
+            mid += 1;
+        }
+    }
+    if mid == 0 || mid == order.len() { median(order, longest) } else { mid }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Rng;
+
+    /// Emitters of every kind the scenes make: small triangles facing several ways,
+    /// spheres, zero power.
+    fn emitters(rng: &mut Rng, n: usize) -> Vec<LightBounds> {
+        (0..n)
+            .map(|k| {
+                let c = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 4.0 - 2.0;
+                let size = 0.05 + 0.2 * rng.uniform();
+                let bounds = Aabb { min: c - size, max: c + size };
+                let phi = if k % 17 == 3 { 0.0 } else { 0.1 + 10.0 * rng.uniform() };
+                if k % 3 == 0 {
+                    LightBounds::new(bounds, phi, Vec3::Z, -1.0)
+                } else {
+                    let axis = crate::sampling::uniform_sphere(rng.uniform2());
+                    LightBounds::new(bounds, phi, axis, 1.0)
+                }
+            })
+            .collect()
+    }
+
+    /// The choice probabilities sum to the probability that `sample` chooses at all (one,
+    /// unless it can go down into a node whose children both light nothing, as the
+    /// importance of a union of bounds is not the largest of theirs; with only emitters
+    /// that light every point, always one), `pmf` gives the probability that `sample`
+    /// returned, and a histogram of 100,000 choices matches them (chi-square against the
+    /// 0.1% quantile of its degrees of freedom, pooling emitters expected fewer than 5
+    /// times; the failures are a cell of their own).
+    #[test]
+    fn choices_match_their_probabilities() {
+        let mut rng = Rng::new(11, 0, 0);
+        for (n, everywhere) in [(1usize, false), (2, false), (7, false), (60, false), (40, true)] {
+            let mut lights = emitters(&mut rng, n);
+            if everywhere {
+                lights.iter_mut().for_each(|l| *l = LightBounds::new(l.bounds, l.phi + 0.1, l.axis, -1.0));
+            }
+            let tree = LightTree::new(&lights);
+            for r in 0..6 {
+                let p = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0;
+                let normal =
+                    if r % 2 == 0 { crate::sampling::uniform_sphere(rng.uniform2()) } else { Vec3::ZERO };
+                let pmf: Vec<f64> = (0..n).map(|e| tree.pmf(p, normal, e) as f64).collect();
+                let sum: f64 = pmf.iter().sum();
+                if sum == 0.0 {
+                    assert!(tree.sample(p, normal, 0.5).is_none());
+                    continue;
+                }
+                assert!(sum <= 1.0 + 1e-5, "{n} emitters: the choices sum to {sum}");
+                if everywhere {
+                    assert!((sum - 1.0).abs() < 1e-5, "{n} emitters: the choices sum to {sum}");
+                }
+                let draws = 100_000;
+                let mut counts = vec![0.0f64; n];
+                let mut failed = 0.0;
+                for _ in 0..draws {
+                    let Some((e, pe)) = tree.sample(p, normal, rng.uniform()) else {
+                        failed += 1.0;
+                        continue;
+                    };
+                    assert_eq!(pe, tree.pmf(p, normal, e), "emitter {e}");
+                    assert!(pe > 0.0);
+                    counts[e] += 1.0;
+                }
+                let (mut chi2, mut dof, mut pooled) =
+                    (0.0, 0usize, (failed, (1.0 - sum).max(0.0) * draws as f64));
+                for e in 0..n {
+                    let expected = pmf[e] * draws as f64;
+                    if expected < 5.0 {
+                        pooled = (pooled.0 + counts[e], pooled.1 + expected);
+                    } else {
+                        chi2 += (counts[e] - expected).powi(2) / expected;
+                        dof += 1;
+                    }
+                }
+                if pooled.1 > 0.0 {
+                    chi2 += (pooled.0 - pooled.1).powi(2) / pooled.1;
+                    dof += 1;
+                }
+                // The 0.1% quantile of chi-square, by the Wilson-Hilferty approximation.
+                let k = (dof.max(2) - 1) as f64;
+                let z = 3.09;
+                let limit = k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
+                assert!(chi2 < limit.max(10.8), "{n} emitters: chi-square {chi2} over {dof} cells");
+            }
+        }
+    }
+
+    /// A one-sided emitter seen from behind lights nothing, from the front something;
+    /// the tree's cones hold their emitters' normals.
+    #[test]
+    fn importance_culls_only_what_cannot_light() {
+        let b = Aabb { min: Vec3::new(-0.1, -0.1, 0.0), max: Vec3::new(0.1, 0.1, 0.0) };
+        let lb = LightBounds::new(b, 1.0, Vec3::Z, 1.0);
+        assert!(lb.importance(Vec3::new(0.3, 0.2, 1.0), Vec3::ZERO) > 0.0);
+        assert_eq!(lb.importance(Vec3::new(0.3, 0.2, -1.0), Vec3::ZERO), 0.0);
+        let mut rng = Rng::new(2, 0, 0);
+        for _ in 0..1000 {
+            let (a, b) = (
+                crate::sampling::uniform_sphere(rng.uniform2()),
+                crate::sampling::uniform_sphere(rng.uniform2()),
+            );
+            let (ca, cb) = (rng.uniform() * 2.0 - 1.0, rng.uniform() * 2.0 - 1.0);
+            let (w, cos_o) = cone_union(a, ca, b, cb);
+            let inside = |axis: Vec3, cos: f32| {
+                w.dot(axis).clamp(-1.0, 1.0).acos() + cos.acos() <= cos_o.acos() + 1e-3
+            };
+            assert!(
+                cos_o <= -1.0 + 1e-6 || (inside(a, ca) && inside(b, cb)),
+                "{a} {ca} {b} {cb}: {w} {cos_o}"
+            );
+        }
+    }
+}
