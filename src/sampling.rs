@@ -1,7 +1,7 @@
 //! Warps from the unit square to directions and points, with their densities.
 
 use glam::{Vec2, Vec3};
-use std::f32::consts::{FRAC_PI_4, PI};
+use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 /// Uniform direction on the unit sphere; density 1 / (4 pi).
 pub fn uniform_sphere(u: Vec2) -> Vec3 {
@@ -40,6 +40,22 @@ pub fn sin_cos_quarter(x: f32) -> (f32, f32) {
     (sin, cos)
 }
 
+/// Sine and cosine of 2 pi `u` for `u` in [0, 1): the nearest quarter turn, and the
+/// rest by [`sin_cos_quarter`] (within 3e-7 of the exact values). The batch computes
+/// the same bits on its lanes, which a library call would not give it.
+#[inline]
+pub fn sin_cos_turn(u: f32) -> (f32, f32) {
+    let x = 4.0 * u;
+    let q = (x + 0.5).floor();
+    let (s, c) = sin_cos_quarter((x - q) * FRAC_PI_2);
+    match q as i32 & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 /// The largest f32 below one: where a uniform number rescaled from part of [0, 1) is
 /// clamped, so that it stays in [0, 1).
 pub const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
@@ -69,8 +85,8 @@ pub fn phong_lobe_pdf(cos_t: f32, n: f32) -> f32 {
 pub fn uniform_cone(u: Vec2, one_minus_cos: f32) -> Vec3 {
     let cos_t = 1.0 - u.x * one_minus_cos;
     let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-    let phi = 2.0 * PI * u.y;
-    Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
+    let (sin_phi, cos_phi) = sin_cos_turn(u.y);
+    Vec3::new(sin_t * cos_phi, sin_t * sin_phi, cos_t)
 }
 
 /// The cone a sphere subtends from `p`: the cosine of its half-angle and 1 minus that
@@ -181,6 +197,20 @@ impl Distribution1D {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The turn's sine and cosine are within 3e-7 of the library's over [0, 1), and
+    /// exact at the quarter turns.
+    #[test]
+    fn turns_give_their_sines_and_cosines() {
+        for k in 0..100_000 {
+            let u = k as f32 / 100_000.0;
+            let (s, c) = sin_cos_turn(u);
+            let (ws, wc) = (f64::from(u) * std::f64::consts::TAU).sin_cos();
+            assert!((f64::from(s) - ws).abs() < 3e-7 && (f64::from(c) - wc).abs() < 3e-7, "{u}: {s} {c}");
+        }
+        assert_eq!(sin_cos_turn(0.25), (1.0, 0.0));
+        assert_eq!(sin_cos_turn(0.5), (0.0, -1.0));
+    }
 
     #[test]
     fn frame_is_orthonormal() {

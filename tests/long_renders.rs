@@ -259,6 +259,8 @@ fn stale_checkpoints_are_refused_with_what_differs() {
     assert!(err.contains("max depth"), "{err}");
     let err = fails(rayfile(&dir, &args(&["--samples", "2"])));
     assert!(err.contains("samples per cell: 1 in `ck.rfck`, 2 in this render"), "{err}");
+    let err = fails(rayfile(&dir, &args(&["--light-sampler", "tree"])));
+    assert!(err.contains("light sampler: power in `ck.rfck`, tree in this render"), "{err}");
     let part = ["render", "scene.ray", "-o", "p.rfpart", "--checkpoint", "ck.rfck", "--passes", "0/2"];
     let err = fails(rayfile(&dir, &[&part[..], &["--resolution", "16x12", "--samples", "1"]].concat()));
     assert!(err.contains("part 0/1") && err.contains("part 0/2"), "{err}");

@@ -306,6 +306,24 @@ impl Wf {
         Wd(lanes!(|i| self.0[i] as f64))
     }
 
+    /// `f32::copysign` of each lane: its magnitude with the sign of `sign`'s lane.
+    #[inline(always)]
+    pub fn copysign(self, sign: Wf) -> Wf {
+        Wf(lanes!(|i| self.0[i].copysign(sign.0[i])))
+    }
+
+    /// `f32::floor` of each lane.
+    #[inline(always)]
+    pub fn floor(self) -> Wf {
+        Wf(lanes!(|i| self.0[i].floor()))
+    }
+
+    /// Each lane converted to `i32` as `as` does (toward zero, saturating), as bits.
+    #[inline(always)]
+    pub fn to_i32_bits(self) -> Wu {
+        Wu(lanes!(|i| self.0[i] as i32 as u32))
+    }
+
     /// `1.0f32.copysign(x)` of each lane.
     #[inline(always)]
     pub fn sign(self) -> Wf {
@@ -712,6 +730,11 @@ mod tests {
             check("max", a.max(b), &|x, y| x.max(y));
             check("min", a.min(b), &|x, y| x.min(y));
             check("sqrt", a.sqrt(), &|x, _| x.sqrt());
+            check("copysign", a.copysign(b), &|x, y| x.copysign(y));
+            check("floor", a.floor(), &|x, _| x.floor());
+            check("to_i32_bits", Wf(a.to_i32_bits().0.map(f32::from_bits)), &|x, _| {
+                f32::from_bits(x as i32 as u32)
+            });
             check("sign", a.sign(), &|x, _| 1.0f32.copysign(x));
             check("select", a.lt(b).select(a, b), &|x, y| if x < y { x } else { y });
             let v = W3 { x: a, y: b, z: numbers(s + 11) };

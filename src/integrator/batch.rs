@@ -41,13 +41,13 @@ use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
-use crate::light::LightSample;
+use crate::light::{LaneEmitter, LightSample};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
 use crate::targets::TargetCones;
 use crate::world::World;
 use glam::{Vec2, Vec3};
-use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
 /// Paths per batch.
 pub const LANES: usize = W;
@@ -112,23 +112,14 @@ enum Shading {
     Scalar,
 }
 
-/// A light whose points the batch samples itself: a flat triangle.
-#[derive(Clone, Copy, Debug)]
-struct TriangleLight {
-    corners: [Vec3; 3],
-    normal: Vec3,
-    emission: Rgb,
-    area: f32,
-}
-
 /// Per-scene tables of the batch.
 struct Tables {
     /// Of each shape, when the scene is small.
     shading: Vec<Shading>,
     /// Of each material and side (outside, inside): its colour when plain Lambertian.
     lambert: Vec<[Option<Rgb>; 2]>,
-    /// Of each light: its triangle, when it is one the batch samples.
-    lights: Vec<Option<TriangleLight>>,
+    /// Of each light (chosen by power): its shape, when it is one the batch samples.
+    lights: Vec<Option<LaneEmitter>>,
     /// Of each shape: whether it emits.
     emitter: Vec<bool>,
     /// The choice of light (`Distribution1D`), when there are few enough lights to
@@ -137,9 +128,9 @@ struct Tables {
     choice: Option<([f64; MAX_LIGHTS], usize, f64, [f32; MAX_LIGHTS])>,
     /// How this build of the batch gathers lanes from tables.
     gather: Gather,
-    /// Of each emitter of the light tree (when it is used): its triangle, when it is
-    /// one the batch samples.
-    tree_triangles: Vec<Option<TriangleLight>>,
+    /// Of each emitter of the light tree (when it is used): its shape, when it is one
+    /// the batch samples.
+    tree_emitters: Vec<Option<LaneEmitter>>,
 }
 
 /// Lights chosen side by side, at most.
@@ -169,20 +160,7 @@ impl Tables {
                 })
             })
             .collect();
-        let lights = world
-            .lights
-            .lights
-            .iter()
-            .map(|l| match geo.prims[l.prim as usize] {
-                Prim::Triangle(p)
-                    if geo.shading[l.prim as usize].normals.is_none() && !geo.textured[l.prim as usize] =>
-                {
-                    let normal = geo.shading[l.prim as usize].face_normal;
-                    Some(TriangleLight { corners: p, normal, emission: l.emission, area: l.area })
-                }
-                _ => None,
-            })
-            .collect();
+        let lights = (0..world.lights.len()).map(|l| world.lights.power_emitter(geo, l)).collect();
         let emitter = (0..geo.prims.len()).map(|i| world.lights.of_shape(i as u32).is_some()).collect();
         let d = world.lights.choice();
         let n = d.cdf().len();
@@ -192,13 +170,9 @@ impl Tables {
             cdf[..n].copy_from_slice(d.cdf());
             (cdf, n, d.total(), std::array::from_fn(|k| d.pmf(k)))
         });
-        let tree_triangles = (0..world.lights.emitter_count())
-            .map(|e| {
-                let (corners, normal, emission, area) = world.lights.flat_emitter(geo, e)?;
-                Some(TriangleLight { corners, normal, emission, area })
-            })
-            .collect();
-        Tables { shading, lambert, lights, emitter, choice, gather, tree_triangles }
+        let tree_emitters =
+            (0..world.lights.emitter_count()).map(|e| world.lights.tree_emitter(geo, e)).collect();
+        Tables { shading, lambert, lights, emitter, choice, gather, tree_emitters }
     }
 }
 
@@ -730,15 +704,7 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                 }
                 ch.pick = chose.select(Wf::splat(pmf[j]), ch.pick);
                 match tables.lights[j] {
-                    Some(t) => {
-                        ch.triangle = ch.triangle | chose;
-                        for c in 0..3 {
-                            ch.corners[c] = chose.select3(W3::splat(t.corners[c]), ch.corners[c]);
-                        }
-                        ch.normal = chose.select3(W3::splat(t.normal), ch.normal);
-                        ch.emission = chose.select3(W3::splat(t.emission), ch.emission);
-                        ch.area = chose.select(Wf::splat(t.area), ch.area);
-                    }
+                    Some(t) => ch.take_all(chose, &t),
                     None => sample_other_lights(world, lanes, chose, u_light, ux, uy, &mut lp),
                 }
             }
@@ -773,48 +739,175 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
             }
         }
     }
-    if ch.triangle.any() {
-        triangle_light_points(lanes, &ch, ux, uy, &mut lp);
-    }
+    ch.points(lanes, ux, uy, &mut lp);
     lp
 }
 
-/// The triangle lights chosen at the lanes of `triangle`, side by side: corners,
-/// normal, emission, area, and the probability of the choice (of every lane).
+/// The lights chosen at the lanes, side by side: the triangles at the lanes of
+/// `triangle` (corners, normal, area), the spheres at those of `sphere` (centre,
+/// radius), the emission of both, and the probability of the choice (of every lane).
 struct Chosen {
     triangle: Wm,
     corners: [W3; 3],
     normal: W3,
-    emission: W3,
     area: Wf,
+    sphere: Wm,
+    center: W3,
+    radius: Wf,
+    emission: W3,
     pick: Wf,
 }
 
 impl Chosen {
-    /// No lane's triangle yet.
+    /// No lane's light yet.
     #[inline(always)]
     fn none() -> Chosen {
         Chosen {
             triangle: Wm::FALSE,
             corners: [W3::ZERO; 3],
             normal: W3::ZERO,
-            emission: W3::ZERO,
             area: Wf::splat(1.0),
+            sphere: Wm::FALSE,
+            center: W3::ZERO,
+            radius: Wf::splat(1.0),
+            emission: W3::ZERO,
             pick: Wf::splat(0.0),
         }
     }
 
-    /// Lane `i` chose triangle `t` (its probability set apart).
+    /// Lane `i` chose emitter `t` (its probability set apart).
     #[inline(always)]
-    fn take(&mut self, i: usize, t: &TriangleLight) {
-        self.triangle.set(i, true);
-        for c in 0..3 {
-            self.corners[c].set(i, t.corners[c]);
+    fn take(&mut self, i: usize, t: &LaneEmitter) {
+        match *t {
+            LaneEmitter::Triangle(corners, normal, emission, area) => {
+                self.triangle.set(i, true);
+                for c in 0..3 {
+                    self.corners[c].set(i, corners[c]);
+                }
+                self.normal.set(i, normal);
+                self.emission.set(i, emission);
+                self.area.0[i] = area;
+            }
+            LaneEmitter::Sphere(center, radius, emission) => {
+                self.sphere.set(i, true);
+                self.center.set(i, center);
+                self.radius.0[i] = radius;
+                self.emission.set(i, emission);
+            }
         }
-        self.normal.set(i, t.normal);
-        self.emission.set(i, t.emission);
-        self.area.0[i] = t.area;
     }
+
+    /// The lanes of `chose` chose emitter `t`.
+    #[inline(always)]
+    fn take_all(&mut self, chose: Wm, t: &LaneEmitter) {
+        match *t {
+            LaneEmitter::Triangle(corners, normal, emission, area) => {
+                self.triangle = self.triangle | chose;
+                for c in 0..3 {
+                    self.corners[c] = chose.select3(W3::splat(corners[c]), self.corners[c]);
+                }
+                self.normal = chose.select3(W3::splat(normal), self.normal);
+                self.emission = chose.select3(W3::splat(emission), self.emission);
+                self.area = chose.select(Wf::splat(area), self.area);
+            }
+            LaneEmitter::Sphere(center, radius, emission) => {
+                self.sphere = self.sphere | chose;
+                self.center = chose.select3(W3::splat(center), self.center);
+                self.radius = chose.select(Wf::splat(radius), self.radius);
+                self.emission = chose.select3(W3::splat(emission), self.emission);
+            }
+        }
+    }
+
+    /// The chosen lights' points, into `lp`.
+    #[inline(always)]
+    fn points(&self, lanes: &Lanes, ux: Wf, uy: Wf, lp: &mut LightPoints) {
+        if self.triangle.any() {
+            triangle_light_points(lanes, self, ux, uy, lp);
+        }
+        if self.sphere.any() {
+            sphere_light_points(lanes, self, ux, uy, lp);
+        }
+    }
+}
+
+/// A point on each chosen sphere (`Lights::sample` of a sphere light: uniform in the
+/// cone it subtends, where the ray that direction takes meets it), into `lp`.
+#[inline(always)]
+fn sphere_light_points(lanes: &Lanes, ch: &Chosen, ux: Wf, uy: Wf, lp: &mut LightPoints) {
+    let (one, zero) = (Wf::splat(1.0), Wf::splat(0.0));
+    let (p, c, r) = (lanes.p, ch.center, ch.radius);
+    // `sphere_cone`: from inside nothing is sampled.
+    let to_c = c - p;
+    let d2 = to_c.length_squared();
+    let outside = d2.gt(r * r * Wf::splat(1.0001));
+    let sin2 = r * r / d2;
+    let cos_max = (one - sin2).max(zero).sqrt();
+    let one_minus = sin2 / (one + cos_max);
+    let axis = to_c / to_c.length();
+    // `uniform_cone` in `Frame::new(axis)`.
+    let cos_t = one - ux * one_minus;
+    let sin_t = (one - cos_t * cos_t).max(zero).sqrt();
+    let (sin_phi, cos_phi) = sin_cos_turn(uy);
+    let wi = frame_to_world(axis, W3 { x: sin_t * cos_phi, y: sin_t * sin_phi, z: cos_t });
+    // `intersect_sphere` along wi, or the closest approach where rounding misses it.
+    let f = p - c;
+    let b = f.dot(wi);
+    let cc = f.length_squared() - r * r;
+    let l = f - wi * b;
+    let disc = r * r - l.length_squared();
+    let q = -(b + disc.sqrt().copysign(b));
+    let q_zero = q.eq(zero);
+    let (t0, t1) = (q_zero.select(zero, cc / q), q_zero.select(zero, q));
+    let ordered = t0.le(t1);
+    let (near, far) = (ordered.select(t0, t1), ordered.select(t1, t0));
+    let inf = Wf::splat(f32::INFINITY);
+    let near_ok = near.gt(zero) & near.lt(inf);
+    let far_ok = far.gt(zero) & far.lt(inf);
+    let hit = disc.lt(zero).andnot(near_ok | far_ok);
+    let t = hit.select(near_ok.select(near, far), (c - p).dot(wi));
+    // The point's normal (`normalize_or(-axis)`), the point, and the light sample.
+    let m = p + wi * t - c;
+    let rcp = one / m.length();
+    let unit = rcp.is_finite() & rcp.gt(zero);
+    let n = unit.select3(m * rcp, -axis);
+    let qp = c + n * r;
+    let w = qp - p;
+    let dist = w.length();
+    let pdf = ch.pick / (Wf::splat(2.0 * PI) * one_minus);
+    let ok = ch.sphere & outside;
+    lp.found = lp.found | ok;
+    lp.wi = ok.select3(w / dist, lp.wi);
+    lp.radiance = ok.select3(ch.emission, lp.radiance);
+    lp.pdf = ok.select(pdf, lp.pdf);
+    lp.q = ok.select3(qp, lp.q);
+    lp.qn = ok.select3(n, lp.qn);
+}
+
+/// `Frame::new(n).to_world(v)` of each lane (Duff et al.'s basis).
+#[inline(always)]
+fn frame_to_world(n: W3, v: W3) -> W3 {
+    let one = Wf::splat(1.0);
+    let sign = n.z.sign();
+    let a = -one / (sign + n.z);
+    let b = n.x * n.y * a;
+    let s = W3 { x: one + sign * n.x * n.x * a, y: sign * b, z: -sign * n.x };
+    let t = W3 { x: b, y: sign + n.y * n.y * a, z: -n.y };
+    s * v.x + t * v.y + n * v.z
+}
+
+/// `sin_cos_turn` of each lane.
+#[inline(always)]
+fn sin_cos_turn(u: Wf) -> (Wf, Wf) {
+    let x = Wf::splat(4.0) * u;
+    let q = (x + Wf::splat(0.5)).floor();
+    let (s, c) = sin_cos_quarter((x - q) * Wf::splat(FRAC_PI_2));
+    let quadrant = q.to_i32_bits() & Wu::splat(3);
+    let (odd, high) =
+        ((quadrant & Wu::splat(1)).eq(Wu::splat(1)), quadrant.eq(Wu::splat(2)) | quadrant.eq(Wu::splat(3)));
+    // Quadrants 0..3: (s, c), (c, -s), (-s, -c), (-c, s).
+    let (sin, cos) = (odd.select(c, s), odd.select(-s, c));
+    (high.select(-sin, sin), high.select(-cos, cos))
 }
 
 /// A point on each chosen triangle (`Lights::sample` of a triangle light), into `lp`.
@@ -881,7 +974,7 @@ fn tree_light_points(
     ch.pick = choice.pmf;
     for i in choice.found.lanes() {
         let e = choice.emitter.0[i] as usize;
-        match tables.tree_triangles[e] {
+        match tables.tree_emitters[e] {
             Some(t) => ch.take(i, &t),
             None => {
                 let u = Vec2::new(ux.0[i], uy.0[i]);
@@ -893,9 +986,7 @@ fn tree_light_points(
             }
         }
     }
-    if ch.triangle.any() {
-        triangle_light_points(lanes, &ch, ux, uy, lp);
-    }
+    ch.points(lanes, ux, uy, lp);
 }
 
 /// The diffuse lanes' light points, their BSDF toward them, and the shadow rays.

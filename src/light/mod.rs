@@ -359,31 +359,19 @@ impl Lights {
         self.tree.as_ref().map_or(0, |t| t.emitters.len())
     }
 
-    /// The light tree's emitter `e` when it is a flat triangle (no vertex normals, no
-    /// texture coordinates read): corners, unit normal, emitted radiance and area,
-    /// the numbers from which [`Lights::sample_chosen`] makes its points.
-    pub fn flat_emitter(&self, geo: &Geometry, e: usize) -> Option<([Vec3; 3], Vec3, Rgb, f32)> {
+    /// The light tree's emitter `e` as [`LaneEmitter`], where it is one.
+    pub fn tree_emitter(&self, geo: &Geometry, e: usize) -> Option<LaneEmitter> {
         let em = self.tree.as_ref()?.emitters.get(e)?;
-        let i = em.prim as usize;
-        if geo.textured[i] {
-            return None;
-        }
-        match geo.prims[i] {
-            Prim::Triangle(c) if geo.shading[i].normals.is_none() => {
-                Some((c, geo.shading[i].face_normal, em.emission, em.area))
-            }
-            Prim::Mesh(m) => {
-                let mesh = &geo.meshes[m as usize];
-                let k = em.tri as usize;
-                if mesh.normals(k).is_some() {
-                    return None;
-                }
-                let c = mesh.corners(k);
-                // The normal `Geometry::mesh_point` gives.
-                let normal = (c[1] - c[0]).cross(c[2] - c[0]).normalize_or_zero();
-                Some((c, normal, em.emission, em.area))
-            }
-            _ => None,
+        lane_emitter(geo, em.prim, em.tri, em.emission, em.area)
+    }
+
+    /// Light `l` (chosen by power) as [`LaneEmitter`], where it is one.
+    pub fn power_emitter(&self, geo: &Geometry, l: usize) -> Option<LaneEmitter> {
+        let light = self.lights.get(l)?;
+        match geo.prims[light.prim as usize] {
+            // A mesh light's triangle is chosen by area first.
+            Prim::Mesh(_) => None,
+            _ => lane_emitter(geo, light.prim, 0, light.emission, light.area),
         }
     }
 
@@ -515,6 +503,45 @@ impl TreeChoice {
                 .map_or(0.0, |(_, one_minus)| pick / (2.0 * PI * one_minus));
         }
         area_density(p, q, wi, pick, self.emitters[e].area)
+    }
+}
+
+/// An emitter whose light points the batch makes on its lanes, with the numbers it
+/// makes them from: the same points and densities as [`Lights::sample`].
+#[derive(Clone, Copy, Debug)]
+pub enum LaneEmitter {
+    /// A flat triangle (no vertex normals), sampled by area: corners, unit normal,
+    /// radiance, area.
+    Triangle([Vec3; 3], Vec3, Rgb, f32),
+    /// A sphere, sampled in the cone it subtends: centre, radius, radiance.
+    Sphere(Vec3, f32, Rgb),
+}
+
+/// Triangle `tri` of shape `prim` (or the shape itself) as [`LaneEmitter`], where it
+/// is one: an untextured flat triangle or sphere (the batch's light points carry no
+/// texture coordinates).
+fn lane_emitter(geo: &Geometry, prim: u32, tri: u32, emission: Rgb, area: f32) -> Option<LaneEmitter> {
+    let i = prim as usize;
+    if geo.textured[i] {
+        return None;
+    }
+    match geo.prims[i] {
+        Prim::Triangle(c) if geo.shading[i].normals.is_none() => {
+            Some(LaneEmitter::Triangle(c, geo.shading[i].face_normal, emission, area))
+        }
+        Prim::Mesh(m) => {
+            let mesh = &geo.meshes[m as usize];
+            let k = tri as usize;
+            if mesh.normals(k).is_some() {
+                return None;
+            }
+            let c = mesh.corners(k);
+            // The normal `Geometry::mesh_point` gives.
+            let normal = (c[1] - c[0]).cross(c[2] - c[0]).normalize_or_zero();
+            Some(LaneEmitter::Triangle(c, normal, emission, area))
+        }
+        Prim::Sphere { center, radius } => Some(LaneEmitter::Sphere(center, radius, emission)),
+        _ => None,
     }
 }
 
