@@ -87,7 +87,8 @@ struct RenderArgs {
     /// How next-event estimation chooses a light: power (each emitting shape by its
     /// power, a mesh light's triangles by area), tree (a light tree over every emitter,
     /// each triangle of a mesh light its own, weighed by what it can send to the
-    /// receiving point), or auto (the tree where a scene has 8 or more emitters).
+    /// receiving point), or auto (the tree where estimates at the surfaces the camera
+    /// sees say it pays: emitters facing away, lights of very unequal importance).
     #[arg(long, value_name = "SAMPLER", default_value = "auto")]
     light_sampler: LightSampler,
     /// Seed of the random streams.

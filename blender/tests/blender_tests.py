@@ -192,11 +192,11 @@ def test_emitters(args):
     """Emissive meshes: Cycles lights both sides of a face; the export's back copy of
     an open surface does so too (docs/blender.md, "Emission"). The pixels that see the
     panel's back, and the image, agree with Cycles within 2%; without the back copy
-    those pixels would be black. Efficiency is reported, not held to twice Cycles':
-    Cycles samples such a large, near emitter by solid angle and we by area, and half
-    our samples of it land on the hidden copy (docs/blender.md)."""
+    those pixels would be black. Our error per sample is at most twice Cycles': the
+    light tree (which `auto` takes here, as power would send half the panel's samples
+    to the copy facing away) chooses the side that faces the point lit."""
     scene = scenes.emitters()
-    ray, img, ref = compare(args, "emitters", scene, efficiency=False)
+    ray, img, ref = compare(args, "emitters", scene)
     backs = [line for line in read(ray).splitlines() if line.startswith("#meshlight") and "-back.ply" in line]
     check(len(backs) == 1 and "panel" in backs[0], f"emitters: only the open panel has a back copy {backs}")
     panel = bpy.data.objects["panel"]

@@ -112,6 +112,7 @@ class Scene:
         target_error: Optional[float] = None,
         adaptive: bool = False,
         denoise: bool = False,
+        light_sampler: str = "auto",
         progress: _Progress = True,
     ) -> _Array:
         """Renders the scene; returns the image as a float32 numpy array of shape
@@ -147,6 +148,8 @@ class Scene:
         denoise: denoise the image with Open Image Denoise (`--denoise`; the
             library as the command line finds it, e.g. `pip install pyoidn`); with
             aov, the dict holds the noisy image as "noisy" too.
+        light_sampler: how next-event estimation chooses a light: "power", "tree"
+            or "auto", the default (`--light-sampler`).
         progress: True shows a progress bar on sys.stderr when it is a terminal or a
             notebook's; False shows nothing; a callable is called as
             progress(done, total) with the passes done and the passes in all after
@@ -173,6 +176,7 @@ class Scene:
         target_error: Optional[float] = None,
         adaptive: bool = False,
         denoise: bool = False,
+        light_sampler: str = "auto",
         progress: _Progress = True,
     ) -> Union[_Array, Dict[str, _Array]]:
         """Renders the scene; returns the image as a float32 numpy array of shape
@@ -208,6 +212,8 @@ class Scene:
         denoise: denoise the image with Open Image Denoise (`--denoise`; the
             library as the command line finds it, e.g. `pip install pyoidn`); with
             aov, the dict holds the noisy image as "noisy" too.
+        light_sampler: how next-event estimation chooses a light: "power", "tree"
+            or "auto", the default (`--light-sampler`).
         progress: True shows a progress bar on sys.stderr when it is a terminal or a
             notebook's; False shows nothing; a callable is called as
             progress(done, total) with the passes done and the passes in all after
@@ -274,7 +280,7 @@ def render(path: _Path, **settings: object) -> Union[_Array, Dict[str, _Array]]:
     path: the scene file (str or os.PathLike).
     settings: the keyword arguments of Scene.render (samples, integrator, seed,
         threads, max_depth, russian, resolution, aov, time_limit, target_error,
-        adaptive, denoise, progress).
+        adaptive, denoise, light_sampler, progress).
 
     Returns and raises what rayfile.load and Scene.render return and raise.
     """

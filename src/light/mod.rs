@@ -74,7 +74,7 @@ pub struct LightOrigin {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LightSampler {
     /// The light tree where the scene's emitters make it pay ([`TREE_MIN_EMITTERS`],
-    /// [`TREE_GAIN`]), by power elsewhere.
+    /// [`TREE_WASTE`], [`TREE_GAIN`]), by power elsewhere.
     #[default]
     Auto,
     /// Each emitting shape by its power, a mesh light's triangles by area.
@@ -121,12 +121,20 @@ impl std::str::FromStr for LightSampler {
 
 /// `auto` considers the tree only for scenes of at least this many emitters (a mesh
 /// light's triangles each count); below, power.
-pub const TREE_MIN_EMITTERS: usize = 8;
+pub const TREE_MIN_EMITTERS: usize = 2;
+
+/// `auto` takes the tree where power chooses, on average over the receivers, emitters
+/// whose backs face the receiver with more than this probability (the tree's cones of
+/// normals never choose them): a room lit by a two-sided panel (four triangles, two
+/// facing each way; 0.50) renders 1.54 times as efficiently with the tree, the Blender
+/// add-on's test room of emitting meshes (0.57) 1.67 times, mesh-light (0.53) 1.26
+/// times; many-lights is at 0.07, the corridors and the Cornell scenes at 0.
+pub const TREE_WASTE: f64 = 0.25;
 
 /// Above this many emitters `auto` takes the tree without weighing it.
 const TREE_ALWAYS_EMITTERS: usize = 4096;
 
-/// `auto` takes the tree where choosing by power would have more than this many times
+/// `auto` also takes the tree where choosing by power would have more than this many times
 /// the second moment of the tree's choice at the receivers (`Lights::second_moments`).
 /// Measured (80 x 60, 128 spp, depth 8, against references): many-lights (ratio 1.96)
 /// renders 0.73 times as efficiently with the tree, mesh-light (2.51) 1.26 times,
@@ -205,8 +213,8 @@ impl Lights {
         };
         let take = match sampler {
             LightSampler::Auto if emitters <= TREE_ALWAYS_EMITTERS => {
-                let (power, by_tree) = all.second_moments(&tree, receivers);
-                power > TREE_GAIN * by_tree
+                let (power, by_tree, waste) = all.second_moments(&tree, receivers);
+                waste > TREE_WASTE || power > TREE_GAIN * by_tree
             }
             _ => true,
         };
@@ -220,9 +228,12 @@ impl Lights {
     /// there (its power, the cosines at both ends toward its centre, over the squared
     /// distance), F is their sum and p_e the probability of choosing e. One where the
     /// choice follows f exactly, larger the worse it follows; their ratio is about the
-    /// ratio of the noise of the two choices.
-    fn second_moments(&self, tree: &TreeChoice, receivers: &[(Vec3, Vec3)]) -> (f64, f64) {
+    /// ratio of the noise of the two choices. Third, the mean probability with which
+    /// power chooses an emitter whose back faces the receiver, at receivers some
+    /// emitter faces.
+    fn second_moments(&self, tree: &TreeChoice, receivers: &[(Vec3, Vec3)]) -> (f64, f64, f64) {
         let (mut power, mut by_tree) = (0.0f64, 0.0f64);
+        let (mut waste, mut lit) = (0.0f64, 0.0f64);
         let mut f = vec![0.0f64; tree.emitters.len()];
         for &(p, n) in receivers {
             for (e, b) in tree.bounds.iter().enumerate() {
@@ -236,21 +247,23 @@ impl Lights {
             if !(total > 0.0 && total.is_finite()) {
                 continue;
             }
+            lit += 1.0;
             for (e, &fe) in f.iter().enumerate() {
-                if fe <= 0.0 {
-                    continue;
-                }
                 let em = &tree.emitters[e];
                 let li = self.of_shape(em.prim).unwrap_or(0);
                 // Power chooses the shape, then area the triangle.
                 let p_power = f64::from(self.choice.pmf(li)) * f64::from(em.area / self.lights[li].area);
+                if fe <= 0.0 {
+                    waste += p_power;
+                    continue;
+                }
                 let p_tree = f64::from(tree.tree.pmf(p, n, e));
                 let share2 = (fe / total).powi(2);
                 power += share2 / p_power.max(1e-12);
                 by_tree += share2 / p_tree.max(1e-12);
             }
         }
-        (power, by_tree)
+        (power, by_tree, if lit > 0.0 { waste / lit } else { 0.0 })
     }
 
     /// Whether the scene has any light.
