@@ -174,6 +174,41 @@ binary!(Wq, BitXor, bitxor, |a, b| a ^ b);
 binary!(Wm, BitAnd, bitand, |a, b| a & b);
 binary!(Wm, BitOr, bitor, |a, b| a | b);
 
+/// A table of `f32` checked once for the gathers of [`FloatTable::gather`]: not empty,
+/// and short enough for the gather instructions' 32-bit indices.
+#[derive(Clone, Copy, Debug)]
+pub struct FloatTable<'a> {
+    table: &'a [f32],
+    last: u32,
+    how: Gather,
+}
+
+impl<'a> FloatTable<'a> {
+    /// `table`, gathered from as `how` says; None when it is empty or longer than
+    /// 2^31 entries.
+    #[inline(always)]
+    pub fn new(table: &'a [f32], how: Gather) -> Option<FloatTable<'a>> {
+        let last = u32::try_from(table.len().checked_sub(1)?).ok().filter(|&l| l <= i32::MAX as u32)?;
+        Some(FloatTable { table, last, how })
+    }
+
+    /// Each lane `table[index]`, an index past the end read as the last entry.
+    #[inline(always)]
+    pub fn gather(&self, index: Wu) -> Wf {
+        let index = Wu(lanes!(|i| index.0[i].min(self.last)));
+        // SAFETY: `Gather`'s variants other than `Lanes` are made only where the
+        // processor has their instructions; every index is in the table, and below
+        // 2^31 (`new`).
+        #[cfg(target_arch = "x86_64")]
+        match self.how {
+            Gather::Avx512 => return unsafe { x86::gather_avx512(self.table.as_ptr(), &index) },
+            Gather::Avx2 => return unsafe { x86::gather_avx2(self.table.as_ptr(), &index) },
+            Gather::Lanes => {}
+        }
+        Wf(lanes!(|i| self.table[index.0[i] as usize]))
+    }
+}
+
 impl Mul<f32> for Wf {
     type Output = Wf;
     #[inline(always)]
@@ -348,24 +383,14 @@ impl Wu {
     }
 
     /// [`Wu::gather`] of `f32`s, by the processor's gather instructions where `how`
-    /// says the build has them (the compiler makes sixteen loads of the lanes).
+    /// says the build has them (the compiler makes sixteen loads of the lanes). For
+    /// many gathers from one table, [`FloatTable`] checks it once.
     #[inline(always)]
     pub fn gather_f32(self, table: &[f32], how: Gather) -> Wf {
-        let Some(last) = table.len().checked_sub(1) else { return Wf::splat(0.0) };
-        #[cfg(target_arch = "x86_64")]
-        if let (Gather::Avx512 | Gather::Avx2, Ok(last)) = (how, i32::try_from(last)) {
-            let index = Wu(lanes!(|i| self.0[i].min(last as u32)));
-            // SAFETY: `Gather`'s variants other than `Lanes` are made only where the
-            // processor has their instructions; every index is in the table.
-            return unsafe {
-                match how {
-                    Gather::Avx512 => x86::gather_avx512(table.as_ptr(), &index),
-                    _ => x86::gather_avx2(table.as_ptr(), &index),
-                }
-            };
+        match FloatTable::new(table, how) {
+            Some(t) => t.gather(self),
+            None => Wf::splat(0.0),
         }
-        let _ = how;
-        Wf(lanes!(|i| table[(self.0[i] as usize).min(last)]))
     }
 
     #[inline(always)]

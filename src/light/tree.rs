@@ -8,7 +8,7 @@
 //! side, each point of a sphere or box outward), so a node's emission is the cone of
 //! its normals (half-angle theta_o about `axis`) widened by a right angle.
 
-use crate::base::wide::{Gather, W3, Wf, Wm, Wu};
+use crate::base::wide::{FloatTable, Gather, W3, Wf, Wm, Wu};
 use crate::geometry::Aabb;
 use glam::{Vec3, Vec4};
 use std::f32::consts::{FRAC_PI_2, PI};
@@ -509,24 +509,15 @@ impl LightTree {
             return choice;
         }
         let has_n = !(n.x.eq(zero) & n.y.eq(zero) & n.z.eq(zero));
+        let Some(table) = FloatTable::new(&self.flat, how) else { return choice };
         let mut at = Wu::splat(0);
         let mut live = on;
         while live.any() {
             let base = at * Wu::splat(LANE_FIELDS as u32);
-            // Where every live lane is in the same node (the root, and often the
-            // levels below it when the receivers are close), its fields are read once
-            // for all lanes instead of gathered.
-            let first = live.lanes().next().map_or(0, |i| at.0[i]);
-            let one_node = at.eq(Wu::splat(first)).bits() | !live.bits() == u32::MAX;
-            let row = first as usize * LANE_FIELDS;
             // (A macro, not a closure: see `base::wide`'s `mask!`.)
             macro_rules! field {
                 ($f:expr, $k:expr) => {
-                    if one_node {
-                        Wf::splat(self.flat[row + $f * WIDTH + $k])
-                    } else {
-                        (base + Wu::splat(($f * WIDTH + $k) as u32)).gather_f32(&self.flat, how)
-                    }
+                    table.gather(base + Wu::splat(($f * WIDTH + $k) as u32))
                 };
             }
             let mut w = [zero; WIDTH];
@@ -769,6 +760,52 @@ mod tests {
                 let z = 3.09;
                 let limit = k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
                 assert!(chi2 < limit.max(10.8), "{n} emitters: chi-square {chi2} over {dof} cells");
+            }
+        }
+    }
+
+    /// The lanes' descent chooses what the single descent chooses, with the same
+    /// probability bits, for every way of gathering this processor has: receivers with
+    /// and without normals, inside the emitters' bounds and outside, lanes left out.
+    #[test]
+    fn lanes_choose_what_single_receivers_choose() {
+        use crate::base::wide::{Gather, W, W3, Wf, Wm};
+        let mut rng = Rng::new(17, 0, 0);
+        let mut ways = vec![Gather::Lanes];
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: each where the processor has it.
+            if is_x86_feature_detected!("avx2") {
+                ways.push(unsafe { Gather::avx2() });
+            }
+            if is_x86_feature_detected!("avx512f") {
+                ways.push(unsafe { Gather::avx512() });
+            }
+        }
+        for n in [1usize, 3, 40, 300] {
+            let tree = LightTree::new(&emitters(&mut rng, n));
+            for _ in 0..50 {
+                let (mut p, mut nrm, mut u, mut on) = (W3::ZERO, W3::ZERO, Wf::splat(0.0), Wm::FALSE);
+                for i in 0..W {
+                    p.set(i, Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0);
+                    if rng.uniform() < 0.7 {
+                        nrm.set(i, crate::sampling::uniform_sphere(rng.uniform2()));
+                    }
+                    u.0[i] = rng.uniform();
+                    on.set(i, rng.uniform() < 0.9);
+                }
+                for &how in &ways {
+                    let c = tree.sample_lanes(&p, &nrm, u, on, how);
+                    for i in 0..W {
+                        let want = if on.get(i) { tree.sample(p.get(i), nrm.get(i), u.0[i]) } else { None };
+                        let got = c.found.get(i).then(|| (c.emitter.0[i] as usize, c.pmf.0[i]));
+                        assert_eq!(
+                            got.map(|(e, q)| (e, q.to_bits())),
+                            want.map(|(e, q)| (e, q.to_bits())),
+                            "{n} emitters, lane {i}, {how:?}"
+                        );
+                    }
+                }
             }
         }
     }
