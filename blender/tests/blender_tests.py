@@ -183,6 +183,14 @@ def test_room(args):
     compare(args, "room", scenes.room(width, height))
 
 
+def test_many_lights(args):
+    """A room of 24 small point lights of many powers, which Cycles samples by its
+    light tree (on by default since 3.5) and the renderer by its own choice
+    (`auto`)."""
+    width, height = (int(v) for v in args.room_size.split("x"))
+    compare(args, "many-lights", scenes.many_lights(width, height))
+
+
 def test_plane(args):
     path = os.path.join(args.work, "waves-source.png")
     compare(args, "plane", scenes.textured_plane(path))
@@ -841,6 +849,7 @@ TESTS = {
     "bounces": test_bounces,
     "engine": test_engine,
     "room": test_room,
+    "many-lights": test_many_lights,
     "plane": test_plane,
     "emitters": test_emitters,
     "world": test_world,

@@ -106,10 +106,9 @@ def light(name, kind, location, rotation=(0, 0, 0), **props):
     return obj
 
 
-def room(width=96, height=72):
-    """A box room lit by a square area light in its ceiling, with a smooth subdivided
-    monkey, a glass sphere, a mirror on the left wall and an open emitting strip."""
-    scene = empty_scene()
+def box_walls():
+    """The floor, ceiling and three walls of a box room 2 wide and high, open toward
+    -Y where the camera stands."""
     grey = diffuse("grey", (0.7, 0.7, 0.7))
     walls = {
         "floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], grey),
@@ -120,6 +119,13 @@ def room(width=96, height=72):
     }
     for name, (corners, mat) in walls.items():
         add_object(name, quad(name, corners), mat)
+
+
+def room(width=96, height=72):
+    """A box room lit by a square area light in its ceiling, with a smooth subdivided
+    monkey, a glass sphere, a mirror on the left wall and an open emitting strip."""
+    scene = empty_scene()
+    box_walls()
     monkey = add_object(
         "monkey",
         primitive(bpy.ops.mesh.primitive_monkey_add, size=1.0),
@@ -148,6 +154,50 @@ def room(width=96, height=72):
     add_object("strip", quad("strip", [(0.3, 0.55, 1.6), (0.8, 0.55, 1.6), (0.8, 0.7, 1.6), (0.3, 0.7, 1.6)]), glow)
     light("ceiling light", "AREA", (0, 0, 1.98), shape="SQUARE", size=0.6, energy=40.0)
     camera((0, -2.8, 0.9), (0, 0, 0.55))
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+def many_lights(width=96, height=72):
+    """The box room lit by 24 point lights of radius 3 to 7 mm and powers over a range
+    of 50 through its upper part, with two boxes on the floor casting their shadows;
+    the camera sees the room's lower part, below the lights. Deterministic (a fixed
+    sequence of numbers places them). The format's lights are surfaces, which block
+    light, Blender's are not (docs/blender.md): the lights are kept small, so that
+    they hide little of one another and of the walls."""
+    scene = empty_scene()
+    box_walls()
+    grey = diffuse("box grey", (0.6, 0.6, 0.55))
+    add_object("box a", primitive(bpy.ops.mesh.primitive_cube_add, size=0.5), grey, location=(-0.4, 0.3, 0.25))
+    add_object(
+        "box b",
+        primitive(bpy.ops.mesh.primitive_cube_add, size=0.35),
+        grey,
+        location=(0.45, -0.1, 0.175),
+        rotation=(0, 0, math.radians(30)),
+    )
+    state = 12345
+
+    def number():
+        nonlocal state
+        state = (state * 1103515245 + 12345) % 2**31
+        return state / 2**31
+
+    colours = [(1.0, 0.85, 0.7), (0.7, 0.8, 1.0), (1.0, 1.0, 1.0), (1.0, 0.6, 0.4)]
+    for k in range(24):
+        location = (-0.85 + 1.7 * number(), -0.6 + 1.45 * number(), 1.3 + 0.6 * number())
+        light(
+            f"point {k}",
+            "POINT",
+            location,
+            shadow_soft_size=0.003 + 0.004 * number(),
+            energy=0.5 + 24.5 * number() ** 2,
+            color=colours[k % 4],
+        )
+    # Cycles does not show lights to camera rays (docs/blender.md): the camera sees the
+    # lower part of the room only.
+    camera((0, -2.8, 0.6), (0, 0.3, 0.35), lens=60.0)
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     return scene
