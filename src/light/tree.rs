@@ -188,14 +188,17 @@ struct BuildNode {
     leaf: bool,
 }
 
+/// Binary levels each node of the tree that traversals read takes in.
+const LEVELS: u32 = 2;
 /// Children per node of the tree that traversals read.
-const WIDTH: usize = 4;
+const WIDTH: usize = 1 << LEVELS;
+/// Four-lane groups of children per node.
+const QUADS: usize = WIDTH / 4;
 
-/// A node of up to four children (a binary node's grandchildren), their bounds held
-/// field by field in four-lane vectors, so that their importances are computed side by
-/// side.
+/// Four children's bounds field by field in four-lane vectors, so that their
+/// importances are computed side by side.
 #[derive(Clone, Copy, Debug)]
-struct Node {
+struct Quad {
     center: [Vec4; 3],
     radius: Vec4,
     axis: [Vec4; 3],
@@ -203,6 +206,13 @@ struct Node {
     sin_theta_o: Vec4,
     /// Zero for an absent child.
     phi: Vec4,
+}
+
+/// A node of up to [`WIDTH`] children (a binary node's descendants [`LEVELS`] levels
+/// down, or the leaves above them).
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    quads: [Quad; QUADS],
     /// Each child's node, or its emitter when it is a leaf.
     child: [u32; WIDTH],
     leaf: [bool; WIDTH],
@@ -225,7 +235,7 @@ fn safe_sqrt4(x: Vec4) -> Vec4 {
     x.max(Vec4::ZERO).sqrt()
 }
 
-impl Node {
+impl Quad {
     /// The importance of each child for a receiver at `p` with normal `n`: what
     /// [`NodeBounds::importance`] computes, four lanes at a time with selections.
     #[inline(always)]
@@ -262,12 +272,18 @@ impl Node {
         // only where it is not selected away.
         Vec4::select(self.phi.cmpeq(Vec4::ZERO), Vec4::ZERO, importance.max(Vec4::ZERO))
     }
+}
 
+impl Node {
     /// The probability of each child, or None when none can light the receiver.
     #[inline(always)]
     fn probabilities(&self, p: Vec3, n: Vec3) -> Option<[f32; WIDTH]> {
-        let w = self.importances(p, n).to_array();
-        let total = w[0] + w[1] + w[2] + w[3];
+        let mut w = [0.0f32; WIDTH];
+        for (h, q) in self.quads.iter().enumerate() {
+            w[4 * h..4 * h + 4].copy_from_slice(&q.importances(p, n).to_array());
+        }
+        // In the children's order, as the lanes add them.
+        let total = w.iter().fold(0.0f32, |t, &x| t + x);
         (total > 0.0).then(|| w.map(|x| x / total))
     }
 }
@@ -282,19 +298,22 @@ pub struct LightTree {
     flat: Vec<f32>,
     /// Each node's four children, as `child` of [`Node`], a leaf's with [`LEAF`] set.
     kids: Vec<u32>,
-    /// Of each emitter, its way down from the root: two bits per level, the child taken.
+    /// Of each emitter, its way down from the root: [`LEVELS`] bits per level, the
+    /// child taken.
     trail: Vec<u64>,
 }
 
+/// Fields per child in [`LightTree`]'s `flat`.
+const FIELDS: usize = 10;
 /// Floats per node in [`LightTree`]'s `flat`.
-const LANE_FIELDS: usize = 10 * WIDTH;
+const LANE_FIELDS: usize = FIELDS * WIDTH;
 /// The bit of a leaf in [`LightTree`]'s `kids`.
 const LEAF: u32 = 1 << 31;
 
 /// Splitting buckets per axis.
 const BUCKETS: usize = 12;
 /// Deeper than this, nodes split at the median, so that a trail fits its 64 bits (at
-/// most 32 levels of four children: 30 binary levels, then at most 32 of medians).
+/// most 21 levels of eight children: 30 binary levels, then at most 32 of medians).
 const MAX_SAH_DEPTH: u32 = 30;
 
 impl LightTree {
@@ -310,19 +329,25 @@ impl LightTree {
         build(lights, &mut order, 0, &mut binary);
         tree.widen(&binary, 0, 0, 0);
         for node in &tree.nodes {
-            let fields = [
-                node.center[0],
-                node.center[1],
-                node.center[2],
-                node.axis[0],
-                node.axis[1],
-                node.axis[2],
-                node.radius,
-                node.cos_theta_o,
-                node.sin_theta_o,
-                node.phi,
-            ];
-            tree.flat.extend(fields.iter().flat_map(|f| f.to_array()));
+            let fields = |q: &Quad| {
+                [
+                    q.center[0],
+                    q.center[1],
+                    q.center[2],
+                    q.axis[0],
+                    q.axis[1],
+                    q.axis[2],
+                    q.radius,
+                    q.cos_theta_o,
+                    q.sin_theta_o,
+                    q.phi,
+                ]
+            };
+            for f in 0..FIELDS {
+                for q in &node.quads {
+                    tree.flat.extend(fields(q)[f].to_array());
+                }
+            }
             tree.kids.extend((0..WIDTH).map(|k| node.child[k] | if node.leaf[k] { LEAF } else { 0 }));
         }
         tree
@@ -333,21 +358,15 @@ impl LightTree {
         self.nodes.is_empty()
     }
 
-    /// Makes the node whose children are binary node `at`'s grandchildren (or `at`
-    /// itself, for a leaf at the root), at `depth` with `trail` so far; returns its index.
+    /// Makes the node whose children are binary node `at`'s descendants [`LEVELS`]
+    /// levels down (or the leaves above them; `at` itself, for a leaf at the root), at
+    /// `depth` with `trail` so far; returns its index.
     fn widen(&mut self, binary: &[BuildNode], at: usize, depth: u32, trail: u64) -> u32 {
         let mut kids = Vec::with_capacity(WIDTH);
-        let b = &binary[at];
-        if b.leaf {
+        if binary[at].leaf {
             kids.push(at);
         } else {
-            for c in [at + 1, b.index as usize] {
-                if binary[c].leaf {
-                    kids.push(c);
-                } else {
-                    kids.extend([c + 1, binary[c].index as usize]);
-                }
-            }
+            descendants(binary, at, LEVELS, &mut kids);
         }
         let me = self.nodes.len();
         let empty = NodeBounds {
@@ -360,19 +379,21 @@ impl LightTree {
         };
         let nb: [NodeBounds; WIDTH] =
             std::array::from_fn(|k| kids.get(k).map_or(empty, |&c| NodeBounds::new(&binary[c].bounds)));
-        let lanes = |f: &dyn Fn(&NodeBounds) -> f32| Vec4::from_array(nb.each_ref().map(f));
-        self.nodes.push(Node {
-            center: [lanes(&|b| b.center.x), lanes(&|b| b.center.y), lanes(&|b| b.center.z)],
-            radius: lanes(&|b| b.radius),
-            axis: [lanes(&|b| b.axis.x), lanes(&|b| b.axis.y), lanes(&|b| b.axis.z)],
-            cos_theta_o: lanes(&|b| b.cos_theta_o),
-            sin_theta_o: lanes(&|b| b.sin_theta_o),
-            phi: lanes(&|b| b.phi),
-            child: [0; WIDTH],
-            leaf: [true; WIDTH],
+        let quads = std::array::from_fn(|h| {
+            let four: [NodeBounds; 4] = std::array::from_fn(|j| nb[4 * h + j]);
+            let lanes = |f: &dyn Fn(&NodeBounds) -> f32| Vec4::from_array(four.each_ref().map(f));
+            Quad {
+                center: [lanes(&|b| b.center.x), lanes(&|b| b.center.y), lanes(&|b| b.center.z)],
+                radius: lanes(&|b| b.radius),
+                axis: [lanes(&|b| b.axis.x), lanes(&|b| b.axis.y), lanes(&|b| b.axis.z)],
+                cos_theta_o: lanes(&|b| b.cos_theta_o),
+                sin_theta_o: lanes(&|b| b.sin_theta_o),
+                phi: lanes(&|b| b.phi),
+            }
         });
+        self.nodes.push(Node { quads, child: [0; WIDTH], leaf: [true; WIDTH] });
         for (k, &c) in kids.iter().enumerate() {
-            let t = trail | ((k as u64) << (2 * depth));
+            let t = trail | ((k as u64) << (LEVELS * depth));
             if binary[c].leaf {
                 let e = binary[c].index;
                 self.trail[e as usize] = t;
@@ -421,7 +442,7 @@ impl LightTree {
         let (mut pmf, mut depth) = (1.0f32, 0u32);
         loop {
             let Some(prob) = node.probabilities(p, n) else { return 0.0 };
-            let k = (trail >> (2 * depth) & 3) as usize;
+            let k = (trail >> (LEVELS * depth) & (WIDTH as u64 - 1)) as usize;
             pmf *= prob[k];
             if pmf == 0.0 {
                 return 0.0;
@@ -547,7 +568,11 @@ impl LightTree {
                 let importance = outside.select(far, near);
                 *wk = phi.eq(zero).select(zero, importance.max(zero));
             }
-            let total = w[0] + w[1] + w[2] + w[3];
+            // In the children's order, as `Node::probabilities` adds them.
+            let mut total = zero;
+            for &wk in &w {
+                total = total + wk;
+            }
             // No child can light the receiver: the lane chooses nothing.
             live = total.gt(zero) & live;
             let prob = w.map(|x| x / total);
@@ -580,6 +605,18 @@ impl LightTree {
             at = live.select_u(next, Wu::splat(0));
         }
         choice
+    }
+}
+
+/// Binary node `at`'s descendants `levels` levels down, or the leaves above them, in
+/// order, into `kids`.
+fn descendants(binary: &[BuildNode], at: usize, levels: u32, kids: &mut Vec<usize>) {
+    for c in [at + 1, binary[at].index as usize] {
+        if binary[c].leaf || levels == 1 {
+            kids.push(c);
+        } else {
+            descendants(binary, c, levels - 1, kids);
+        }
     }
 }
 
