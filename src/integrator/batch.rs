@@ -705,7 +705,7 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                 ch.pick = chose.select(Wf::splat(pmf[j]), ch.pick);
                 match tables.lights[j] {
                     Some(t) => ch.take_all(chose, &t),
-                    None => sample_other_lights(world, lanes, chose, u_light, ux, uy, &mut lp),
+                    None => sample_other_lights(world, lanes, chose, (j, pmf[j]), (ux, uy), &mut lp),
                 }
             }
         }
@@ -729,9 +729,11 @@ fn sample_lights(world: &World, tables: &Tables, lanes: &mut Lanes, on: Wm) -> L
                 match tables.lights[light[i]] {
                     Some(t) => ch.take(i, &t),
                     None => {
-                        let (p, n) = (lanes.p.get(i), lanes.ng.get(i));
                         let u = Vec2::new(ux.0[i], uy.0[i]);
-                        if let Some(ls) = world.lights.sample(&world.geometry, p, n, u_light.0[i], u) {
+                        let (li, pick) = (light[i], ch.pick.0[i]);
+                        if let Some(ls) =
+                            world.lights.sample_light(&world.geometry, li, pick, lanes.p.get(i), u)
+                        {
                             lp.set(i, &ls);
                         }
                     }
@@ -935,22 +937,20 @@ fn triangle_light_points(lanes: &Lanes, ch: &Chosen, ux: Wf, uy: Wf, lp: &mut Li
     lp.qn = ok.select3(ch.normal, lp.qn);
 }
 
-/// `Lights::sample` by the scalar code, at the lanes of `on`: lights the batch does not
-/// sample itself.
+/// `Lights::sample` by the scalar code at the lanes of `on`, which chose light `li`
+/// with probability `pick`: lights the batch does not sample itself.
 #[inline(always)]
 fn sample_other_lights(
     world: &World,
     lanes: &Lanes,
     on: Wm,
-    u_light: Wf,
-    ux: Wf,
-    uy: Wf,
+    (li, pick): (usize, f32),
+    (ux, uy): (Wf, Wf),
     lp: &mut LightPoints,
 ) {
     for i in on.lanes() {
         let u = Vec2::new(ux.0[i], uy.0[i]);
-        let (p, n) = (lanes.p.get(i), lanes.ng.get(i));
-        if let Some(ls) = world.lights.sample(&world.geometry, p, n, u_light.0[i], u) {
+        if let Some(ls) = world.lights.sample_light(&world.geometry, li, pick, lanes.p.get(i), u) {
             lp.set(i, &ls);
         }
     }

@@ -318,14 +318,23 @@ impl Lights {
             return t.sample(geo, p, n, u_choice, u);
         }
         let (li, pick) = self.choice.sample(u_choice)?;
+        self.sample_light(geo, li, pick, p, u)
+    }
+
+    /// The light sample of [`Lights::sample`] by power, from the receiver at `p`, once
+    /// it has chosen light `li` with probability `pick` (as [`Lights::choose`] does).
+    #[inline]
+    pub fn sample_light(
+        &self,
+        geo: &Geometry,
+        li: usize,
+        pick: f32,
+        p: Vec3,
+        u: Vec2,
+    ) -> Option<LightSample> {
         let light = &self.lights[li];
         let i = light.prim as usize;
-        if let Prim::Sphere { center, radius } = geo.prims[i] {
-            return sphere_point(geo, light.prim, center, radius, p, u).map(|(point, one_minus)| {
-                sphere_sample(point, p, light.emission, pick / (2.0 * PI * one_minus))
-            });
-        }
-        area_sample(geo.sample_area(i, u), p, light.emission, pick, light.area)
+        shape_sample(geo, light.prim, light.emission, (pick, light.area), p, u, || geo.sample_area(i, u))
     }
 
     /// Density (solid angle at `p`, a receiver of normal `n`) with which
@@ -335,13 +344,7 @@ impl Lights {
             return t.pdf(geo, p, n, q, wi);
         }
         let Some(li) = self.of_shape(q.prim) else { return 0.0 };
-        let light = &self.lights[li];
-        let pick = self.choice.pmf(li);
-        if let Prim::Sphere { center, radius } = geo.prims[q.prim as usize] {
-            return sphere_cone(center, radius, p)
-                .map_or(0.0, |(_, one_minus)| pick / (2.0 * PI * one_minus));
-        }
-        area_density(p, q, wi, pick, light.area)
+        shape_density(geo, q, (self.choice.pmf(li), self.lights[li].area), p, wi)
     }
 
     /// The light tree's choice for the receivers at the lanes of `on` (points `p`,
@@ -486,21 +489,16 @@ impl TreeChoice {
     fn point_on(&self, geo: &Geometry, e: usize, pick: f32, p: Vec3, u: Vec2) -> Option<LightSample> {
         let em = &self.emitters[e];
         let i = em.prim as usize;
-        match geo.prims[i] {
-            Prim::Sphere { center, radius } => {
-                sphere_point(geo, em.prim, center, radius, p, u).map(|(point, one_minus)| {
-                    sphere_sample(point, p, em.emission, pick / (2.0 * PI * one_minus))
-                })
-            }
+        let by_area = || match geo.prims[i] {
+            // Uniform barycentrics by the square-root warp, as `sample_area`.
             Prim::Mesh(m) => {
-                // Uniform barycentrics by the square-root warp, as `sample_area`.
                 let su = u.x.sqrt();
                 let b = Vec2::new(su * (1.0 - u.y), su * u.y);
-                let point = geo.mesh_point(i, &geo.meshes[m as usize], em.tri, b);
-                area_sample(point, p, em.emission, pick, em.area)
+                geo.mesh_point(i, &geo.meshes[m as usize], em.tri, b)
             }
-            _ => area_sample(geo.sample_area(i, u), p, em.emission, pick, em.area),
-        }
+            _ => geo.sample_area(i, u),
+        };
+        shape_sample(geo, em.prim, em.emission, (pick, em.area), p, u, by_area)
     }
 
     /// [`Lights::pdf`] by the tree.
@@ -511,11 +509,7 @@ impl TreeChoice {
         if pick == 0.0 {
             return 0.0;
         }
-        if let Prim::Sphere { center, radius } = geo.prims[q.prim as usize] {
-            return sphere_cone(center, radius, p)
-                .map_or(0.0, |(_, one_minus)| pick / (2.0 * PI * one_minus));
-        }
-        area_density(p, q, wi, pick, self.emitters[e].area)
+        shape_density(geo, q, (pick, self.emitters[e].area), p, wi)
     }
 }
 
@@ -579,6 +573,40 @@ fn triangle_bounds(c: &[Vec3; 3], normals: Option<[Vec3; 3]>) -> (Aabb, Vec3, f3
         }
     };
     (bounds, axis, cos_theta_o)
+}
+
+/// The light sample, seen from `p`, of emitter shape `prim` (radiance `radiance`),
+/// chosen with probability `pick` (of `(pick, area)`): a sphere by the cone it
+/// subtends, anything else by area, at the point `by_area` gives (on an emitter of area
+/// `area`).
+#[inline(always)]
+fn shape_sample(
+    geo: &Geometry,
+    prim: u32,
+    radiance: Rgb,
+    (pick, area): (f32, f32),
+    p: Vec3,
+    u: Vec2,
+    by_area: impl FnOnce() -> SurfacePoint,
+) -> Option<LightSample> {
+    match geo.prims[prim as usize] {
+        Prim::Sphere { center, radius } => sphere_point(geo, prim, center, radius, p, u)
+            .map(|(point, one_minus)| sphere_sample(point, p, radiance, pick / (2.0 * PI * one_minus))),
+        _ => area_sample(by_area(), p, radiance, pick, area),
+    }
+}
+
+/// The density in solid angle at `p` with which [`shape_sample`] gives point `q`,
+/// seen in direction `wi`.
+#[inline(always)]
+fn shape_density(geo: &Geometry, q: &SurfacePoint, (pick, area): (f32, f32), p: Vec3, wi: Vec3) -> f32 {
+    match geo.prims[q.prim as usize] {
+        // From inside, the sphere is never sampled (its back does not emit).
+        Prim::Sphere { center, radius } => {
+            sphere_cone(center, radius, p).map_or(0.0, |(_, one_minus)| pick / (2.0 * PI * one_minus))
+        }
+        _ => area_density(p, q, wi, pick, area),
+    }
 }
 
 /// A point on the part of a sphere light that `p` sees, sampled uniformly in the cone
