@@ -697,10 +697,7 @@ impl Progress {
 
 /// The scene's world at the plan's resolution, with the sample count of the options.
 fn world_of(loaded: &LoadedScene, opts: &RenderOptions, plan: &Plan) -> World {
-    let mut world = World::new(loaded, plan.width, plan.height, plan.path);
-    if opts.light_sampler != LightSampler::Auto {
-        world.set_light_sampler(opts.light_sampler);
-    }
+    let mut world = World::with_light_sampler(loaded, plan.width, plan.height, plan.path, opts.light_sampler);
     if let Some(n) = opts.samples_per_cell {
         world.settings.samples_per_cell = n;
     }

@@ -158,8 +158,6 @@ struct Emitter {
 #[derive(Clone, Debug, Default)]
 struct TreeChoice {
     emitters: Vec<Emitter>,
-    /// What the tree knows of each emitter.
-    bounds: Vec<LightBounds>,
     /// Of each shape, its first emitter (a mesh's triangles follow in order), or
     /// `u32::MAX`.
     first: Vec<u32>,
@@ -182,7 +180,7 @@ pub struct Lights {
 impl Lights {
     /// Every shape whose material emits, next-event estimation choosing among them as
     /// `sampler` says; `auto` weighs the tree against power at `receivers` (points and
-    /// their normals: those the camera sees, say).
+    /// their normals: those the camera sees, say; no other sampler reads them).
     pub fn new(
         geo: &Geometry,
         materials: &[Material],
@@ -211,9 +209,10 @@ impl Lights {
             LightSampler::Tree if all.lights.is_empty() => return all,
             _ => TreeChoice::new(geo, &all.lights),
         };
+        let (tree, bounds) = tree;
         let take = match sampler {
             LightSampler::Auto if emitters <= TREE_ALWAYS_EMITTERS => {
-                let (power, by_tree, waste) = all.second_moments(&tree, receivers);
+                let (power, by_tree, waste) = all.second_moments(&tree, &bounds, receivers);
                 waste > TREE_WASTE || power > TREE_GAIN * by_tree
             }
             _ => true,
@@ -231,12 +230,17 @@ impl Lights {
     /// ratio of the noise of the two choices. Third, the mean probability with which
     /// power chooses an emitter whose back faces the receiver, at receivers some
     /// emitter faces.
-    fn second_moments(&self, tree: &TreeChoice, receivers: &[(Vec3, Vec3)]) -> (f64, f64, f64) {
+    fn second_moments(
+        &self,
+        tree: &TreeChoice,
+        bounds: &[LightBounds],
+        receivers: &[(Vec3, Vec3)],
+    ) -> (f64, f64, f64) {
         let (mut power, mut by_tree) = (0.0f64, 0.0f64);
         let (mut waste, mut lit) = (0.0f64, 0.0f64);
         let mut f = vec![0.0f64; tree.emitters.len()];
         for &(p, n) in receivers {
-            for (e, b) in tree.bounds.iter().enumerate() {
+            for (e, b) in bounds.iter().enumerate() {
                 let d = b.bounds.center() - p;
                 let d2 = d.length_squared();
                 let w = d / d2.sqrt();
@@ -433,8 +437,9 @@ impl Lights {
 }
 
 impl TreeChoice {
-    /// The tree over `lights`, each triangle of a mesh an emitter of its own.
-    fn new(geo: &Geometry, lights: &[Light]) -> TreeChoice {
+    /// The tree over `lights`, each triangle of a mesh an emitter of its own, and what
+    /// it knows of each emitter (which `auto` weighs, then drops).
+    fn new(geo: &Geometry, lights: &[Light]) -> (TreeChoice, Vec<LightBounds>) {
         let mut emitters = Vec::new();
         let mut first = vec![u32::MAX; geo.prims.len()];
         let mut bounds = Vec::new();
@@ -462,7 +467,7 @@ impl TreeChoice {
                 _ => add(0, l.area, (geo.bounds(i), Vec3::Z, -1.0)),
             }
         }
-        TreeChoice { tree: LightTree::new(&bounds), emitters, bounds, first }
+        (TreeChoice { tree: LightTree::new(&bounds), emitters, first }, bounds)
     }
 
     /// The emitter of surface point `sp`, if it emits.

@@ -82,9 +82,13 @@ pub struct World {
     unplaced: Vec<Option<[Bsdf; 2]>>,
 }
 
-/// The points and normals that the camera sees first through a grid of 16 x 12
-/// points of its image: where `auto` weighs the light samplers.
-fn seen_points(bvh: &Bvh, geo: &Geometry, camera: &Camera) -> Vec<(Vec3, Vec3)> {
+/// Where `sampler` weighs the light samplers (`Lights::new`): for `auto`, the points
+/// and normals that the camera sees first through a grid of 16 x 12 points of its
+/// image; none for the others, which do not weigh.
+fn receivers_for(sampler: LightSampler, bvh: &Bvh, geo: &Geometry, camera: &Camera) -> Vec<(Vec3, Vec3)> {
+    if sampler != LightSampler::Auto {
+        return Vec::new();
+    }
     let (w, h) = (camera.width as f32, camera.height as f32);
     let mut seen = Vec::new();
     for j in 0..12 {
@@ -101,15 +105,26 @@ fn seen_points(bvh: &Bvh, geo: &Geometry, camera: &Camera) -> Vec<(Vec3, Vec3)> 
 }
 
 impl World {
-    /// Builds the world of a loaded scene at `width x height`.
+    /// Builds the world of a loaded scene at `width x height`, lights chosen by `auto`.
     pub fn new(loaded: &LoadedScene, width: u32, height: u32, path: PathSettings) -> World {
+        World::with_light_sampler(loaded, width, height, path, LightSampler::Auto)
+    }
+
+    /// [`World::new`] with next-event estimation choosing lights as `sampler` says.
+    pub fn with_light_sampler(
+        loaded: &LoadedScene,
+        width: u32,
+        height: u32,
+        path: PathSettings,
+        sampler: LightSampler,
+    ) -> World {
         let scene = &loaded.file.scene;
         let geometry = Geometry::new(scene, &loaded.assets.meshes);
         let bvh = Bvh::build(&geometry);
         let small = SmallScene::new(&geometry);
         let camera = Camera::new(&scene.camera, scene.settings.depth_of_field, width, height);
-        let receivers = seen_points(&bvh, &geometry, &camera);
-        let lights = Lights::new(&geometry, &scene.materials, LightSampler::Auto, &receivers);
+        let receivers = receivers_for(sampler, &bvh, &geometry, &camera);
+        let lights = Lights::new(&geometry, &scene.materials, sampler, &receivers);
         let targets = Targets::new(&geometry, &scene.materials);
         let unplaced = scene
             .materials
@@ -133,9 +148,9 @@ impl World {
         }
     }
 
-    /// Next-event estimation chooses its lights as `sampler` says (`auto` when not set).
+    /// Next-event estimation chooses its lights as `sampler` says from now on.
     pub fn set_light_sampler(&mut self, sampler: LightSampler) {
-        let receivers = seen_points(&self.bvh, &self.geometry, &self.camera);
+        let receivers = receivers_for(sampler, &self.bvh, &self.geometry, &self.camera);
         self.lights = Lights::new(&self.geometry, &self.materials, sampler, &receivers);
     }
 
