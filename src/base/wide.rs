@@ -51,7 +51,7 @@ pub struct Wd(pub [f64; W]);
 #[repr(C, align(64))]
 pub struct Wm(pub [u32; W]);
 
-/// How [`Wu::gather_f32`] reads its lanes.
+/// How [`FloatTable::gather`] reads its lanes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Gather {
     /// Lane by lane, in any build.
@@ -77,6 +77,21 @@ impl Gather {
     /// Only where the processor has AVX-512 F.
     pub unsafe fn avx512() -> Gather {
         Gather::Avx512
+    }
+
+    /// Every way this processor has: lane by lane, and the gather instructions it runs.
+    pub fn available() -> Vec<Gather> {
+        let mut ways = vec![Gather::Lanes];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx2") {
+                ways.push(Gather::Avx2);
+            }
+            if is_x86_feature_detected!("avx512f") {
+                ways.push(Gather::Avx512);
+            }
+        }
+        ways
     }
 }
 
@@ -380,17 +395,6 @@ impl Wu {
     pub fn gather(self, table: &[u32]) -> Wu {
         let Some(last) = table.len().checked_sub(1) else { return Wu::splat(0) };
         Wu(lanes!(|i| table[(self.0[i] as usize).min(last)]))
-    }
-
-    /// [`Wu::gather`] of `f32`s, by the processor's gather instructions where `how`
-    /// says the build has them (the compiler makes sixteen loads of the lanes). For
-    /// many gathers from one table, [`FloatTable`] checks it once.
-    #[inline(always)]
-    pub fn gather_f32(self, table: &[f32], how: Gather) -> Wf {
-        match FloatTable::new(table, how) {
-            Some(t) => t.gather(self),
-            None => Wf::splat(0.0),
-        }
     }
 
     #[inline(always)]
@@ -716,19 +720,10 @@ mod tests {
         let table: Vec<u32> = (0..40).map(|k| k * 3 + 1).collect();
         let floats: Vec<f32> = table.iter().map(|&k| k as f32 * 0.5).collect();
         let index = Wu(lanes!(|i| (i as u32 * 7) % 45));
-        let mut ways = vec![Gather::Lanes];
-        #[cfg(target_arch = "x86_64")]
-        {
-            // SAFETY: each where the processor has it.
-            if is_x86_feature_detected!("avx2") {
-                ways.push(unsafe { Gather::avx2() });
-            }
-            if is_x86_feature_detected!("avx512f") {
-                ways.push(unsafe { Gather::avx512() });
-            }
-        }
-        for how in ways {
-            let (u, f) = (index.gather(&table), index.gather_f32(&floats, how));
+        assert!(FloatTable::new(&[], Gather::Lanes).is_none());
+        for how in Gather::available() {
+            let f = FloatTable::new(&floats, how).expect("a table").gather(index);
+            let u = index.gather(&table);
             for i in 0..W {
                 let k = (index.0[i] as usize).min(39);
                 assert_eq!((u.0[i], f.0[i]), (table[k], floats[k]), "{how:?}");

@@ -84,20 +84,10 @@ pub enum LightSampler {
 }
 
 impl LightSampler {
-    /// Every choice, as the command line and the Python module spell them.
-    pub const NAMES: [&'static str; 3] = ["auto", "power", "tree"];
+    /// Every choice.
+    pub const ALL: [LightSampler; 3] = [LightSampler::Auto, LightSampler::Power, LightSampler::Tree];
 
-    /// The choice named `name` (one of [`LightSampler::NAMES`]).
-    pub fn from_name(name: &str) -> Option<LightSampler> {
-        match name {
-            "auto" => Some(LightSampler::Auto),
-            "power" => Some(LightSampler::Power),
-            "tree" => Some(LightSampler::Tree),
-            _ => None,
-        }
-    }
-
-    /// Its name.
+    /// Its name, as the command line and the Python module spell it.
     pub fn name(self) -> &'static str {
         match self {
             LightSampler::Auto => "auto",
@@ -115,7 +105,10 @@ pub struct UnknownLightSampler(pub String);
 impl std::str::FromStr for LightSampler {
     type Err = UnknownLightSampler;
     fn from_str(s: &str) -> Result<Self, UnknownLightSampler> {
-        LightSampler::from_name(s).ok_or_else(|| UnknownLightSampler(s.to_string()))
+        LightSampler::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownLightSampler(s.to_string()))
     }
 }
 

@@ -808,17 +808,7 @@ mod tests {
     fn lanes_choose_what_single_receivers_choose() {
         use crate::base::wide::{Gather, W, W3, Wf, Wm};
         let mut rng = Rng::new(17, 0, 0);
-        let mut ways = vec![Gather::Lanes];
-        #[cfg(target_arch = "x86_64")]
-        {
-            // SAFETY: each where the processor has it.
-            if is_x86_feature_detected!("avx2") {
-                ways.push(unsafe { Gather::avx2() });
-            }
-            if is_x86_feature_detected!("avx512f") {
-                ways.push(unsafe { Gather::avx512() });
-            }
-        }
+        let ways = Gather::available();
         for n in [1usize, 3, 40, 300] {
             let tree = LightTree::new(&emitters(&mut rng, n));
             for _ in 0..50 {
