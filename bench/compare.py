@@ -3,10 +3,10 @@
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
            (scenes: cornell, cornell-mesh, cornell-mesh1m (made by mkmesh.py 1000000 the
            first time, into bench/.cache), cornell-spheres, and objects, bunny, ogre,
-           many-lights, mesh-light, corridor (bench/mkscenes.py, each with a reference rendered
-           once by Mitsuba))
+           many-lights, mesh-light, corridor, doorway (bench/mkscenes.py, each with a reference
+           rendered once by Mitsuba))
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
-           [--mitsuba-only] [--mitsuba-scalar] [--isa native|avx2] [--light-sampler auto|power|tree]
+           [--mitsuba-only] [--mitsuba-scalar] [--isa native|avx2] [--light-sampler auto|power|tree] [--guiding auto|on|off]
            [--json OUT] [--keep DIR]
 
 Both renderers trace paths of at most 8 scattering events without russian roulette, so both
@@ -31,7 +31,8 @@ DEFAULT_INTEGRATORS = {'cornell': ['regular'],
                        'ogre': ['regular'],
                        'many-lights': ['regular', 'bidirectional'],
                        'mesh-light': ['regular', 'bidirectional'],
-                       'corridor': ['regular', 'bidirectional']}
+                       'corridor': ['regular', 'bidirectional'],
+                       'doorway': ['regular', 'bidirectional']}
 # Scenes made by a tool rather than stored: name -> (tool, its arguments before OUT.ray).
 GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['1000000']),
              'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects']),
@@ -39,7 +40,8 @@ GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['10
              'ogre': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['ogre']),
              'many-lights': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['many-lights']),
              'mesh-light': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['mesh-light']),
-             'corridor': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['corridor'])}
+             'corridor': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['corridor']),
+             'doorway': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['doorway'])}
 CACHE = os.path.join(ROOT, 'bench', '.cache')
 # A generated scene without a stored reference gets one from Mitsuba, once: REF_PASSES
 # passes of REF_SPP samples, with seeds of their own (REF_SEED), so that its noise is
@@ -47,7 +49,7 @@ CACHE = os.path.join(ROOT, 'bench', '.cache')
 REF_SPP, REF_PASSES, REF_SEED = 64, 64, 7
 # Fewer passes where the lights make Mitsuba slow (about 5 minutes each on 2 cores):
 # its error then adds about 1/32 to a 64-spp row's.
-REF_PASSES_OF = {'many-lights': 32, 'mesh-light': 32, 'corridor': 32}
+REF_PASSES_OF = {'many-lights': 32, 'mesh-light': 32, 'corridor': 32, 'doorway': 256}
 
 
 class Failed(Exception):
@@ -194,7 +196,7 @@ def strata(scene):
     return int(s.get('SW', [1])[0]) * int(s.get('SH', [1])[0])
 
 
-def render_ours(binary, scene, spp, integrator, tmp, isa='native', light_sampler=None):
+def render_ours(binary, scene, spp, integrator, tmp, isa='native', light_sampler=None, guiding=None):
     # Our --samples is per stratification cell, so the pixel gets samples * SW * SH.
     cells = strata(scene)
     k = spp // cells
@@ -207,7 +209,8 @@ def render_ours(binary, scene, spp, integrator, tmp, isa='native', light_sampler
     env = dict(os.environ, RAYFILE_ISA=isa) if isa != 'native' else None
     run([binary, 'render', scene, '-o', out, '--samples', str(k), '--max-depth', str(MAX_DEPTH),
          '--no-russian', '--stats', stats, '--quiet', '--integrator', integrator]
-        + (['--light-sampler', light_sampler] if light_sampler else []), env=env)
+        + (['--light-sampler', light_sampler] if light_sampler else [])
+        + (['--guiding', guiding] if guiding else []), env=env)
     try:
         seconds = float(json.load(open(stats))['render_seconds'])
         img = read_pfm(out)
@@ -259,6 +262,8 @@ def main():
                     help='avx2: both renderers as on a machine without AVX-512')
     ap.add_argument('--light-sampler', choices=['auto', 'power', 'tree'],
                     help="our renders' --light-sampler (default: the renderer's own, auto)")
+    ap.add_argument('--guiding', choices=['auto', 'on', 'off'],
+                    help="our renders' --guiding (default: the renderer's own, auto)")
     ap.add_argument('--json', metavar='OUT', help='write the results as JSON')
     ap.add_argument('--keep', metavar='DIR', help='write each render to DIR/SCENE-RENDERER.pfm')
     args = ap.parse_args()
@@ -285,7 +290,7 @@ def main():
             if args.mitsuba_scalar:
                 runs.append(('mitsuba/scalar', render_mitsuba, (scene, args.spp, tmp, 'scalar_rgb')))
             if not args.mitsuba_only:
-                runs += [('ours/' + i, render_ours, (args.rayfile, scene, args.spp, i, tmp, args.isa, args.light_sampler))
+                runs += [('ours/' + i, render_ours, (args.rayfile, scene, args.spp, i, tmp, args.isa, args.light_sampler, args.guiding))
                          for i in integrators.get(name, ['regular'])]
             base = None
             for renderer, render, render_args in runs:

@@ -1,6 +1,7 @@
 """Benchmark and test scenes that are generated rather than stored.
 
-usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,bunny,ogre} OUT.ray [WIDTH HEIGHT]
+usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,doorway,bunny,ogre} OUT.ray
+           [WIDTH HEIGHT]
 
 `objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
 triangles) with 35 small meshes on its floor, loaded by `#mesh` from two OBJ files
@@ -19,6 +20,15 @@ file written beside OUT.ray), floating above the floor, and a dim ceiling light.
 `corridor`: a corridor 13 units long seen from one end, lit by 16 small square lights
 along its ceiling (32 emitting triangles): where choosing lights by power sends most
 samples to lights far from the point lit.
+
+`doorway`: the room with its right wall white and 0.2 thick, through which a doorway
+(0.6 wide, 1.55 high: 23% of the wall) opens into a closed side room 1.2 wide, lit only by
+one sphere light of radius 0.07 in the side room's front corner by the shared wall, with
+a tall white box and a low ochre one on the main room's floor. The camera does not see the
+light, and the wall's thickness hides the whole main room from it (only the doorway's
+far jamb and the bit of the side room seen through the doorway are lit directly): shadow
+rays from the main room never reach the light, and its light gets there only after
+bouncing off the side room's walls and through the doorway.
 
 `bunny`, `ogre`: the lit room around one real model from bench/models (the scanned
 Stanford Bunny, 69,451 triangles; the modelled Ogre, 124,008 triangles), scaled to
@@ -316,8 +326,68 @@ def corridor(out):
         f.write(''.join(text))
 
 
+def doorway(out):
+    """The Cornell room lit only through a doorway from a side room, by one small sphere
+    light there that neither the camera nor any surface of the main room sees, but for
+    the far jamb of the doorway."""
+    text = [ROOM]
+    # White and red walls; the light; the low box's ochre.
+    for d, e in [((0.8, 0.8, 0.8), (0, 0, 0)), ((0.57, 0.043, 0.044), (0, 0, 0)),
+                 ((0, 0, 0), (1000, 850, 600)), ((0.75, 0.6, 0.1), (0, 0, 0))]:
+        text.append(material(d, e))
+    # The main room, -1 <= x, y, z <= 1, is open at z = 1 towards the camera. The wall it
+    # shares with the side room fills 1 <= x <= x1, with the doorway z0 <= z <= z1,
+    # y <= top through it. The side room, x1 <= x <= x2, z <= zf, is closed at the
+    # front by a slab (a box) out to z = 1, so that what the camera sees of it from
+    # outside is a solid: a ray that grazes an edge there finds no lit side behind it.
+    x1, x2, z0, z1, top, zf = 1.2, 2.4, -0.85, -0.25, 0.55, 0.85
+
+    def rect(m, axis, c, u, v, facing):
+        """The rectangle at coordinate `axis` = c, over ranges u and v of the next two
+        axes in cyclic order, its normal along +axis (facing 1) or -axis (facing -1)."""
+        corners = []
+        for a, b in [(u[0], v[0]), (u[1], v[0]), (u[1], v[1]), (u[0], v[1])]:
+            p = [0.0, 0.0, 0.0]
+            p[axis], p[(axis + 1) % 3], p[(axis + 2) % 3] = c, a, b
+            corners.append(tuple(p))
+        n = [0, 0, 0]
+        n[axis] = facing
+        return m, corners if facing > 0 else corners[::-1], tuple(n)
+
+    X, Y, Z = 0, 1, 2
+    faces = [rect(0, Y, -1, (-1, 1), (-1, x2), 1),       # floor of both rooms
+             rect(0, Y, 1, (-1, 1), (-1, x2), -1),       # ceiling of both rooms
+             rect(0, Z, -1, (-1, x2), (-1, 1), 1),       # back wall of both rooms
+             rect(1, X, -1, (-1, 1), (-1, 1), 1),        # main room's left wall, red
+             rect(0, X, x2, (-1, 1), (-1, zf), -1)]      # side room's far wall
+    for x, facing in [(1, -1), (x1, 1)]:                 # the shared wall's two faces
+        faces += [rect(0, X, x, (-1, 1), (-1, z0), facing),
+                  rect(0, X, x, (-1, 1), (z1, zf), facing),
+                  rect(0, X, x, (top, 1), (z0, z1), facing)]
+    faces += [rect(0, Z, z0, (1, x1), (-1, top), 1),     # the doorway's jambs
+              rect(0, Z, z1, (1, x1), (-1, top), -1),
+              rect(0, Y, top, (z0, z1), (1, x1), -1)]    # and its lintel
+    vertex = 0
+    for m, corners, normal in faces:
+        for c in corners:
+            text.append('#vertex %g %g %g  %g %g %g  0 0\n' % (tuple(c) + normal))
+        text.append('#shape_triangle %d %d %d %d 0\n' % (m, vertex, vertex + 1, vertex + 2))
+        text.append('#shape_triangle %d %d %d %d 0\n' % (m, vertex, vertex + 2, vertex + 3))
+        vertex += 4
+    # The slab: the side room's front wall, and the main room's right wall for z > zf.
+    text.append('#shape_box 0 %g 0 %g %g 2 %g\n' % ((1 + x2) / 2, (zf + 1) / 2, x2 - 1, 1 - zf))
+    # Radius 0.07, in the side room's front corner by the shared wall, 0.13 from it and
+    # from the slab, above the lintel: seen from there the doorway is so oblique that the
+    # wall's thickness hides all of the main room.
+    text.append('#shape_spherelight 2 1.4 0.75 0.65 0.07\n')
+    text.append('#shape_box 0 -0.35 -0.4 -0.35 0.55 1.2 0.55\n')
+    text.append('#shape_box 3 0.4 -0.7 0.3 0.55 0.6 0.55\n')
+    with open(out, 'w') as f:
+        f.write(''.join(text))
+
+
 SCENES = {'objects': objects, 'many-lights': many_lights, 'mesh-light': mesh_light, 'corridor': corridor,
-          'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
+          'doorway': doorway, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
 
 if __name__ == '__main__':
     if len(sys.argv) not in (3, 5) or sys.argv[1] not in SCENES:

@@ -41,6 +41,7 @@ use crate::base::fs::{FileError, write_atomically};
 use crate::base::hash::fnv1a;
 use crate::convergence::Sampling;
 use crate::film::Film;
+use crate::guiding::Guide;
 use crate::integrator::Counters;
 use crate::integrator::backward::LightPassStats;
 use crate::integrator::depository::FluxMap;
@@ -53,7 +54,7 @@ use std::path::{Path, PathBuf};
 /// First bytes of every checkpoint and part file.
 pub const MAGIC: &[u8; 8] = b"RFSTATE\0";
 /// The version of the layout this program reads and writes.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// The usual extension of checkpoints.
 pub const CHECKPOINT_EXTENSION: &str = "rfck";
 /// The extension of part files.
@@ -234,6 +235,8 @@ pub struct Fingerprint {
     /// How next-event estimation chooses lights, as the render resolved it (`power` or
     /// `tree`).
     pub light_sampler: String,
+    /// Whether camera paths are guided (`on` or `off`), as the render resolved it.
+    pub guiding: String,
 }
 
 impl Fingerprint {
@@ -281,7 +284,13 @@ impl Fingerprint {
             aovs: AovSet::NONE,
             sampling: Sampling::Uniform,
             light_sampler: "power".to_string(),
+            guiding: "off".to_string(),
         }
+    }
+
+    /// This fingerprint for a render whose camera paths are guided (`on`) or not.
+    pub fn with_guiding(self, on: bool) -> Fingerprint {
+        Fingerprint { guiding: if on { "on" } else { "off" }.to_string(), ..self }
     }
 
     /// This fingerprint for a render whose next-event estimation chooses lights by the
@@ -325,6 +334,7 @@ impl Fingerprint {
             ("AOVs".to_string(), self.aovs.to_string()),
             ("sampling".to_string(), self.sampling.describe()),
             ("light sampler".to_string(), self.light_sampler.clone()),
+            ("guiding".to_string(), self.guiding.clone()),
         ]);
         f
     }
@@ -398,6 +408,7 @@ impl Fingerprint {
             }
         }
         put_str(w, &self.light_sampler);
+        put_str(w, &self.guiding);
     }
 
     fn read(r: &mut Reader) -> Result<Fingerprint, Corruption> {
@@ -437,6 +448,7 @@ impl Fingerprint {
                 k => return Err(format!("unknown sampling {k}").into()),
             },
             light_sampler: r.string("light sampler")?,
+            guiding: r.string("guiding")?,
         })
     }
 }
@@ -470,6 +482,8 @@ pub struct Saved {
     pub light: LightPassStats,
     /// Depositories (checkpoints of the backward integrators only).
     pub deps: Option<SavedDepositories>,
+    /// Path guiding's distributions (checkpoints of guided renders only).
+    pub guide: Option<Guide>,
 }
 
 impl Saved {
@@ -498,6 +512,8 @@ pub struct View<'a> {
     /// The depositories (paths traced per light, flux per texel), for checkpoints of
     /// the backward integrators.
     pub deps: Option<(u64, &'a FluxMap)>,
+    /// Path guiding's distributions, for checkpoints of guided renders.
+    pub guide: Option<&'a Guide>,
 }
 
 impl View<'_> {
@@ -537,6 +553,13 @@ impl View<'_> {
                     put_u64(&mut w, *k);
                     v.iter().for_each(|c| put_u64(&mut w, c.to_bits()));
                 }
+            }
+        }
+        match self.guide {
+            None => w.push(0),
+            Some(guide) => {
+                w.push(1);
+                guide.encode(&mut w);
             }
         }
         let len = (w.len() + 8) as u64;
@@ -636,10 +659,20 @@ pub fn decode(data: &[u8]) -> Result<Saved, FormatProblem> {
             }
             f => return Err(format!("unknown depository flag {f}").into()),
         };
+        let guide = match r.u8("guide flag")? {
+            0 => None,
+            1 => {
+                let (guide, rest) =
+                    Guide::decode(&r.data[r.pos..]).map_err(|e| Corruption(format!("guide: {e}")))?;
+                r.pos = r.data.len() - rest.len();
+                Some(guide)
+            }
+            f => return Err(format!("unknown guide flag {f}").into()),
+        };
         if r.pos != r.data.len() {
             return Err(format!("{} bytes left over after the data", r.data.len() - r.pos).into());
         }
-        Ok(Saved { kind, fingerprint, subset, passes_done, seconds, acc, light, deps })
+        Ok(Saved { kind, fingerprint, subset, passes_done, seconds, acc, light, deps, guide })
     };
     parse(&mut r).map_err(Corrupt)
 }
@@ -700,6 +733,10 @@ pub fn resume(
     };
     if !light_ok {
         let problem = format!("its depositories do not match {done} passes");
+        return Err(StateError::Inconsistent { path: path_buf, problem });
+    }
+    if saved.guide.is_some() != (fingerprint.guiding == "on") {
+        let problem = "its guide does not match its guiding".to_string();
         return Err(StateError::Inconsistent { path: path_buf, problem });
     }
     Ok(Some(saved))
@@ -894,6 +931,7 @@ mod tests {
             aovs: "albedo,depth,spp".parse().expect("AOVs"),
             sampling: Sampling::Adaptive { target_error: 0.005 },
             light_sampler: "tree".into(),
+            guiding: "off".into(),
         }
     }
 
@@ -929,6 +967,7 @@ mod tests {
             acc,
             light: LightPassStats { paths: 1, deposits: 2, rays: 3 },
             deps: Some((321, flux)),
+            guide: None,
         }
     }
 

@@ -18,6 +18,7 @@ pub mod denoise;
 pub mod display;
 pub mod film;
 pub mod geometry;
+pub mod guiding;
 pub mod integrator;
 pub mod interrupt;
 pub mod light;

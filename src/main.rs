@@ -7,6 +7,7 @@ use rayfile::checkpoint::{PART_EXTENSION, StateError};
 use rayfile::denoise::{DenoiseError, Denoised, Denoiser, Inputs};
 use rayfile::display::DisplaySink;
 use rayfile::film::{Format, Image, ImageError};
+use rayfile::guiding::GuidingMode;
 use rayfile::interrupt::{SignalError, StopFlag};
 use rayfile::light::LightSampler;
 use rayfile::merge::MergeError;
@@ -91,6 +92,12 @@ struct RenderArgs {
     /// sees say it pays: emitters facing away, lights of very unequal importance).
     #[arg(long, value_name = "SAMPLER", default_value = "auto")]
     light_sampler: LightSampler,
+    /// Path guiding for the regular tracer: on (a share of the bounces drawn from
+    /// distributions of incident light learned from the render's first passes), off,
+    /// or auto (on where most of the direct light at the surfaces the camera sees is
+    /// blocked, so that their light comes from other surfaces).
+    #[arg(long, value_name = "MODE", default_value = "auto")]
+    guiding: GuidingMode,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -482,6 +489,7 @@ fn render_options(args: &RenderArgs, started: Instant, stop: &StopFlag) -> Rende
         no_russian: args.no_russian,
         integrator: args.integrator,
         light_sampler: args.light_sampler,
+        guiding: args.guiding,
         light_paths: args.light_paths,
         seed: args.seed,
         threads: args.threads,

@@ -56,6 +56,36 @@ pub fn sin_cos_turn(u: f32) -> (f32, f32) {
     }
 }
 
+/// The angle of `(x, y)` from the +x axis toward +y, in turns: `atan2(y, x) / 2 pi`
+/// taken into [0, 1] (0 for the origin). The arc tangent of the smaller over the larger
+/// magnitude is the Cephes library's `atanf` (its argument reduced by pi/4 above
+/// tan(pi/8), then a polynomial; within 2e-7 of the exact value), and the rest follows
+/// by symmetry: no library call, and close enough to invert [`sin_cos_turn`] to the
+/// precision of its result.
+#[inline]
+pub fn atan2_turns(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    if !(hi > 0.0) {
+        return 0.0;
+    }
+    let a = lo / hi;
+    let (base, r) = if a > 0.414_213_57 { (FRAC_PI_4, (a - 1.0) / (a + 1.0)) } else { (0.0, a) };
+    let z = r * r;
+    let p = ((8.053_744_5e-2 * z - 1.387_768_6e-1) * z + 1.997_771_1e-1) * z - 3.333_295e-1;
+    let mut t = (base + (r + r * z * p)) * (0.5 / PI);
+    if ay > ax {
+        t = 0.25 - t;
+    }
+    if x < 0.0 {
+        t = 0.5 - t;
+    }
+    if y < 0.0 {
+        t = 1.0 - t;
+    }
+    t
+}
+
 /// The largest f32 below one: where a uniform number rescaled from part of [0, 1) is
 /// clamped, so that it stays in [0, 1).
 pub const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
@@ -197,6 +227,25 @@ impl Distribution1D {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atan2_turns_is_the_arc_tangent_in_turns() {
+        let mut worst = 0.0f64;
+        for i in 0..200_000 {
+            let a = i as f64 * 0.000_031_415_9 * 1.000_37;
+            let (y, x) = ((a.sin() * 3.0) as f32, (a.cos() * 3.0) as f32);
+            let exact = (y as f64).atan2(x as f64).rem_euclid(2.0 * std::f64::consts::PI)
+                / (2.0 * std::f64::consts::PI);
+            let d = (atan2_turns(y, x) as f64 - exact).abs();
+            worst = worst.max(d.min(1.0 - d));
+        }
+        assert!(worst < 1e-7, "worst {worst} turns");
+        assert_eq!(atan2_turns(0.0, 0.0), 0.0);
+        assert_eq!(atan2_turns(0.0, 1.0), 0.0);
+        assert!((atan2_turns(1.0, 0.0) - 0.25).abs() < 1e-7);
+        assert!((atan2_turns(0.0, -1.0) - 0.5).abs() < 1e-7);
+        assert!((atan2_turns(-1.0, 0.0) - 0.75).abs() < 1e-7);
+    }
 
     /// The turn's sine and cosine are within 3e-7 of the library's over [0, 1), and
     /// exact at the quarter turns.

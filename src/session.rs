@@ -8,12 +8,14 @@ use crate::checkpoint::{Fingerprint, Kind, StateError, View};
 use crate::convergence::{ErrorEstimate, Sampling, active_pixels, estimate};
 use crate::denoise::{DenoiseError, Denoised, Denoiser};
 use crate::film::{Image, ImageError};
+use crate::guiding::{Guide, GuidingMode};
 use crate::integrator::Integrator;
 use crate::integrator::backward::{
     BackwardCamera, DepositMode, LightPassStats, light_jobs_in, light_paths, memory_bound,
 };
 use crate::integrator::bdpt::{Bidirectional, StrategyImages};
 use crate::integrator::depository::{Depositories, Layout};
+use crate::integrator::path::Guiding;
 use crate::integrator::regular::PathTracer;
 use crate::interrupt::StopFlag;
 use crate::light::LightSampler;
@@ -41,6 +43,8 @@ pub struct RenderOptions {
     pub integrator: Option<IntegratorKind>,
     /// How next-event estimation chooses lights.
     pub light_sampler: LightSampler,
+    /// Whether the regular tracer's camera paths are guided ([`crate::guiding`]).
+    pub guiding: GuidingMode,
     /// Replaces `r` of `#backward` and `#backandreg` (light paths per light); only for
     /// those integrators.
     pub light_paths: Option<u64>,
@@ -216,6 +220,10 @@ pub struct RenderStats {
     pub integrator: &'static str,
     /// How next-event estimation chose lights: `power` or `tree`.
     pub light_sampler: &'static str,
+    /// Whether camera paths were guided: `on` or `off`.
+    pub guiding: &'static str,
+    /// Regions of space the guide learned distributions for (0 without guiding).
+    pub guide_regions: u64,
     /// Maximum depth used.
     pub max_depth: u32,
     /// Russian roulette probability used (0: none).
@@ -285,6 +293,7 @@ impl RenderStats {
             ("target_error", number(self.target_error)),
             ("error_estimate", number(self.error_estimate)),
             ("mean_samples_per_pixel", format!("{:.3}", self.mean_samples_per_pixel)),
+            ("guide_regions", self.guide_regions.to_string()),
             ("denoise_seconds", self.denoise_seconds.map_or("null".to_string(), |s| format!("{s:.6}"))),
         ];
         let settings = [
@@ -292,6 +301,7 @@ impl RenderStats {
             ("height", self.height.to_string()),
             ("integrator", format!("\"{}\"", self.integrator)),
             ("light_sampler", format!("\"{}\"", self.light_sampler)),
+            ("guiding", format!("\"{}\"", self.guiding)),
             ("max_depth", self.max_depth.to_string()),
             ("russian_roulette", self.russian_roulette.to_string()),
             ("seed", self.seed.to_string()),
@@ -528,6 +538,7 @@ impl Rendered {
             acc: &self.acc,
             light: self.light,
             deps: None,
+            guide: None,
         }
         .save(path)
     }
@@ -601,6 +612,8 @@ struct Progress {
     acc: Accumulator,
     light: LightPassStats,
     deps: Option<Depositories>,
+    /// Path guiding's distributions, learned from the passes completed.
+    guide: Option<Guide>,
     /// Passes completed, by this run and the runs it resumed.
     done: usize,
     /// Rendering time of the runs it resumed.
@@ -627,11 +640,13 @@ impl Progress {
         plan: &Plan,
         keep: Keep,
         light: Option<(DepositorySettings, DepositMode)>,
+        guided: bool,
     ) -> Progress {
         Progress {
             acc: Accumulator::keeping(plan.width, plan.height, keep),
             light: LightPassStats::default(),
             deps: light.map(|(d, _)| Depositories::new(Layout::new(&world.geometry, d.width, d.height))),
+            guide: guided.then(|| new_guide(world)),
             done: 0,
             earlier_seconds: 0.0,
             unsaved: false,
@@ -656,6 +671,9 @@ impl Progress {
         if let (Some(deps), Some(sd)) = (self.deps.as_mut(), saved.deps) {
             deps.flux = sd.flux.into_iter().collect();
             deps.paths = sd.paths;
+        }
+        if self.guide.is_some() {
+            self.guide = saved.guide;
         }
         Ok(())
     }
@@ -688,11 +706,22 @@ impl Progress {
             acc: &self.acc,
             light: self.light,
             deps: self.deps.as_ref().map(|d| (d.paths, &d.flux)),
+            guide: self.guide.as_ref(),
         }
         .save(&ck.path)?;
         self.unsaved = false;
         Ok(())
     }
+}
+
+/// A guide that knows nothing yet, over the scene's box, its records' weights scaled by
+/// the brightest emitted radiance.
+fn new_guide(world: &World) -> Guide {
+    let geo = &world.geometry;
+    let bounds = (0..geo.prims.len()).fold(crate::geometry::Aabb::EMPTY, |b, i| b.union(geo.bounds(i)));
+    let brightest =
+        world.materials.iter().map(|m| crate::base::color::average(m.emission)).fold(0.0f32, f32::max);
+    Guide::new(bounds, brightest)
 }
 
 /// The scene's world at the plan's resolution, with the sample count of the options.
@@ -702,6 +731,42 @@ fn world_of(loaded: &LoadedScene, opts: &RenderOptions, plan: &Plan) -> World {
         world.settings.samples_per_cell = n;
     }
     world
+}
+
+/// The fingerprint of the render `plan` of `loaded` makes in `world` with `schedule`.
+fn fingerprint_of(
+    loaded: &LoadedScene,
+    opts: &RenderOptions,
+    plan: &Plan,
+    world: &World,
+    schedule: &Schedule,
+) -> Fingerprint {
+    Fingerprint::new(
+        loaded,
+        plan.width,
+        plan.height,
+        world.settings.samples_per_cell,
+        plan.path,
+        plan.integrator,
+        plan.depositories,
+        opts.seed,
+        schedule.len() as u32,
+    )
+    .with_outputs(kept_aovs(opts), plan.sampling)
+    .with_light_tree(world.lights.uses_tree())
+}
+
+/// Whether this render's camera paths are guided: the regular tracer's (without
+/// depositories), where asked or where `auto`'s rule says it pays.
+fn guiding_of(mode: GuidingMode, plan: &Plan, world: &World) -> bool {
+    if plan.integrator != IntegratorKind::Regular {
+        return false;
+    }
+    match mode {
+        GuidingMode::On => true,
+        GuidingMode::Off => false,
+        GuidingMode::Auto => crate::integrator::path::guiding_pays(world),
+    }
 }
 
 fn render_planned(
@@ -722,20 +787,9 @@ fn render_planned(
     // its share of the light paths, so any prefix of passes is a valid image.
     let largest = if opts.target_error.is_some() { LARGEST_TARGET_PASS } else { LARGEST_PASS };
     let schedule = Schedule::with_largest_pass(plan.spp, light.map(|(d, _)| d.rays_per_light), largest);
-    let fingerprint = Fingerprint::new(
-        loaded,
-        plan.width,
-        plan.height,
-        world.settings.samples_per_cell,
-        plan.path,
-        plan.integrator,
-        plan.depositories,
-        opts.seed,
-        schedule.len() as u32,
-    )
-    .with_outputs(kept_aovs(opts), plan.sampling)
-    .with_light_tree(world.lights.uses_tree());
-    let mut progress = Progress::new(&world, plan, crate::checkpoint::keep_of(&fingerprint), light);
+    let guided = guiding_of(opts.guiding, plan, &world);
+    let fingerprint = fingerprint_of(loaded, opts, plan, &world, &schedule).with_guiding(guided);
+    let mut progress = Progress::new(&world, plan, crate::checkpoint::keep_of(&fingerprint), light, guided);
     if let Some(ck) = &opts.checkpoint {
         progress.resume(ck, &fingerprint, opts.subset, &schedule)?;
     }
@@ -762,6 +816,7 @@ fn render_planned(
     if let (Some(dir), Some(images)) = (&opts.strategy_images, &strategies) {
         images.write(dir, progress.acc.samples)?;
     }
+    let guide_regions = progress.guide.as_ref().map_or(0, |g| g.regions() as u64);
     let (acc, light_stats) = (progress.acc, progress.light);
     let pixels = plan.width as u64 * plan.height as u64;
     let stats = RenderStats {
@@ -779,6 +834,8 @@ fn render_planned(
         height: plan.height,
         integrator: plan.integrator.name(),
         light_sampler: if world.lights.uses_tree() { "tree" } else { "power" },
+        guiding: if guided { "on" } else { "off" },
+        guide_regions,
         max_depth: plan.path.max_depth,
         russian_roulette: plan.path.russian_roulette,
         seed: opts.seed,
@@ -903,10 +960,21 @@ impl Passes<'_> {
             // the image.
             let pass_strategies =
                 strategies.map(|_| std::sync::Arc::new(StrategyImages::new(plan.width, plan.height)));
-            let camera =
-                CameraPass { set: &set, active: active.as_deref(), strategies: pass_strategies.clone() };
+            let trains = self.trains(progress.done);
+            let camera = CameraPass {
+                set: &set,
+                active: active.as_deref(),
+                strategies: pass_strategies.clone(),
+                trains,
+            };
             if !set.is_empty() && !self.camera_pass(progress, camera, monitor)? {
+                if let Some(g) = progress.guide.as_mut() {
+                    g.forget_pass();
+                }
                 return Ok(StopReason::Interrupted);
+            }
+            if let (Some(g), true) = (progress.guide.as_mut(), trains) {
+                g.refine(pass.samples.end - pass.samples.start);
             }
             if let (Some(total), Some(pass)) = (strategies, &pass_strategies) {
                 total.merge(pass);
@@ -928,6 +996,15 @@ impl Passes<'_> {
                 last_save = Instant::now();
             }
         }
+    }
+
+    /// Whether pass `k`'s camera paths record into the guide, which learns from them
+    /// for the passes after: every pass smaller than the schedule's largest (the
+    /// doubling ones), but never the last.
+    fn trains(&self, k: usize) -> bool {
+        let passes = &self.schedule.passes;
+        let largest = passes.iter().map(|p| p.samples.end - p.samples.start).max().unwrap_or(0);
+        k + 1 < passes.len() && passes[k].samples.end - passes[k].samples.start < largest
     }
 
     /// Traces the light paths `todo` of every light into the depositories, if the
@@ -971,11 +1048,12 @@ impl Passes<'_> {
     ) -> Result<bool, RenderError> {
         let (world, plan) = (self.world, self.plan);
         let strategies = pass.strategies;
+        let guiding = Guiding { guide: progress.guide.as_ref(), record: pass.trains };
         let integrator: Box<dyn Integrator + '_> = match (plan.integrator, &progress.deps) {
-            (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None }),
+            (IntegratorKind::Regular, _) => Box::new(PathTracer { caustics: None, guiding }),
             (IntegratorKind::Backward, Some(deps)) => Box::new(BackwardCamera { deps }),
             (IntegratorKind::BackAndReg, Some(_)) => {
-                Box::new(PathTracer { caustics: progress.deps.as_ref() })
+                Box::new(PathTracer { caustics: progress.deps.as_ref(), guiding: Default::default() })
             }
             (IntegratorKind::Bidirectional, _) => {
                 Box::new(Bidirectional { strategies, ..Default::default() })
@@ -993,6 +1071,8 @@ struct CameraPass<'a> {
     set: &'a SampleSet,
     active: Option<&'a [bool]>,
     strategies: Option<std::sync::Arc<StrategyImages>>,
+    /// Whether its paths record into the guide.
+    trains: bool,
 }
 
 /// Predicts the time of the next pass from the passes so far, for a time limit.

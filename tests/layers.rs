@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 /// run.
 const LOWER: &[&str] = &[
     "base", "scene", "mesh", "geometry", "material", "sampling", "sampler", "film", "camera", "light",
-    "targets",
+    "targets", "guiding",
 ];
 const HIGHER: &[&str] = &[
     "integrator",

@@ -20,6 +20,12 @@ LIGHT_SAMPLERS = [
     ("tree", "Light Tree", "A light tree over every emitter, weighed by what each can send to the point lit"),
 ]
 
+GUIDING_MODES = [
+    ("auto", "Auto", "On where most of the direct light at the surfaces the camera sees is blocked"),
+    ("on", "On", "A share of the bounces drawn from the incident light learned from the first passes"),
+    ("off", "Off", "Every bounce drawn by the material"),
+]
+
 
 class RayfileSceneProperties(bpy.types.PropertyGroup):
     """The render properties of the Rayfile engine, also what the export writes."""
@@ -30,6 +36,16 @@ class RayfileSceneProperties(bpy.types.PropertyGroup):
         name="Light Sampler",
         description="How next-event estimation chooses a light (--light-sampler)",
         items=LIGHT_SAMPLERS,
+        default="auto",
+    )
+    guiding: EnumProperty(
+        name="Guiding",
+        description=(
+            "Path guiding for the regular integrator: a share of bounces drawn from distributions of incident"
+            " light learned from the render's first passes; Auto turns it on where most of the direct light"
+            " at the surfaces the camera sees is blocked (--guiding)"
+        ),
+        items=GUIDING_MODES,
         default="auto",
     )
     max_depth: IntProperty(
@@ -117,7 +133,9 @@ class RAYFILE_PT_render(bpy.types.Panel):
         p = context.scene.rayfile
         layout = self.layout
         layout.use_property_split = True
-        for name in ("integrator", "light_sampler", "samples", "max_depth", "time_limit", "denoise", "seed", "threads"):
+        for name in (
+            "integrator", "light_sampler", "guiding", "samples", "max_depth", "time_limit", "denoise", "seed", "threads"
+        ):
             layout.prop(p, name)
         if p.integrator in ("backward", "backandreg"):
             layout.prop(p, "depository_size")

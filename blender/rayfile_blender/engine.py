@@ -108,7 +108,7 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
         cmd = [exe, "render", ray, "-o", out, "--quiet", "--seed", str(props.seed)]
         stats = os.path.join(tmp, "stats.json")
         cmd += ["--max-depth", str(props.max_depth), "--display-server", receiver.address(), "--stats", stats]
-        cmd += ["--light-sampler", props.light_sampler]
+        cmd += ["--light-sampler", props.light_sampler, "--guiding", props.guiding]
         if props.time_limit > 0.0:
             cmd += ["--time-limit", repr(props.time_limit)]
         if props.denoise:
@@ -163,7 +163,12 @@ class RayfileRenderEngine(bpy.types.RenderEngine):
 
         scene = rayfile.load(ray)
         started = time.monotonic()
-        settings = dict(max_depth=props.max_depth, threads=props.threads or None, light_sampler=props.light_sampler)
+        settings = dict(
+            max_depth=props.max_depth,
+            threads=props.threads or None,
+            light_sampler=props.light_sampler,
+            guiding=props.guiding,
+        )
         if props.denoise:
             # Denoising is made once, from the whole render: one call, no passes shown.
             limit = props.time_limit if props.time_limit > 0.0 else None

@@ -113,6 +113,7 @@ class Scene:
         adaptive: bool = False,
         denoise: bool = False,
         light_sampler: str = "auto",
+        guiding: str = "auto",
         progress: _Progress = True,
     ) -> _Array:
         """Renders the scene; returns the image as a float32 numpy array of shape
@@ -150,6 +151,10 @@ class Scene:
             aov, the dict holds the noisy image as "noisy" too.
         light_sampler: how next-event estimation chooses a light: "power", "tree"
             or "auto", the default (`--light-sampler`).
+        guiding: path guiding for the regular integrator: "on" (a share of the
+            bounces drawn from distributions of incident light learned from the
+            render's first passes), "off", or "auto", the default (on where most of
+            the direct light at the surfaces the camera sees is blocked; `--guiding`).
         progress: True shows a progress bar on sys.stderr when it is a terminal or a
             notebook's; False shows nothing; a callable is called as
             progress(done, total) with the passes done and the passes in all after
@@ -177,6 +182,7 @@ class Scene:
         adaptive: bool = False,
         denoise: bool = False,
         light_sampler: str = "auto",
+        guiding: str = "auto",
         progress: _Progress = True,
     ) -> Union[_Array, Dict[str, _Array]]:
         """Renders the scene; returns the image as a float32 numpy array of shape
@@ -214,6 +220,10 @@ class Scene:
             aov, the dict holds the noisy image as "noisy" too.
         light_sampler: how next-event estimation chooses a light: "power", "tree"
             or "auto", the default (`--light-sampler`).
+        guiding: path guiding for the regular integrator: "on" (a share of the
+            bounces drawn from distributions of incident light learned from the
+            render's first passes), "off", or "auto", the default (on where most of
+            the direct light at the surfaces the camera sees is blocked; `--guiding`).
         progress: True shows a progress bar on sys.stderr when it is a terminal or a
             notebook's; False shows nothing; a callable is called as
             progress(done, total) with the passes done and the passes in all after
@@ -280,7 +290,7 @@ def render(path: _Path, **settings: object) -> Union[_Array, Dict[str, _Array]]:
     path: the scene file (str or os.PathLike).
     settings: the keyword arguments of Scene.render (samples, integrator, seed,
         threads, max_depth, russian, resolution, aov, time_limit, target_error,
-        adaptive, denoise, light_sampler, progress).
+        adaptive, denoise, light_sampler, guiding, progress).
 
     Returns and raises what rayfile.load and Scene.render return and raise.
     """

@@ -1,6 +1,7 @@
 """Renders from Python are the command line's renders: the same bits, the same AOVs,
 whatever the thread count."""
 
+import json
 import os
 import time
 
@@ -52,6 +53,30 @@ def test_the_light_sampler_is_the_command_lines(cli, tmp_path, sampler):
     # The two choices draw other light points.
     other = "tree" if sampler == "power" else "power"
     assert not same_bits(image, scene.render(samples=1, resolution=(64, 48), light_sampler=other, progress=False))
+
+
+@pytest.mark.parametrize("mode", ["on", "off"])
+def test_guiding_is_the_command_lines(cli, tmp_path, mode):
+    cli("render", DATA / "cornell.ray", "-o", "out.pfm", "--samples", 1, "--resolution", "64x48",
+        "--integrator", "regular", "--guiding", mode, "--stats", "stats.json", "--quiet")
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["settings"]["guiding"] == mode
+    assert (stats["guide_regions"] > 0) == (mode == "on")
+    scene = rayfile.load(DATA / "cornell.ray")
+    settings = dict(samples=1, resolution=(64, 48), integrator="regular", progress=False)
+    image = scene.render(**settings, guiding=mode)
+    assert same_bits(image, read_pfm(tmp_path / "out.pfm"))
+    # Guided bounces are other bounces.
+    other = "off" if mode == "on" else "on"
+    assert not same_bits(image, scene.render(**settings, guiding=other))
+
+
+def test_a_bad_guiding_mode_is_refused():
+    scene = rayfile.load(DATA / "cornell.ray")
+    with pytest.raises(ValueError, match="unknown guiding mode `yes`: use auto, on or off"):
+        scene.render(samples=1, guiding="yes", progress=False)
+    with pytest.raises(TypeError, match="guiding must be a str"):
+        scene.render(samples=1, guiding=True, progress=False)
 
 
 def test_the_aov_dict_holds_the_command_lines_aov_files(cli, tmp_path):
@@ -130,6 +155,7 @@ def test_bad_settings_are_refused_by_name():
         (dict(resolution=(0, 10)), ValueError, "width must be at least 1"),
         (dict(integrator="forward"), ValueError, "unknown integrator `forward`"),
         (dict(light_sampler="bvh"), ValueError, "unknown light sampler `bvh`"),
+        (dict(guiding="yes"), ValueError, "unknown guiding mode `yes`"),
         (dict(aov=("albedo", "colour")), ValueError, "unknown AOV `colour`"),
         (dict(aov=3), TypeError, "aov must be a sequence"),
         (dict(adaptive=True), ValueError, "adaptive=True needs target_error"),

@@ -29,8 +29,8 @@
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
 use super::depository::Depositories;
-use super::guide::{CameraScatter, GUIDED_SHARE};
-use super::path::CausticChain;
+use super::guide::{CameraScatter, GUIDED_SHARE, LEARNED_SHARE, learned_mix};
+use super::path::{CausticChain, Trail};
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
 use crate::base::Rgb;
@@ -41,9 +41,12 @@ use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
+use crate::guiding::Guide;
+use crate::guiding::quadtree::DirTree;
 use crate::light::{LaneEmitter, LightSample};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
+use crate::sampling::ONE_MINUS_EPS;
 use crate::targets::TargetCones;
 use crate::world::World;
 use glam::{Vec2, Vec3};
@@ -61,18 +64,20 @@ pub fn trace_stream(
     out: &mut [Rgb],
     counters: &mut Counters,
     caustics: Option<&Depositories>,
+    (learned, record): (Option<&Guide>, bool),
 ) {
     debug_assert_eq!(samples.len(), out.len());
+    let mode = Mode { caustics, guided: caustics.is_none() && !world.targets.is_empty(), learned, record };
     // The same variant as the traversal kernels (`RAYFILE_ISA` chooses it for both).
     #[cfg(target_arch = "x86_64")]
     match Isa::selected() {
         // SAFETY: `selected` gives only variants whose features the processor has.
-        Isa::Avx512 => return unsafe { stream_avx512(world, samples, out, counters, caustics) },
+        Isa::Avx512 => return unsafe { stream_avx512(world, samples, out, counters, &mode) },
         // SAFETY: as above.
-        Isa::Avx2 => return unsafe { stream_avx2(world, samples, out, counters, caustics) },
+        Isa::Avx2 => return unsafe { stream_avx2(world, samples, out, counters, &mode) },
         Isa::Baseline => {}
     }
-    stream(world, samples, out, counters, caustics, Gather::Lanes)
+    stream(world, samples, out, counters, &mode, Gather::Lanes)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -82,10 +87,10 @@ unsafe fn stream_avx512(
     samples: &[CameraSample],
     out: &mut [Rgb],
     counters: &mut Counters,
-    caustics: Option<&Depositories>,
+    mode: &Mode,
 ) {
     // SAFETY: this function runs only where the processor has AVX-512.
-    stream(world, samples, out, counters, caustics, unsafe { Gather::avx512() })
+    stream(world, samples, out, counters, mode, unsafe { Gather::avx512() })
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -95,10 +100,10 @@ unsafe fn stream_avx2(
     samples: &[CameraSample],
     out: &mut [Rgb],
     counters: &mut Counters,
-    caustics: Option<&Depositories>,
+    mode: &Mode,
 ) {
     // SAFETY: this function runs only where the processor has AVX2.
-    stream(world, samples, out, counters, caustics, unsafe { Gather::avx2() })
+    stream(world, samples, out, counters, mode, unsafe { Gather::avx2() })
 }
 
 /// What the batch knows of a shape of a small scene, to make its surface points.
@@ -177,7 +182,7 @@ impl Tables {
 }
 
 /// The paths of a batch, field by field.
-struct Lanes<'s> {
+struct Lanes<'s, 'g> {
     /// Which lanes trace a sample, and which sample of the stream.
     busy: Wm,
     job: [usize; LANES],
@@ -204,11 +209,20 @@ struct Lanes<'s> {
     sample_of: [(u32, u32); LANES],
     /// Whether the path's light is now a caustic, which depositories hold.
     chain: [CausticChain; LANES],
+    /// In a training pass, the guide the paths record into, and each lane's bounces.
+    recorder: Option<&'g Guide>,
+    trails: Vec<Trail>,
 }
 
-impl<'s> Lanes<'s> {
-    fn new(first: &CameraSample<'s>) -> Lanes<'s> {
+impl<'s, 'g> Lanes<'s, 'g> {
+    fn new(first: &CameraSample<'s>, recorder: Option<&'g Guide>) -> Lanes<'s, 'g> {
         Lanes {
+            recorder,
+            trails: if recorder.is_some() {
+                (0..LANES).map(|_| Trail::default()).collect()
+            } else {
+                Vec::new()
+            },
             busy: Wm::FALSE,
             job: [0; LANES],
             rng: SamplerLanes::new(first.seeds),
@@ -275,10 +289,14 @@ impl<'s> Lanes<'s> {
         self.tri[i] = sp.tri;
     }
 
-    /// Lane `i`'s path ends: its radiance goes out and the lane is free.
+    /// Lane `i`'s path ends: its radiance goes out (and its bounces into the guide, in
+    /// a training pass) and the lane is free.
     #[inline(always)]
     fn finish(&mut self, i: usize, out: &mut [Rgb]) {
         out[self.job[i]] = self.l.get(i);
+        if let Some(g) = self.recorder {
+            self.trails[i].record(g, self.l.get(i));
+        }
         self.busy.set(i, false);
     }
 
@@ -287,6 +305,9 @@ impl<'s> Lanes<'s> {
     fn finish_all(&mut self, done: Wm, out: &mut [Rgb]) {
         for i in done.lanes() {
             out[self.job[i]] = self.l.get(i);
+            if let Some(g) = self.recorder {
+                self.trails[i].record(g, self.l.get(i));
+            }
         }
         self.busy = done.andnot(self.busy);
     }
@@ -300,6 +321,10 @@ struct Mode<'d> {
     /// Whether bounces are guided toward the targets (without depositories, in a scene
     /// with mirrors or glass): then every surface takes the scalar steps.
     guided: bool,
+    /// Path guiding's learned distributions, if any.
+    learned: Option<&'d Guide>,
+    /// Whether the paths record their bounces into `learned` (a training pass).
+    record: bool,
 }
 
 #[inline(always)]
@@ -308,13 +333,12 @@ fn stream(
     samples: &[CameraSample],
     out: &mut [Rgb],
     counters: &mut Counters,
-    caustics: Option<&Depositories>,
+    mode: &Mode,
     gather: Gather,
 ) {
     let Some(first) = samples.first() else { return };
     let tables = Tables::new(world, gather);
-    let mode = Mode { caustics, guided: caustics.is_none() && !world.targets.is_empty() };
-    let mut lanes = Lanes::new(first);
+    let mut lanes = Lanes::new(first, mode.learned.filter(|_| mode.record));
     let mut next = 0;
     // Kept across steps and filled in place: the array is large (a BSDF per lane), and
     // returning it by value copied it at every step.
@@ -326,7 +350,7 @@ fn stream(
             return;
         }
         intersect(world, &tables, &mut lanes, out, counters);
-        let diffuse = surfaces(world, &tables, &mut lanes, &mode, (&mut general, &mut cones), out, counters);
+        let diffuse = surfaces(world, &tables, &mut lanes, mode, (&mut general, &mut cones), out, counters);
         direct_light(world, &tables, &mut lanes, (&diffuse, &cones), &general, counters);
         bounce(world, &mut lanes, (&diffuse, &cones), &general, out);
     }
@@ -335,7 +359,12 @@ fn stream(
 /// Free lanes take the next samples of the stream, and their camera rays
 /// (`World::primary_ray`).
 #[inline(always)]
-fn start_samples<'s>(world: &World, lanes: &mut Lanes<'s>, samples: &[CameraSample<'s>], next: &mut usize) {
+fn start_samples<'s>(
+    world: &World,
+    lanes: &mut Lanes<'s, '_>,
+    samples: &[CameraSample<'s>],
+    next: &mut usize,
+) {
     let mut fresh = Wm::FALSE;
     let (mut px, mut py, mut cx, mut cy) = (Wf::splat(0.0), Wf::splat(0.0), Wf::splat(0.0), Wf::splat(0.0));
     let strata_x = world.settings.strata_x as u64;
@@ -465,7 +494,7 @@ fn intersect(world: &World, tables: &Tables, lanes: &mut Lanes, out: &mut [Rgb],
 }
 
 /// What a diffuse bounce needs of each lane's surface: its BSDF's frame and colour.
-struct Diffuse {
+struct Diffuse<'g> {
     /// Lanes whose surface is plain Lambertian and whose path goes on.
     on: Wm,
     /// Shading frame, its normal on the side the path arrived from.
@@ -479,15 +508,19 @@ struct Diffuse {
     /// Lanes whose bounce is guided toward the targets (`CameraScatter::Guided`); the
     /// targets' cones each of them sees are in the stream's `cones`.
     guide: Wm,
+    /// Of each lane, the distribution path guiding learned at its point, if any; the
+    /// lanes that have one.
+    learned: [Option<&'g DirTree>; LANES],
+    learn: Wm,
 }
 
 /// What a lane at a surface that the scalar steps serve carries from the surface to
 /// its bounce.
 #[derive(Clone, Copy)]
-struct General {
+struct General<'g> {
     hit: Hit,
     bsdf: Bsdf,
-    scatter: CameraScatter,
+    scatter: CameraScatter<'g>,
     /// Next-event estimation's share, waiting on its shadow ray.
     light: Option<LightShare>,
 }
@@ -497,15 +530,15 @@ struct General {
 /// the others take the scalar steps at their surface, lane by lane, and stay in the
 /// batch. Paths at their last vertex end here.
 #[inline(always)]
-fn surfaces(
+fn surfaces<'g>(
     world: &World,
     tables: &Tables,
     lanes: &mut Lanes,
-    mode: &Mode,
-    (general, cones): (&mut [Option<General>; LANES], &mut [TargetCones; LANES]),
+    mode: &Mode<'g>,
+    (general, cones): (&mut [Option<General<'g>>; LANES], &mut [TargetCones; LANES]),
     out: &mut [Rgb],
     counters: &mut Counters,
-) -> Diffuse {
+) -> Diffuse<'g> {
     let outside = (-lanes.d).dot(lanes.ng).ge(Wf::splat(0.0));
     let mut colour = W3::ZERO;
     let mut plain = Wm::FALSE;
@@ -539,7 +572,28 @@ fn surfaces(
             guide.set(i, !cones[i].is_empty());
         }
     }
-    Diffuse { on, s, t, n, ng, colour, guide }
+    // `CameraScatter::learned`: and by path guiding where its region has learned.
+    let (mut learned, mut learn) = ([None; LANES], Wm::FALSE);
+    if let Some(g) = mode.learned {
+        for i in on.lanes() {
+            learned[i] = g.at(lanes.p.get(i), ng.get(i));
+            learn.set(i, learned[i].is_some());
+        }
+    }
+    Diffuse { on, s, t, n, ng, colour, guide, learned, learn }
+}
+
+/// `CameraScatter::mix` of the learned lanes of `d`, given the density `rest` of the
+/// rest of their mixture (the cones' mixture or the BSDF's) toward `w`.
+#[inline(always)]
+fn mix_learned(d: &Diffuse, rest: Wf, w: W3) -> Wf {
+    let mut mixed = rest;
+    for i in d.learn.lanes() {
+        if let Some(dist) = d.learned[i] {
+            mixed.0[i] = learned_mix(dist.pdf(w.get(i)), rest.0[i]);
+        }
+    }
+    mixed
 }
 
 /// `CameraScatter::mix` at the guided lanes of `d`: the mixture's density of the
@@ -568,12 +622,12 @@ fn frame(n: W3) -> (W3, W3, W3) {
 /// caustics, next-event estimation but for its shadow ray, into `general` (left None
 /// when the path ends here).
 #[inline(always)]
-fn general_surface(
+fn general_surface<'g>(
     world: &World,
     lanes: &mut Lanes,
     i: usize,
-    mode: &Mode,
-    general: &mut Option<General>,
+    mode: &Mode<'g>,
+    general: &mut Option<General<'g>>,
     out: &mut [Rgb],
     counters: &mut Counters,
 ) {
@@ -581,7 +635,11 @@ fn general_surface(
     let path = lanes.path(i);
     let mut l = lanes.l.get(i);
     if !(mode.caustics.is_some() && lanes.chain[i].active) {
-        l += walk::emitted(world, &path, &hit);
+        let e = walk::emitted(world, &path, &hit);
+        if lanes.recorder.is_some() {
+            lanes.trails[i].found_emission(world, &path, &hit, e);
+        }
+        l += e;
     }
     let bsdf = (path.depth < world.path.max_depth).then(|| walk::bsdf_at(world, &hit));
     let Some(bsdf) = bsdf.filter(|b| !b.is_black()) else {
@@ -589,7 +647,12 @@ fn general_surface(
         lanes.finish(i, out);
         return;
     };
-    let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, mode.guided);
+    let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, mode.guided).learned(
+        mode.learned,
+        &hit.sp,
+        &bsdf,
+        hit.wo,
+    );
     let mut light = None;
     if !bsdf.is_delta_only() {
         if let Some(deps) = mode.caustics {
@@ -629,7 +692,12 @@ fn plain_surfaces(
     let last = plain & !lanes.depth.lt(Wu::splat(world.path.max_depth));
     for i in emits.lanes() {
         let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
-        lanes.l.set(i, lanes.l.get(i) + walk::emitted(world, &lanes.path(i), &hit));
+        let path = lanes.path(i);
+        let e = walk::emitted(world, &path, &hit);
+        if lanes.recorder.is_some() {
+            lanes.trails[i].found_emission(world, &path, &hit, e);
+        }
+        lanes.l.set(i, lanes.l.get(i) + e);
     }
     if let Some(deps) = mode.caustics {
         for i in 0..LANES {
@@ -1073,7 +1141,7 @@ fn direct_light(
         let w = lp.wi;
         let cos = w.dot(d.n);
         let bsdf_pdf = (w.dot(d.ng).gt(zero) & cos.gt(zero)).select(cos * Wf::splat(FRAC_1_PI), zero);
-        let weight = power_heuristic(lp.pdf, mix_guided(d, cones, bsdf_pdf, w));
+        let weight = power_heuristic(lp.pdf, mix_learned(d, mix_guided(d, cones, bsdf_pdf, w), w));
         let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
         let add = blocked.andnot(*lit);
         lanes.l = add.select3(lanes.l + c, lanes.l);
@@ -1162,12 +1230,23 @@ fn diffuse_bounce(
 ) {
     let (one, zero) = (Wf::splat(1.0), Wf::splat(0.0));
     // An unguided Lambertian bounce has no lobe to choose: its number is skipped.
-    let u_lobe = match d.guide.any() {
-        true => lanes.rng.uniform(d.on & d.guide),
+    let chooses = d.guide | d.learn;
+    let u_lobe = match chooses.any() {
+        true => lanes.rng.uniform(d.on & chooses),
         false => Wf::splat(1.0),
     };
-    lanes.rng.skip(d.guide.andnot(d.on));
+    lanes.rng.skip(chooses.andnot(d.on));
     let (ux, uy) = lanes.rng.uniform2(d.on);
+    // Learned lanes leave the learned share of the numbers to their distribution, and
+    // choose with the rest as the others do.
+    let u_rest = match d.learn.any() {
+        true => {
+            let share = Wf::splat(LEARNED_SHARE);
+            let rest = ((u_lobe - share) / (Wf::splat(1.0) - share)).min(Wf::splat(ONE_MINUS_EPS));
+            d.learn.select(rest, u_lobe)
+        }
+        false => u_lobe,
+    };
     let (lx, ly) = concentric_disk(ux, uy);
     let lz = (one - (lx * lx + ly * ly)).max(zero).sqrt();
     let mut w = d.s * lx + d.t * ly + d.n * lz;
@@ -1175,7 +1254,10 @@ fn diffuse_bounce(
     // As `sample_lambert` refuses it: `<=`, so that a NaN passes as it does there.
     let mut ok = (w.dot(d.ng).le(zero) | pdf.le(zero)).andnot(d.on);
     if d.guide.any() {
-        (w, pdf, ok) = guided_bounce(d, cones, u_lobe, (ux, uy), (w, pdf, ok));
+        (w, pdf, ok) = guided_bounce(d, cones, u_rest, (ux, uy), (w, pdf, ok));
+    }
+    if d.learn.any() {
+        (w, pdf, ok) = learned_bounce(d, cones, u_lobe, (ux, uy), (w, pdf, ok));
     }
     let f = d.colour * Wf::splat(FRAC_1_PI);
     let beta = lanes.beta * (f * (w.dot(lanes.ns).abs() / pdf));
@@ -1196,6 +1278,13 @@ fn diffuse_bounce(
     }
     go = go & beta.max_element().gt(zero) & beta.is_finite();
     lanes.beta = go.select3(beta, lanes.beta);
+    if lanes.recorder.is_some() {
+        // `Trail::bounced` after `scatter_onward`, whether the path goes on or not.
+        for i in ok.lanes() {
+            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
+            lanes.trails[i].bounced(&hit, w.get(i), pdf.0[i], lanes.beta.get(i), lanes.l.get(i));
+        }
+    }
     lanes.o = go.select3(offset_origin(lanes.p, lanes.ng, w), lanes.o);
     lanes.d = go.select3(w, lanes.d);
     // A diffuse scattering breaks a chain of delta ones.
@@ -1203,6 +1292,37 @@ fn diffuse_bounce(
         lanes.chain[i] = lanes.chain[i].after(false, false);
     }
     lanes.finish_all(go.andnot(d.on), out);
+}
+
+/// `CameraScatter::sample` at the learned lanes of `d`, given the direction, density and
+/// success `(w, pdf, ok)` of the rest of their mixture: the learned share of them
+/// (`u_lobe` below [`LEARNED_SHARE`]) take a direction from their distribution
+/// instead, and every one's density is the whole mixture's.
+#[inline(always)]
+fn learned_bounce(
+    d: &Diffuse,
+    cones: &[TargetCones; LANES],
+    u_lobe: Wf,
+    (ux, uy): (Wf, Wf),
+    (w, pdf, ok): (W3, Wf, Wm),
+) -> (W3, Wf, Wm) {
+    let zero = Wf::splat(0.0);
+    let drawn = d.learn & u_lobe.lt(Wf::splat(LEARNED_SHARE));
+    let mut toward = w;
+    for i in drawn.lanes() {
+        if let Some(dist) = d.learned[i] {
+            toward.set(i, dist.sample(Vec2::new(ux.0[i], uy.0[i])));
+        }
+    }
+    // The Lambertian BSDF's value and density toward them, and the cones' mixture.
+    let cos = toward.dot(d.n);
+    let seen = toward.dot(d.ng).gt(zero) & cos.gt(zero);
+    let rest = mix_guided(d, cones, seen.select(cos * Wf::splat(FRAC_1_PI), zero), toward);
+    let w = drawn.select3(toward, w);
+    let pdf = mix_learned(d, drawn.select(rest, pdf), w);
+    // A learned direction is refused where the BSDF is black or the density is not
+    // positive, as `sample_learned` refuses it.
+    (w, pdf, drawn.select_m(seen & pdf.gt(zero), ok))
 }
 
 /// `CameraScatter::sample` at the guided lanes of `d` (whose cones are `cones`), given
@@ -1245,7 +1365,11 @@ fn general_bounce(world: &World, lanes: &mut Lanes, i: usize, g: &General, out: 
     let go = match walk::sample_direction(&path, &g.hit, &g.bsdf, &g.scatter, &mut rng) {
         Some(s) => {
             lanes.chain[i] = lanes.chain[i].after(s.delta, path.last.delta);
-            walk::scatter_onward(world, &mut path, &g.hit, &s, &mut rng)
+            let go = walk::scatter_onward(world, &mut path, &g.hit, &s, &mut rng);
+            if lanes.recorder.is_some() && !s.delta {
+                lanes.trails[i].bounced(&g.hit, s.wi, s.pdf, path.beta, lanes.l.get(i));
+            }
+            go
         }
         None => false,
     };
@@ -1277,7 +1401,7 @@ mod tests {
             .map(|s| CameraSample { x: s as u32 % 8, y: 0, cell: 0, index: s, seeds: &seeds })
             .collect();
         let mut out = vec![Rgb::ONE; samples.len()];
-        trace_stream(&world, &samples, &mut out, &mut Counters::default(), None);
+        trace_stream(&world, &samples, &mut out, &mut Counters::default(), None, (None, false));
         assert!(out.iter().all(|v| *v == Rgb::ZERO));
     }
 
@@ -1320,7 +1444,7 @@ mod tests {
         deps
     }
 
-    type Stream = fn(&World, &[CameraSample], &mut [Rgb], &mut Counters, Option<&Depositories>);
+    type Stream = fn(&World, &[CameraSample], &mut [Rgb], &mut Counters, &Mode);
 
     /// The batch's builds this processor runs, and the baseline.
     fn widths() -> Vec<(&'static str, Stream)> {
@@ -1340,12 +1464,64 @@ mod tests {
         widths
     }
 
+    /// Whether bounces are guided toward targets without depositories.
+    fn caustics_free(world: &World) -> bool {
+        !world.targets.is_empty()
+    }
+
+    /// A guide that has learned from two passes of `samples` of `world`, traced one by
+    /// one (`stream` None) or by the batch build `stream`.
+    fn trained_guide(
+        world: &World,
+        samples: &[CameraSample],
+        stream: Option<Stream>,
+    ) -> crate::guiding::Guide {
+        let bounds = (0..world.geometry.prims.len())
+            .fold(crate::geometry::Aabb::EMPTY, |b, i| b.union(world.geometry.bounds(i)));
+        let mut guide = crate::guiding::Guide::new(bounds, 1.0);
+        let mut trail = crate::integrator::path::Trail::default();
+        for pass in 0..2u64 {
+            let shifted: Vec<CameraSample> =
+                samples.iter().map(|s| CameraSample { index: s.index + 100 * pass, ..*s }).collect();
+            match stream {
+                Some(run) => {
+                    let mode = Mode {
+                        caustics: None,
+                        guided: caustics_free(world),
+                        learned: Some(&guide),
+                        record: true,
+                    };
+                    let mut out = vec![Rgb::ZERO; shifted.len()];
+                    run(world, &shifted, &mut out, &mut Counters::default(), &mode);
+                }
+                None => {
+                    for s in &shifted {
+                        let mut rng = Sampler::of_pixel(s.seeds, s.index);
+                        let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
+                        let (mut splats, mut counters) = (Vec::new(), Counters::default());
+                        let mut ctx =
+                            SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut counters };
+                        crate::integrator::path::trace_recording(world, ray, &mut ctx, &guide, &mut trail);
+                    }
+                }
+            }
+            guide.refine(1 << pass);
+        }
+        guide
+    }
+
+    fn encoded(guide: &crate::guiding::Guide) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        guide.encode(&mut bytes);
+        bytes
+    }
+
     /// Every sample of the batch is the bits of the same sample traced alone, on every
     /// test scene: all-diffuse ones (the batch's own steps), glossy and textured
     /// surfaces, mirrors and glass with guided bounces (lanes that take the scalar
     /// steps), a lens, more lights than the batch chooses among side by side (24 spheres,
-    /// a mesh light's triangles), a hierarchy of meshes; with depositories for the
-    /// caustics and without.
+    /// a mesh light's triangles), a hierarchy of meshes, a room lit through a doorway;
+    /// with depositories for the caustics, without, and with path guiding.
     #[test]
     fn batch_samples_are_the_scalar_samples_bit_for_bit() {
         let scenes = [
@@ -1357,6 +1533,7 @@ mod tests {
             "many-lights.ray",
             "mesh-light.ray",
             "objects.ray",
+            "doorway.ray",
             "",
         ];
         for scene in scenes {
@@ -1372,13 +1549,27 @@ mod tests {
                     (0..5).map(move |s| CameraSample { x: p % 24, y: p / 24, cell: s % 3, index: s, seeds })
                 })
                 .collect();
-            for caustics in [None, Some(&deps)] {
+            let guide = trained_guide(&world, &samples, None);
+            assert!(guide.regions() > 0 && guide.passes() == 2);
+            // The batch's paths record what the single paths record, bit for bit.
+            for (name, run) in widths() {
+                let by_batch = trained_guide(&world, &samples, Some(run));
+                assert!(encoded(&by_batch) == encoded(&guide), "{scene}, {name}: the guides differ");
+            }
+            let guided = caustics_free(&world);
+            let modes = [
+                Mode { caustics: None, guided, learned: None, record: false },
+                Mode { caustics: Some(&deps), guided: false, learned: None, record: false },
+                Mode { caustics: None, guided, learned: Some(&guide), record: false },
+            ];
+            for mode in modes {
+                let caustics = mode.caustics;
                 let runs: Vec<_> = widths()
                     .into_iter()
                     .map(|(name, run)| {
                         let mut out = vec![Rgb::ZERO; samples.len()];
                         let mut counters = Counters::default();
-                        run(&world, &samples, &mut out, &mut counters, caustics);
+                        run(&world, &samples, &mut out, &mut counters, &mode);
                         (name, out, counters)
                     })
                     .collect();
@@ -1389,11 +1580,13 @@ mod tests {
                     let ray = world.primary_ray(s.x, s.y, s.cell, &mut rng);
                     let mut ctx =
                         SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut scalar_counters };
-                    let want = crate::integrator::path::trace(&world, ray, &mut ctx, caustics);
+                    let guiding = crate::integrator::path::Guiding { guide: mode.learned, record: false };
+                    let want = crate::integrator::path::trace(&world, ray, &mut ctx, caustics, guiding);
                     for (name, out, _) in &runs {
                         let (got, want) =
                             (out[k].to_array().map(f32::to_bits), want.to_array().map(f32::to_bits));
-                        assert_eq!(got, want, "{scene}, {name}, caustics {}: sample {k}", caustics.is_some());
+                        let (c, g) = (caustics.is_some(), mode.learned.is_some());
+                        assert_eq!(got, want, "{scene}, {name}, caustics {c}, learned {g}: sample {k}");
                     }
                 }
                 for (name, out, counters) in &runs {

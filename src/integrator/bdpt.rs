@@ -222,7 +222,7 @@ impl Vertex {
     }
 
     /// The camera side's sampling here, of `bsdf`, for a path arriving from `arrival`.
-    fn camera_scatter(&self, world: &World, bsdf: &Bsdf, arrival: Vec3) -> CameraScatter {
+    fn camera_scatter(&self, world: &World, bsdf: &Bsdf, arrival: Vec3) -> CameraScatter<'static> {
         CameraScatter::with_cones(&world.targets, bsdf, true, || self.cones_toward(world, arrival))
     }
 

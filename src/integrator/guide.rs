@@ -10,8 +10,14 @@
 //! every MIS weight that asks how the camera side samples a direction, so the estimate
 //! keeps its expectation. Only BSDFs without delta lobes are guided: delta directions
 //! have no density to mix.
+//!
+//! With path guiding ([`crate::guiding`]), a share of the bounces at such BSDFs is drawn
+//! from the distribution learned at the point instead, the rest as above: one mixture
+//! more, its density in the same places.
 
 use crate::geometry::SurfacePoint;
+use crate::guiding::Guide;
+use crate::guiding::quadtree::DirTree;
 use crate::material::{Bsdf, BsdfSample, TransportMode};
 use crate::sampling::ONE_MINUS_EPS;
 use crate::targets::{TargetCones, Targets};
@@ -21,23 +27,37 @@ use glam::{Vec2, Vec3};
 /// `cornell-spheres.ray` (see docs/integrators.md).
 pub const GUIDED_SHARE: f32 = 0.2;
 
+/// The share of bounces drawn from the learned distribution where there is one (Müller
+/// et al. mix half and half; see docs/integrators.md for the share measured here).
+pub const LEARNED_SHARE: f32 = 0.5;
+
 /// The camera side's direction sampling at one surface vertex, for a path arriving
 /// from `wo`.
 // An enum, so that the unguided case (every vertex of a scene without mirrors or
 // glass) writes a tag rather than the cones' 170 bytes.
 #[derive(Clone, Copy, Debug)]
-pub enum CameraScatter {
+pub enum CameraScatter<'g> {
     /// By the BSDF alone.
     Unguided,
     /// [`GUIDED_SHARE`] of the directions uniform in these cones, the rest by the BSDF.
     Guided(TargetCones),
+    /// [`LEARNED_SHARE`] of the directions from a learned distribution, the rest as
+    /// [`CameraScatter::Guided`] with these cones would choose them (by the BSDF alone
+    /// when there are none).
+    Learned(&'g DirTree, TargetCones),
 }
 
-impl CameraScatter {
+impl<'g> CameraScatter<'g> {
     /// The sampling at `sp` of `bsdf`, the BSDF for a path arriving from `wo`: guided
     /// when `guided` is set, the BSDF has no delta lobe and a target is in view.
     #[inline(always)]
-    pub fn new(targets: &Targets, sp: &SurfacePoint, bsdf: &Bsdf, wo: Vec3, guided: bool) -> CameraScatter {
+    pub fn new(
+        targets: &Targets,
+        sp: &SurfacePoint,
+        bsdf: &Bsdf,
+        wo: Vec3,
+        guided: bool,
+    ) -> CameraScatter<'g> {
         CameraScatter::with_cones(targets, bsdf, guided, || targets.cones(sp.p, side_normal(sp.ng, wo)))
     }
 
@@ -51,7 +71,7 @@ impl CameraScatter {
         bsdf: &Bsdf,
         guided: bool,
         cones: impl FnOnce() -> TargetCones,
-    ) -> CameraScatter {
+    ) -> CameraScatter<'g> {
         if !guided || !is_guidable(targets, bsdf) {
             return CameraScatter::Unguided;
         }
@@ -59,9 +79,37 @@ impl CameraScatter {
         if cones.is_empty() { CameraScatter::Unguided } else { CameraScatter::Guided(cones) }
     }
 
-    /// Whether some directions are guided here.
+    /// The same sampling, a share of it from what `guide` learned at `sp` (for a path
+    /// arriving from `wo`): where there is a guide that has learned there, and the BSDF
+    /// has no delta lobe.
+    #[inline(always)]
+    pub fn learned(
+        self,
+        guide: Option<&'g Guide>,
+        sp: &SurfacePoint,
+        bsdf: &Bsdf,
+        wo: Vec3,
+    ) -> CameraScatter<'g> {
+        let learned =
+            guide.filter(|_| !bsdf.has_delta_lobe()).and_then(|g| g.at(sp.p, side_normal(sp.ng, wo)));
+        let Some(dist) = learned else {
+            return self;
+        };
+        match self {
+            CameraScatter::Guided(cones) => CameraScatter::Learned(dist, cones),
+            _ => CameraScatter::Learned(dist, TargetCones::NONE),
+        }
+    }
+
+    /// Whether some directions are guided here (toward targets or by a learned
+    /// distribution).
     pub fn is_guided(&self) -> bool {
-        matches!(self, CameraScatter::Guided(_))
+        !matches!(self, CameraScatter::Unguided)
+    }
+
+    /// Whether some directions come from a learned distribution.
+    pub fn is_learned(&self) -> bool {
+        matches!(self, CameraScatter::Learned(..))
     }
 
     /// Whether [`CameraScatter::sample`] uses its `u_lobe`: not for an unguided
@@ -78,6 +126,7 @@ impl CameraScatter {
         match self {
             CameraScatter::Unguided => bsdf.sample(wo, u_lobe, u, TransportMode::Radiance),
             CameraScatter::Guided(cones) => sample_guided(cones, bsdf, wo, u_lobe, u),
+            CameraScatter::Learned(dist, cones) => sample_learned(dist, cones, bsdf, wo, u_lobe, u),
         }
     }
 
@@ -94,6 +143,7 @@ impl CameraScatter {
         match self {
             CameraScatter::Unguided => bsdf_pdf,
             CameraScatter::Guided(cones) => mix(cones, bsdf_pdf, wi),
+            CameraScatter::Learned(dist, cones) => mix_learned(dist, cones, bsdf_pdf, wi),
         }
     }
 }
@@ -141,6 +191,46 @@ fn sample_guided(cones: &TargetCones, bsdf: &Bsdf, wo: Vec3, u_lobe: f32, u: Vec
     let u_lobe = ((u_lobe - GUIDED_SHARE) / (1.0 - GUIDED_SHARE)).min(ONE_MINUS_EPS);
     let s = bsdf.sample(wo, u_lobe, u, TransportMode::Radiance)?;
     Some(BsdfSample { pdf: mix(cones, s.pdf, s.wi), ..s })
+}
+
+fn mix_learned(dist: &DirTree, cones: &TargetCones, bsdf_pdf: f32, wi: Vec3) -> f32 {
+    learned_mix(dist.pdf(wi), mix_in(cones, bsdf_pdf, wi))
+}
+
+/// The learned mixture's density from the learned distribution's and the rest's (the
+/// cones' mixture, or the BSDF's): the batch computes it in the same order.
+#[inline(always)]
+pub fn learned_mix(learned_pdf: f32, rest_pdf: f32) -> f32 {
+    LEARNED_SHARE * learned_pdf + (1.0 - LEARNED_SHARE) * rest_pdf
+}
+
+#[inline(never)]
+fn sample_learned(
+    dist: &DirTree,
+    cones: &TargetCones,
+    bsdf: &Bsdf,
+    wo: Vec3,
+    u_lobe: f32,
+    u: Vec2,
+) -> Option<BsdfSample> {
+    if u_lobe < LEARNED_SHARE {
+        let wi = dist.sample(u);
+        let f = bsdf.eval(wo, wi, TransportMode::Radiance);
+        let pdf = mix_learned(dist, cones, bsdf.pdf(wo, wi, TransportMode::Radiance), wi);
+        if f == crate::base::Rgb::ZERO || !(pdf > 0.0) {
+            return None;
+        }
+        let transmitted = wi.dot(bsdf.geometric_normal()) < 0.0;
+        return Some(BsdfSample { wi, f, pdf, delta: false, transmitted });
+    }
+    // The rest as the cones' mixture (or the BSDF) would choose, its density theirs.
+    let u_lobe = ((u_lobe - LEARNED_SHARE) / (1.0 - LEARNED_SHARE)).min(ONE_MINUS_EPS);
+    let s = if cones.is_empty() {
+        bsdf.sample(wo, u_lobe, u, TransportMode::Radiance)?
+    } else {
+        sample_guided(cones, bsdf, wo, u_lobe, u)?
+    };
+    Some(BsdfSample { pdf: learned_mix(dist.pdf(s.wi), s.pdf), ..s })
 }
 
 #[cfg(test)]

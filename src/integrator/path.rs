@@ -10,8 +10,10 @@ use super::walk::{self, Hit, PathState};
 use super::{Counters, SampleContext};
 use crate::base::Rgb;
 use crate::geometry::Ray;
+use crate::guiding::Guide;
 use crate::sampler::Random;
 use crate::world::World;
+use glam::Vec3;
 
 /// Whether a camera path's last vertices are delta vertices after a non-delta one: the
 /// light it finds then is a caustic (L S+ D), which depositories already hold.
@@ -35,9 +37,85 @@ impl CausticChain {
     }
 }
 
+/// What camera paths ask of path guiding ([`crate::guiding`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Guiding<'g> {
+    /// The distributions that bounces sample a share of their directions from (None:
+    /// no path guiding).
+    pub guide: Option<&'g Guide>,
+    /// Whether paths record what their bounces find into it (a training pass).
+    pub record: bool,
+}
+
+/// A non-delta bounce of a path that records into a guide, and what the path had
+/// found when it left there: the light found after it is what came back along it.
+#[derive(Clone, Copy, Debug)]
+struct TrailVertex {
+    p: Vec3,
+    /// The geometric normal on the side the path arrived from.
+    n: Vec3,
+    wi: Vec3,
+    pdf: f32,
+    /// The throughput after the bounce (and its roulette).
+    beta: Rgb,
+    /// The path's radiance when it left.
+    l: Rgb,
+    /// What the emission found by this bounce adds beyond its MIS weight: the record
+    /// counts that light whole (next-event estimation found the rest from here, but
+    /// the distribution should learn where it is).
+    unweighted: Rgb,
+}
+
+/// The bounces a recording path has made.
+#[derive(Debug, Default)]
+pub struct Trail {
+    vertices: Vec<TrailVertex>,
+}
+
+impl Trail {
+    /// Notes a non-delta bounce from `hit` in direction `wi` of density `pdf`, after
+    /// which the path's throughput is `beta` and its radiance so far `l`.
+    #[inline]
+    pub fn bounced(&mut self, hit: &Hit, wi: Vec3, pdf: f32, beta: Rgb, l: Rgb) {
+        let n = super::guide::side_normal(hit.sp.ng, hit.wo);
+        self.vertices.push(TrailVertex { p: hit.sp.p, n, wi, pdf, beta, l, unweighted: Rgb::ZERO });
+    }
+
+    /// Notes that the path `path` found the emission `e` (MIS-weighted, times its
+    /// throughput) at `hit`: the last bounce's record counts it whole.
+    #[inline]
+    pub fn found_emission(&mut self, world: &World, path: &PathState, hit: &Hit, e: Rgb) {
+        if let Some(last) = self.vertices.last_mut()
+            && e != Rgb::ZERO
+            && !path.last.delta
+        {
+            last.unweighted = path.beta * world.emitted(&hit.sp, hit.wo) - e;
+        }
+    }
+
+    /// Records every bounce of the path into `guide`, now that its radiance `l` is
+    /// known, and empties the trail.
+    pub fn record(&mut self, guide: &Guide, l: Rgb) {
+        for v in self.vertices.drain(..) {
+            let came_back = l - v.l + v.unweighted;
+            let (mut sum, mut n) = (0.0, 0);
+            for c in 0..3 {
+                if v.beta[c] > 0.0 {
+                    sum += came_back[c] / v.beta[c];
+                    n += 1;
+                }
+            }
+            let radiance = if n > 0 { (sum / n as f32).max(0.0) } else { 0.0 };
+            if radiance.is_finite() && v.pdf > 0.0 {
+                guide.record(v.p, v.n, v.wi, radiance / v.pdf);
+            }
+        }
+    }
+}
+
 /// A camera path of the regular tracer in progress: what it carries between bounces.
 #[derive(Clone, Copy, Debug)]
-pub struct CameraPath {
+pub struct CameraPath<'g> {
     /// The ray, throughput, depth and last scattering.
     pub path: PathState,
     /// The radiance gathered so far.
@@ -45,18 +123,28 @@ pub struct CameraPath {
     chain: CausticChain,
     /// Whether bounces are guided toward the targets.
     guided: bool,
+    /// The learned distributions bounces sample from, if any.
+    guide: Option<&'g Guide>,
 }
 
-impl CameraPath {
-    /// A path starting along the primary ray `ray`.
-    pub fn new(world: &World, ray: Ray, caustics: Option<&Depositories>) -> CameraPath {
+impl<'g> CameraPath<'g> {
+    /// A path starting along the primary ray `ray`, its bounces guided by `guide` (if
+    /// any) where it has learned.
+    pub fn new(world: &World, ray: Ray, caustics: Option<&Depositories>, guide: Option<&'g Guide>) -> Self {
         // Depositories hold the caustics that guided bounces would find.
         let guided = caustics.is_none() && !world.targets.is_empty();
-        CameraPath { path: PathState::camera(ray), l: Rgb::ZERO, chain: CausticChain::default(), guided }
+        CameraPath {
+            path: PathState::camera(ray),
+            l: Rgb::ZERO,
+            chain: CausticChain::default(),
+            guided,
+            guide,
+        }
     }
 
     /// What the path does at the surface it reached: gathers the emission and the
-    /// light there and scatters on. False when it ends here.
+    /// light there and scatters on, its bounce noted in `trail` if it has one. False
+    /// when it ends here.
     #[inline(always)]
     pub fn bounce(
         &mut self,
@@ -65,10 +153,15 @@ impl CameraPath {
         caustics: Option<&Depositories>,
         rng: &mut impl Random,
         counters: &mut Counters,
+        mut trail: Option<&mut Trail>,
     ) -> bool {
         let path = &mut self.path;
         if !(caustics.is_some() && self.chain.active) {
-            self.l += walk::emitted(world, path, hit);
+            let e = walk::emitted(world, path, hit);
+            if let Some(t) = trail.as_mut() {
+                t.found_emission(world, path, hit, e);
+            }
+            self.l += e;
         }
         if path.depth >= world.path.max_depth {
             return false;
@@ -77,7 +170,8 @@ impl CameraPath {
         if bsdf.is_black() {
             return false;
         }
-        let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, self.guided);
+        let scatter = CameraScatter::new(&world.targets, &hit.sp, &bsdf, hit.wo, self.guided)
+            .learned(self.guide, &hit.sp, &bsdf, hit.wo);
         if !bsdf.is_delta_only() {
             if let Some(deps) = caustics {
                 self.l += deps.reflected(&world.geometry, path.beta, &hit.sp, &bsdf, hit.wo);
@@ -86,27 +180,111 @@ impl CameraPath {
         }
         let Some(s) = walk::sample_direction(path, hit, &bsdf, &scatter, rng) else { return false };
         self.chain = self.chain.after(s.delta, path.last.delta);
-        walk::scatter_onward(world, path, hit, &s, rng)
+        let on = walk::scatter_onward(world, path, hit, &s, rng);
+        if let Some(t) = trail
+            && !s.delta
+        {
+            t.bounced(hit, s.wi, s.pdf, path.beta, self.l);
+        }
+        on
     }
 
-    /// The rest of the path from its current ray: the radiance it brings in all.
+    /// The rest of the path from its current ray: the radiance it brings in all. With
+    /// a guide and a `trail` (a training pass), its bounces are recorded into the guide.
     pub fn finish(
         mut self,
         world: &World,
         caustics: Option<&Depositories>,
         rng: &mut impl Random,
         counters: &mut Counters,
+        mut trail: Option<&mut Trail>,
     ) -> Rgb {
         while let Some(hit) = walk::find_surface(world, &self.path, counters) {
-            if !self.bounce(world, &hit, caustics, rng, counters) {
+            if !self.bounce(world, &hit, caustics, rng, counters, trail.as_deref_mut()) {
                 break;
             }
+        }
+        if let (Some(t), Some(g)) = (trail, self.guide) {
+            t.record(g, self.l);
         }
         self.l
     }
 }
 
-/// One path from the camera.
-pub fn trace(world: &World, ray: Ray, ctx: &mut SampleContext, caustics: Option<&Depositories>) -> Rgb {
-    CameraPath::new(world, ray, caustics).finish(world, caustics, ctx.rng, ctx.counters)
+/// One path from the camera, its bounces guided (and, in a training pass, recorded into
+/// the guide's sums) as `guiding` says.
+pub fn trace(
+    world: &World,
+    ray: Ray,
+    ctx: &mut SampleContext,
+    caustics: Option<&Depositories>,
+    guiding: Guiding,
+) -> Rgb {
+    let path = CameraPath::new(world, ray, caustics, guiding.guide);
+    if guiding.record && guiding.guide.is_some() {
+        let mut trail = Trail::default();
+        path.finish(world, caustics, ctx.rng, ctx.counters, Some(&mut trail))
+    } else {
+        path.finish(world, caustics, ctx.rng, ctx.counters, None)
+    }
+}
+
+/// One path from the camera whose bounces are recorded through `trail` (kept by the
+/// caller between paths, to reuse its memory).
+pub fn trace_recording(
+    world: &World,
+    ray: Ray,
+    ctx: &mut SampleContext,
+    guide: &Guide,
+    trail: &mut Trail,
+) -> Rgb {
+    CameraPath::new(world, ray, None, Some(guide)).finish(world, None, ctx.rng, ctx.counters, Some(trail))
+}
+
+/// The share of the light that next-event estimation would bring to the surfaces the
+/// camera sees, but that something blocks: over the first non-delta surfaces through
+/// a 16 x 12 grid of the image, 16 light points each (stratified), the blocked
+/// points' unoccluded contributions over all points' (through the BSDF, toward the
+/// camera). Near 0 in a room that its lights see, near 1 in one lit from elsewhere.
+pub fn blocked_light_share(world: &World) -> f64 {
+    let cam = &world.camera;
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    let (mut blocked, mut all) = (0.0f64, 0.0f64);
+    for j in 0..12 {
+        for i in 0..16 {
+            let film = glam::Vec2::new((i as f32 + 0.5) / 16.0 * w, (j as f32 + 0.5) / 12.0 * h);
+            let ray = cam.generate_ray(film, glam::Vec2::splat(0.5));
+            let Some(sp) = world.intersect(&ray) else { continue };
+            let wo = -ray.d;
+            let bsdf = world.bsdf(&sp, wo);
+            if bsdf.is_delta_only() {
+                continue;
+            }
+            for k in 0..16 {
+                let u = glam::Vec2::new(((k % 4) as f32 + 0.5) / 4.0, ((k / 4) as f32 + 0.5) / 4.0);
+                let u_light = (k as f32 + 0.5) / 16.0;
+                let Some(ls) = world.lights.sample(&world.geometry, sp.p, sp.ng, u_light, u) else {
+                    continue;
+                };
+                let f = bsdf.eval(wo, ls.wi, crate::material::TransportMode::Radiance);
+                let c =
+                    f64::from(crate::base::color::average(f * ls.radiance) * ls.wi.dot(sp.ns).abs() / ls.pdf);
+                if !(c > 0.0 && c.is_finite()) {
+                    continue;
+                }
+                all += c;
+                if world.shadow_ray(&sp, &ls.point).is_some_and(|r| world.blocked(&r)) {
+                    blocked += c;
+                }
+            }
+        }
+    }
+    if all > 0.0 { blocked / all } else { 1.0 }
+}
+
+/// `auto`'s rule for path guiding: on where most of the direct light that the camera's
+/// surfaces would receive is blocked ([`blocked_light_share`] above
+/// [`crate::guiding::AUTO_BLOCKED_SHARE`]), so that their light comes by other surfaces.
+pub fn guiding_pays(world: &World) -> bool {
+    blocked_light_share(world) > crate::guiding::AUTO_BLOCKED_SHARE
 }

@@ -3,7 +3,7 @@
 //! depositories for the caustics (`#backandreg`).
 
 use super::depository::Depositories;
-use super::path::trace;
+use super::path::{Guiding, trace};
 use super::{CameraSample, Counters, Integrator, SampleContext, Splat, batch};
 use crate::base::Rgb;
 use crate::geometry::Ray;
@@ -13,11 +13,13 @@ use crate::world::World;
 pub struct PathTracer<'a> {
     /// When set, L S+ D paths come from these depositories instead (`#backandreg`).
     pub caustics: Option<&'a Depositories>,
+    /// Path guiding, if any (only without depositories).
+    pub guiding: Guiding<'a>,
 }
 
 impl Integrator for PathTracer<'_> {
     fn radiance(&self, world: &World, ray: Ray, ctx: &mut SampleContext) -> Rgb {
-        trace(world, ray, ctx, self.caustics)
+        trace(world, ray, ctx, self.caustics, self.guiding)
     }
 
     fn radiance_of(
@@ -28,6 +30,7 @@ impl Integrator for PathTracer<'_> {
         _splats: &mut Vec<Splat>,
         counters: &mut Counters,
     ) {
-        batch::trace_stream(world, samples, out, counters, self.caustics);
+        let Guiding { guide, record } = self.guiding;
+        batch::trace_stream(world, samples, out, counters, self.caustics, (guide, record));
     }
 }

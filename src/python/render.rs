@@ -5,6 +5,7 @@
 
 use super::errors::render_error;
 use crate::aov::AovSet;
+use crate::guiding::GuidingMode;
 use crate::interrupt::StopFlag;
 use crate::light::LightSampler;
 use crate::scene::IntegratorKind;
@@ -41,6 +42,7 @@ pub struct Settings {
     pub adaptive: bool,
     pub denoise: bool,
     pub light_sampler: LightSampler,
+    pub guiding: GuidingMode,
 }
 
 impl<'a, 'py> FromPyObject<'a, 'py> for LightSampler {
@@ -49,6 +51,15 @@ impl<'a, 'py> FromPyObject<'a, 'py> for LightSampler {
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
         let name: String = obj.extract().map_err(|_| PyTypeError::new_err("light_sampler must be a str"))?;
         name.parse().map_err(|e: crate::light::UnknownLightSampler| PyValueError::new_err(e.to_string()))
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for GuidingMode {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let name: String = obj.extract().map_err(|_| PyTypeError::new_err("guiding must be a str"))?;
+        name.parse().map_err(|e: crate::guiding::UnknownGuidingMode| PyValueError::new_err(e.to_string()))
     }
 }
 
@@ -196,6 +207,7 @@ fn options(
         no_russian: !settings.russian,
         integrator: settings.integrator,
         light_sampler: settings.light_sampler,
+        guiding: settings.guiding,
         seed: settings.seed,
         threads: settings.threads,
         progress: Some(work),

@@ -3,6 +3,7 @@
 
 use super::errors::{SceneWarning, io_error, scene_error};
 use super::render::{AovArg, Progress, Settings, whole};
+use crate::guiding::GuidingMode;
 use crate::light::LightSampler;
 use crate::scene::{self, IntegratorKind};
 use crate::world::LoadedScene;
@@ -171,6 +172,10 @@ impl Scene {
     ///     aov, the dict holds the noisy image as "noisy" too.
     /// light_sampler: how next-event estimation chooses a light: "power", "tree"
     ///     or "auto", the default (`--light-sampler`).
+    /// guiding: path guiding for the regular integrator: "on" (a share of the
+    ///     bounces drawn from distributions of incident light learned from the
+    ///     render's first passes), "off", or "auto", the default (on where most of
+    ///     the direct light at the surfaces the camera sees is blocked; `--guiding`).
     /// progress: True shows a progress bar on sys.stderr when it is a terminal or a
     ///     notebook's; False shows nothing; a callable is called as
     ///     progress(done, total) with the passes done and the passes in all after
@@ -182,8 +187,8 @@ impl Scene {
     /// Bad settings raise ValueError (TypeError for a wrong type), a render that
     /// would not fit in memory MemoryError.
     #[pyo3(
-        signature = (samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=true, resolution=None, aov=AovArg::default(), time_limit=None, target_error=None, adaptive=false, denoise=false, light_sampler=LightSampler::Auto, progress=Progress::default()),
-        text_signature = "($self, samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=True, resolution=None, aov=(), time_limit=None, target_error=None, adaptive=False, denoise=False, light_sampler='auto', progress=True)"
+        signature = (samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=true, resolution=None, aov=AovArg::default(), time_limit=None, target_error=None, adaptive=false, denoise=false, light_sampler=LightSampler::Auto, guiding=GuidingMode::Auto, progress=Progress::default()),
+        text_signature = "($self, samples=None, integrator=None, seed=0, threads=None, max_depth=None, russian=True, resolution=None, aov=(), time_limit=None, target_error=None, adaptive=False, denoise=False, light_sampler='auto', guiding='auto', progress=True)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
@@ -202,6 +207,7 @@ impl Scene {
         adaptive: bool,
         denoise: bool,
         light_sampler: LightSampler,
+        guiding: GuidingMode,
         progress: Progress,
     ) -> PyResult<Bound<'py, PyAny>> {
         let resolution = match resolution {
@@ -224,6 +230,7 @@ impl Scene {
             adaptive,
             denoise,
             light_sampler,
+            guiding,
         };
         super::render::render(py, &self.loaded, &settings, progress)
     }
@@ -278,7 +285,7 @@ fn loaded(py: Python<'_>, file: scene::SceneFile) -> PyResult<Scene> {
 /// path: the scene file (str or os.PathLike).
 /// settings: the keyword arguments of Scene.render (samples, integrator, seed,
 ///     threads, max_depth, russian, resolution, aov, time_limit, target_error,
-///     adaptive, denoise, light_sampler, progress).
+///     adaptive, denoise, light_sampler, guiding, progress).
 ///
 /// Returns and raises what rayfile.load and Scene.render return and raise.
 #[pyfunction]
