@@ -1010,6 +1010,32 @@ mod tests {
         assert!(FormatProblem::NotAStateFile.to_string().contains("not a rayfile"));
     }
 
+    /// A guided render's checkpoint keeps its guide, every bit of it, and a damaged
+    /// guide is an error.
+    #[test]
+    fn guides_round_trip() {
+        let (fp, acc, deps) = state();
+        let bounds = crate::geometry::Aabb { min: glam::Vec3::ZERO, max: glam::Vec3::ONE };
+        let mut guide = Guide::new(bounds, 2.0);
+        for i in 0..5000 {
+            let t = i as f32 / 5000.0;
+            let p = glam::Vec3::new(t, (t * 7.0).fract(), (t * 13.0).fract());
+            let w = glam::Vec3::new((t * 40.0).sin(), (t * 40.0).cos(), 0.3).normalize();
+            guide.record(p, glam::Vec3::Z, w, 1.0 + t);
+        }
+        guide.refine(1);
+        let view = View { guide: Some(&guide), ..view(&fp, &acc, &deps) };
+        let bytes = view.encode();
+        let back = decode(&bytes).expect("decodes").guide.expect("a guide");
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        guide.encode(&mut a);
+        back.encode(&mut b);
+        assert_eq!(a, b);
+        for n in (0..bytes.len()).step_by(7) {
+            assert!(decode(&bytes[..n]).is_err(), "a file cut at {n} bytes was accepted");
+        }
+    }
+
     /// A file of the first version of the layout (without AOVs, halves or counts) is
     /// refused by its version number, before anything else is read.
     #[test]
@@ -1019,7 +1045,7 @@ mod tests {
         bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
         let e = decode(&bytes).unwrap_err();
         assert_eq!(e, FormatProblem::Version(1));
-        assert_eq!(e.to_string(), "has format version 1, but this rayfile reads version 3 only");
+        assert_eq!(e.to_string(), "has format version 1, but this rayfile reads version 4 only");
     }
 
     /// Sums that the fingerprint's AOVs and sampling do not call for are corruption.

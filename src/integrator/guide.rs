@@ -107,10 +107,6 @@ impl<'g> CameraScatter<'g> {
         !matches!(self, CameraScatter::Unguided)
     }
 
-    /// Whether some directions come from a learned distribution.
-    pub fn is_learned(&self) -> bool {
-        matches!(self, CameraScatter::Learned(..))
-    }
 
     /// Whether [`CameraScatter::sample`] uses its `u_lobe`: not for an unguided
     /// Lambertian BSDF, which has no choice to make (its caller may skip the number).
