@@ -147,7 +147,10 @@ impl Guide {
     /// A guide over the box `bounds` that knows nothing yet, for a scene whose brightest
     /// emitted radiance is about `brightest` (the scale of the records' weights).
     pub fn new(bounds: Aabb, brightest: f32) -> Guide {
-        // A cube about the box: splits then halve regions into near cubes.
+        // A cube about the box: splits then halve regions into near cubes. A box that
+        // is empty or not finite (a scene without shapes) gets a unit cube.
+        let finite = bounds.min.is_finite() && bounds.max.is_finite() && bounds.min.cmple(bounds.max).all();
+        let bounds = if finite { bounds } else { Aabb { min: Vec3::ZERO, max: Vec3::ONE } };
         let size = (bounds.max - bounds.min).max_element().max(1e-6);
         let centre = (bounds.min + bounds.max) * 0.5;
         let half = Vec3::splat(0.5 * size * 1.001);
@@ -483,6 +486,18 @@ mod tests {
         a.encode(&mut ea);
         b.encode(&mut eb);
         assert_eq!(ea, eb);
+    }
+
+    /// A scene without shapes has an empty box: its guide is still one that a
+    /// checkpoint can hold.
+    #[test]
+    fn an_empty_box_gives_a_valid_guide() {
+        let mut guide = Guide::new(Aabb::EMPTY, 0.0);
+        guide.record(Vec3::ZERO, Vec3::Z, Vec3::Z, 1.0);
+        guide.refine(1);
+        let mut bytes = Vec::new();
+        guide.encode(&mut bytes);
+        assert!(Guide::decode(&bytes).is_ok());
     }
 
     #[test]
