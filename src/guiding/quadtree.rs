@@ -63,6 +63,8 @@ pub struct Quad {
 struct Cell {
     corner: Vec2,
     side: f32,
+    /// The density (solid angle) in the cell, as [`DirTree::pdf`] computes it.
+    density: f32,
     keep: f32,
     alias: u32,
 }
@@ -106,18 +108,19 @@ impl DirTree {
                 q.energy.map(|e| e / total)
             })
             .collect();
-        // The leaf cells and their probabilities (products of the shares down to them).
-        let mut leaves: Vec<(Vec2, f32, f64)> = Vec::new();
-        let mut todo = vec![(0usize, Vec2::ZERO, 1.0f32, 1.0f64)];
-        while let Some((n, corner, side, p)) = todo.pop() {
+        // The leaf cells, their probabilities (products of the shares down to them) and
+        // densities (the same products as `pdf` takes, in its order).
+        let mut leaves: Vec<Leaf> = Vec::new();
+        let mut todo = vec![(0usize, Vec2::ZERO, 1.0f32, 1.0f64, 1.0 / (4.0 * PI))];
+        while let Some((n, corner, side, p, density)) = todo.pop() {
             for (c, &prob) in probs[n].iter().enumerate() {
                 let half = 0.5 * side;
                 let at = corner + Vec2::new((c & 1) as f32, (c >> 1) as f32) * half;
-                let pc = p * f64::from(prob);
+                let (pc, dc) = (p * f64::from(prob), density * (4.0 * prob));
                 match nodes[n].child[c] {
                     _ if !(pc > 0.0) => {}
-                    0 => leaves.push((at, half, pc)),
-                    k => todo.push((k as usize, at, half, pc)),
+                    0 => leaves.push(Leaf { corner: at, side: half, prob: pc, density: dc }),
+                    k => todo.push((k as usize, at, half, pc, dc)),
                 }
             }
         }
@@ -146,10 +149,12 @@ impl DirTree {
         Start { node: node as u32, density }
     }
 
-    /// A direction drawn from the distribution with the uniform numbers `u`: a leaf
-    /// cell by the alias table (`u.x` picks a slot and, rescaled, the position across
-    /// the cell), then a uniform point in it.
-    pub fn sample(&self, u: Vec2) -> Vec3 {
+    /// A direction drawn from the distribution with the uniform numbers `u`, and the
+    /// density of its cell: a leaf cell by the alias table (`u.x` picks a slot and,
+    /// rescaled, the position across the cell), then a uniform point in it. The density
+    /// is [`DirTree::pdf`]'s of the direction (the same bits), but within f32 rounding
+    /// of a cell's edge, where the direction maps back to the neighbour's.
+    pub fn sample(&self, u: Vec2) -> (Vec3, f32) {
         let n = self.cells.len();
         let x = u.x * n as f32;
         let slot = (x as usize).min(n - 1);
@@ -162,7 +167,7 @@ impl DirTree {
         };
         let v = Vec2::new(v, u.y).clamp(Vec2::ZERO, Vec2::splat(ONE_MINUS_EPS));
         let p = (cell.corner + v * cell.side).clamp(Vec2::ZERO, Vec2::splat(ONE_MINUS_EPS));
-        to_direction(p)
+        (to_direction(p), cell.density)
     }
 
     /// The density (solid angle) with which [`DirTree::sample`] draws direction `w`.
@@ -209,15 +214,26 @@ impl DirTree {
     }
 }
 
-/// The alias table of cells `(corner, side, probability)` (probabilities summing to
-/// one, up to rounding): each slot keeps its own cell with probability `keep` and gives
-/// the rest to `alias`, so that every cell is drawn with its probability.
-fn alias_table(leaves: &[(Vec2, f32, f64)]) -> Vec<Cell> {
+/// A leaf cell as the tree gives it.
+struct Leaf {
+    corner: Vec2,
+    side: f32,
+    prob: f64,
+    density: f32,
+}
+
+/// The alias table of the leaf cells (probabilities summing to one, up to rounding):
+/// each slot keeps its own cell with probability `keep` and gives the rest to `alias`,
+/// so that every cell is drawn with its probability.
+fn alias_table(leaves: &[Leaf]) -> Vec<Cell> {
     let n = leaves.len();
-    let total: f64 = leaves.iter().map(|l| l.2).sum();
-    let mut scaled: Vec<f64> = leaves.iter().map(|l| l.2 / total * n as f64).collect();
-    let mut cells: Vec<Cell> =
-        (0..n).map(|i| Cell { corner: leaves[i].0, side: leaves[i].1, keep: 1.0, alias: i as u32 }).collect();
+    let total: f64 = leaves.iter().map(|l| l.prob).sum();
+    let mut scaled: Vec<f64> = leaves.iter().map(|l| l.prob / total * n as f64).collect();
+    let mut cells: Vec<Cell> = leaves
+        .iter()
+        .enumerate()
+        .map(|(i, l)| Cell { corner: l.corner, side: l.side, density: l.density, keep: 1.0, alias: i as u32 })
+        .collect();
     let (mut small, mut large): (Vec<usize>, Vec<usize>) = (0..n).partition(|&i| scaled[i] < 1.0);
     while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
         small.pop();
@@ -429,10 +445,14 @@ mod tests {
         const B: usize = 64;
         let n = 1_000_000usize;
         let mut counts = vec![0f64; B * B];
+        let mut off_edge = 0usize;
         let mut rng = Rng::new(2, 9, 4);
         for _ in 0..n {
-            let w = tree.sample(rng.uniform2());
+            let (w, density) = tree.sample(rng.uniform2());
             assert!((w.length() - 1.0).abs() < 1e-4);
+            // The cell's density is the direction's, but where f32 rounding carries a
+            // point on a cell's edge over to the neighbour.
+            off_edge += usize::from(density != tree.pdf(w));
             let p = to_square(w);
             counts[(p.y * B as f32) as usize * B + (p.x * B as f32) as usize] += 1.0;
         }
@@ -460,6 +480,7 @@ mod tests {
                 }
             }
         }
+        assert!(off_edge <= n / 100_000, "{off_edge} samples of another cell's density");
         // For large dof, chi2 / dof stays near 1; 1.15 is far beyond the 1e-4 tail.
         assert!(dof > 1000 && chi2 / (dof as f64) < 1.15, "chi2 {chi2} over {dof} bins");
     }

@@ -583,12 +583,12 @@ fn surfaces<'g>(
     Diffuse { on, s, t, n, ng, colour, guide, learned, learn }
 }
 
-/// `CameraScatter::mix` of the learned lanes of `d`, given the density `rest` of the
-/// rest of their mixture (the cones' mixture or the BSDF's) toward `w`.
+/// `CameraScatter::mix` of the lanes `on` of `d` (learned ones), given the density
+/// `rest` of the rest of their mixture (the cones' mixture or the BSDF's) toward `w`.
 #[inline(always)]
-fn mix_learned(d: &Diffuse, rest: Wf, w: W3) -> Wf {
+fn mix_learned(on: Wm, d: &Diffuse, rest: Wf, w: W3) -> Wf {
     let mut mixed = rest;
-    for i in d.learn.lanes() {
+    for i in on.lanes() {
         if let Some(dist) = d.learned[i] {
             mixed.0[i] = learned_mix(dist.pdf(w.get(i)), rest.0[i]);
         }
@@ -1141,7 +1141,7 @@ fn direct_light(
         let w = lp.wi;
         let cos = w.dot(d.n);
         let bsdf_pdf = (w.dot(d.ng).gt(zero) & cos.gt(zero)).select(cos * Wf::splat(FRAC_1_PI), zero);
-        let weight = power_heuristic(lp.pdf, mix_learned(d, mix_guided(d, cones, bsdf_pdf, w), w));
+        let weight = power_heuristic(lp.pdf, mix_learned(d.learn, d, mix_guided(d, cones, bsdf_pdf, w), w));
         let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
         let add = blocked.andnot(*lit);
         lanes.l = add.select3(lanes.l + c, lanes.l);
@@ -1308,10 +1308,12 @@ fn learned_bounce(
 ) -> (W3, Wf, Wm) {
     let zero = Wf::splat(0.0);
     let drawn = d.learn & u_lobe.lt(Wf::splat(LEARNED_SHARE));
-    let mut toward = w;
+    let (mut toward, mut learned_pdf) = (w, zero);
     for i in drawn.lanes() {
         if let Some(dist) = d.learned[i] {
-            toward.set(i, dist.sample(Vec2::new(ux.0[i], uy.0[i])));
+            let (wi, p) = dist.sample(Vec2::new(ux.0[i], uy.0[i]));
+            toward.set(i, wi);
+            learned_pdf.0[i] = p;
         }
     }
     // The Lambertian BSDF's value and density toward them, and the cones' mixture.
@@ -1319,7 +1321,11 @@ fn learned_bounce(
     let seen = toward.dot(d.ng).gt(zero) & cos.gt(zero);
     let rest = mix_guided(d, cones, seen.select(cos * Wf::splat(FRAC_1_PI), zero), toward);
     let w = drawn.select3(toward, w);
-    let pdf = mix_learned(d, drawn.select(rest, pdf), w);
+    // The drawn lanes' learned density is their cell's; the others' is looked up.
+    let mut pdf = mix_learned(drawn.andnot(d.learn), d, pdf, w);
+    for i in drawn.lanes() {
+        pdf.0[i] = learned_mix(learned_pdf.0[i], rest.0[i]);
+    }
     // A learned direction is refused where the BSDF is black or the density is not
     // positive, as `sample_learned` refuses it.
     (w, pdf, drawn.select_m(seen & pdf.gt(zero), ok))

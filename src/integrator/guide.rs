@@ -107,7 +107,6 @@ impl<'g> CameraScatter<'g> {
         !matches!(self, CameraScatter::Unguided)
     }
 
-
     /// Whether [`CameraScatter::sample`] uses its `u_lobe`: not for an unguided
     /// Lambertian BSDF, which has no choice to make (its caller may skip the number).
     #[inline(always)]
@@ -210,9 +209,9 @@ fn sample_learned(
     u: Vec2,
 ) -> Option<BsdfSample> {
     if u_lobe < LEARNED_SHARE {
-        let wi = dist.sample(u);
+        let (wi, learned_pdf) = dist.sample(u);
         let f = bsdf.eval(wo, wi, TransportMode::Radiance);
-        let pdf = mix_learned(dist, cones, bsdf.pdf(wo, wi, TransportMode::Radiance), wi);
+        let pdf = learned_mix(learned_pdf, mix_in(cones, bsdf.pdf(wo, wi, TransportMode::Radiance), wi));
         if f == crate::base::Rgb::ZERO || !(pdf > 0.0) {
             return None;
         }
