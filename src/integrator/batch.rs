@@ -11,8 +11,10 @@
 //! (pinhole and lens), next-event estimation toward triangle lights (the point on the
 //! light, the shadow ray, the MIS weight) and the diffuse bounce with its roulette,
 //! guided toward mirrors and glass where the scalar tracer guides it (the targets'
-//! cones made and sampled lane by lane, the mixture's densities side by side): a
-//! Lambertian, untextured surface, which is what most vertices of most scenes are. A
+//! cones made and sampled lane by lane, the mixture's densities side by side) and by
+//! path guiding's learned distributions (looked up and sampled lane by lane, the
+//! bounces recorded from the lanes in a training pass): a Lambertian, untextured
+//! surface, which is what most vertices of most scenes are. A
 //! lane at any other surface (glossy, mirror, glass, textured) takes the scalar steps
 //! of [`super::walk`] there, lane by lane, and stays in the batch: its
 //! shadow ray and its next ray go with the others'. With depositories (`#backandreg`)
