@@ -124,7 +124,9 @@ fn guided_renders_resume_to_the_same_bytes() {
 }
 
 /// `auto` guides where most of the direct light at the surfaces the camera sees is
-/// blocked: the room lit through a doorway, and none of the rooms their lights see.
+/// blocked and what comes after one bounce comes unevenly: the room lit through a
+/// doorway, and none of the rooms their lights see. (The Blender add-on's tests hold a
+/// room of the first kind but not the second, where guiding does not pay, to `off`.)
 #[test]
 fn auto_guides_the_rooms_lit_from_elsewhere() {
     let path = PathSettings { max_depth: 8, russian_roulette: 0.0 };
@@ -140,7 +142,8 @@ fn auto_guides_the_rooms_lit_from_elsewhere() {
     ] {
         let world = World::new(&load(scene), 32, 24, path);
         let share = rayfile::integrator::path::blocked_light_share(&world);
-        println!("{scene}: blocked share {share:.3}");
+        let spread = rayfile::integrator::path::bounce_light_spread(&world);
+        println!("{scene}: blocked share {share:.3}, spread {spread:.2}");
         assert_eq!(rayfile::integrator::path::guiding_pays(&world), expected, "{scene}: share {share}");
     }
 }

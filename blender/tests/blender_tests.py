@@ -12,6 +12,7 @@ and exits with status 1 when a check fails.
 """
 
 import argparse
+import json
 import math
 import os
 import subprocess
@@ -60,6 +61,17 @@ def parse():
         "--cycles-guiding", action="store_true", help="Cycles with path guiding (Blender 3.4 and later, CPU only)"
     )
     p.add_argument("--addon-zip", help="install the add-on from this zip (else use the source folder)")
+    p.add_argument("--samples", type=int, default=SAMPLES, help="samples per pixel of the compared renders")
+    p.add_argument(
+        "--reference-samples", type=int, default=REFERENCE_SAMPLES, help="samples per pixel of Cycles' references"
+    )
+    p.add_argument(
+        "--guiding-figures",
+        type=int,
+        metavar="RUNS",
+        default=0,
+        help="doorway: also time Cycles with path guiding and ours with --guiding off, on and auto, RUNS times each",
+    )
     return p.parse_args(argv)
 
 
@@ -121,14 +133,16 @@ def load_exr(path):
     return [v for i, v in enumerate(px) if i % 4 != 3]
 
 
-def ours(args, ray, out, samples=None, seed=0, depth=BOUNCES + 1):
-    """Render with the rayfile command; (wall seconds of the whole command, as Cycles'
-    time holds its scene sync and hierarchy too; RGB rows bottom to top)."""
+def ours(args, ray, out, samples=None, seed=0, depth=BOUNCES + 1, options=()):
+    """Render with the rayfile command, given ``options`` besides; (wall seconds of
+    the whole command, as Cycles' time holds its scene sync and hierarchy too; RGB rows
+    bottom to top)."""
     from rayfile_blender.scenefile import read_pfm
 
     cmd = [args.rayfile, "render", ray, "-o", out, "--quiet", "--max-depth", str(depth), "--seed", str(seed)]
     if samples is not None:
         cmd += ["--samples", str(samples)]
+    cmd += list(options)
     t = time.monotonic()
     subprocess.run(cmd, check=True)
     return time.monotonic() - t, read_pfm(out)[2]
@@ -156,14 +170,15 @@ def export(scene, path):
     return exporter.export(bpy.context.evaluated_depsgraph_get(), path)
 
 
-def compare(args, name, scene, efficiency=True):
-    """Export ``scene``, render it with both renderers, hold ours to Cycles: the mean
-    within 2% of the reference's and, with ``efficiency``, our relMSE at most twice
-    Cycles' at equal samples. Returns the scene file and the two images."""
+def compare(args, name, scene, efficiency=True, options=()):
+    """Export ``scene``, render it with both renderers (ours given ``options``), hold
+    ours to Cycles: the mean within 2% of the reference's and, with ``efficiency``, our
+    relMSE at most twice Cycles' at equal samples. Returns the scene file and the two
+    images."""
     ray = os.path.join(args.work, name, f"{name}.ray")
     result = export(scene, ray)
     check(not result.warnings, f"{name}: exported without warnings {result.warnings}")
-    t_ours, img = ours(args, ray, os.path.join(args.work, name, "ours.pfm"), seed=1)
+    t_ours, img = ours(args, ray, os.path.join(args.work, name, "ours.pfm"), seed=1, options=options)
     cycles(scene, SAMPLES, seed=1)
     t_cyc, cyc = render_to_exr(scene, os.path.join(args.work, name, "cycles.exr"))
     cycles(scene, REFERENCE_SAMPLES, seed=2)
@@ -189,6 +204,71 @@ def test_many_lights(args):
     (`auto`)."""
     width, height = (int(v) for v in args.room_size.split("x"))
     compare(args, "many-lights", scenes.many_lights(width, height))
+
+
+def test_doorway(args):
+    """Two rooms joined by a doorway, lit by a point light in the side room that
+    nothing the camera sees is lit by directly (scenes.doorway): their light comes off
+    the side room's walls, through the doorway. Its light after one bounce is spread
+    evenly enough that guiding does not pay (docs/performance.md), and `--guiding
+    auto` leaves it unguided (checked). Held to Cycles as the other scenes are; with --guiding-figures
+    RUNS, also the figures of docs/performance.md."""
+    width, height = (int(v) for v in args.room_size.split("x"))
+    scene = scenes.doorway(width, height)
+    stats = os.path.join(args.work, "doorway", "stats.json")
+    ray, _, ref = compare(args, "doorway", scene, options=["--guiding", "auto", "--stats", stats])
+    with open(stats) as f:
+        chosen = json.load(f)["settings"]["guiding"]
+    check(chosen == "off", f"doorway: --guiding auto leaves this room unguided ({chosen})")
+    if args.guiding_figures > 0:
+        guiding_figures(args, scene, ray, ref, args.guiding_figures)
+
+
+def guiding_figures(args, scene, ray, ref, runs):
+    """Cycles without and with path guiding and ours with each --guiding, at equal
+    samples, against one unguided reference: the median of ``runs`` wall times (the
+    renderers in turn within each run), the relMSE (the same every run, as the seeds
+    are) and the efficiency 1 / (relMSE x seconds) over unguided Cycles'."""
+    global GUIDING
+
+    work = os.path.join(args.work, "doorway")
+    kept = GUIDING
+
+    def run_cycles(guided):
+        global GUIDING
+        GUIDING = guided
+        cycles(scene, SAMPLES, seed=1)
+        return render_to_exr(scene, os.path.join(work, f"cycles-guided-{guided}.exr"))
+
+    renders = {
+        "Cycles, CPU": lambda: run_cycles(False),
+        "Cycles, CPU, path guiding": lambda: run_cycles(True),
+    }
+    for mode in ("off", "on", "auto"):
+        out = os.path.join(work, f"ours-{mode}.pfm")
+        renders[f"rayfile regular, --guiding {mode}"] = lambda out=out, mode=mode: ours(
+            args, ray, out, seed=1, options=["--guiding", mode]
+        )
+    times = {name: [] for name in renders}
+    errors = {}
+    try:
+        for _ in range(runs):
+            for name, render in renders.items():
+                t, img = render()
+                times[name].append(t)
+                errors[name] = rel_mse(img, ref)
+    finally:
+        GUIDING = kept
+    print(f"\ndoorway, {scene.render.resolution_x} x {scene.render.resolution_y}, {SAMPLES} spp, {BOUNCES} bounces,")
+    print(f"against Cycles' {REFERENCE_SAMPLES} spp; median of {runs} runs")
+    print("renderer | seconds | relMSE | efficiency ratio to Cycles | seconds of each run")
+    base = None
+    for name in renders:
+        t = sorted(times[name])[len(times[name]) // 2]
+        efficiency = 1.0 / (errors[name] * t)
+        base = base or efficiency
+        each = ", ".join(f"{v:.3f}" for v in times[name])
+        print(f"{name} | {t:.3f} | {errors[name]:.4g} | {efficiency / base:.2f} | {each}")
 
 
 def test_plane(args):
@@ -850,6 +930,7 @@ TESTS = {
     "engine": test_engine,
     "room": test_room,
     "many-lights": test_many_lights,
+    "doorway": test_doorway,
     "plane": test_plane,
     "emitters": test_emitters,
     "world": test_world,
@@ -857,9 +938,10 @@ TESTS = {
 
 
 def main():
-    global GUIDING
+    global GUIDING, SAMPLES, REFERENCE_SAMPLES
     args = parse()
     GUIDING = args.cycles_guiding
+    SAMPLES, REFERENCE_SAMPLES = args.samples, args.reference_samples
     args.work = os.path.abspath(args.work)
     os.makedirs(args.work, exist_ok=True)
     if args.site:

@@ -203,6 +203,53 @@ def many_lights(width=96, height=72):
     return scene
 
 
+def doorway(width=96, height=72):
+    """Two closed box rooms side by side, joined by a doorway in their shared wall (a
+    quarter of its area), lit only by a small strong point light in the side room
+    (+X): the camera, in the main room facing its back wall, sees neither the light
+    nor the doorway, and nothing it sees is lit directly (the light's beam through the
+    doorway falls on the floor and the front wall, out of its view); its light comes
+    off the side room's walls. Diffuse walls, the main room's left wall red, two grey
+    boxes. The light is 60 cm or more from every surface, twenty radii: Cycles' soft
+    falloff and the format's sphere light agree there (docs/blender.md)."""
+    scene = empty_scene()
+    grey = diffuse("grey", (0.7, 0.7, 0.7))
+    white = diffuse("white", (0.8, 0.8, 0.8))
+    red = diffuse("red", (0.7, 0.12, 0.1))
+    # The main room is x in [-1, 1], the side room x in [1, 2.2]; both y in [-1, 1] and
+    # z in [0, 2]. The doorway: y in [-0.85, -0.15], z in [0, 1.45] of the wall x = 1.
+    y0, y1, top = -0.85, -0.15, 1.45
+    walls = {
+        "floor": ([(-1, -1, 0), (2.2, -1, 0), (2.2, 1, 0), (-1, 1, 0)], grey),
+        "ceiling": ([(-1, -1, 2), (-1, 1, 2), (2.2, 1, 2), (2.2, -1, 2)], white),
+        "back": ([(-1, 1, 0), (2.2, 1, 0), (2.2, 1, 2), (-1, 1, 2)], grey),
+        "front": ([(-1, -1, 0), (-1, -1, 2), (2.2, -1, 2), (2.2, -1, 0)], grey),
+        "left": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], red),
+        "far": ([(2.2, -1, 0), (2.2, -1, 2), (2.2, 1, 2), (2.2, 1, 0)], grey),
+        # The shared wall, around the doorway.
+        "shared front": ([(1, -1, 0), (1, -1, 2), (1, y0, 2), (1, y0, 0)], grey),
+        "shared back": ([(1, y1, 0), (1, y1, 2), (1, 1, 2), (1, 1, 0)], grey),
+        "lintel": ([(1, y0, top), (1, y0, 2), (1, y1, 2), (1, y1, top)], grey),
+    }
+    for name, (corners, mat) in walls.items():
+        add_object(name, quad(name, corners), mat)
+    box = diffuse("box grey", (0.6, 0.6, 0.55))
+    add_object("box a", primitive(bpy.ops.mesh.primitive_cube_add, size=0.5), box, location=(-0.45, 0.35, 0.25))
+    add_object(
+        "box b",
+        primitive(bpy.ops.mesh.primitive_cube_add, size=1.0),
+        box,
+        location=(0.45, 0.45, 0.4),
+        rotation=(0, 0, math.radians(25)),
+        scale=(0.35, 0.35, 0.8),
+    )
+    light("bulb", "POINT", (1.6, 0.4, 1.3), shadow_soft_size=0.03, energy=300.0, color=(1.0, 0.9, 0.75))
+    camera((-0.2, -0.95, 1.1), (0.05, 1.0, 0.6), lens=20.0)
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return scene
+
+
 def pattern_png(path, size=64):
     """Write an 8-bit sRGB PNG of smooth waves of colour, different along u and v (so
     that a flipped or turned texture shows), without any imaging library.

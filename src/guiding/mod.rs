@@ -35,6 +35,10 @@ pub const SPLIT_RECORDS: f64 = 4000.0;
 /// `auto` guides the camera paths of a scene where more than this share of the direct
 /// light at the surfaces the camera sees is blocked (measured: docs/integrators.md).
 pub const AUTO_BLOCKED_SHARE: f64 = 0.5;
+/// ... and where the light its surfaces receive after one bounce is spread over their
+/// directions more unevenly than this (`integrator::path::bounce_light_spread`;
+/// measured: docs/integrators.md).
+pub const AUTO_SPREAD: f64 = 12.0;
 /// Fixed-point units per unit of a record's weight (relative to the scene's brightest
 /// emitter), and the largest weight kept, so that a pass's sums cannot overflow.
 const FIXED: f64 = (1u64 << 24) as f64;

@@ -284,7 +284,66 @@ pub fn blocked_light_share(world: &World) -> f64 {
 
 /// `auto`'s rule for path guiding: on where most of the direct light that the camera's
 /// surfaces would receive is blocked ([`blocked_light_share`] above
-/// [`crate::guiding::AUTO_BLOCKED_SHARE`]), so that their light comes by other surfaces.
+/// [`crate::guiding::AUTO_BLOCKED_SHARE`]), so that their light comes by other surfaces,
+/// and that light comes unevenly from their directions ([`bounce_light_spread`] above
+/// [`crate::guiding::AUTO_SPREAD`]).
 pub fn guiding_pays(world: &World) -> bool {
     blocked_light_share(world) > crate::guiding::AUTO_BLOCKED_SHARE
+        && bounce_light_spread(world) > crate::guiding::AUTO_SPREAD
+}
+
+/// How unevenly the light that reaches the camera's first surfaces after one bounce
+/// comes from their directions: over a 16 x 12 grid of the image, 16 cosine-distributed
+/// directions from each first non-delta surface, each carrying the direct light (one
+/// light point, unoccluded only) that the surface it reaches reflects back; the mean
+/// over the surfaces of the second moment of those estimates over their squared mean.
+/// 1 when the light comes evenly from every direction; large when it comes through a
+/// small opening.
+pub fn bounce_light_spread(world: &World) -> f64 {
+    use crate::material::TransportMode::Radiance;
+    let cam = &world.camera;
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for j in 0..12 {
+        for i in 0..16 {
+            let film = glam::Vec2::new((i as f32 + 0.5) / 16.0 * w, (j as f32 + 0.5) / 12.0 * h);
+            let ray = cam.generate_ray(film, glam::Vec2::splat(0.5));
+            let Some(sp) = world.intersect(&ray) else { continue };
+            let bsdf = world.bsdf(&sp, -ray.d);
+            if bsdf.is_delta_only() {
+                continue;
+            }
+            let (mut m1, mut m2) = (0.0f64, 0.0f64);
+            for k in 0..16 {
+                let u = glam::Vec2::new(((k % 4) as f32 + 0.5) / 4.0, ((k / 4) as f32 + 0.5) / 4.0);
+                let Some(s) = bsdf.sample(-ray.d, 0.5, u, Radiance) else { continue };
+                let Some(q) = world.intersect(&world.spawn(&sp, s.wi)) else { continue };
+                let back = -s.wi;
+                let bq = world.bsdf(&q, back);
+                if bq.is_delta_only() {
+                    continue;
+                }
+                let u2 = glam::Vec2::new(((k % 4) as f32 + 0.25) / 4.0, ((k / 4) as f32 + 0.75) / 4.0);
+                let Some(ls) = world.lights.sample(&world.geometry, q.p, q.ng, (k as f32 + 0.5) / 16.0, u2)
+                else {
+                    continue;
+                };
+                if world.shadow_ray(&q, &ls.point).is_some_and(|r| world.blocked(&r)) {
+                    continue;
+                }
+                let f = bq.eval(back, ls.wi, Radiance);
+                let x =
+                    f64::from(crate::base::color::average(f * ls.radiance) * ls.wi.dot(q.ns).abs() / ls.pdf);
+                if x.is_finite() && x > 0.0 {
+                    m1 += x / 16.0;
+                    m2 += x * x / 16.0;
+                }
+            }
+            if m1 > 0.0 {
+                sum += m2 / (m1 * m1);
+                count += 1;
+            }
+        }
+    }
+    if count > 0 { sum / count as f64 } else { 0.0 }
 }
