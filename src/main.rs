@@ -607,6 +607,12 @@ fn render(args: RenderArgs) -> Result<ExitCode, CliError> {
     if stats.dropped > 0 {
         eprintln!("warning: {} samples were NaN or infinite and were dropped", stats.dropped);
     }
+    if args.guiding == GuidingMode::On && stats.guiding == "off" {
+        eprintln!(
+            "warning: --guiding on guides the regular integrator only; this {} render was not guided",
+            stats.integrator
+        );
+    }
     // A failed denoise wrote the noisy image alone: the summary names that file.
     let written = match &failed {
         Some(CliError::DenoiseFailed { noisy, .. }) => noisy.clone(),

@@ -147,3 +147,18 @@ fn auto_guides_the_rooms_lit_from_elsewhere() {
         assert_eq!(rayfile::integrator::path::guiding_pays(&world), expected, "{scene}: share {share}");
     }
 }
+
+/// Only the regular tracer is guided: asking another integrator for guiding renders it
+/// unguided and says so.
+#[test]
+fn guiding_another_integrator_renders_it_unguided_with_a_warning() {
+    let dir = temp_dir("guided-bidir");
+    std::fs::copy(data("cornell.ray"), dir.join("scene.ray")).expect("copy scene");
+    let args =
+        ["render", "scene.ray", "--integrator", "bidirectional", "--guiding", "on", "--samples", "1", "-q"];
+    let out = rayfile(&[&args[..], &["-o", "out.pfm", "--stats", "stats.json"]].concat(), &dir);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("regular integrator only"), "{}", text(&out.stderr));
+    let stats = std::fs::read_to_string(dir.join("stats.json")).expect("stats");
+    assert!(stats.contains("\"guiding\": \"off\""), "{stats}");
+}
