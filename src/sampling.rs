@@ -1,5 +1,6 @@
 //! Warps from the unit square to directions and points, with their densities.
 
+use crate::base::wide::Wf;
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -84,6 +85,27 @@ pub fn atan2_turns(y: f32, x: f32) -> f32 {
         t = 1.0 - t;
     }
     t
+}
+
+/// [`atan2_turns`] of each lane, the same operations: the same bits.
+#[inline(always)]
+pub fn atan2_turns_lanes(y: Wf, x: Wf) -> Wf {
+    let (zero, one) = (Wf::splat(0.0), Wf::splat(1.0));
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    let a = lo / hi;
+    let reduce = a.gt(Wf::splat(0.414_213_57));
+    let base = reduce.select(Wf::splat(FRAC_PI_4), zero);
+    let r = reduce.select((a - one) / (a + one), a);
+    let z = r * r;
+    let p = ((Wf::splat(8.053_744_5e-2) * z - Wf::splat(1.387_768_6e-1)) * z + Wf::splat(1.997_771_1e-1)) * z
+        - Wf::splat(3.333_295e-1);
+    let mut t = (base + (r + r * z * p)) * Wf::splat(0.5 / PI);
+    t = ay.gt(ax).select(Wf::splat(0.25) - t, t);
+    t = x.lt(zero).select(Wf::splat(0.5) - t, t);
+    t = y.lt(zero).select(one - t, t);
+    // `!(hi > 0)`: the origin (or a NaN) is at 0.
+    hi.gt(zero).select(t, zero)
 }
 
 /// The largest f32 below one: where a uniform number rescaled from part of [0, 1) is
@@ -227,6 +249,37 @@ impl Distribution1D {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atan2_turns_lanes_are_the_scalar_bits() {
+        let mut rng = crate::sampler::Rng::new(6, 6, 6);
+        for round in 0..2000 {
+            let mut y = Wf::splat(0.0);
+            let mut x = Wf::splat(0.0);
+            for i in 0..crate::base::wide::W {
+                let d = crate::sampling::uniform_sphere(crate::sampler::Random::uniform2(&mut rng));
+                // Axis-aligned and zero cases too.
+                let (a, b) = match (round + i) % 7 {
+                    0 => (0.0, d.x),
+                    1 => (d.y, 0.0),
+                    2 => (-0.0, 0.0),
+                    3 => (d.y, d.y),
+                    _ => (d.y, d.x),
+                };
+                (y.0[i], x.0[i]) = (a, b);
+            }
+            let t = atan2_turns_lanes(y, x);
+            for i in 0..crate::base::wide::W {
+                assert_eq!(
+                    t.0[i].to_bits(),
+                    atan2_turns(y.0[i], x.0[i]).to_bits(),
+                    "({}, {})",
+                    y.0[i],
+                    x.0[i]
+                );
+            }
+        }
+    }
 
     #[test]
     fn atan2_turns_is_the_arc_tangent_in_turns() {

@@ -12,7 +12,8 @@
 //! leaves add up the energy of a pass's records, with integer sums that any order of
 //! additions leaves the same.
 
-use crate::sampling::{ONE_MINUS_EPS, atan2_turns, sin_cos_turn};
+use crate::base::wide::{W3, Wf};
+use crate::sampling::{ONE_MINUS_EPS, atan2_turns, atan2_turns_lanes, sin_cos_turn};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -28,6 +29,14 @@ pub const SPLIT_SHARE: f64 = 0.01;
 pub fn to_square(w: Vec3) -> Vec2 {
     let x = ((w.z + 1.0) * 0.5).clamp(0.0, ONE_MINUS_EPS);
     Vec2::new(x, atan2_turns(w.y, w.x).clamp(0.0, ONE_MINUS_EPS))
+}
+
+/// [`to_square`] of each lane, the same operations: the same bits.
+#[inline(always)]
+pub fn to_square_lanes(w: W3) -> (Wf, Wf) {
+    let (zero, top) = (Wf::splat(0.0), Wf::splat(ONE_MINUS_EPS));
+    let x = ((w.z + Wf::splat(1.0)) * Wf::splat(0.5)).max(zero).min(top);
+    (x, atan2_turns_lanes(w.y, w.x).max(zero).min(top))
 }
 
 /// The direction of point `p` of the unit square.
@@ -172,7 +181,12 @@ impl DirTree {
 
     /// The density (solid angle) with which [`DirTree::sample`] draws direction `w`.
     pub fn pdf(&self, w: Vec3) -> f32 {
-        let p = to_square(w);
+        self.pdf_at(to_square(w))
+    }
+
+    /// [`DirTree::pdf`] of the direction of point `p` of the unit square.
+    #[inline]
+    pub fn pdf_at(&self, p: Vec2) -> f32 {
         // The first levels from the table, then down the tree from where it ends.
         // Truncation is the floor here (`p` is in [0, 1)), without a library call.
         let (gx, gy) =

@@ -44,7 +44,7 @@ use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
 use crate::guiding::Guide;
-use crate::guiding::quadtree::DirTree;
+use crate::guiding::quadtree::{DirTree, to_square_lanes};
 use crate::light::{LaneEmitter, LightSample};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
@@ -589,10 +589,15 @@ fn surfaces<'g>(
 /// `rest` of the rest of their mixture (the cones' mixture or the BSDF's) toward `w`.
 #[inline(always)]
 fn mix_learned(on: Wm, d: &Diffuse, rest: Wf, w: W3) -> Wf {
+    if !on.any() {
+        return rest;
+    }
+    // The directions' points of the square side by side, then each lane's tree.
+    let (x, y) = to_square_lanes(w);
     let mut mixed = rest;
     for i in on.lanes() {
         if let Some(dist) = d.learned[i] {
-            mixed.0[i] = learned_mix(dist.pdf(w.get(i)), rest.0[i]);
+            mixed.0[i] = learned_mix(dist.pdf_at(Vec2::new(x.0[i], y.0[i])), rest.0[i]);
         }
     }
     mixed
