@@ -717,8 +717,7 @@ impl Progress {
 /// A guide that knows nothing yet, over the scene's box, its records' weights scaled by
 /// the brightest emitted radiance.
 fn new_guide(world: &World) -> Guide {
-    let geo = &world.geometry;
-    let bounds = (0..geo.prims.len()).fold(crate::geometry::Aabb::EMPTY, |b, i| b.union(geo.bounds(i)));
+    let bounds = world.geometry.scene_bounds();
     let brightest =
         world.materials.iter().map(|m| crate::base::color::average(m.emission)).fold(0.0f32, f32::max);
     Guide::new(bounds, brightest)

@@ -488,7 +488,7 @@ pub(super) mod tests {
 
     /// Rays from around the geometry's box in every direction, some of them bounded.
     pub(in crate::geometry) fn rays(geo: &Geometry, n: usize, seed: u64) -> Vec<Ray> {
-        let bounds = (0..geo.prims.len()).fold(Aabb::EMPTY, |b, i| b.union(geo.bounds(i)));
+        let bounds = geo.scene_bounds();
         let mut rnd = stream(seed);
         (0..n)
             .map(|k| {

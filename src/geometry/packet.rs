@@ -322,13 +322,13 @@ mod tests {
     use super::super::isa::Isa;
     use super::super::simd::PlainKernel;
     use super::*;
-    use crate::geometry::{Aabb, Geometry};
+    use crate::geometry::Geometry;
     use glam::Vec3;
 
     /// Camera rays through blocks of 4 x 2 pixels, from a pinhole before the scene, some
     /// of them bounded.
     fn camera_packets(geo: &Geometry, side: usize) -> Vec<[Ray; 8]> {
-        let b = (0..geo.prims.len()).fold(Aabb::EMPTY, |b, i| b.union(geo.bounds(i)));
+        let b = geo.scene_bounds();
         let (c, size) = (b.center(), (b.max - b.min).max_element());
         let eye = c + Vec3::new(0.1, 0.2, 1.5) * size;
         let mut out = Vec::new();

@@ -436,6 +436,11 @@ impl Geometry {
         if self.textured.get(i).copied().unwrap_or(false) { uv() } else { Vec2::ZERO }
     }
 
+    /// Bounds of every shape together (empty for a scene without shapes).
+    pub fn scene_bounds(&self) -> Aabb {
+        (0..self.prims.len()).fold(Aabb::EMPTY, |b, i| b.union(self.bounds(i)))
+    }
+
     /// Bounds of shape `i`.
     pub fn bounds(&self, i: usize) -> Aabb {
         match self.prims[i] {

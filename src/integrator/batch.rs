@@ -1144,10 +1144,8 @@ fn direct_light(
         }
     };
     if let Some(DiffuseLight { lp, f, lit, .. }) = &diffuse {
-        let zero = Wf::splat(0.0);
         let w = lp.wi;
-        let cos = w.dot(d.n);
-        let bsdf_pdf = (w.dot(d.ng).gt(zero) & cos.gt(zero)).select(cos * Wf::splat(FRAC_1_PI), zero);
+        let (cos, _, bsdf_pdf) = lambert_toward(d, w);
         let weight = power_heuristic(lp.pdf, mix_learned(d.learn, d, mix_guided(d, cones, bsdf_pdf, w), w));
         let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
         let add = blocked.andnot(*lit);
@@ -1324,9 +1322,8 @@ fn learned_bounce(
         }
     }
     // The Lambertian BSDF's value and density toward them, and the cones' mixture.
-    let cos = toward.dot(d.n);
-    let seen = toward.dot(d.ng).gt(zero) & cos.gt(zero);
-    let rest = mix_guided(d, cones, seen.select(cos * Wf::splat(FRAC_1_PI), zero), toward);
+    let (_, seen, bsdf_pdf) = lambert_toward(d, toward);
+    let rest = mix_guided(d, cones, bsdf_pdf, toward);
     let w = drawn.select3(toward, w);
     // The drawn lanes' learned density is their cell's; the others' is looked up.
     let mut pdf = mix_learned(drawn.andnot(d.learn), d, pdf, w);
@@ -1336,6 +1333,17 @@ fn learned_bounce(
     // A learned direction is refused where the BSDF is black or the density is not
     // positive, as `sample_learned` refuses it.
     (w, pdf, drawn.select_m(seen & pdf.gt(zero), ok))
+}
+
+/// The Lambertian BSDF of `d` toward directions `w`: the cosine to the shading normal,
+/// where the BSDF is not black (`eval` and `pdf` agree on where they are zero: above
+/// the geometric and the shading side), and the density there (`cos / pi`, else 0).
+#[inline(always)]
+fn lambert_toward(d: &Diffuse, w: W3) -> (Wf, Wm, Wf) {
+    let zero = Wf::splat(0.0);
+    let cos = w.dot(d.n);
+    let seen = w.dot(d.ng).gt(zero) & cos.gt(zero);
+    (cos, seen, seen.select(cos * Wf::splat(FRAC_1_PI), zero))
 }
 
 /// `CameraScatter::sample` at the guided lanes of `d` (whose cones are `cones`), given
@@ -1356,11 +1364,8 @@ fn guided_bounce(
     for i in coned.lanes() {
         toward.set(i, cones[i].sample(Vec2::new(ux.0[i], uy.0[i])));
     }
-    // The Lambertian BSDF's value and density toward the cones' directions: `eval`
-    // and `pdf`, which agree on where they are zero.
-    let cos = toward.dot(d.n);
-    let seen = toward.dot(d.ng).gt(zero) & cos.gt(zero);
-    let cone_pdf = seen.select(cos * Wf::splat(FRAC_1_PI), zero);
+    // The Lambertian BSDF's value and density toward the cones' directions.
+    let (_, seen, cone_pdf) = lambert_toward(d, toward);
     let w = coned.select3(toward, w);
     let pdf = mix_guided(d, cones, coned.select(cone_pdf, pdf), w);
     // A cone's direction is refused where the BSDF is black or the density is not
@@ -1489,10 +1494,7 @@ mod tests {
         samples: &[CameraSample],
         stream: Option<Stream>,
     ) -> crate::guiding::Guide {
-        let bounds = (0..world.geometry.prims.len())
-            .fold(crate::geometry::Aabb::EMPTY, |b, i| b.union(world.geometry.bounds(i)));
-        let mut guide = crate::guiding::Guide::new(bounds, 1.0);
-        let mut trail = crate::integrator::path::Trail::default();
+        let mut guide = crate::guiding::Guide::new(world.geometry.scene_bounds(), 1.0);
         for pass in 0..2u64 {
             let shifted: Vec<CameraSample> =
                 samples.iter().map(|s| CameraSample { index: s.index + 100 * pass, ..*s }).collect();
@@ -1514,7 +1516,8 @@ mod tests {
                         let (mut splats, mut counters) = (Vec::new(), Counters::default());
                         let mut ctx =
                             SampleContext { rng: &mut rng, splats: &mut splats, counters: &mut counters };
-                        crate::integrator::path::trace_recording(world, ray, &mut ctx, &guide, &mut trail);
+                        let guiding = crate::integrator::path::Guiding { guide: Some(&guide), record: true };
+                        crate::integrator::path::trace(world, ray, &mut ctx, None, guiding);
                     }
                 }
             }

@@ -229,16 +229,21 @@ pub fn trace(
     }
 }
 
-/// One path from the camera whose bounces are recorded through `trail` (kept by the
-/// caller between paths, to reuse its memory).
-pub fn trace_recording(
+/// The first surfaces without only delta lobes that the camera sees through a 16 x 12
+/// grid of its image: each point, the direction back to the camera, and its BSDF.
+fn first_surfaces(
     world: &World,
-    ray: Ray,
-    ctx: &mut SampleContext,
-    guide: &Guide,
-    trail: &mut Trail,
-) -> Rgb {
-    CameraPath::new(world, ray, None, Some(guide)).finish(world, None, ctx.rng, ctx.counters, Some(trail))
+) -> impl Iterator<Item = (crate::geometry::SurfacePoint, Vec3, crate::material::Bsdf)> + '_ {
+    let cam = &world.camera;
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    (0..12 * 16).filter_map(move |k| {
+        let (i, j) = (k % 16, k / 16);
+        let film = glam::Vec2::new((i as f32 + 0.5) / 16.0 * w, (j as f32 + 0.5) / 12.0 * h);
+        let ray = cam.generate_ray(film, glam::Vec2::splat(0.5));
+        let sp = world.intersect(&ray)?;
+        let bsdf = world.bsdf(&sp, -ray.d);
+        (!bsdf.is_delta_only()).then_some((sp, -ray.d, bsdf))
+    })
 }
 
 /// The share of the light that next-event estimation would bring to the surfaces the
@@ -247,35 +252,22 @@ pub fn trace_recording(
 /// points' unoccluded contributions over all points' (through the BSDF, toward the
 /// camera). Near 0 in a room that its lights see, near 1 in one lit from elsewhere.
 pub fn blocked_light_share(world: &World) -> f64 {
-    let cam = &world.camera;
-    let (w, h) = (cam.width as f32, cam.height as f32);
     let (mut blocked, mut all) = (0.0f64, 0.0f64);
-    for j in 0..12 {
-        for i in 0..16 {
-            let film = glam::Vec2::new((i as f32 + 0.5) / 16.0 * w, (j as f32 + 0.5) / 12.0 * h);
-            let ray = cam.generate_ray(film, glam::Vec2::splat(0.5));
-            let Some(sp) = world.intersect(&ray) else { continue };
-            let wo = -ray.d;
-            let bsdf = world.bsdf(&sp, wo);
-            if bsdf.is_delta_only() {
+    for (sp, wo, bsdf) in first_surfaces(world) {
+        for k in 0..16 {
+            let u = glam::Vec2::new(((k % 4) as f32 + 0.5) / 4.0, ((k / 4) as f32 + 0.5) / 4.0);
+            let u_light = (k as f32 + 0.5) / 16.0;
+            let Some(ls) = world.lights.sample(&world.geometry, sp.p, sp.ng, u_light, u) else {
+                continue;
+            };
+            let f = bsdf.eval(wo, ls.wi, crate::material::TransportMode::Radiance);
+            let c = f64::from(crate::base::color::average(f * ls.radiance) * ls.wi.dot(sp.ns).abs() / ls.pdf);
+            if !(c > 0.0 && c.is_finite()) {
                 continue;
             }
-            for k in 0..16 {
-                let u = glam::Vec2::new(((k % 4) as f32 + 0.5) / 4.0, ((k / 4) as f32 + 0.5) / 4.0);
-                let u_light = (k as f32 + 0.5) / 16.0;
-                let Some(ls) = world.lights.sample(&world.geometry, sp.p, sp.ng, u_light, u) else {
-                    continue;
-                };
-                let f = bsdf.eval(wo, ls.wi, crate::material::TransportMode::Radiance);
-                let c =
-                    f64::from(crate::base::color::average(f * ls.radiance) * ls.wi.dot(sp.ns).abs() / ls.pdf);
-                if !(c > 0.0 && c.is_finite()) {
-                    continue;
-                }
-                all += c;
-                if world.shadow_ray(&sp, &ls.point).is_some_and(|r| world.blocked(&r)) {
-                    blocked += c;
-                }
+            all += c;
+            if world.shadow_ray(&sp, &ls.point).is_some_and(|r| world.blocked(&r)) {
+                blocked += c;
             }
         }
     }
@@ -301,48 +293,36 @@ pub fn guiding_pays(world: &World) -> bool {
 /// small opening.
 pub fn bounce_light_spread(world: &World) -> f64 {
     use crate::material::TransportMode::Radiance;
-    let cam = &world.camera;
-    let (w, h) = (cam.width as f32, cam.height as f32);
     let (mut sum, mut count) = (0.0f64, 0usize);
-    for j in 0..12 {
-        for i in 0..16 {
-            let film = glam::Vec2::new((i as f32 + 0.5) / 16.0 * w, (j as f32 + 0.5) / 12.0 * h);
-            let ray = cam.generate_ray(film, glam::Vec2::splat(0.5));
-            let Some(sp) = world.intersect(&ray) else { continue };
-            let bsdf = world.bsdf(&sp, -ray.d);
-            if bsdf.is_delta_only() {
+    for (sp, wo, bsdf) in first_surfaces(world) {
+        let (mut m1, mut m2) = (0.0f64, 0.0f64);
+        for k in 0..16 {
+            let u = glam::Vec2::new(((k % 4) as f32 + 0.5) / 4.0, ((k / 4) as f32 + 0.5) / 4.0);
+            let Some(s) = bsdf.sample(wo, 0.5, u, Radiance) else { continue };
+            let Some(q) = world.intersect(&world.spawn(&sp, s.wi)) else { continue };
+            let back = -s.wi;
+            let bq = world.bsdf(&q, back);
+            if bq.is_delta_only() {
                 continue;
             }
-            let (mut m1, mut m2) = (0.0f64, 0.0f64);
-            for k in 0..16 {
-                let u = glam::Vec2::new(((k % 4) as f32 + 0.5) / 4.0, ((k / 4) as f32 + 0.5) / 4.0);
-                let Some(s) = bsdf.sample(-ray.d, 0.5, u, Radiance) else { continue };
-                let Some(q) = world.intersect(&world.spawn(&sp, s.wi)) else { continue };
-                let back = -s.wi;
-                let bq = world.bsdf(&q, back);
-                if bq.is_delta_only() {
-                    continue;
-                }
-                let u2 = glam::Vec2::new(((k % 4) as f32 + 0.25) / 4.0, ((k / 4) as f32 + 0.75) / 4.0);
-                let Some(ls) = world.lights.sample(&world.geometry, q.p, q.ng, (k as f32 + 0.5) / 16.0, u2)
-                else {
-                    continue;
-                };
-                if world.shadow_ray(&q, &ls.point).is_some_and(|r| world.blocked(&r)) {
-                    continue;
-                }
-                let f = bq.eval(back, ls.wi, Radiance);
-                let x =
-                    f64::from(crate::base::color::average(f * ls.radiance) * ls.wi.dot(q.ns).abs() / ls.pdf);
-                if x.is_finite() && x > 0.0 {
-                    m1 += x / 16.0;
-                    m2 += x * x / 16.0;
-                }
+            let u2 = glam::Vec2::new(((k % 4) as f32 + 0.25) / 4.0, ((k / 4) as f32 + 0.75) / 4.0);
+            let Some(ls) = world.lights.sample(&world.geometry, q.p, q.ng, (k as f32 + 0.5) / 16.0, u2)
+            else {
+                continue;
+            };
+            if world.shadow_ray(&q, &ls.point).is_some_and(|r| world.blocked(&r)) {
+                continue;
             }
-            if m1 > 0.0 {
-                sum += m2 / (m1 * m1);
-                count += 1;
+            let f = bq.eval(back, ls.wi, Radiance);
+            let x = f64::from(crate::base::color::average(f * ls.radiance) * ls.wi.dot(q.ns).abs() / ls.pdf);
+            if x.is_finite() && x > 0.0 {
+                m1 += x / 16.0;
+                m2 += x * x / 16.0;
             }
+        }
+        if m1 > 0.0 {
+            sum += m2 / (m1 * m1);
+            count += 1;
         }
     }
     if count > 0 { sum / count as f64 } else { 0.0 }
