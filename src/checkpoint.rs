@@ -1021,7 +1021,7 @@ mod tests {
             let t = i as f32 / 5000.0;
             let p = glam::Vec3::new(t, (t * 7.0).fract(), (t * 13.0).fract());
             let w = glam::Vec3::new((t * 40.0).sin(), (t * 40.0).cos(), 0.3).normalize();
-            guide.record(p, glam::Vec3::Z, w, 1.0 + t);
+            guide.record(guide.spot(p, glam::Vec3::Z), w, 1.0 + t);
         }
         guide.refine(1);
         let view = View { guide: Some(&guide), ..view(&fp, &acc, &deps) };

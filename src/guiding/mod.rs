@@ -22,10 +22,12 @@
 //! `integrator::guide`).
 
 pub mod quadtree;
+mod space;
 
 use crate::geometry::Aabb;
 use glam::Vec3;
 use quadtree::{DirSums, DirTree, Quad};
+use space::{Space, SpaceIndex};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Records above which a region splits, times the square root of the pass's samples
@@ -82,16 +84,6 @@ impl std::str::FromStr for GuidingMode {
     }
 }
 
-/// A node of the tree over space.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Space {
-    /// A region, by index.
-    Region(u32),
-    /// Split at the middle along `axis`: the lower half is node `first`, the upper
-    /// `first + 1`.
-    Split { axis: u8, first: u32 },
-}
-
 /// The ways a surface can face: the axis of its normal's largest component, twice for
 /// the component's sign.
 pub const FACINGS: usize = 6;
@@ -119,6 +111,14 @@ struct Facing {
     sums: DirSums,
 }
 
+/// A surface point's place in a [`Guide`] ([`Guide::spot`]): found once per bounce, for
+/// the distribution it samples and the record it makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Spot {
+    region: u32,
+    facing: u8,
+}
+
 /// A leaf of the tree over space.
 #[derive(Debug, Default)]
 struct Region {
@@ -142,6 +142,8 @@ pub struct Guide {
     /// The weight of a record that is one fixed-point unit, times [`FIXED`].
     unit: f32,
     space: Vec<Space>,
+    /// Where a point's walk down `space` starts.
+    index: SpaceIndex,
     regions: Vec<Region>,
     /// Passes learned from.
     passes: u32,
@@ -158,10 +160,13 @@ impl Guide {
         let size = (bounds.max - bounds.min).max_element().max(1e-6);
         let centre = (bounds.min + bounds.max) * 0.5;
         let half = Vec3::splat(0.5 * size * 1.001);
+        let bounds = Aabb { min: centre - half, max: centre + half };
+        let space = vec![Space::Region(0)];
         Guide {
-            bounds: Aabb { min: centre - half, max: centre + half },
+            index: SpaceIndex::new(&bounds, &space),
+            bounds,
             unit: if brightest > 0.0 && brightest.is_finite() { brightest } else { 1.0 },
-            space: vec![Space::Region(0)],
+            space,
             regions: vec![Region::default()],
             passes: 0,
         }
@@ -177,46 +182,28 @@ impl Guide {
         self.regions.len()
     }
 
-    /// The region of point `p`.
+    /// Where point `p` of a surface whose normal on the side the path arrived from is
+    /// `n` stands in the guide: its region and facing.
     #[inline]
-    fn region(&self, p: Vec3) -> &Region {
-        let (mut lo, mut hi) = (self.bounds.min, self.bounds.max);
-        let mut node = 0usize;
-        loop {
-            match self.space[node] {
-                Space::Region(r) => return &self.regions[r as usize],
-                Space::Split { axis, first } => {
-                    let a = axis as usize;
-                    let mid = 0.5 * (lo[a] + hi[a]);
-                    if p[a] < mid {
-                        hi[a] = mid;
-                        node = first as usize;
-                    } else {
-                        lo[a] = mid;
-                        node = first as usize + 1;
-                    }
-                }
-            }
-        }
+    pub fn spot(&self, p: Vec3, n: Vec3) -> Spot {
+        Spot { region: self.index.region(&self.space, p), facing: facing(n) as u8 }
     }
 
-    /// The distribution that bounces from point `p` of a surface whose normal on the
-    /// side the path arrived from is `n` sample, if its region has learned one.
+    /// The distribution that bounces from `spot` sample, if its region has learned one.
     #[inline]
-    pub fn at(&self, p: Vec3, n: Vec3) -> Option<&DirTree> {
-        self.region(p).facings[facing(n)].dist.as_ref()
+    pub fn at(&self, spot: Spot) -> Option<&DirTree> {
+        self.regions[spot.region as usize].facings[spot.facing as usize].dist.as_ref()
     }
 
-    /// Records a bounce from `p` (of a surface of normal `n`, as for [`Guide::at`]) in
-    /// direction `w` along which light of estimate `weight` (the radiance that came
-    /// back, over the density the direction was drawn with) arrived. Any thread may
-    /// record while others do.
-    pub fn record(&self, p: Vec3, n: Vec3, w: Vec3, weight: f32) {
-        let region = self.region(p);
+    /// Records a bounce from `spot` in direction `w` along which light of estimate
+    /// `weight` (the radiance that came back, over the density the direction was drawn
+    /// with) arrived. Any thread may record while others do.
+    pub fn record(&self, spot: Spot, w: Vec3, weight: f32) {
+        let region = &self.regions[spot.region as usize];
         region.records.fetch_add(1, Ordering::Relaxed);
         let q = (weight as f64 / self.unit as f64 * FIXED).min(LARGEST);
         if q >= 0.5 {
-            region.facings[facing(n)].sums.add(w, (q + 0.5) as u64);
+            region.facings[spot.facing as usize].sums.add(w, (q + 0.5) as u64);
         }
     }
 
@@ -276,6 +263,7 @@ impl Guide {
             *r.records.get_mut() = 0;
         }
         self.regions = regions;
+        self.index = SpaceIndex::new(&self.bounds, &self.space);
         self.passes += 1;
     }
 
@@ -337,8 +325,10 @@ impl Guide {
             }
             regions.push(Region { facings, records: AtomicU64::new(0) });
         }
-        let guide = Guide { bounds, unit: f[6], space, regions, passes };
+        let mut guide =
+            Guide { bounds, unit: f[6], space, index: SpaceIndex::new(&bounds, &[]), regions, passes };
         guide.check()?;
+        guide.index = SpaceIndex::new(&guide.bounds, &guide.space);
         Ok((guide, r.data))
     }
 
@@ -444,23 +434,26 @@ mod tests {
             let p = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform());
             let w = uniform_sphere(rng.uniform2());
             let lit = if p.x < 0.5 { w.z > 0.8 } else { w.x < -0.8 };
-            guide.record(p, Vec3::Z, w, if lit { 4.0 } else { 0.01 });
+            guide.record(guide.spot(p, Vec3::Z), w, if lit { 4.0 } else { 0.01 });
         }
     }
 
     #[test]
     fn regions_learn_where_their_light_comes_from() {
         let mut guide = Guide::new(unit_box(), 1.0);
-        assert!(guide.at(Vec3::splat(0.5), Vec3::Z).is_none(), "nothing learned yet");
+        assert!(guide.at(guide.spot(Vec3::splat(0.5), Vec3::Z)).is_none(), "nothing learned yet");
         let mut rng = Rng::new(3, 3, 3);
         for pass in 0..4u64 {
             train(&mut guide, &mut rng, 40_000 << pass);
             guide.refine(1 << pass);
         }
         assert!(guide.regions() > 4, "{} regions", guide.regions());
-        let low = guide.at(Vec3::new(0.2, 0.5, 0.5), Vec3::Z).expect("learned");
-        let high = guide.at(Vec3::new(0.8, 0.5, 0.5), Vec3::Z).expect("learned");
-        assert!(guide.at(Vec3::new(0.2, 0.5, 0.5), -Vec3::Z).is_none(), "nothing learned facing down");
+        let low = guide.at(guide.spot(Vec3::new(0.2, 0.5, 0.5), Vec3::Z)).expect("learned");
+        let high = guide.at(guide.spot(Vec3::new(0.8, 0.5, 0.5), Vec3::Z)).expect("learned");
+        assert!(
+            guide.at(guide.spot(Vec3::new(0.2, 0.5, 0.5), -Vec3::Z)).is_none(),
+            "nothing learned facing down"
+        );
         assert!(low.pdf(Vec3::Z) > 10.0 * low.pdf(-Vec3::X), "lower half lit from +z");
         assert!(high.pdf(-Vec3::X) > 10.0 * high.pdf(Vec3::Z), "upper half lit from -x");
     }
@@ -480,10 +473,10 @@ mod tests {
         };
         let mut a = Guide::new(unit_box(), 2.0);
         let mut b = Guide::new(unit_box(), 2.0);
-        records.iter().for_each(|&(p, w, x)| a.record(p, w, w, x));
-        records.iter().step_by(3).for_each(|&(p, w, x)| b.record(p, w, w, x));
+        records.iter().for_each(|&(p, w, x)| a.record(a.spot(p, w), w, x));
+        records.iter().step_by(3).for_each(|&(p, w, x)| b.record(b.spot(p, w), w, x));
         b.forget_pass();
-        records.iter().rev().for_each(|&(p, w, x)| b.record(p, w, w, x));
+        records.iter().rev().for_each(|&(p, w, x)| b.record(b.spot(p, w), w, x));
         a.refine(4);
         b.refine(4);
         let (mut ea, mut eb) = (Vec::new(), Vec::new());
@@ -497,7 +490,7 @@ mod tests {
     #[test]
     fn an_empty_box_gives_a_valid_guide() {
         let mut guide = Guide::new(Aabb::EMPTY, 0.0);
-        guide.record(Vec3::ZERO, Vec3::Z, Vec3::Z, 1.0);
+        guide.record(guide.spot(Vec3::ZERO, Vec3::Z), Vec3::Z, 1.0);
         guide.refine(1);
         let mut bytes = Vec::new();
         guide.encode(&mut bytes);

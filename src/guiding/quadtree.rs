@@ -12,7 +12,7 @@
 //! leaves add up the energy of a pass's records, with integer sums that any order of
 //! additions leaves the same.
 
-use crate::base::wide::{W3, Wf};
+use crate::base::wide::{W, W3, Wf, Wm};
 use crate::sampling::{ONE_MINUS_EPS, atan2_turns, atan2_turns_lanes, sin_cos_turn};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -92,6 +92,15 @@ struct Start {
     density: f32,
 }
 
+/// A density's descent in progress: the node it is in (or [`LEAF_START`] once done), the
+/// point in that node's square, and the density of the levels above.
+#[derive(Clone, Copy, Debug)]
+struct Descent {
+    node: u32,
+    p: Vec2,
+    density: f32,
+}
+
 /// A piecewise-constant distribution over directions, to sample and to evaluate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirTree {
@@ -164,17 +173,35 @@ impl DirTree {
     /// is [`DirTree::pdf`]'s of the direction (the same bits), but within f32 rounding
     /// of a cell's edge, where the direction maps back to the neighbour's.
     pub fn sample(&self, u: Vec2) -> (Vec3, f32) {
+        let (slot, frac) = self.slot(u.x);
+        let (cell, v) = self.drawn_cell(slot, frac);
+        self.point_in(cell, Vec2::new(v, u.y))
+    }
+
+    /// The alias table's slot that `u` picks, and `u`'s place across the slot.
+    #[inline(always)]
+    fn slot(&self, u: f32) -> (usize, f32) {
         let n = self.cells.len();
-        let x = u.x * n as f32;
+        let x = u * n as f32;
         let slot = (x as usize).min(n - 1);
-        let frac = (x - slot as f32).clamp(0.0, ONE_MINUS_EPS);
+        (slot, (x - slot as f32).clamp(0.0, ONE_MINUS_EPS))
+    }
+
+    /// The cell that slot `slot` gives at `frac` (its own or its alias), and `frac`
+    /// rescaled across that cell's share of the slot. Both are computed and one is
+    /// selected: which one is the data's, not a pattern to predict.
+    #[inline(always)]
+    fn drawn_cell(&self, slot: usize, frac: f32) -> (usize, f32) {
         let s = &self.cells[slot];
-        let (cell, v) = if frac < s.keep {
-            (s, frac / s.keep)
-        } else {
-            (&self.cells[s.alias as usize], (frac - s.keep) / (1.0 - s.keep))
-        };
-        let v = Vec2::new(v, u.y).clamp(Vec2::ZERO, Vec2::splat(ONE_MINUS_EPS));
+        let (own, given) = (frac / s.keep, (frac - s.keep) / (1.0 - s.keep));
+        if frac < s.keep { (slot, own) } else { (s.alias as usize, given) }
+    }
+
+    /// The direction at `v` across cell `cell` (in the cell's square), and its density.
+    #[inline(always)]
+    fn point_in(&self, cell: usize, v: Vec2) -> (Vec3, f32) {
+        let cell = &self.cells[cell];
+        let v = v.clamp(Vec2::ZERO, Vec2::splat(ONE_MINUS_EPS));
         let p = (cell.corner + v * cell.side).clamp(Vec2::ZERO, Vec2::splat(ONE_MINUS_EPS));
         (to_direction(p), cell.density)
     }
@@ -187,33 +214,38 @@ impl DirTree {
     /// [`DirTree::pdf`] of the direction of point `p` of the unit square.
     #[inline]
     pub fn pdf_at(&self, p: Vec2) -> f32 {
-        // The first levels from the table, then down the tree from where it ends.
+        let mut at = self.start(p);
+        while at.node != LEAF_START {
+            at = self.step(at);
+        }
+        at.density
+    }
+
+    /// Where the density at `p` is found from: the first levels from the table, then
+    /// down the tree from where it ends.
+    #[inline(always)]
+    fn start(&self, p: Vec2) -> Descent {
         // Truncation is the floor here (`p` is in [0, 1)), without a library call.
         let (gx, gy) =
             (((p.x * GRID as f32) as usize).min(GRID - 1), ((p.y * GRID as f32) as usize).min(GRID - 1));
         let s = self.starts[gy * GRID + gx];
-        if s.node == LEAF_START {
-            return s.density;
-        }
-        self.density_below(s.node as usize, p * GRID as f32 - Vec2::new(gx as f32, gy as f32), s.density)
+        Descent { node: s.node, p: p * GRID as f32 - Vec2::new(gx as f32, gy as f32), density: s.density }
     }
 
-    /// The density at point `p` of node `node`'s square, `density` that of the levels
-    /// above it.
-    fn density_below(&self, node: usize, p: Vec2, density: f32) -> f32 {
-        let (mut node, mut p, mut density) = (node, p, density);
-        loop {
-            let q = &self.nodes[node];
-            let (c, inner) = descend(p);
-            let prob = self.probs[node][c];
-            density *= 4.0 * prob;
-            // A cell without energy may still be split (the cut follows the last
-            // pass's energy): nothing below it is ever drawn.
-            match q.child[c] {
-                _ if prob == 0.0 => return 0.0,
-                0 => return density,
-                k => (node, p) = (k as usize, inner),
-            }
+    /// One level further down from `at` (not in a leaf): the node's cell at the point,
+    /// its share of the density, and its node, or [`LEAF_START`] in a leaf.
+    #[inline(always)]
+    fn step(&self, at: Descent) -> Descent {
+        let node = at.node as usize;
+        let (c, inner) = descend(at.p);
+        let prob = self.probs[node][c];
+        let density = at.density * (4.0 * prob);
+        // A cell without energy may still be split (the cut follows the last pass's
+        // energy): nothing below it is ever drawn.
+        match self.nodes[node].child[c] {
+            _ if prob == 0.0 => Descent { node: LEAF_START, p: inner, density: 0.0 },
+            0 => Descent { node: LEAF_START, p: inner, density },
+            k => Descent { node: k, p: inner, density },
         }
     }
 
@@ -226,6 +258,35 @@ impl DirTree {
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
+}
+
+/// [`DirTree::sample`] of each lane of `on` from its distribution `trees[i]` with the
+/// numbers `(ux, uy)`: the directions and their densities (lanes without a
+/// distribution left at zero), the same bits. Each step loads for every lane before
+/// the next step uses the loads, so that the lanes' cache misses overlap (the tables
+/// of a render's distributions are megabytes).
+#[inline(always)]
+pub fn sample_lanes(trees: &[Option<&DirTree>; W], on: Wm, ux: Wf, uy: Wf) -> (W3, Wf) {
+    let (mut cell, mut v) = ([0usize; W], [0f32; W]);
+    for i in on.lanes() {
+        if let Some(t) = trees[i] {
+            (cell[i], v[i]) = t.slot(ux.0[i]);
+        }
+    }
+    for i in on.lanes() {
+        if let Some(t) = trees[i] {
+            (cell[i], v[i]) = t.drawn_cell(cell[i], v[i]);
+        }
+    }
+    let (mut w, mut density) = (W3::ZERO, Wf::splat(0.0));
+    for i in on.lanes() {
+        if let Some(t) = trees[i] {
+            let (wi, d) = t.point_in(cell[i], Vec2::new(v[i], uy.0[i]));
+            w.set(i, wi);
+            density.0[i] = d;
+        }
+    }
+    (w, density)
 }
 
 /// A leaf cell as the tree gives it.

@@ -31,7 +31,7 @@
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
 use super::depository::Depositories;
-use super::guide::{CameraScatter, GUIDED_SHARE, LEARNED_SHARE, learned_mix};
+use super::guide::{CameraScatter, GUIDED_SHARE, LEARNED_SHARE, learned_mix, side_normal};
 use super::path::{CausticChain, Trail};
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
 use super::{CameraSample, Counters};
@@ -43,8 +43,8 @@ use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
-use crate::guiding::Guide;
-use crate::guiding::quadtree::{DirTree, to_square_lanes};
+use crate::guiding::quadtree::{DirTree, sample_lanes, to_square_lanes};
+use crate::guiding::{Guide, Spot};
 use crate::light::{LaneEmitter, LightSample};
 use crate::material::{Bsdf, TransportMode};
 use crate::sampler::SamplerLanes;
@@ -514,6 +514,8 @@ struct Diffuse<'g> {
     /// lanes that have one.
     learned: [Option<&'g DirTree>; LANES],
     learn: Wm,
+    /// Of each lane, its place in the guide, where there is one.
+    spots: [Option<Spot>; LANES],
 }
 
 /// What a lane at a surface that the scalar steps serve carries from the surface to
@@ -575,14 +577,15 @@ fn surfaces<'g>(
         }
     }
     // `CameraScatter::learned`: and by path guiding where its region has learned.
-    let (mut learned, mut learn) = ([None; LANES], Wm::FALSE);
+    let (mut learned, mut learn, mut spots) = ([None; LANES], Wm::FALSE, [None; LANES]);
     if let Some(g) = mode.learned {
         for i in on.lanes() {
-            learned[i] = g.at(lanes.p.get(i), ng.get(i));
+            let spot = g.spot(lanes.p.get(i), ng.get(i));
+            (spots[i], learned[i]) = (Some(spot), g.at(spot));
             learn.set(i, learned[i].is_some());
         }
     }
-    Diffuse { on, s, t, n, ng, colour, guide, learned, learn }
+    Diffuse { on, s, t, n, ng, colour, guide, learned, learn, spots }
 }
 
 /// `CameraScatter::mix` of the lanes `on` of `d` (learned ones), given the density
@@ -592,7 +595,7 @@ fn mix_learned(on: Wm, d: &Diffuse, rest: Wf, w: W3) -> Wf {
     if !on.any() {
         return rest;
     }
-    // The directions' points of the square side by side, then each lane's tree.
+    // The directions' points of the square side by side, then the lanes' trees.
     let (x, y) = to_square_lanes(w);
     let mut mixed = rest;
     for i in on.lanes() {
@@ -1286,8 +1289,9 @@ fn diffuse_bounce(
     if lanes.recorder.is_some() {
         // `Trail::bounced` after `scatter_onward`, whether the path goes on or not.
         for i in ok.lanes() {
-            let hit = Hit { sp: lanes.surface(i), wo: -lanes.d.get(i) };
-            lanes.trails[i].bounced(&hit, w.get(i), pdf.0[i], lanes.beta.get(i), lanes.l.get(i));
+            if let Some(spot) = d.spots[i] {
+                lanes.trails[i].bounced(spot, w.get(i), pdf.0[i], lanes.beta.get(i), lanes.l.get(i));
+            }
         }
     }
     lanes.o = go.select3(offset_origin(lanes.p, lanes.ng, w), lanes.o);
@@ -1313,14 +1317,8 @@ fn learned_bounce(
 ) -> (W3, Wf, Wm) {
     let zero = Wf::splat(0.0);
     let drawn = d.learn & u_lobe.lt(Wf::splat(LEARNED_SHARE));
-    let (mut toward, mut learned_pdf) = (w, zero);
-    for i in drawn.lanes() {
-        if let Some(dist) = d.learned[i] {
-            let (wi, p) = dist.sample(Vec2::new(ux.0[i], uy.0[i]));
-            toward.set(i, wi);
-            learned_pdf.0[i] = p;
-        }
-    }
+    let (drawn_w, learned_pdf) = sample_lanes(&d.learned, drawn, ux, uy);
+    let toward = drawn.select3(drawn_w, w);
     // The Lambertian BSDF's value and density toward them, and the cones' mixture.
     let (_, seen, bsdf_pdf) = lambert_toward(d, toward);
     let rest = mix_guided(d, cones, bsdf_pdf, toward);
@@ -1384,8 +1382,11 @@ fn general_bounce(world: &World, lanes: &mut Lanes, i: usize, g: &General, out: 
         Some(s) => {
             lanes.chain[i] = lanes.chain[i].after(s.delta, path.last.delta);
             let go = walk::scatter_onward(world, &mut path, &g.hit, &s, &mut rng);
-            if lanes.recorder.is_some() && !s.delta {
-                lanes.trails[i].bounced(&g.hit, s.wi, s.pdf, path.beta, lanes.l.get(i));
+            if let Some(guide) = lanes.recorder
+                && !s.delta
+            {
+                let spot = guide.spot(g.hit.sp.p, side_normal(g.hit.sp.ng, g.hit.wo));
+                lanes.trails[i].bounced(spot, s.wi, s.pdf, path.beta, lanes.l.get(i));
             }
             go
         }

@@ -91,7 +91,7 @@ impl<'g> CameraScatter<'g> {
         wo: Vec3,
     ) -> CameraScatter<'g> {
         let learned =
-            guide.filter(|_| !bsdf.has_delta_lobe()).and_then(|g| g.at(sp.p, side_normal(sp.ng, wo)));
+            guide.filter(|_| !bsdf.has_delta_lobe()).and_then(|g| g.at(g.spot(sp.p, side_normal(sp.ng, wo))));
         let Some(dist) = learned else {
             return self;
         };

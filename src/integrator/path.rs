@@ -5,12 +5,12 @@
 //! or the batch that computes the same ones side by side.
 
 use super::depository::Depositories;
-use super::guide::CameraScatter;
+use super::guide::{CameraScatter, side_normal};
 use super::walk::{self, Hit, PathState};
 use super::{Counters, SampleContext};
 use crate::base::Rgb;
 use crate::geometry::Ray;
-use crate::guiding::Guide;
+use crate::guiding::{Guide, Spot};
 use crate::sampler::Random;
 use crate::world::World;
 use glam::Vec3;
@@ -51,9 +51,8 @@ pub struct Guiding<'g> {
 /// found when it left there: the light found after it is what came back along it.
 #[derive(Clone, Copy, Debug)]
 struct TrailVertex {
-    p: Vec3,
-    /// The geometric normal on the side the path arrived from.
-    n: Vec3,
+    /// Where the bounce left from, in the guide.
+    spot: Spot,
     wi: Vec3,
     pdf: f32,
     /// The throughput after the bounce (and its roulette).
@@ -73,12 +72,11 @@ pub struct Trail {
 }
 
 impl Trail {
-    /// Notes a non-delta bounce from `hit` in direction `wi` of density `pdf`, after
+    /// Notes a non-delta bounce from `spot` in direction `wi` of density `pdf`, after
     /// which the path's throughput is `beta` and its radiance so far `l`.
     #[inline]
-    pub fn bounced(&mut self, hit: &Hit, wi: Vec3, pdf: f32, beta: Rgb, l: Rgb) {
-        let n = super::guide::side_normal(hit.sp.ng, hit.wo);
-        self.vertices.push(TrailVertex { p: hit.sp.p, n, wi, pdf, beta, l, unweighted: Rgb::ZERO });
+    pub fn bounced(&mut self, spot: Spot, wi: Vec3, pdf: f32, beta: Rgb, l: Rgb) {
+        self.vertices.push(TrailVertex { spot, wi, pdf, beta, l, unweighted: Rgb::ZERO });
     }
 
     /// Notes that the path `path` found the emission `e` (MIS-weighted, times its
@@ -107,7 +105,7 @@ impl Trail {
             }
             let radiance = if n > 0 { (sum / n as f32).max(0.0) } else { 0.0 };
             if radiance.is_finite() && v.pdf > 0.0 {
-                guide.record(v.p, v.n, v.wi, radiance / v.pdf);
+                guide.record(v.spot, v.wi, radiance / v.pdf);
             }
         }
     }
@@ -181,10 +179,10 @@ impl<'g> CameraPath<'g> {
         let Some(s) = walk::sample_direction(path, hit, &bsdf, &scatter, rng) else { return false };
         self.chain = self.chain.after(s.delta, path.last.delta);
         let on = walk::scatter_onward(world, path, hit, &s, rng);
-        if let Some(t) = trail
+        if let (Some(t), Some(g)) = (trail, self.guide)
             && !s.delta
         {
-            t.bounced(hit, s.wi, s.pdf, path.beta, self.l);
+            t.bounced(g.spot(hit.sp.p, side_normal(hit.sp.ng, hit.wo)), s.wi, s.pdf, path.beta, self.l);
         }
         on
     }
