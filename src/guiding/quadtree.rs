@@ -101,13 +101,22 @@ struct Descent {
     density: f32,
 }
 
+/// A node of a distribution as its density's descent reads it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+struct Step {
+    prob: [f32; 4],
+    child: [u32; 4],
+}
+
 /// A piecewise-constant distribution over directions, to sample and to evaluate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirTree {
     /// The nodes, the root first, every node before its children.
     pub(crate) nodes: Vec<Quad>,
-    /// Each node's cells' probabilities given the node (energy over the node's total).
-    probs: Vec<[f32; 4]>,
+    /// Each node's cells' probabilities given the node (energy over the node's total)
+    /// and children, side by side: one cache line a level of a descent.
+    steps: Vec<Step>,
     /// The leaf cells of positive energy, with the alias table over them (Walker's
     /// method, Vose's construction): a cell is drawn in constant time, however deep.
     cells: Vec<Cell>,
@@ -143,22 +152,23 @@ impl DirTree {
             }
         }
         let cells = alias_table(&leaves);
-        let mut tree = DirTree { nodes, probs, cells, starts: Vec::new() };
+        let steps = probs.iter().zip(&nodes).map(|(&prob, q)| Step { prob, child: q.child }).collect();
+        let mut tree = DirTree { nodes, steps, cells, starts: Vec::new() };
         tree.starts = (0..GRID * GRID).map(|i| tree.start_of(i % GRID, i / GRID)).collect();
         tree
     }
 
     /// Where [`DirTree::pdf`] goes on from for the points of the table's cell `(x, y)`:
     /// the node [`START_LEVELS`] down whose square it is, or the leaf above it, and the
-    /// density so far, by the steps [`DirTree::density_below`] takes.
+    /// density so far, by the steps [`DirTree::step`] takes.
     fn start_of(&self, x: usize, y: usize) -> Start {
         let (mut node, mut density) = (0usize, 1.0 / (4.0 * PI));
         for level in 0..START_LEVELS {
             let shift = START_LEVELS - 1 - level;
             let c = (x >> shift & 1) + 2 * (y >> shift & 1);
-            let prob = self.probs[node][c];
+            let prob = self.steps[node].prob[c];
             density *= 4.0 * prob;
-            match self.nodes[node].child[c] {
+            match self.steps[node].child[c] {
                 _ if prob == 0.0 => return Start { node: LEAF_START, density: 0.0 },
                 0 => return Start { node: LEAF_START, density },
                 k => node = k as usize,
@@ -238,11 +248,12 @@ impl DirTree {
     fn step(&self, at: Descent) -> Descent {
         let node = at.node as usize;
         let (c, inner) = descend(at.p);
-        let prob = self.probs[node][c];
+        let step = &self.steps[node];
+        let prob = step.prob[c];
         let density = at.density * (4.0 * prob);
         // A cell without energy may still be split (the cut follows the last pass's
         // energy): nothing below it is ever drawn.
-        match self.nodes[node].child[c] {
+        match step.child[c] {
             _ if prob == 0.0 => Descent { node: LEAF_START, p: inner, density: 0.0 },
             0 => Descent { node: LEAF_START, p: inner, density },
             k => Descent { node: k, p: inner, density },
@@ -327,24 +338,15 @@ fn alias_table(leaves: &[Leaf]) -> Vec<Cell> {
     cells
 }
 
-/// A node of [`DirSums`]: its cells' sums and children, as in [`Quad`].
-#[derive(Debug)]
-struct SumQuad {
-    sum: [AtomicU64; 4],
-    child: [u32; 4],
-}
-
-impl SumQuad {
-    fn new(child: [u32; 4]) -> SumQuad {
-        SumQuad { sum: Default::default(), child }
-    }
-}
-
 /// A quadtree whose leaf cells add up records' energies in fixed point, so that the
 /// sums do not depend on the order records arrive in.
 #[derive(Debug)]
 pub struct DirSums {
-    nodes: Vec<SumQuad>,
+    /// Each node's children, as in [`Quad`]: apart from the sums, so that a record's
+    /// descent reads four nodes a cache line.
+    child: Vec<[u32; 4]>,
+    /// Each node's cells' sums.
+    sum: Vec<[AtomicU64; 4]>,
 }
 
 impl Clone for DirSums {
@@ -357,7 +359,7 @@ impl Clone for DirSums {
 impl DirSums {
     /// A tree of one node (four cells), its sums at zero.
     pub fn new() -> DirSums {
-        DirSums { nodes: vec![SumQuad::new([0; 4])] }
+        DirSums::of_cells(vec![[0; 4]])
     }
 
     /// A tree of the given nodes' children (as [`DirSums::cells`] gives them), sums at
@@ -370,12 +372,12 @@ impl DirSums {
     }
 
     fn of_cells(cells: Vec<[u32; 4]>) -> DirSums {
-        DirSums { nodes: cells.into_iter().map(SumQuad::new).collect() }
+        DirSums { sum: cells.iter().map(|_| Default::default()).collect(), child: cells }
     }
 
     /// Each node's children.
     pub fn cells(&self) -> Vec<[u32; 4]> {
-        self.nodes.iter().map(|q| q.child).collect()
+        self.child.clone()
     }
 
     /// Adds `amount` to the leaf cell of direction `w`.
@@ -384,10 +386,9 @@ impl DirSums {
         let mut node = 0usize;
         loop {
             let (c, inner) = descend(p);
-            let q = &self.nodes[node];
-            match q.child[c] {
+            match self.child[node][c] {
                 0 => {
-                    q.sum[c].fetch_add(amount, Ordering::Relaxed);
+                    self.sum[node][c].fetch_add(amount, Ordering::Relaxed);
                     return;
                 }
                 k => (node, p) = (k as usize, inner),
@@ -398,11 +399,11 @@ impl DirSums {
     /// Every cell's sum, its sub-cells' for a split one, in fixed point.
     fn totals(&self) -> Vec<[u64; 4]> {
         let mut out: Vec<[u64; 4]> =
-            self.nodes.iter().map(|q| q.sum.each_ref().map(|s| s.load(Ordering::Relaxed))).collect();
+            self.sum.iter().map(|q| q.each_ref().map(|s| s.load(Ordering::Relaxed))).collect();
         // Children come after their parents: the last nodes are complete first.
-        for i in (0..self.nodes.len()).rev() {
+        for i in (0..self.child.len()).rev() {
             for c in 0..4 {
-                let k = self.nodes[i].child[c] as usize;
+                let k = self.child[i][c] as usize;
                 if k != 0 {
                     out[i][c] = out[k].iter().fold(0u64, |a, &b| a.saturating_add(b));
                 }
@@ -419,10 +420,10 @@ impl DirSums {
             return None;
         }
         let nodes = self
-            .nodes
+            .child
             .iter()
             .zip(&totals)
-            .map(|(q, t)| Quad { energy: t.map(|s| s as f32), child: q.child })
+            .map(|(&child, t)| Quad { energy: t.map(|s| s as f32), child })
             .collect();
         Some(DirTree::new(nodes))
     }
