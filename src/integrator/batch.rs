@@ -1149,9 +1149,12 @@ fn direct_light(
     if let Some(DiffuseLight { lp, f, lit, .. }) = &diffuse {
         let w = lp.wi;
         let (cos, _, bsdf_pdf) = lambert_toward(d, w);
-        let weight = power_heuristic(lp.pdf, mix_learned(d.learn, d, mix_guided(d, cones, bsdf_pdf, w), w));
-        let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
         let add = blocked.andnot(*lit);
+        // The learned densities only where the light arrives: a blocked lane's weight
+        // is not used, and in rooms that guiding serves most lanes are blocked.
+        let weight =
+            power_heuristic(lp.pdf, mix_learned(d.learn & add, d, mix_guided(d, cones, bsdf_pdf, w), w));
+        let c = lanes.beta * *f * lp.radiance * (cos.abs() * weight / lp.pdf);
         lanes.l = add.select3(lanes.l + c, lanes.l);
     }
     for i in 0..LANES {
