@@ -3,7 +3,7 @@
 usage: bench/.venv/bin/python bench/compare.py [--spp 64] [--repeat 1] [--scenes cornell ...]
            (scenes: cornell, cornell-mesh, cornell-mesh1m (made by mkmesh.py 1000000 the
            first time, into bench/.cache), cornell-spheres, and objects, bunny, ogre,
-           many-lights, mesh-light, corridor, doorway (bench/mkscenes.py, each with a reference
+           many-lights, mesh-light, corridor, doorway, gap, wide (bench/mkscenes.py, each with a reference
            rendered once by Mitsuba))
            [--integrators cornell-spheres=regular,bidirectional] [--rayfile PATH]
            [--mitsuba-only] [--mitsuba-scalar] [--isa native|avx2] [--light-sampler auto|power|tree] [--guiding auto|on|off]
@@ -32,7 +32,9 @@ DEFAULT_INTEGRATORS = {'cornell': ['regular'],
                        'many-lights': ['regular', 'bidirectional'],
                        'mesh-light': ['regular', 'bidirectional'],
                        'corridor': ['regular', 'bidirectional'],
-                       'doorway': ['regular', 'bidirectional']}
+                       'doorway': ['regular', 'bidirectional'],
+                       'gap': ['regular'],
+                       'wide': ['regular']}
 # Scenes made by a tool rather than stored: name -> (tool, its arguments before OUT.ray).
 GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['1000000']),
              'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects']),
@@ -41,7 +43,9 @@ GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['10
              'many-lights': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['many-lights']),
              'mesh-light': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['mesh-light']),
              'corridor': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['corridor']),
-             'doorway': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['doorway'])}
+             'doorway': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['doorway']),
+             'gap': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['gap']),
+             'wide': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['wide'])}
 CACHE = os.path.join(ROOT, 'bench', '.cache')
 # A generated scene without a stored reference gets one from Mitsuba, once: REF_PASSES
 # passes of REF_SPP samples, with seeds of their own (REF_SEED), so that its noise is

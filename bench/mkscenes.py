@@ -1,6 +1,6 @@
 """Benchmark and test scenes that are generated rather than stored.
 
-usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,doorway,bunny,ogre} OUT.ray
+usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,doorway,gap,wide,bunny,ogre} OUT.ray
            [WIDTH HEIGHT]
 
 `objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
@@ -29,6 +29,12 @@ light, and the wall's thickness hides the whole main room from it (only the door
 far jamb and the bit of the side room seen through the doorway are lit directly): shadow
 rays from the main room never reach the light, and its light gets there only after
 bouncing off the side room's walls and through the doorway.
+
+`gap`, `wide`: the same two rooms joined otherwise, with other boxes. `gap`: a gap 0.2
+wide and 1.8 high, the light (radius 0.06) low in the side room's far back corner, so
+that a streak of its light falls through the gap into the main room. `wide`: a doorway
+0.7 wide and 1.3 high near the front, the light (radius 0.05) high at the side room's
+back, lighting a patch of the main room's floor directly.
 
 `bunny`, `ogre`: the lit room around one real model from bench/models (the scanned
 Stanford Bunny, 69,451 triangles; the modelled Ogre, 124,008 triangles), scaled to
@@ -330,6 +336,30 @@ def doorway(out):
     """The Cornell room lit only through a doorway from a side room, by one small sphere
     light there that neither the camera nor any surface of the main room sees, but for
     the far jamb of the doorway."""
+    # Radius 0.07, in the side room's front corner by the shared wall, 0.13 from it and
+    # from the slab, above the lintel: seen from there the doorway is so oblique that the
+    # wall's thickness hides all of the main room.
+    two_rooms(out, (1.2, 2.4, -0.85, -0.25, 0.55, 0.85), (1.4, 0.75, 0.65, 0.07),
+              [(0, -0.35, -0.4, -0.35, 0.55, 1.2, 0.55), (3, 0.4, -0.7, 0.3, 0.55, 0.6, 0.55)])
+
+
+def gap(out):
+    """The two rooms of `doorway` joined by a narrow, tall gap instead, the light low in
+    the side room's far back corner: a streak of its light falls through the gap."""
+    two_rooms(out, (1.2, 2.6, -0.7, -0.5, 0.8, 0.85), (2.3, -0.6, -0.85, 0.06),
+              [(3, -0.4, -0.6, 0.1, 0.5, 0.8, 0.5), (0, 0.3, -0.8, -0.5, 0.4, 0.4, 0.4)])
+
+
+def wide(out):
+    """The two rooms of `doorway` joined by a wide, low doorway near the front, the light
+    high at the side room's back: a patch of the main room's floor lit directly."""
+    two_rooms(out, (1.15, 2.2, -0.2, 0.5, 0.3, 0.85), (1.9, 0.85, -0.85, 0.05),
+              [(0, -0.5, -0.5, -0.5, 0.6, 1.0, 0.6), (3, 0.5, -0.75, 0.0, 0.4, 0.5, 0.4)])
+
+
+def two_rooms(out, walls, light, boxes):
+    """The Cornell room beside a side room, joined by a doorway, lit by one sphere light
+    (x, y, z, radius) in the side room; `boxes` are (material, centre, size)."""
     text = [ROOM]
     # White and red walls; the light; the low box's ochre.
     for d, e in [((0.8, 0.8, 0.8), (0, 0, 0)), ((0.57, 0.043, 0.044), (0, 0, 0)),
@@ -340,7 +370,7 @@ def doorway(out):
     # y <= top through it. The side room, x1 <= x <= x2, z <= zf, is closed at the
     # front by a slab (a box) out to z = 1, so that what the camera sees of it from
     # outside is a solid: a ray that grazes an edge there finds no lit side behind it.
-    x1, x2, z0, z1, top, zf = 1.2, 2.4, -0.85, -0.25, 0.55, 0.85
+    x1, x2, z0, z1, top, zf = walls
 
     def rect(m, axis, c, u, v, facing):
         """The rectangle at coordinate `axis` = c, over ranges u and v of the next two
@@ -376,18 +406,15 @@ def doorway(out):
         vertex += 4
     # The slab: the side room's front wall, and the main room's right wall for z > zf.
     text.append('#shape_box 0 %g 0 %g %g 2 %g\n' % ((1 + x2) / 2, (zf + 1) / 2, x2 - 1, 1 - zf))
-    # Radius 0.07, in the side room's front corner by the shared wall, 0.13 from it and
-    # from the slab, above the lintel: seen from there the doorway is so oblique that the
-    # wall's thickness hides all of the main room.
-    text.append('#shape_spherelight 2 1.4 0.75 0.65 0.07\n')
-    text.append('#shape_box 0 -0.35 -0.4 -0.35 0.55 1.2 0.55\n')
-    text.append('#shape_box 3 0.4 -0.7 0.3 0.55 0.6 0.55\n')
+    text.append('#shape_spherelight 2 %g %g %g %g\n' % light)
+    for b in boxes:
+        text.append('#shape_box %d %g %g %g %g %g %g\n' % b)
     with open(out, 'w') as f:
         f.write(''.join(text))
 
 
 SCENES = {'objects': objects, 'many-lights': many_lights, 'mesh-light': mesh_light, 'corridor': corridor,
-          'doorway': doorway, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
+          'doorway': doorway, 'gap': gap, 'wide': wide, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
 
 if __name__ == '__main__':
     if len(sys.argv) not in (3, 5) or sys.argv[1] not in SCENES:
