@@ -127,7 +127,7 @@ fn guided_renders_resume_to_the_same_bytes() {
 /// blocked and what comes after one bounce comes unevenly: the rooms lit through a
 /// doorway or a gap (`bench/mkscenes.py doorway`, `gap`, `wide`), and none of the rooms
 /// their lights see. (The Blender add-on's tests hold a room of the first kind but not
-/// the second, where guiding does not pay, to `off`.)
+/// the second, where guiding pays little, to `off`.)
 #[test]
 fn auto_guides_the_rooms_lit_from_elsewhere() {
     let path = PathSettings { max_depth: 8, russian_roulette: 0.0 };

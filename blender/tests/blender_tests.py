@@ -210,7 +210,7 @@ def test_doorway(args):
     """Two rooms joined by a doorway, lit by a point light in the side room that
     nothing the camera sees is lit by directly (scenes.doorway): their light comes off
     the side room's walls, through the doorway. Its light after one bounce is spread
-    evenly enough that guiding does not pay (docs/performance.md), and `--guiding
+    evenly enough that guiding pays little (7%, docs/performance.md), and `--guiding
     auto` leaves it unguided (checked). Held to Cycles as the other scenes are; with --guiding-figures
     RUNS, also the figures of docs/performance.md."""
     width, height = (int(v) for v in args.room_size.split("x"))

@@ -28,8 +28,8 @@ use glam::{Vec2, Vec3};
 pub const GUIDED_SHARE: f32 = 0.2;
 
 /// The share of bounces drawn from the learned distribution where there is one (Müller
-/// et al. mix half and half; see docs/integrators.md for the share measured here).
-pub const LEARNED_SHARE: f32 = 0.5;
+/// et al. mix half and half; a little less measured better here: docs/integrators.md).
+pub const LEARNED_SHARE: f32 = 0.4;
 
 /// The camera side's direction sampling at one surface vertex, for a path arriving
 /// from `wo`.
