@@ -325,11 +325,9 @@ impl Guide {
             }
             regions.push(Region { facings, records: AtomicU64::new(0) });
         }
-        let mut guide =
-            Guide { bounds, unit: f[6], space, index: SpaceIndex::new(&bounds, &[]), regions, passes };
-        guide.check()?;
-        guide.index = SpaceIndex::new(&guide.bounds, &guide.space);
-        Ok((guide, r.data))
+        check(&bounds, f[6], &space, regions.len())?;
+        let index = SpaceIndex::new(&bounds, &space);
+        Ok((Guide { bounds, unit: f[6], space, index, regions, passes }, r.data))
     }
 
     /// One facing's cells and distribution, as [`Guide::encode`] wrote them.
@@ -350,25 +348,26 @@ impl Guide {
         let dist = (!nodes.is_empty()).then(|| DirTree::new(nodes));
         Ok(Facing { dist, sums })
     }
+}
 
-    /// Whether the space tree is one: every split's children and every region in range,
-    /// children after their parents, each region in one leaf.
-    fn check(&self) -> Result<(), String> {
-        let n = self.space.len();
-        let mut seen = vec![false; self.regions.len()];
-        for (i, s) in self.space.iter().enumerate() {
-            match *s {
-                Space::Split { first, .. } if (first as usize) > i && (first as usize) + 1 < n => {}
-                Space::Region(r) if (r as usize) < seen.len() && !seen[r as usize] => seen[r as usize] = true,
-                _ => return Err(format!("space node {i} is not part of a tree")),
-            }
+/// Whether decoded parts make a guide: the space tree a tree (every split's children
+/// and every region in range, children after their parents, each of the `regions` in
+/// one leaf), the box finite and the unit positive.
+fn check(bounds: &Aabb, unit: f32, space: &[Space], regions: usize) -> Result<(), String> {
+    let n = space.len();
+    let mut seen = vec![false; regions];
+    for (i, s) in space.iter().enumerate() {
+        match *s {
+            Space::Split { first, .. } if (first as usize) > i && (first as usize) + 1 < n => {}
+            Space::Region(r) if (r as usize) < seen.len() && !seen[r as usize] => seen[r as usize] = true,
+            _ => return Err(format!("space node {i} is not part of a tree")),
         }
-        let finite = self.bounds.min.is_finite() && self.bounds.max.is_finite() && self.unit > 0.0;
-        if n == 0 || !finite || seen.iter().any(|s| !s) {
-            return Err("the guide's space tree or box is incomplete".into());
-        }
-        Ok(())
     }
+    let finite = bounds.min.is_finite() && bounds.max.is_finite() && unit > 0.0;
+    if n == 0 || !finite || seen.iter().any(|s| !s) {
+        return Err("the guide's space tree or box is incomplete".into());
+    }
+    Ok(())
 }
 
 /// Whether a decoded distribution can be sampled and evaluated: energies finite and not

@@ -92,15 +92,6 @@ struct Start {
     density: f32,
 }
 
-/// A density's descent in progress: the node it is in (or [`LEAF_START`] once done), the
-/// point in that node's square, and the density of the levels above.
-#[derive(Clone, Copy, Debug)]
-struct Descent {
-    node: u32,
-    p: Vec2,
-    density: f32,
-}
-
 /// A node of a distribution as its density's descent reads it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(32))]
@@ -160,7 +151,7 @@ impl DirTree {
 
     /// Where [`DirTree::pdf`] goes on from for the points of the table's cell `(x, y)`:
     /// the node [`START_LEVELS`] down whose square it is, or the leaf above it, and the
-    /// density so far, by the steps [`DirTree::step`] takes.
+    /// density so far, by the steps [`DirTree::density_below`] takes.
     fn start_of(&self, x: usize, y: usize) -> Start {
         let (mut node, mut density) = (0usize, 1.0 / (4.0 * PI));
         for level in 0..START_LEVELS {
@@ -198,13 +189,15 @@ impl DirTree {
     }
 
     /// The cell that slot `slot` gives at `frac` (its own or its alias), and `frac`
-    /// rescaled across that cell's share of the slot. Both are computed and one is
-    /// selected: which one is the data's, not a pattern to predict.
+    /// rescaled across that cell's share of the slot.
     #[inline(always)]
     fn drawn_cell(&self, slot: usize, frac: f32) -> (usize, f32) {
         let s = &self.cells[slot];
-        let (own, given) = (frac / s.keep, (frac - s.keep) / (1.0 - s.keep));
-        if frac < s.keep { (slot, own) } else { (s.alias as usize, given) }
+        if frac < s.keep {
+            (slot, frac / s.keep)
+        } else {
+            (s.alias as usize, (frac - s.keep) / (1.0 - s.keep))
+        }
     }
 
     /// The direction at `v` across cell `cell` (in the cell's square), and its density.
@@ -224,39 +217,33 @@ impl DirTree {
     /// [`DirTree::pdf`] of the direction of point `p` of the unit square.
     #[inline]
     pub fn pdf_at(&self, p: Vec2) -> f32 {
-        let mut at = self.start(p);
-        while at.node != LEAF_START {
-            at = self.step(at);
-        }
-        at.density
-    }
-
-    /// Where the density at `p` is found from: the first levels from the table, then
-    /// down the tree from where it ends.
-    #[inline(always)]
-    fn start(&self, p: Vec2) -> Descent {
+        // The first levels from the table, then down the tree from where it ends.
         // Truncation is the floor here (`p` is in [0, 1)), without a library call.
         let (gx, gy) =
             (((p.x * GRID as f32) as usize).min(GRID - 1), ((p.y * GRID as f32) as usize).min(GRID - 1));
         let s = self.starts[gy * GRID + gx];
-        Descent { node: s.node, p: p * GRID as f32 - Vec2::new(gx as f32, gy as f32), density: s.density }
+        if s.node == LEAF_START {
+            return s.density;
+        }
+        self.density_below(s.node as usize, p * GRID as f32 - Vec2::new(gx as f32, gy as f32), s.density)
     }
 
-    /// One level further down from `at` (not in a leaf): the node's cell at the point,
-    /// its share of the density, and its node, or [`LEAF_START`] in a leaf.
-    #[inline(always)]
-    fn step(&self, at: Descent) -> Descent {
-        let node = at.node as usize;
-        let (c, inner) = descend(at.p);
-        let step = &self.steps[node];
-        let prob = step.prob[c];
-        let density = at.density * (4.0 * prob);
-        // A cell without energy may still be split (the cut follows the last pass's
-        // energy): nothing below it is ever drawn.
-        match step.child[c] {
-            _ if prob == 0.0 => Descent { node: LEAF_START, p: inner, density: 0.0 },
-            0 => Descent { node: LEAF_START, p: inner, density },
-            k => Descent { node: k, p: inner, density },
+    /// The density at point `p` of node `node`'s square, `density` that of the levels
+    /// above it.
+    fn density_below(&self, node: usize, p: Vec2, density: f32) -> f32 {
+        let (mut node, mut p, mut density) = (node, p, density);
+        loop {
+            let step = &self.steps[node];
+            let (c, inner) = descend(p);
+            let prob = step.prob[c];
+            density *= 4.0 * prob;
+            // A cell without energy may still be split (the cut follows the last
+            // pass's energy): nothing below it is ever drawn.
+            match step.child[c] {
+                _ if prob == 0.0 => return 0.0,
+                0 => return density,
+                k => (node, p) = (k as usize, inner),
+            }
         }
     }
 

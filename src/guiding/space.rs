@@ -43,8 +43,7 @@ pub(super) struct SpaceIndex {
 }
 
 impl SpaceIndex {
-    /// The index of tree `space` (root first, children after their parents) over `bounds`;
-    /// of no use for an empty tree, but made without looking into it.
+    /// The index of tree `space` (root first, children after their parents) over `bounds`.
     pub fn new(bounds: &Aabb, space: &[Space]) -> SpaceIndex {
         let mut planes = [[0f32; GRID + 1]; 3];
         for (a, pl) in planes.iter_mut().enumerate() {
@@ -59,10 +58,7 @@ impl SpaceIndex {
             hi: vec![Vec3::ZERO; space.len()],
         };
         // Each entry: a node, its box, and its grid cells (from, to) along each axis.
-        let mut stack = Vec::new();
-        if !space.is_empty() {
-            stack.push((0usize, bounds.min, bounds.max, [0usize; 3], [GRID; 3]));
-        }
+        let mut stack = vec![(0usize, bounds.min, bounds.max, [0usize; 3], [GRID; 3])];
         while let Some((node, lo, hi, from, to)) = stack.pop() {
             match space[node] {
                 Space::Split { axis, first } if to[axis as usize] - from[axis as usize] > 1 => {
@@ -101,21 +97,28 @@ impl SpaceIndex {
             }
             i
         };
-        let mut node = self.start[(cell(2) * GRID + cell(1)) * GRID + cell(0)] as usize;
-        let (mut lo, mut hi) = (self.lo[node], self.hi[node]);
-        loop {
-            match space[node] {
-                Space::Region(r) => return r,
-                Space::Split { axis, first } => {
-                    let a = axis as usize;
-                    let mid = 0.5 * (lo[a] + hi[a]);
-                    if p[a] < mid {
-                        hi[a] = mid;
-                        node = first as usize;
-                    } else {
-                        lo[a] = mid;
-                        node = first as usize + 1;
-                    }
+        let node = self.start[(cell(2) * GRID + cell(1)) * GRID + cell(0)] as usize;
+        walk(space, node, self.lo[node], self.hi[node], p)
+    }
+}
+
+/// The region of `p` in tree `space`, walking down from node `node`, whose box is
+/// `lo`..`hi` (each level's midpoint computed from the box as the levels above left it).
+#[inline(always)]
+fn walk(space: &[Space], node: usize, lo: Vec3, hi: Vec3, p: Vec3) -> u32 {
+    let (mut node, mut lo, mut hi) = (node, lo, hi);
+    loop {
+        match space[node] {
+            Space::Region(r) => return r,
+            Space::Split { axis, first } => {
+                let a = axis as usize;
+                let mid = 0.5 * (lo[a] + hi[a]);
+                if p[a] < mid {
+                    hi[a] = mid;
+                    node = first as usize;
+                } else {
+                    lo[a] = mid;
+                    node = first as usize + 1;
                 }
             }
         }
@@ -139,24 +142,8 @@ mod tests {
     use super::*;
 
     /// The walk from the root, as the guide did it before the index.
-    fn walk(bounds: &Aabb, space: &[Space], p: Vec3) -> u32 {
-        let (mut lo, mut hi, mut node) = (bounds.min, bounds.max, 0usize);
-        loop {
-            match space[node] {
-                Space::Region(r) => return r,
-                Space::Split { axis, first } => {
-                    let a = axis as usize;
-                    let mid = 0.5 * (lo[a] + hi[a]);
-                    if p[a] < mid {
-                        hi[a] = mid;
-                        node = first as usize;
-                    } else {
-                        lo[a] = mid;
-                        node = first as usize + 1;
-                    }
-                }
-            }
-        }
+    fn walk_from_root(bounds: &Aabb, space: &[Space], p: Vec3) -> u32 {
+        walk(space, 0, bounds.min, bounds.max, p)
     }
 
     /// A tree split `levels` deep everywhere near `focus`, with axes in any order.
@@ -208,10 +195,10 @@ mod tests {
                     let a = (next() * 3.0) as usize % 3;
                     p[a] = index.planes[a][(next() * GRID as f32) as usize % (GRID + 1)];
                 }
-                assert_eq!(index.region(&space, p), walk(&bounds, &space, p), "{p}");
+                assert_eq!(index.region(&space, p), walk_from_root(&bounds, &space, p), "{p}");
             }
             for p in [Vec3::NAN, Vec3::INFINITY, Vec3::NEG_INFINITY, Vec3::new(f32::NAN, 0.0, 3.0)] {
-                assert_eq!(index.region(&space, p), walk(&bounds, &space, p));
+                assert_eq!(index.region(&space, p), walk_from_root(&bounds, &space, p));
             }
         }
     }

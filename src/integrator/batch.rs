@@ -1321,11 +1321,10 @@ fn learned_bounce(
     let zero = Wf::splat(0.0);
     let drawn = d.learn & u_lobe.lt(Wf::splat(LEARNED_SHARE));
     let (drawn_w, learned_pdf) = sample_lanes(&d.learned, drawn, ux, uy);
-    let toward = drawn.select3(drawn_w, w);
+    let w = drawn.select3(drawn_w, w);
     // The Lambertian BSDF's value and density toward them, and the cones' mixture.
-    let (_, seen, bsdf_pdf) = lambert_toward(d, toward);
-    let rest = mix_guided(d, cones, bsdf_pdf, toward);
-    let w = drawn.select3(toward, w);
+    let (_, seen, bsdf_pdf) = lambert_toward(d, w);
+    let rest = mix_guided(d, cones, bsdf_pdf, w);
     // The drawn lanes' learned density is their cell's; the others' is looked up.
     let mut pdf = mix_learned(drawn.andnot(d.learn), d, pdf, w);
     for i in drawn.lanes() {
