@@ -8,9 +8,10 @@
 //! component of its normal on the side a path arrives from, and that component's sign):
 //! a region that holds a corner of a room keeps the floor's light apart from the
 //! walls', and no surface's guide sends its bounces into the surface. During a pass, every non-delta bounce of a camera path records in the
-//! region of its point, at the cell of its direction, the estimate `L / pdf` of the
-//! light that came back along it: its share of the integral of the radiance arriving
-//! there over that cell ([`Guide::record`]). After the pass ([`Guide::refine`]), each
+//! region of its point, at the cell of its direction, the estimate `L cos / pdf` of the
+//! light that came back along it, times its cosine to the surface: its share of the
+//! integral over that cell of the radiance arriving there, weighted as a diffuse
+//! reflection weights it ([`Guide::record`]). After the pass ([`Guide::refine`]), each
 //! region's sums become the distribution its points sample in the next pass, regions
 //! that took many records split in two (their distributions copied), and each region's
 //! quadtree is cut anew where the energy is, for the next pass's sums.
@@ -196,8 +197,8 @@ impl Guide {
     }
 
     /// Records a bounce from `spot` in direction `w` along which light of estimate
-    /// `weight` (the radiance that came back, over the density the direction was drawn
-    /// with) arrived. Any thread may record while others do.
+    /// `weight` (the radiance that came back, times the direction's cosine to the
+    /// surface, over the density the direction was drawn with) arrived. Any thread may record while others do.
     pub fn record(&self, spot: Spot, w: Vec3, weight: f32) {
         let region = &self.regions[spot.region as usize];
         region.records.fetch_add(1, Ordering::Relaxed);

@@ -21,8 +21,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Nodes below the root, at most: cells of 4^-20 of the sphere.
 pub const MAX_DEPTH: u32 = 20;
 /// The share of a tree's energy above which a cell is split for the next pass (Müller et
-/// al. use the same 1%).
-pub const SPLIT_SHARE: f64 = 0.01;
+/// al. use 1%; with the records' cosine, 2% measured 4% to 20% less error at equal
+/// samples and smaller trees on the rooms of docs/integrators.md, 0.5% and 5% more).
+pub const SPLIT_SHARE: f64 = 0.02;
 
 /// The point of the unit square of direction `w` (unit length).
 #[inline]
@@ -558,8 +559,8 @@ mod tests {
         assert!(tree.pdf(w) > 4.0 / (4.0 * PI) * 0.99, "all in one quadrant");
         let cut = DirSums::recut(&tree);
         // One cell holds everything: it splits, and so do its quarters (a quarter each
-        // of its energy), theirs (1/16) and theirs (1/64), but not the next (1/256).
-        assert_eq!(cut.cells().len(), 1 + 1 + 4 + 16 + 64);
+        // of its energy) and theirs (1/16), but not the next (1/64, under 2%).
+        assert_eq!(cut.cells().len(), 1 + 1 + 4 + 16);
         assert!(DirSums::from_cells(cut.cells()).is_some());
         assert!(DirSums::from_cells(vec![[0, 0, 0, 0], [1, 0, 0, 0]]).is_none(), "a loop");
         assert!(DirSums::from_cells(vec![[5, 0, 0, 0]]).is_none(), "out of range");

@@ -1293,7 +1293,14 @@ fn diffuse_bounce(
         // `Trail::bounced` after `scatter_onward`, whether the path goes on or not.
         for i in ok.lanes() {
             if let Some(spot) = d.spots[i] {
-                lanes.trails[i].bounced(spot, w.get(i), pdf.0[i], lanes.beta.get(i), lanes.l.get(i));
+                lanes.trails[i].bounced(
+                    spot,
+                    lanes.ns.get(i),
+                    w.get(i),
+                    pdf.0[i],
+                    lanes.beta.get(i),
+                    lanes.l.get(i),
+                );
             }
         }
     }
@@ -1388,7 +1395,7 @@ fn general_bounce(world: &World, lanes: &mut Lanes, i: usize, g: &General, out: 
                 && !s.delta
             {
                 let spot = guide.spot(g.hit.sp.p, side_normal(g.hit.sp.ng, g.hit.wo));
-                lanes.trails[i].bounced(spot, s.wi, s.pdf, path.beta, lanes.l.get(i));
+                lanes.trails[i].bounced(spot, g.hit.sp.ns, s.wi, s.pdf, path.beta, lanes.l.get(i));
             }
             go
         }

@@ -54,6 +54,8 @@ struct TrailVertex {
     /// Where the bounce left from, in the guide.
     spot: Spot,
     wi: Vec3,
+    /// The cosine of `wi` to the shading normal.
+    cos: f32,
     pdf: f32,
     /// The throughput after the bounce (and its roulette).
     beta: Rgb,
@@ -72,11 +74,13 @@ pub struct Trail {
 }
 
 impl Trail {
-    /// Notes a non-delta bounce from `spot` in direction `wi` of density `pdf`, after
-    /// which the path's throughput is `beta` and its radiance so far `l`.
+    /// Notes a non-delta bounce from `spot`, where the shading normal is `n`, in
+    /// direction `wi` of density `pdf`, after which the path's throughput is `beta` and
+    /// its radiance so far `l`.
     #[inline]
-    pub fn bounced(&mut self, spot: Spot, wi: Vec3, pdf: f32, beta: Rgb, l: Rgb) {
-        self.vertices.push(TrailVertex { spot, wi, pdf, beta, l, unweighted: Rgb::ZERO });
+    pub fn bounced(&mut self, spot: Spot, n: Vec3, wi: Vec3, pdf: f32, beta: Rgb, l: Rgb) {
+        let cos = wi.dot(n).abs();
+        self.vertices.push(TrailVertex { spot, wi, cos, pdf, beta, l, unweighted: Rgb::ZERO });
     }
 
     /// Notes that the path `path` found the emission `e` (MIS-weighted, times its
@@ -92,7 +96,10 @@ impl Trail {
     }
 
     /// Records every bounce of the path into `guide`, now that its radiance `l` is
-    /// known, and empties the trail.
+    /// known, and empties the trail. A bounce records the light that came back times
+    /// its cosine to the surface: the guide learns the integrand of a diffuse
+    /// reflection (the product of the light and the cosine), not the light alone, and
+    /// so sends fewer bounces off at grazing angles, where light counts for little.
     pub fn record(&mut self, guide: &Guide, l: Rgb) {
         for v in self.vertices.drain(..) {
             let came_back = l - v.l + v.unweighted;
@@ -105,7 +112,7 @@ impl Trail {
             }
             let radiance = if n > 0 { (sum / n as f32).max(0.0) } else { 0.0 };
             if radiance.is_finite() && v.pdf > 0.0 {
-                guide.record(v.spot, v.wi, radiance / v.pdf);
+                guide.record(v.spot, v.wi, radiance * v.cos / v.pdf);
             }
         }
     }
@@ -182,7 +189,14 @@ impl<'g> CameraPath<'g> {
         if let (Some(t), Some(g)) = (trail, self.guide)
             && !s.delta
         {
-            t.bounced(g.spot(hit.sp.p, side_normal(hit.sp.ng, hit.wo)), s.wi, s.pdf, path.beta, self.l);
+            t.bounced(
+                g.spot(hit.sp.p, side_normal(hit.sp.ng, hit.wo)),
+                hit.sp.ns,
+                s.wi,
+                s.pdf,
+                path.beta,
+                self.l,
+            );
         }
         on
     }
@@ -324,4 +338,40 @@ pub fn bounce_light_spread(world: &World) -> f64 {
         }
     }
     if count > 0 { sum / count as f64 } else { 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Aabb;
+    use crate::sampler::Rng;
+    use crate::sampling::uniform_sphere;
+    use std::f32::consts::PI;
+
+    /// Light of one radiance from every direction above a floor: a guide trained on the
+    /// floor's bounces learns the light times its cosine (density cos / pi), the
+    /// integrand of a diffuse reflection, and not the light alone (1 / 2 pi).
+    #[test]
+    fn records_teach_the_light_times_its_cosine() {
+        let mut guide = Guide::new(Aabb { min: Vec3::ZERO, max: Vec3::ONE }, 1.0);
+        let mut rng = Rng::new(5, 6, 7);
+        let mut trail = Trail::default();
+        // Passes that cut the quadtrees finer where the energy is.
+        for pass in 0..6 {
+            for _ in 0..100_000 {
+                let p = Vec3::new(rng.uniform(), rng.uniform(), 0.5);
+                let w = uniform_sphere(rng.uniform2());
+                let w = if w.z < 0.0 { -w } else { w };
+                trail.bounced(guide.spot(p, Vec3::Z), Vec3::Z, w, 0.5 / PI, Rgb::ONE, Rgb::ZERO);
+                trail.record(&guide, Rgb::ONE);
+            }
+            guide.refine(1 << pass);
+        }
+        let learned = guide.at(guide.spot(Vec3::new(0.3, 0.6, 0.5), Vec3::Z)).expect("learned");
+        for theta in [0.2f32, 0.6, 1.0] {
+            let w = Vec3::new(theta.sin() * 0.6, theta.sin() * 0.8, theta.cos());
+            let (pdf, want) = (learned.pdf(w), theta.cos() / PI);
+            assert!((pdf / want - 1.0).abs() < 0.15, "at {theta}: {pdf} against {want}");
+        }
+    }
 }
