@@ -34,7 +34,8 @@ DEFAULT_INTEGRATORS = {'cornell': ['regular'],
                        'corridor': ['regular', 'bidirectional'],
                        'doorway': ['regular', 'bidirectional'],
                        'gap': ['regular'],
-                       'wide': ['regular']}
+                       'wide': ['regular'],
+                       'cove': ['regular']}
 # Scenes made by a tool rather than stored: name -> (tool, its arguments before OUT.ray).
 GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['1000000']),
              'objects': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['objects']),
@@ -45,7 +46,8 @@ GENERATED = {'cornell-mesh1m': (os.path.join(SHARED, 'tools', 'mkmesh.py'), ['10
              'corridor': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['corridor']),
              'doorway': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['doorway']),
              'gap': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['gap']),
-             'wide': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['wide'])}
+             'wide': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['wide']),
+             'cove': (os.path.join(ROOT, 'bench', 'mkscenes.py'), ['cove'])}
 CACHE = os.path.join(ROOT, 'bench', '.cache')
 # A generated scene without a stored reference gets one from Mitsuba, once: REF_PASSES
 # passes of REF_SPP samples, with seeds of their own (REF_SEED), so that its noise is

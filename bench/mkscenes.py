@@ -1,6 +1,6 @@
 """Benchmark and test scenes that are generated rather than stored.
 
-usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,doorway,gap,wide,bunny,ogre} OUT.ray
+usage: python3 bench/mkscenes.py {objects,many-lights,mesh-light,corridor,doorway,gap,wide,cove,bunny,ogre} OUT.ray
            [WIDTH HEIGHT]
 
 `objects`: the Cornell room of `cornell-mesh.ray` (walls and ceiling light as
@@ -35,6 +35,11 @@ wide and 1.8 high, the light (radius 0.06) low in the side room's far back corne
 that a streak of its light falls through the gap into the main room. `wide`: a doorway
 0.7 wide and 1.3 high near the front, the light (radius 0.05) high at the side room's
 back, lighting a patch of the main room's floor directly.
+
+`cove`: the room without its ceiling light, lit by a sphere light (radius 0.05) hidden
+on a ledge along the top of the back wall, behind a valance that rises above it (cove
+lighting): the light reaches the room only off the ceiling and the walls above the
+valance, and all that the camera sees below the valance is lit indirectly.
 
 `bunny`, `ogre`: the lit room around one real model from bench/models (the scanned
 Stanford Bunny, 69,451 triangles; the modelled Ogre, 124,008 triangles), scaled to
@@ -357,6 +362,27 @@ def wide(out):
               [(0, -0.5, -0.5, -0.5, 0.6, 1.0, 0.6), (3, 0.5, -0.75, 0.0, 0.4, 0.5, 0.4)])
 
 
+def cove(out, valance=0.8, light=(0.0, 0.68, -0.83, 0.05)):
+    """The Cornell room without its ceiling light, lit by a sphere light hidden in a
+    cove: on a ledge along the top of the back wall, behind a valance that rises above
+    the light, so that its light reaches the room only off the ceiling and the walls
+    above the valance's height, spread over the whole ceiling."""
+    text = [ROOM]
+    for d, e in [((0.8, 0.8, 0.8), (0, 0, 0)), ((0.57, 0.043, 0.044), (0, 0, 0)),
+                 ((0.105, 0.378, 0.076), (0, 0, 0)), ((0, 0, 0), (400, 340, 240)),
+                 ((0.75, 0.6, 0.1), (0, 0, 0))]:
+        text.append(material(d, e))
+    room(text, lit=False)
+    # The ledge (y 0.52 to 0.58, z -1 to -0.6) and the valance at its front edge.
+    text.append('#shape_box 0 0 0.55 -0.8 2 0.06 0.4\n')
+    text.append('#shape_box 0 0 %g -0.58 2 %g 0.04\n' % ((0.52 + valance) / 2, valance - 0.52))
+    text.append('#shape_spherelight 3 %g %g %g %g\n' % light)
+    for b in [(0, -0.35, -0.4, -0.35, 0.55, 1.2, 0.55), (4, 0.4, -0.7, 0.3, 0.55, 0.6, 0.55)]:
+        text.append('#shape_box %d %g %g %g %g %g %g\n' % b)
+    with open(out, 'w') as f:
+        f.write(''.join(text))
+
+
 def two_rooms(out, walls, light, boxes):
     """The Cornell room beside a side room, joined by a doorway, lit by one sphere light
     (x, y, z, radius) in the side room; `boxes` are (material, centre, size)."""
@@ -414,7 +440,7 @@ def two_rooms(out, walls, light, boxes):
 
 
 SCENES = {'objects': objects, 'many-lights': many_lights, 'mesh-light': mesh_light, 'corridor': corridor,
-          'doorway': doorway, 'gap': gap, 'wide': wide, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
+          'doorway': doorway, 'gap': gap, 'wide': wide, 'cove': cove, 'bunny': model('stanford-bunny'), 'ogre': model('ogre')}
 
 if __name__ == '__main__':
     if len(sys.argv) not in (3, 5) or sys.argv[1] not in SCENES:

@@ -125,9 +125,9 @@ fn guided_renders_resume_to_the_same_bytes() {
 
 /// `auto` guides where most of the direct light at the surfaces the camera sees is
 /// blocked and what comes after one bounce comes unevenly: the rooms lit through a
-/// doorway or a gap (`bench/mkscenes.py doorway`, `gap`, `wide`), and none of the rooms
-/// their lights see. (The Blender add-on's tests hold a room of the first kind but not
-/// the second, where guiding pays little, to `off`.)
+/// doorway or a gap (`bench/mkscenes.py doorway`, `gap`, `wide`) or from a cove
+/// (`cove`), and none of the rooms their lights see. (The Blender add-on's tests hold
+/// its doorway room, of spread 10.2, to `on` too.)
 #[test]
 fn auto_guides_the_rooms_lit_from_elsewhere() {
     let path = PathSettings { max_depth: 8, russian_roulette: 0.0 };
@@ -135,6 +135,7 @@ fn auto_guides_the_rooms_lit_from_elsewhere() {
         ("doorway.ray", true),
         ("gap.ray", true),
         ("wide.ray", true),
+        ("cove.ray", true),
         ("cornell.ray", false),
         ("cornell-mesh.ray", false),
         ("cornell-spheres.ray", false),

@@ -210,16 +210,17 @@ def test_doorway(args):
     """Two rooms joined by a doorway, lit by a point light in the side room that
     nothing the camera sees is lit by directly (scenes.doorway): their light comes off
     the side room's walls, through the doorway. Its light after one bounce is spread
-    evenly enough that guiding pays little (7%, docs/performance.md), and `--guiding
-    auto` leaves it unguided (checked). Held to Cycles as the other scenes are; with --guiding-figures
-    RUNS, also the figures of docs/performance.md."""
+    more evenly than in the project's rooms of the kind, but guiding still pays there
+    (docs/performance.md), and `--guiding auto` guides it (checked). Held to Cycles
+    as the other scenes are, guided; with --guiding-figures RUNS, also the figures
+    of docs/performance.md."""
     width, height = (int(v) for v in args.room_size.split("x"))
     scene = scenes.doorway(width, height)
     stats = os.path.join(args.work, "doorway", "stats.json")
     ray, _, ref = compare(args, "doorway", scene, options=["--guiding", "auto", "--stats", stats])
     with open(stats) as f:
         chosen = json.load(f)["settings"]["guiding"]
-    check(chosen == "off", f"doorway: --guiding auto leaves this room unguided ({chosen})")
+    check(chosen == "on", f"doorway: --guiding auto guides this room ({chosen})")
     if args.guiding_figures > 0:
         guiding_figures(args, scene, ray, ref, args.guiding_figures)
 

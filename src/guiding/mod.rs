@@ -41,7 +41,7 @@ pub const AUTO_BLOCKED_SHARE: f64 = 0.5;
 /// ... and where the light its surfaces receive after one bounce is spread over their
 /// directions more unevenly than this (`integrator::path::bounce_light_spread`;
 /// measured: docs/integrators.md).
-pub const AUTO_SPREAD: f64 = 11.0;
+pub const AUTO_SPREAD: f64 = 8.0;
 /// Fixed-point units per unit of a record's weight (relative to the scene's brightest
 /// emitter), and the largest weight kept, so that a pass's sums cannot overflow.
 const FIXED: f64 = (1u64 << 24) as f64;
