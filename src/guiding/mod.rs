@@ -9,7 +9,7 @@
 //! a region that holds a corner of a room keeps the floor's light apart from the
 //! walls', and no surface's guide sends its bounces into the surface. During a pass, every non-delta bounce of a camera path records in the
 //! region of its point, at the cell of its direction, the estimate `L cos / pdf` of the
-//! light that came back along it, times its cosine to the surface: its share of the
+//! light that came back along it (`cos` the bounce's to the surface): its share of the
 //! integral over that cell of the radiance arriving there, weighted as a diffuse
 //! reflection weights it ([`Guide::record`]). After the pass ([`Guide::refine`]), each
 //! region's sums become the distribution its points sample in the next pass, regions
@@ -198,7 +198,8 @@ impl Guide {
 
     /// Records a bounce from `spot` in direction `w` along which light of estimate
     /// `weight` (the radiance that came back, times the direction's cosine to the
-    /// surface, over the density the direction was drawn with) arrived. Any thread may record while others do.
+    /// surface, over the density the direction was drawn with) arrived. Any thread may
+    /// record while others do.
     pub fn record(&self, spot: Spot, w: Vec3, weight: f32) {
         let region = &self.regions[spot.region as usize];
         region.records.fetch_add(1, Ordering::Relaxed);

@@ -21,7 +21,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Nodes below the root, at most: cells of 4^-20 of the sphere.
 pub const MAX_DEPTH: u32 = 20;
 /// The share of a tree's energy above which a cell is split for the next pass (Müller et
-/// al. use 1%; with the records' cosine, 2% measured 4% to 20% less error at equal
+/// al. use 1%; with the records' cosine, 2% measured 1% to 11% less error at equal
 /// samples and smaller trees on the rooms of docs/integrators.md, 0.5% and 5% more).
 pub const SPLIT_SHARE: f64 = 0.02;
 
