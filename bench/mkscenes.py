@@ -362,21 +362,21 @@ def wide(out):
               [(0, -0.5, -0.5, -0.5, 0.6, 1.0, 0.6), (3, 0.5, -0.75, 0.0, 0.4, 0.5, 0.4)])
 
 
-def cove(out, valance=0.8, light=(0.0, 0.68, -0.83, 0.05)):
+def cove(out):
     """The Cornell room without its ceiling light, lit by a sphere light hidden in a
     cove: on a ledge along the top of the back wall, behind a valance that rises above
     the light, so that its light reaches the room only off the ceiling and the walls
     above the valance's height, spread over the whole ceiling."""
     text = [ROOM]
-    for d, e in [((0.8, 0.8, 0.8), (0, 0, 0)), ((0.57, 0.043, 0.044), (0, 0, 0)),
-                 ((0.105, 0.378, 0.076), (0, 0, 0)), ((0, 0, 0), (400, 340, 240)),
-                 ((0.75, 0.6, 0.1), (0, 0, 0))]:
+    # The room's white, red and green; a strong light; the low box's ochre.
+    for d, e in MATERIALS[:3] + [((0, 0, 0), (400, 340, 240)), MATERIALS[4]]:
         text.append(material(d, e))
     room(text, lit=False)
-    # The ledge (y 0.52 to 0.58, z -1 to -0.6) and the valance at its front edge.
+    # The ledge (y 0.52 to 0.58, z -1 to -0.6), the valance at its front edge up to
+    # y 0.8, and the light on the ledge behind it.
     text.append('#shape_box 0 0 0.55 -0.8 2 0.06 0.4\n')
-    text.append('#shape_box 0 0 %g -0.58 2 %g 0.04\n' % ((0.52 + valance) / 2, valance - 0.52))
-    text.append('#shape_spherelight 3 %g %g %g %g\n' % light)
+    text.append('#shape_box 0 0 0.66 -0.58 2 0.28 0.04\n')
+    text.append('#shape_spherelight 3 0 0.68 -0.83 0.05\n')
     for b in [(0, -0.35, -0.4, -0.35, 0.55, 1.2, 0.55), (4, 0.4, -0.7, 0.3, 0.55, 0.6, 0.55)]:
         text.append('#shape_box %d %g %g %g %g %g %g\n' % b)
     with open(out, 'w') as f:
