@@ -5,6 +5,7 @@ pub mod color;
 pub mod fs;
 pub mod hash;
 pub mod memory;
+pub mod regs;
 pub mod wide;
 
 pub use color::Rgb;

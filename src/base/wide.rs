@@ -51,14 +51,15 @@ pub struct Wd(pub [f64; W]);
 #[repr(C, align(64))]
 pub struct Wm(pub [u32; W]);
 
-/// How [`FloatTable::gather`] reads its lanes.
+/// The instruction set a build of the batch runs, for the code it calls that is written
+/// in explicit vector instructions ([`super::regs`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Gather {
-    /// Lane by lane, in any build.
+    /// Portable arrays, lane by lane ([`super::regs::Portable`]), in any build.
     Lanes,
-    /// By AVX2's gather instructions.
+    /// AVX2's registers and gathers ([`super::regs::Avx2`]).
     Avx2,
-    /// By AVX-512's gather instruction.
+    /// AVX-512's ([`super::regs::Avx512`]).
     Avx512,
 }
 
@@ -92,49 +93,6 @@ impl Gather {
             }
         }
         ways
-    }
-}
-
-/// The gathers of [`Gather::Avx2`] and [`Gather::Avx512`].
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    use super::{W, Wf, Wu};
-    use std::arch::x86_64::*;
-
-    /// `base[index]` of each lane, by one AVX-512 gather.
-    ///
-    /// # Safety
-    /// The processor has AVX-512 F, and every index (read as `i32`) is in the table.
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    pub unsafe fn gather_avx512(base: *const f32, index: &Wu) -> Wf {
-        const { assert!(W == 16) };
-        let mut out = Wf::splat(0.0);
-        // SAFETY: the caller's; `Wu` and `Wf` are 64-byte aligned arrays of 16 lanes.
-        unsafe {
-            let i = _mm512_load_si512(index.0.as_ptr().cast());
-            _mm512_store_ps(out.0.as_mut_ptr(), _mm512_i32gather_ps::<4>(i, base.cast()));
-        }
-        out
-    }
-
-    /// `base[index]` of each lane, by two AVX2 gathers.
-    ///
-    /// # Safety
-    /// The processor has AVX2, and every index (read as `i32`) is in the table.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    pub unsafe fn gather_avx2(base: *const f32, index: &Wu) -> Wf {
-        const { assert!(W == 16) };
-        let mut out = Wf::splat(0.0);
-        // SAFETY: as above; each half is 32-byte aligned.
-        unsafe {
-            for h in 0..2 {
-                let i = _mm256_load_si256(index.0.as_ptr().add(8 * h).cast());
-                _mm256_store_ps(out.0.as_mut_ptr().add(8 * h), _mm256_i32gather_ps::<4>(base, i));
-            }
-        }
-        out
     }
 }
 
@@ -188,41 +146,6 @@ binary!(Wq, Mul, mul, |a, b| a.wrapping_mul(b));
 binary!(Wq, BitXor, bitxor, |a, b| a ^ b);
 binary!(Wm, BitAnd, bitand, |a, b| a & b);
 binary!(Wm, BitOr, bitor, |a, b| a | b);
-
-/// A table of `f32` checked once for the gathers of [`FloatTable::gather`]: not empty,
-/// and short enough for the gather instructions' 32-bit indices.
-#[derive(Clone, Copy, Debug)]
-pub struct FloatTable<'a> {
-    table: &'a [f32],
-    last: u32,
-    how: Gather,
-}
-
-impl<'a> FloatTable<'a> {
-    /// `table`, gathered from as `how` says; None when it is empty or longer than
-    /// 2^31 entries.
-    #[inline(always)]
-    pub fn new(table: &'a [f32], how: Gather) -> Option<FloatTable<'a>> {
-        let last = u32::try_from(table.len().checked_sub(1)?).ok().filter(|&l| l <= i32::MAX as u32)?;
-        Some(FloatTable { table, last, how })
-    }
-
-    /// Each lane `table[index]`, an index past the end read as the last entry.
-    #[inline(always)]
-    pub fn gather(&self, index: Wu) -> Wf {
-        let index = Wu(lanes!(|i| index.0[i].min(self.last)));
-        // SAFETY: `Gather`'s variants other than `Lanes` are made only where the
-        // processor has their instructions; every index is in the table, and below
-        // 2^31 (`new`).
-        #[cfg(target_arch = "x86_64")]
-        match self.how {
-            Gather::Avx512 => return unsafe { x86::gather_avx512(self.table.as_ptr(), &index) },
-            Gather::Avx2 => return unsafe { x86::gather_avx2(self.table.as_ptr(), &index) },
-            Gather::Lanes => {}
-        }
-        Wf(lanes!(|i| self.table[index.0[i] as usize]))
-    }
-}
 
 impl Mul<f32> for Wf {
     type Output = Wf;
@@ -718,16 +641,10 @@ mod tests {
     #[test]
     fn gathers_read_each_lanes_entry() {
         let table: Vec<u32> = (0..40).map(|k| k * 3 + 1).collect();
-        let floats: Vec<f32> = table.iter().map(|&k| k as f32 * 0.5).collect();
         let index = Wu(lanes!(|i| (i as u32 * 7) % 45));
-        assert!(FloatTable::new(&[], Gather::Lanes).is_none());
-        for how in Gather::available() {
-            let f = FloatTable::new(&floats, how).expect("a table").gather(index);
-            let u = index.gather(&table);
-            for i in 0..W {
-                let k = (index.0[i] as usize).min(39);
-                assert_eq!((u.0[i], f.0[i]), (table[k], floats[k]), "{how:?}");
-            }
+        let u = index.gather(&table);
+        for i in 0..W {
+            assert_eq!(u.0[i], table[(index.0[i] as usize).min(39)]);
         }
         assert_eq!(index.gather(&[]), Wu::splat(0));
     }

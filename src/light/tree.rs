@@ -8,7 +8,10 @@
 //! side, each point of a sphere or box outward), so a node's emission is the cone of
 //! its normals (half-angle theta_o about `axis`) widened by a right angle.
 
-use crate::base::wide::{FloatTable, Gather, W3, Wf, Wm, Wu};
+#[cfg(target_arch = "x86_64")]
+use crate::base::regs::{Avx2, Avx512};
+use crate::base::regs::{Isa, Portable, Token, Vf, Vm, Vu};
+use crate::base::wide::{Gather, W3, Wf, Wm, Wu};
 use crate::geometry::Aabb;
 use glam::{Vec3, Vec4};
 use std::f32::consts::{FRAC_PI_2, PI};
@@ -301,7 +304,22 @@ pub struct LightTree {
     /// Of each emitter, its way down from the root: [`LEVELS`] bits per level, the
     /// child taken.
     trail: Vec<u64>,
+    /// `flat`'s fields of the first [`TOP_NODES`] nodes again, field by field: entry
+    /// `i` of node `j` of `flat` at entry `j` of table `i`, for the lanes to look up
+    /// in registers rather than gather from memory.
+    top: Vec<Top>,
+    /// The levels whose nodes are all among the first [`TOP_NODES`] (all of them, in a
+    /// tree of that many nodes or fewer).
+    top_levels: u32,
 }
+
+/// Nodes whose fields the lanes look up in registers ([`LightTree`]'s `top`).
+const TOP_NODES: usize = 32;
+
+/// A field of the first [`TOP_NODES`] nodes, one register of AVX-512 or two.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Top([f32; TOP_NODES]);
 
 /// Fields per child in [`LightTree`]'s `flat`.
 const FIELDS: usize = 10;
@@ -320,14 +338,14 @@ impl LightTree {
     /// The tree over emitters with bounds `lights` (indexed as given).
     pub fn new(lights: &[LightBounds]) -> LightTree {
         let mut tree =
-            LightTree { nodes: Vec::new(), flat: Vec::new(), kids: Vec::new(), trail: vec![0; lights.len()] };
+            LightTree { trail: vec![0; lights.len()], top_levels: u32::MAX, ..LightTree::default() };
         if lights.is_empty() {
             return tree;
         }
         let mut binary = Vec::with_capacity(2 * lights.len());
         let mut order: Vec<u32> = (0..lights.len() as u32).collect();
         build(lights, &mut order, 0, &mut binary);
-        tree.widen(&binary, 0, 0, 0);
+        tree.widen(&binary);
         for node in &tree.nodes {
             let fields = |q: &Quad| {
                 [
@@ -350,6 +368,11 @@ impl LightTree {
             }
             tree.kids.extend((0..WIDTH).map(|k| node.child[k] | if node.leaf[k] { LEAF } else { 0 }));
         }
+        tree.top = (0..LANE_FIELDS)
+            .map(|i| {
+                Top(std::array::from_fn(|node| tree.flat.get(node * LANE_FIELDS + i).copied().unwrap_or(0.0)))
+            })
+            .collect();
         tree
     }
 
@@ -358,17 +381,10 @@ impl LightTree {
         self.nodes.is_empty()
     }
 
-    /// Makes the node whose children are binary node `at`'s descendants [`LEVELS`]
-    /// levels down (or the leaves above them; `at` itself, for a leaf at the root), at
-    /// `depth` with `trail` so far; returns its index.
-    fn widen(&mut self, binary: &[BuildNode], at: usize, depth: u32, trail: u64) -> u32 {
-        let mut kids = Vec::with_capacity(WIDTH);
-        if binary[at].leaf {
-            kids.push(at);
-        } else {
-            descendants(binary, at, LEVELS, &mut kids);
-        }
-        let me = self.nodes.len();
+    /// Makes the nodes, level by level (breadth first, so that the top levels are the
+    /// first nodes): each node's children are a binary node's descendants [`LEVELS`]
+    /// levels down, or the leaves above them (the root itself, for a single emitter).
+    fn widen(&mut self, binary: &[BuildNode]) {
         let empty = NodeBounds {
             center: Vec3::ZERO,
             radius: 0.0,
@@ -377,34 +393,48 @@ impl LightTree {
             sin_theta_o: 0.0,
             phi: 0.0,
         };
-        let nb: [NodeBounds; WIDTH] =
-            std::array::from_fn(|k| kids.get(k).map_or(empty, |&c| NodeBounds::new(&binary[c].bounds)));
-        let quads = std::array::from_fn(|h| {
-            let four: [NodeBounds; 4] = std::array::from_fn(|j| nb[4 * h + j]);
-            let lanes = |f: &dyn Fn(&NodeBounds) -> f32| Vec4::from_array(four.each_ref().map(f));
-            Quad {
-                center: [lanes(&|b| b.center.x), lanes(&|b| b.center.y), lanes(&|b| b.center.z)],
-                radius: lanes(&|b| b.radius),
-                axis: [lanes(&|b| b.axis.x), lanes(&|b| b.axis.y), lanes(&|b| b.axis.z)],
-                cos_theta_o: lanes(&|b| b.cos_theta_o),
-                sin_theta_o: lanes(&|b| b.sin_theta_o),
-                phi: lanes(&|b| b.phi),
-            }
-        });
-        self.nodes.push(Node { quads, child: [0; WIDTH], leaf: [true; WIDTH] });
-        for (k, &c) in kids.iter().enumerate() {
-            let t = trail | ((k as u64) << (LEVELS * depth));
-            if binary[c].leaf {
-                let e = binary[c].index;
-                self.trail[e as usize] = t;
-                self.nodes[me].child[k] = e;
+        // Binary node, depth and trail so far of each node to make, in the order made.
+        let mut queue = std::collections::VecDeque::from([(0usize, 0u32, 0u64)]);
+        while let Some((at, depth, trail)) = queue.pop_front() {
+            let mut kids = Vec::with_capacity(WIDTH);
+            if binary[at].leaf {
+                kids.push(at);
             } else {
-                let child = self.widen(binary, c, depth + 1, t);
-                self.nodes[me].child[k] = child;
-                self.nodes[me].leaf[k] = false;
+                descendants(binary, at, LEVELS, &mut kids);
             }
+            let nb: [NodeBounds; WIDTH] =
+                std::array::from_fn(|k| kids.get(k).map_or(empty, |&c| NodeBounds::new(&binary[c].bounds)));
+            let quads = std::array::from_fn(|h| {
+                let four: [NodeBounds; 4] = std::array::from_fn(|j| nb[4 * h + j]);
+                let lanes = |f: &dyn Fn(&NodeBounds) -> f32| Vec4::from_array(four.each_ref().map(f));
+                Quad {
+                    center: [lanes(&|b| b.center.x), lanes(&|b| b.center.y), lanes(&|b| b.center.z)],
+                    radius: lanes(&|b| b.radius),
+                    axis: [lanes(&|b| b.axis.x), lanes(&|b| b.axis.y), lanes(&|b| b.axis.z)],
+                    cos_theta_o: lanes(&|b| b.cos_theta_o),
+                    sin_theta_o: lanes(&|b| b.sin_theta_o),
+                    phi: lanes(&|b| b.phi),
+                }
+            });
+            let mut node = Node { quads, child: [0; WIDTH], leaf: [true; WIDTH] };
+            if self.nodes.len() == TOP_NODES {
+                self.top_levels = depth;
+            }
+            for (k, &c) in kids.iter().enumerate() {
+                let t = trail | ((k as u64) << (LEVELS * depth));
+                if binary[c].leaf {
+                    let e = binary[c].index;
+                    self.trail[e as usize] = t;
+                    node.child[k] = e;
+                } else {
+                    // The nodes before it: those made, this one, and those waiting.
+                    node.child[k] = (self.nodes.len() + 1 + queue.len()) as u32;
+                    node.leaf[k] = false;
+                    queue.push_back((c, depth + 1, t));
+                }
+            }
+            self.nodes.push(node);
         }
-        me as u32
     }
 
     /// An emitter for a receiver at `p` with unit normal `n` (or zero), chosen with `u`
@@ -469,31 +499,46 @@ pub struct LaneChoice {
 
 /// [`cos_sub_clamped`] on the lanes.
 #[inline(always)]
-fn cos_sub_clamped_w(sin_a: Wf, cos_a: Wf, sin_b: Wf, cos_b: Wf) -> Wf {
-    cos_a.gt(cos_b).select(Wf::splat(1.0), cos_a * cos_b + sin_a * sin_b)
+fn cos_sub_clamped_v<I: Isa>(sin_a: Vf<I>, cos_a: Vf<I>, sin_b: Vf<I>, cos_b: Vf<I>, one: Vf<I>) -> Vf<I> {
+    cos_a.gt(cos_b).select(one, cos_a * cos_b + sin_a * sin_b)
 }
 
 /// [`sin_sub_clamped`] on the lanes.
 #[inline(always)]
-fn sin_sub_clamped_w(sin_a: Wf, cos_a: Wf, sin_b: Wf, cos_b: Wf) -> Wf {
-    cos_a.gt(cos_b).select(Wf::splat(0.0), sin_a * cos_b - cos_a * sin_b)
+fn sin_sub_clamped_v<I: Isa>(sin_a: Vf<I>, cos_a: Vf<I>, sin_b: Vf<I>, cos_b: Vf<I>, zero: Vf<I>) -> Vf<I> {
+    cos_a.gt(cos_b).select(zero, sin_a * cos_b - cos_a * sin_b)
 }
 
-#[inline(always)]
-fn safe_sqrt_w(x: Wf) -> Wf {
-    x.max(Wf::splat(0.0)).sqrt()
+/// A receiver of each lane, in registers.
+#[derive(Clone, Copy)]
+struct Receivers<I: Isa> {
+    p: [Vf<I>; 3],
+    n: [Vf<I>; 3],
+    /// Lanes with a normal.
+    has_n: Vm<I>,
+}
+
+/// Where the lanes are in a descent.
+#[derive(Clone, Copy)]
+struct Step<I: Isa> {
+    /// Each lane's node.
+    at: Vu<I>,
+    /// Where its fields start in `flat`.
+    base: Vu<I>,
+    /// The nodes' level.
+    level: u32,
+    /// Lanes still going down.
+    live: Vm<I>,
 }
 
 impl LightTree {
     /// [`LightTree::sample`] for a receiver at each lane of `on` (points `p`, normals
-    /// `n`, numbers `u`; node data read as `how` says), the lanes going down side by
-    /// side, each in its own node: the
-    /// same choices and probabilities, bit for bit (each importance is the same
-    /// operations in the same order as `Node::importances`).
+    /// `n`, numbers `u`), the lanes going down side by side, each in its own node, in
+    /// the instruction set that `how` names: the same choices and probabilities, bit
+    /// for bit (each importance is the same operations in the same order as
+    /// `Quad::importances`).
     #[inline]
     pub fn sample_lanes(&self, p: &W3, n: &W3, u: Wf, on: Wm, how: Gather) -> LaneChoice {
-        // A function of its own per build, so that its lane loops are vectorized on
-        // their own rather than inside the batch's.
         #[cfg(target_arch = "x86_64")]
         match how {
             // SAFETY: `Gather::Avx512` is made only where the processor has AVX-512.
@@ -502,7 +547,8 @@ impl LightTree {
             Gather::Avx2 => return unsafe { self.descend_avx2(p, n, u, on) },
             Gather::Lanes => {}
         }
-        self.descend(p, n, u, on, Gather::Lanes)
+        let _ = how;
+        self.descend(Portable, p, n, u, on)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -510,7 +556,7 @@ impl LightTree {
     #[inline(never)]
     unsafe fn descend_avx512(&self, p: &W3, n: &W3, u: Wf, on: Wm) -> LaneChoice {
         // SAFETY: this function runs only where the processor has AVX-512.
-        self.descend(p, n, u, on, unsafe { Gather::avx512() })
+        self.descend(unsafe { Avx512::new_unchecked() }, p, n, u, on)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -518,93 +564,122 @@ impl LightTree {
     #[inline(never)]
     unsafe fn descend_avx2(&self, p: &W3, n: &W3, u: Wf, on: Wm) -> LaneChoice {
         // SAFETY: this function runs only where the processor has AVX2.
-        self.descend(p, n, u, on, unsafe { Gather::avx2() })
+        self.descend(unsafe { Avx2::new_unchecked() }, p, n, u, on)
     }
 
-    /// [`LightTree::sample_lanes`]'s work, gathering as `how` says.
+    /// [`LightTree::sample_lanes`]'s work, in the registers of `t`.
     #[inline(always)]
-    fn descend(&self, p: &W3, n: &W3, mut u: Wf, on: Wm, how: Gather) -> LaneChoice {
-        let (zero, one) = (Wf::splat(0.0), Wf::splat(1.0));
-        let mut choice = LaneChoice { found: Wm::FALSE, emitter: Wu::splat(0), pmf: one };
+    fn descend<I: Token>(&self, t: I, p: &W3, n: &W3, u: Wf, on: Wm) -> LaneChoice {
+        let mut choice = LaneChoice { found: Wm::FALSE, emitter: Wu::splat(0), pmf: Wf::splat(1.0) };
         if self.nodes.is_empty() {
             return choice;
         }
-        let has_n = !(n.x.eq(zero) & n.y.eq(zero) & n.z.eq(zero));
-        let Some(table) = FloatTable::new(&self.flat, how) else { return choice };
-        let mut at = Wu::splat(0);
-        let mut live = on;
+        let (zero, one) = (t.splat(0.0), t.splat(1.0));
+        let [nx, ny, nz] = [t.load(&n.x), t.load(&n.y), t.load(&n.z)];
+        let at_receivers = Receivers {
+            p: [t.load(&p.x), t.load(&p.y), t.load(&p.z)],
+            n: [nx, ny, nz],
+            has_n: !(nx.eq(zero) & ny.eq(zero) & nz.eq(zero)),
+        };
+        let (mut u, mut pmf) = (t.load(&u), one);
+        let (mut found, mut emitter) = (t.load_m(&Wm::FALSE), t.splat_u(0));
+        let mut live = t.load_m(&on);
+        let mut at = t.splat_u(0);
+        let mut level = 0;
         while live.any() {
-            let base = at * Wu::splat(LANE_FIELDS as u32);
-            // (A macro, not a closure: see `base::wide`'s `mask!`.)
-            macro_rules! field {
-                ($f:expr, $k:expr) => {
-                    table.gather(base + Wu::splat(($f * WIDTH + $k) as u32))
-                };
-            }
-            let mut w = [zero; WIDTH];
-            for (k, wk) in w.iter_mut().enumerate() {
-                let center = W3 { x: field!(0, k), y: field!(1, k), z: field!(2, k) };
-                let axis = W3 { x: field!(3, k), y: field!(4, k), z: field!(5, k) };
-                let (radius, cos_o, sin_o, phi) = (field!(6, k), field!(7, k), field!(8, k), field!(9, k));
-                let d = W3 { x: p.x - center.x, y: p.y - center.y, z: p.z - center.z };
-                let len2 = d.x * d.x + d.y * d.y + d.z * d.z;
-                let r2 = radius * radius;
-                let outside = len2.gt(r2);
-                let inv_len = one / len2.sqrt();
-                let sin_b = radius * inv_len;
-                let cos_b = safe_sqrt_w(one - sin_b * sin_b);
-                let cos_w = (axis.x * d.x + axis.y * d.y + axis.z * d.z) * inv_len;
-                let sin_w = safe_sqrt_w(one - cos_w * cos_w);
-                let cos_x = cos_sub_clamped_w(sin_w, cos_w, sin_o, cos_o);
-                let sin_x = sin_sub_clamped_w(sin_w, cos_w, sin_o, cos_o);
-                let cos_p =
-                    cos_o.le(Wf::splat(-1.0)).select(one, cos_sub_clamped_w(sin_x, cos_x, sin_b, cos_b));
-                let mut far = phi * cos_p / len2;
-                let cos_i = (n.x * d.x + n.y * d.y + n.z * d.z).abs() * inv_len;
-                let sin_i = safe_sqrt_w(one - cos_i * cos_i);
-                far = has_n.select(far * cos_sub_clamped_w(sin_i, cos_i, sin_b, cos_b), far);
-                let far = cos_p.gt(zero).select(far, zero);
-                let near = phi / r2.max(Wf::splat(f32::MIN_POSITIVE));
-                let importance = outside.select(far, near);
-                *wk = phi.eq(zero).select(zero, importance.max(zero));
-            }
+            let step = Step { at, base: at * t.splat_u(LANE_FIELDS as u32), level, live };
+            // Each child by a call of its own, not a loop over the children: such a loop
+            // is vectorized across the four children, with the lanes one by one.
+            let w = [
+                self.child_importance(t, &at_receivers, &step, 0),
+                self.child_importance(t, &at_receivers, &step, 1),
+                self.child_importance(t, &at_receivers, &step, 2),
+                self.child_importance(t, &at_receivers, &step, 3),
+            ];
+            const { assert!(WIDTH == 4) };
+            level += 1;
             // In the children's order, as `Node::probabilities` adds them.
-            let mut total = zero;
-            for &wk in &w {
-                total = total + wk;
-            }
+            let total = w[0] + w[1] + w[2] + w[3];
             // No child can light the receiver: the lane chooses nothing.
             live = total.gt(zero) & live;
-            let prob = w.map(|x| x / total);
+            let prob = [w[0] / total, w[1] / total, w[2] / total, w[3] / total];
             // `sample`'s walk over the children: the first whose share reaches past u.
-            let (mut k, mut below, mut broke) = (Wu::splat(0), zero, Wm::FALSE);
+            let (mut k, mut below, mut broke) = (t.splat_u(0), zero, t.load_m(&Wm::FALSE));
             for (j, &pj) in prob.iter().enumerate() {
                 let positive = broke.andnot(pj.gt(zero));
-                k = positive.select_u(Wu::splat(j as u32), k);
+                k = positive.select_u(t.splat_u(j as u32), k);
                 let reaches = positive & u.lt(below + pj);
                 broke = broke | reaches;
                 below = reaches.andnot(positive).select(below + pj, below);
             }
             let mut pk = prob[0];
             for (j, &pj) in prob.iter().enumerate().skip(1) {
-                pk = k.eq(Wu::splat(j as u32)).select(pj, pk);
+                pk = k.eq(t.splat_u(j as u32)).select(pj, pk);
             }
             let x = (u - below) / pk;
             let x = x.lt(zero).select(zero, x);
-            u = x
-                .gt(Wf::splat(crate::sampling::ONE_MINUS_EPS))
-                .select(Wf::splat(crate::sampling::ONE_MINUS_EPS), x);
-            choice.pmf = live.select(choice.pmf * pk, choice.pmf);
-            let kid = (at * Wu::splat(WIDTH as u32) + k).gather(&self.kids);
-            let leaf = (kid & Wu::splat(LEAF)).eq(Wu::splat(LEAF));
-            let next = kid & Wu::splat(!LEAF);
+            let top = t.splat(crate::sampling::ONE_MINUS_EPS);
+            u = x.gt(top).select(top, x);
+            pmf = live.select(pmf * pk, pmf);
+            let kid = t.gather_u(&self.kids, at * t.splat_u(WIDTH as u32) + k, live);
+            let leaf = (kid & t.splat_u(LEAF)).eq(t.splat_u(LEAF));
+            let next = kid & t.splat_u(!LEAF);
             let arrived = live & leaf;
-            choice.found = choice.found | arrived;
-            choice.emitter = arrived.select_u(next, choice.emitter);
+            found = found | arrived;
+            emitter = arrived.select_u(next, emitter);
             live = leaf.andnot(live);
-            at = live.select_u(next, Wu::splat(0));
+            at = live.select_u(next, t.splat_u(0));
         }
+        choice.found = found.wide();
+        choice.emitter = emitter.wide();
+        choice.pmf = pmf.wide();
         choice
+    }
+
+    /// The importance of child `k` of each lane's node at `step` for the receivers `r`:
+    /// [`Quad::importances`] on the lanes of `live`. The root's fields are read once for all lanes, those of
+    /// the top levels looked up in registers, the others gathered.
+    #[inline(always)]
+    fn child_importance<I: Token>(&self, t: I, r: &Receivers<I>, step: &Step<I>, k: usize) -> Vf<I> {
+        let Step { at, base, level, live } = *step;
+        let (zero, one) = (t.splat(0.0), t.splat(1.0));
+        // A macro, not a closure: a closure is compiled on its own, without the target
+        // features of the function it is in, and its instructions are then calls.
+        macro_rules! field {
+            ($f:expr) => {{
+                let i = $f * WIDTH + k;
+                if level == 0 {
+                    t.splat(self.flat[i])
+                } else if level < self.top_levels {
+                    t.lookup32(&self.top[i].0, at)
+                } else {
+                    t.gather(&self.flat, base + t.splat_u(i as u32), live)
+                }
+            }};
+        }
+        let center = [field!(0), field!(1), field!(2)];
+        let axis = [field!(3), field!(4), field!(5)];
+        let (radius, cos_o, sin_o, phi) = (field!(6), field!(7), field!(8), field!(9));
+        let d = [r.p[0] - center[0], r.p[1] - center[1], r.p[2] - center[2]];
+        let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r2 = radius * radius;
+        let outside = len2.gt(r2);
+        let inv_len = one / len2.sqrt();
+        let sin_b = radius * inv_len;
+        let cos_b = (one - sin_b * sin_b).max(zero).sqrt();
+        let cos_w = (axis[0] * d[0] + axis[1] * d[1] + axis[2] * d[2]) * inv_len;
+        let sin_w = (one - cos_w * cos_w).max(zero).sqrt();
+        let cos_x = cos_sub_clamped_v(sin_w, cos_w, sin_o, cos_o, one);
+        let sin_x = sin_sub_clamped_v(sin_w, cos_w, sin_o, cos_o, zero);
+        let cos_p = cos_o.le(t.splat(-1.0)).select(one, cos_sub_clamped_v(sin_x, cos_x, sin_b, cos_b, one));
+        let far = phi * cos_p / len2;
+        let cos_i = (r.n[0] * d[0] + r.n[1] * d[1] + r.n[2] * d[2]).abs() * inv_len;
+        let sin_i = (one - cos_i * cos_i).max(zero).sqrt();
+        let far = r.has_n.select(far * cos_sub_clamped_v(sin_i, cos_i, sin_b, cos_b, one), far);
+        let far = cos_p.gt(zero).select(far, zero);
+        let near = phi / r2.max(t.splat(f32::MIN_POSITIVE));
+        let importance = outside.select(far, near);
+        phi.eq(zero).select(zero, importance.max(zero))
     }
 }
 
