@@ -59,6 +59,12 @@ pub trait Isa: Copy {
     /// Also: every index of a lane of `m` is in bounds of `base`'s allocation.
     unsafe fn gather(base: *const f32, index: Self::U, m: Self::M) -> Self::F;
 
+    /// The four floats from `base[start[i]]` on of each lane `i`: the first of each
+    /// lane's four, the second, the third and the fourth.
+    ///
+    /// # Safety
+    /// Also: each lane's four are in bounds of `base`'s allocation.
+    unsafe fn rows4(base: *const f32, start: &Wu) -> [Self::F; 4];
     /// `table[index % 32]` at each lane.
     unsafe fn lookup32(table: &[f32; 32], index: Self::U) -> Self::F;
 
@@ -242,6 +248,16 @@ pub trait Token: Isa {
         // SAFETY: as above, and every index is clamped into the table.
         Vf(unsafe { <Self as Isa>::gather(table.as_ptr(), Self::min_u(index.0, last), m.0) })
     }
+    /// Each lane's run of `width` entries of `table` from `start` on, an index that
+    /// would run past the end moved back to the last run; None when the table is
+    /// shorter than a run.
+    #[inline(always)]
+    fn runs(self, table: &[f32], start: Vu<Self>, width: usize) -> Option<Runs<'_, Self>> {
+        let last = last_index((table.len() + 1).checked_sub(width)?)?;
+        // SAFETY: as above.
+        let start = unsafe { <Self as Isa>::store_u(Self::min_u(start.0, last)) };
+        Some(Runs { table, start, width, isa: self })
+    }
     /// `table[index % 32]` at each lane, from registers.
     #[inline(always)]
     fn lookup32(self, table: &[f32; 32], index: Vu<Self>) -> Vf<Self> {
@@ -266,6 +282,31 @@ pub trait Token: Isa {
 #[inline(always)]
 fn last_index(len: usize) -> Option<u32> {
     u32::try_from(len.checked_sub(1)?).ok().map(|l| l.min(i32::MAX as u32))
+}
+
+/// Each lane's run of a table's entries ([`Token::runs`]), read four at a time: four
+/// loads of a lane's neighbouring entries, where a gather would take four apart.
+#[derive(Clone, Copy)]
+pub struct Runs<'a, I: Isa> {
+    table: &'a [f32],
+    /// Where each lane's run starts; every run lies in the table.
+    start: Wu,
+    width: usize,
+    isa: I,
+}
+
+impl<I: Isa> Runs<'_, I> {
+    /// Entries `offset..offset + 4` of each lane's run, as four vectors: each lane's
+    /// first, second, third and fourth.
+    #[inline(always)]
+    pub fn four(&self, offset: usize) -> [Vf<I>; 4] {
+        assert!(offset + 4 <= self.width, "four entries past a run's end");
+        let _ = self.isa;
+        // SAFETY: the token `isa` proves the instructions; each run lies in the table
+        // (`Token::runs`), and the four entries in the run.
+        let [a, b, c, d] = unsafe { I::rows4(self.table.as_ptr().add(offset), &self.start) };
+        [Vf(a), Vf(b), Vf(c), Vf(d)]
+    }
 }
 
 /// Sixteen lanes as [`super::wide`]'s arrays: any processor.
@@ -345,6 +386,17 @@ impl Isa for Portable {
             if m.get(i) {
                 // SAFETY: the caller's: the index is in bounds.
                 out.0[i] = unsafe { *base.add(index.0[i] as usize) };
+            }
+        }
+        out
+    }
+    #[inline(always)]
+    unsafe fn rows4(base: *const f32, start: &Wu) -> [Wf; 4] {
+        let mut out = [Wf::splat(0.0); 4];
+        for i in 0..W {
+            for (j, o) in out.iter_mut().enumerate() {
+                // SAFETY: the caller's: the four are in bounds.
+                o.0[i] = unsafe { *base.add(start.0[i] as usize + j) };
             }
         }
         out
@@ -539,6 +591,34 @@ mod x86 {
             unsafe { _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, index, base) }
         }
         #[inline(always)]
+        unsafe fn rows4(base: *const f32, start: &Wu) -> [__m512; 4] {
+            unsafe {
+                let at = |i: usize| base.add(start.0[i] as usize);
+                // Register g holds lanes g, 4 + g, 8 + g and 12 + g, a lane's four in
+                // each quarter; a transpose within the quarters then gives each vector
+                // its lanes in order. (A macro: see `lookup32` of `Avx2`.)
+                macro_rules! row {
+                    ($g:expr) => {{
+                        let r = _mm512_castps128_ps512(_mm_loadu_ps(at($g)));
+                        let r = _mm512_insertf32x4::<1>(r, _mm_loadu_ps(at(4 + $g)));
+                        let r = _mm512_insertf32x4::<2>(r, _mm_loadu_ps(at(8 + $g)));
+                        _mm512_insertf32x4::<3>(r, _mm_loadu_ps(at(12 + $g)))
+                    }};
+                }
+                let (r0, r1, r2, r3) = (row!(0), row!(1), row!(2), row!(3));
+                let (t0, t1) = (_mm512_unpacklo_ps(r0, r1), _mm512_unpackhi_ps(r0, r1));
+                let (t2, t3) = (_mm512_unpacklo_ps(r2, r3), _mm512_unpackhi_ps(r2, r3));
+                let (t0, t1, t2, t3) =
+                    (_mm512_castps_pd(t0), _mm512_castps_pd(t1), _mm512_castps_pd(t2), _mm512_castps_pd(t3));
+                [
+                    _mm512_castpd_ps(_mm512_unpacklo_pd(t0, t2)),
+                    _mm512_castpd_ps(_mm512_unpackhi_pd(t0, t2)),
+                    _mm512_castpd_ps(_mm512_unpacklo_pd(t1, t3)),
+                    _mm512_castpd_ps(_mm512_unpackhi_pd(t1, t3)),
+                ]
+            }
+        }
+        #[inline(always)]
         unsafe fn lookup32(table: &[f32; 32], index: __m512i) -> __m512 {
             unsafe {
                 let (lo, hi) = (_mm512_loadu_ps(table.as_ptr()), _mm512_loadu_ps(table.as_ptr().add(16)));
@@ -731,6 +811,45 @@ mod x86 {
             unsafe { halves!(|h| _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), base, index[h], m[h])) }
         }
         #[inline(always)]
+        unsafe fn rows4(base: *const f32, start: &Wu) -> [[__m256; 2]; 4] {
+            unsafe {
+                // Register j of half h holds lanes 8h + j and 8h + 4 + j, a lane's four
+                // in each half register; a transpose within the halves puts the lanes in
+                // order. (Macros: see `lookup32`.)
+                macro_rules! row {
+                    ($lane:expr) => {{
+                        let at = |i: usize| base.add(start.0[i] as usize);
+                        _mm256_insertf128_ps::<1>(
+                            _mm256_castps128_ps256(_mm_loadu_ps(at($lane))),
+                            _mm_loadu_ps(at($lane + 4)),
+                        )
+                    }};
+                }
+                macro_rules! half {
+                    ($h:expr) => {{
+                        let (r0, r1, r2, r3) =
+                            (row!(8 * $h), row!(8 * $h + 1), row!(8 * $h + 2), row!(8 * $h + 3));
+                        let (t0, t1) = (_mm256_unpacklo_ps(r0, r1), _mm256_unpackhi_ps(r0, r1));
+                        let (t2, t3) = (_mm256_unpacklo_ps(r2, r3), _mm256_unpackhi_ps(r2, r3));
+                        let (t0, t1, t2, t3) = (
+                            _mm256_castps_pd(t0),
+                            _mm256_castps_pd(t1),
+                            _mm256_castps_pd(t2),
+                            _mm256_castps_pd(t3),
+                        );
+                        [
+                            _mm256_castpd_ps(_mm256_unpacklo_pd(t0, t2)),
+                            _mm256_castpd_ps(_mm256_unpackhi_pd(t0, t2)),
+                            _mm256_castpd_ps(_mm256_unpacklo_pd(t1, t3)),
+                            _mm256_castpd_ps(_mm256_unpackhi_pd(t1, t3)),
+                        ]
+                    }};
+                }
+                let (lo, hi) = (half!(0), half!(1));
+                [[lo[0], hi[0]], [lo[1], hi[1]], [lo[2], hi[2]], [lo[3], hi[3]]]
+            }
+        }
+        #[inline(always)]
         unsafe fn lookup32(table: &[f32; 32], index: [__m256i; 2]) -> [__m256; 2] {
             // (No closures here: one is compiled without AVX2, its intrinsics calls.)
             unsafe {
@@ -904,6 +1023,12 @@ mod tests {
         ] {
             out.extend(v.wide().0.map(f32::to_bits));
         }
+        // Runs of six from each index (those past the end moved back), four at a time.
+        let runs = t.runs(&table, index, 6).expect("a table longer than a run");
+        for v in runs.four(0).into_iter().chain(runs.four(2)) {
+            out.extend(v.wide().0.map(f32::to_bits));
+        }
+        assert!(t.runs(&table[..5], index, 6).is_none());
         let u = index * t.splat_u(3) + t.splat_u(1);
         for v in [u, u & t.splat_u(6), m.select_u(u, index), t.gather_u(&[5, 6, 7], index, !m)] {
             out.extend(v.wide().0);

@@ -518,19 +518,6 @@ struct Receivers<I: Isa> {
     has_n: Vm<I>,
 }
 
-/// Where the lanes are in a descent.
-#[derive(Clone, Copy)]
-struct Step<I: Isa> {
-    /// Each lane's node.
-    at: Vu<I>,
-    /// Where its fields start in `flat`.
-    base: Vu<I>,
-    /// The nodes' level.
-    level: u32,
-    /// Lanes still going down.
-    live: Vm<I>,
-}
-
 impl LightTree {
     /// [`LightTree::sample`] for a receiver at each lane of `on` (points `p`, normals
     /// `n`, numbers `u`), the lanes going down side by side, each in its own node, in
@@ -587,14 +574,14 @@ impl LightTree {
         let mut at = t.splat_u(0);
         let mut level = 0;
         while live.any() {
-            let step = Step { at, base: at * t.splat_u(LANE_FIELDS as u32), level, live };
+            let children = self.children(t, at, level);
             // Each child by a call of its own, not a loop over the children: such a loop
             // is vectorized across the four children, with the lanes one by one.
             let w = [
-                self.child_importance(t, &at_receivers, &step, 0),
-                self.child_importance(t, &at_receivers, &step, 1),
-                self.child_importance(t, &at_receivers, &step, 2),
-                self.child_importance(t, &at_receivers, &step, 3),
+                children[0].importance(t, &at_receivers),
+                children[1].importance(t, &at_receivers),
+                children[2].importance(t, &at_receivers),
+                children[3].importance(t, &at_receivers),
             ];
             const { assert!(WIDTH == 4) };
             level += 1;
@@ -636,30 +623,59 @@ impl LightTree {
         choice
     }
 
-    /// The importance of child `k` of each lane's node at `step` for the receivers `r`:
-    /// [`Quad::importances`] on the lanes of `live`. The root's fields are read once for all lanes, those of
-    /// the top levels looked up in registers, the others gathered.
+    /// The bounds of the four children of each lane's node `at`, a node of `level`:
+    /// the root's read once for all lanes, those of the top levels looked up in
+    /// registers, the others read four children at a time from each lane's node.
     #[inline(always)]
-    fn child_importance<I: Token>(&self, t: I, r: &Receivers<I>, step: &Step<I>, k: usize) -> Vf<I> {
-        let Step { at, base, level, live } = *step;
-        let (zero, one) = (t.splat(0.0), t.splat(1.0));
-        // A macro, not a closure: a closure is compiled on its own, without the target
-        // features of the function it is in, and its instructions are then calls.
-        macro_rules! field {
-            ($f:expr) => {{
-                let i = $f * WIDTH + k;
-                if level == 0 {
-                    t.splat(self.flat[i])
-                } else if level < self.top_levels {
-                    t.lookup32(&self.top[i].0, at)
-                } else {
-                    t.gather(&self.flat, base + t.splat_u(i as u32), live)
+    fn children<I: Token>(&self, t: I, at: Vu<I>, level: u32) -> [Child<I>; WIDTH] {
+        const { assert!(WIDTH == 4) };
+        let mut fields = [[t.splat(0.0); WIDTH]; FIELDS];
+        if level == 0 {
+            for (f, field) in fields.iter_mut().enumerate() {
+                for (k, v) in field.iter_mut().enumerate() {
+                    *v = t.splat(self.flat[f * WIDTH + k]);
                 }
-            }};
+            }
+        } else if level < self.top_levels {
+            for (f, field) in fields.iter_mut().enumerate() {
+                for (k, v) in field.iter_mut().enumerate() {
+                    *v = t.lookup32(&self.top[f * WIDTH + k].0, at);
+                }
+            }
+        } else if let Some(runs) = t.runs(&self.flat, at * t.splat_u(LANE_FIELDS as u32), LANE_FIELDS) {
+            for (f, field) in fields.iter_mut().enumerate() {
+                *field = runs.four(f * WIDTH);
+            }
         }
-        let center = [field!(0), field!(1), field!(2)];
-        let axis = [field!(3), field!(4), field!(5)];
-        let (radius, cos_o, sin_o, phi) = (field!(6), field!(7), field!(8), field!(9));
+        [0, 1, 2, 3].map(|k| Child {
+            center: [fields[0][k], fields[1][k], fields[2][k]],
+            axis: [fields[3][k], fields[4][k], fields[5][k]],
+            radius: fields[6][k],
+            cos_o: fields[7][k],
+            sin_o: fields[8][k],
+            phi: fields[9][k],
+        })
+    }
+}
+
+/// A child's bounds at each lane, as [`NodeBounds`].
+#[derive(Clone, Copy)]
+struct Child<I: Isa> {
+    center: [Vf<I>; 3],
+    axis: [Vf<I>; 3],
+    radius: Vf<I>,
+    cos_o: Vf<I>,
+    sin_o: Vf<I>,
+    phi: Vf<I>,
+}
+
+impl<I: Token> Child<I> {
+    /// The importance of the child for the receivers `r`: [`Quad::importances`] on the
+    /// lanes.
+    #[inline(always)]
+    fn importance(&self, t: I, r: &Receivers<I>) -> Vf<I> {
+        let Child { center, axis, radius, cos_o, sin_o, phi } = *self;
+        let (zero, one) = (t.splat(0.0), t.splat(1.0));
         let d = [r.p[0] - center[0], r.p[1] - center[1], r.p[2] - center[2]];
         let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let r2 = radius * radius;
