@@ -82,15 +82,16 @@ fn many_lights_and_mesh_lights_match_their_references() {
 }
 
 /// `auto` takes the light tree where it pays and power elsewhere: the mesh light's
-/// room and the room lit by a two-sided panel (where power sends half its samples to
-/// the side facing away) by the tree, the room of 24 lights (where the tree measured
-/// slower to the same error) and the Cornell box (two emitting triangles) by power.
+/// room, the room lit by a two-sided panel (where power sends half its samples to the
+/// side facing away) and the room of 24 lights of a range of powers by the tree, the
+/// Cornell box (two emitting triangles, where the tree measured slower to the same
+/// error) by power.
 #[test]
 fn auto_chooses_the_tree_where_it_pays() {
     for (scene, tree) in [
         ("mesh-light.ray", true),
         ("two-sided-panel.ray", true),
-        ("many-lights.ray", false),
+        ("many-lights.ray", true),
         ("cornell.ray", false),
     ] {
         let world = rayfile::world::World::new(

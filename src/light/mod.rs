@@ -129,10 +129,13 @@ const TREE_ALWAYS_EMITTERS: usize = 4096;
 
 /// `auto` also takes the tree where choosing by power would have more than this many times
 /// the second moment of the tree's choice at the receivers (`Lights::second_moments`).
-/// Measured (80 x 60, 128 spp, depth 8, against references): many-lights (ratio 1.96)
-/// renders 0.73 times as efficiently with the tree, mesh-light (2.51) 1.26 times,
-/// corridors of 4, 16 and 64 ceiling lights (2.74, 3.44, 3.59) 2.9, 3.5 and 3.7 times.
-pub const TREE_GAIN: f64 = 2.2;
+/// Measured (80 x 60, 128 spp, depth 8, one thread, against references): the Cornell
+/// box (ratio 1.00) renders 0.85 times as efficiently with the tree, many-lights (1.96)
+/// 1.09 times, mesh-light (2.51) 1.95 times; corridors of 4, 16 and 64 ceiling lights
+/// (2.74, 3.44, 3.59) 2.9, 3.5 and 3.7 times (with a slower descent, which then left
+/// many-lights at 0.73). The bound is where the first two meet, interpolated; every
+/// other scene of the project is at 1.00.
+pub const TREE_GAIN: f64 = 1.6;
 
 /// One emitter of the light tree: a shape, or one triangle of a mesh light.
 #[derive(Clone, Copy, Debug)]
