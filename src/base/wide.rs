@@ -449,16 +449,18 @@ impl Wm {
         self.bits().count_ones()
     }
 
-    /// Per lane, `a` where the mask is set, else `b`.
+    /// Per lane, `a` where the mask is set, else `b`. As bits (a lane of a mask is all
+    /// ones or none): the compiler keeps a lane loop of bitwise operations in whole
+    /// registers more reliably than one of choices.
     #[inline(always)]
     pub fn select(self, a: Wf, b: Wf) -> Wf {
-        Wf(lanes!(|i| if self.0[i] != 0 { a.0[i] } else { b.0[i] }))
+        Wf(lanes!(|i| f32::from_bits((a.0[i].to_bits() & self.0[i]) | (b.0[i].to_bits() & !self.0[i]))))
     }
 
     /// [`Wm::select`] of `u32` lanes.
     #[inline(always)]
     pub fn select_u(self, a: Wu, b: Wu) -> Wu {
-        Wu(lanes!(|i| if self.0[i] != 0 { a.0[i] } else { b.0[i] }))
+        Wu(lanes!(|i| (a.0[i] & self.0[i]) | (b.0[i] & !self.0[i])))
     }
 
     /// [`Wm::select`] of `u64` lanes.
