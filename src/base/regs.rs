@@ -19,12 +19,13 @@
 //! that its operations run.
 
 use super::wide::{W, Wf, Wm, Wu};
+use std::marker::PhantomData;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Not, Sub};
 
 /// An instruction set's sixteen-lane registers and operations. Its functions are
 /// `unsafe` with one contract, said here once: they may be called only where the
 /// processor runs the instruction set, which a value of the implementing type proves
-/// (and [`Isa::gather`] and [`Isa::gather_u`] only with indices in bounds).
+/// (and [`Isa::gather_u`] and [`Isa::rows4`] only with indices in bounds).
 #[allow(clippy::missing_safety_doc)]
 pub trait Isa: Copy {
     /// Sixteen `f32`.
@@ -53,11 +54,6 @@ pub trait Isa: Copy {
     unsafe fn eq(a: Self::F, b: Self::F) -> Self::M;
     /// `a` where `m` is set, else `b`.
     unsafe fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
-    /// `base[index]` at the lanes of `m`, zero elsewhere.
-    ///
-    /// # Safety
-    /// Also: every index of a lane of `m` is in bounds of `base`'s allocation.
-    unsafe fn gather(base: *const f32, index: Self::U, m: Self::M) -> Self::F;
 
     /// The four floats from `base[start[i]]` on of each lane `i`: the first of each
     /// lane's four, the second, the third and the fourth.
@@ -76,10 +72,10 @@ pub trait Isa: Copy {
     unsafe fn and_u(a: Self::U, b: Self::U) -> Self::U;
     unsafe fn eq_u(a: Self::U, b: Self::U) -> Self::M;
     unsafe fn select_u(m: Self::M, a: Self::U, b: Self::U) -> Self::U;
-    /// As [`Isa::gather`], of `u32`.
+    /// `base[index]` at the lanes of `m`, zero elsewhere.
     ///
     /// # Safety
-    /// As [`Isa::gather`].
+    /// Also: every index of a lane of `m` is in bounds of `base`'s allocation.
     unsafe fn gather_u(base: *const u32, index: Self::U, m: Self::M) -> Self::U;
 
     unsafe fn load_m(x: &Wm) -> Self::M;
@@ -240,14 +236,6 @@ pub trait Token: Isa {
         // SAFETY: as above.
         Vm(unsafe { <Self as Isa>::load_m(x) })
     }
-    /// `table[index]` at the lanes of `m` (zero elsewhere), an index past the end read
-    /// as the last entry; zero everywhere from an empty table.
-    #[inline(always)]
-    fn gather(self, table: &[f32], index: Vu<Self>, m: Vm<Self>) -> Vf<Self> {
-        let Some(last) = last_index(table.len()) else { return self.splat(0.0) };
-        // SAFETY: as above, and every index is clamped into the table.
-        Vf(unsafe { <Self as Isa>::gather(table.as_ptr(), Self::min_u(index.0, last), m.0) })
-    }
     /// Each lane's run of `width` entries of `table` from `start` on, an index that
     /// would run past the end moved back to the last run; None when the table is
     /// shorter than a run.
@@ -256,7 +244,7 @@ pub trait Token: Isa {
         let last = last_index((table.len() + 1).checked_sub(width)?)?;
         // SAFETY: as above.
         let start = unsafe { <Self as Isa>::store_u(Self::min_u(start.0, last)) };
-        Some(Runs { table, start, width, isa: self })
+        Some(Runs { table, start, width, isa: PhantomData })
     }
     /// `table[index % 32]` at each lane, from registers.
     #[inline(always)]
@@ -264,7 +252,8 @@ pub trait Token: Isa {
         // SAFETY: as above.
         Vf(unsafe { <Self as Isa>::lookup32(table, index.0) })
     }
-    /// As [`Token::gather`], of `u32`.
+    /// `table[index]` at the lanes of `m` (zero elsewhere), an index past the end read
+    /// as the last entry; zero everywhere from an empty table.
     #[inline(always)]
     fn gather_u(self, table: &[u32], index: Vu<Self>, m: Vm<Self>) -> Vu<Self> {
         let Some(last) = last_index(table.len()) else { return self.splat_u(0) };
@@ -292,7 +281,8 @@ pub struct Runs<'a, I: Isa> {
     /// Where each lane's run starts; every run lies in the table.
     start: Wu,
     width: usize,
-    isa: I,
+    /// Made only by [`Token::runs`], from a token: proof that `I`'s instructions run.
+    isa: PhantomData<I>,
 }
 
 impl<I: Isa> Runs<'_, I> {
@@ -301,8 +291,7 @@ impl<I: Isa> Runs<'_, I> {
     #[inline(always)]
     pub fn four(&self, offset: usize) -> [Vf<I>; 4] {
         assert!(offset + 4 <= self.width, "four entries past a run's end");
-        let _ = self.isa;
-        // SAFETY: the token `isa` proves the instructions; each run lies in the table
+        // SAFETY: `Runs` is made from a token of `I` (`Token::runs`); each run lies in the table
         // (`Token::runs`), and the four entries in the run.
         let [a, b, c, d] = unsafe { I::rows4(self.table.as_ptr().add(offset), &self.start) };
         [Vf(a), Vf(b), Vf(c), Vf(d)]
@@ -378,17 +367,6 @@ impl Isa for Portable {
     #[inline(always)]
     unsafe fn select(m: Wm, a: Wf, b: Wf) -> Wf {
         m.select(a, b)
-    }
-    #[inline(always)]
-    unsafe fn gather(base: *const f32, index: Wu, m: Wm) -> Wf {
-        let mut out = Wf::splat(0.0);
-        for i in 0..W {
-            if m.get(i) {
-                // SAFETY: the caller's: the index is in bounds.
-                out.0[i] = unsafe { *base.add(index.0[i] as usize) };
-            }
-        }
-        out
     }
     #[inline(always)]
     unsafe fn rows4(base: *const f32, start: &Wu) -> [Wf; 4] {
@@ -585,10 +563,6 @@ mod x86 {
         #[inline(always)]
         unsafe fn select(m: __mmask16, a: __m512, b: __m512) -> __m512 {
             unsafe { _mm512_mask_blend_ps(m, b, a) }
-        }
-        #[inline(always)]
-        unsafe fn gather(base: *const f32, index: __m512i, m: __mmask16) -> __m512 {
-            unsafe { _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, index, base) }
         }
         #[inline(always)]
         unsafe fn rows4(base: *const f32, start: &Wu) -> [__m512; 4] {
@@ -807,10 +781,6 @@ mod x86 {
             unsafe { halves!(|h| _mm256_blendv_ps(b[h], a[h], m[h])) }
         }
         #[inline(always)]
-        unsafe fn gather(base: *const f32, index: [__m256i; 2], m: [__m256; 2]) -> [__m256; 2] {
-            unsafe { halves!(|h| _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), base, index[h], m[h])) }
-        }
-        #[inline(always)]
         unsafe fn rows4(base: *const f32, start: &Wu) -> [[__m256; 2]; 4] {
             unsafe {
                 // Register j of half h holds lanes 8h + j and 8h + 4 + j, a lane's four
@@ -1018,7 +988,6 @@ mod tests {
             va.le(vb).select(va, vb),
             va.gt(vb).select(va, vb),
             va.eq(vb).select(va, vb),
-            t.gather(&table, index, m),
             t.lookup32(&top, index),
         ] {
             out.extend(v.wide().0.map(f32::to_bits));

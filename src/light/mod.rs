@@ -348,7 +348,7 @@ impl Lights {
     }
 
     /// The light tree's choice for the receivers at the lanes of `on` (points `p`,
-    /// normals `n`, numbers `u_choice`; gathers as `how` says), side by side: what [`Lights::sample`] chooses
+    /// normals `n`, numbers `u_choice`; in the instruction set `how` names), side by side: what [`Lights::sample`] chooses
     /// at each lane, bit for bit, before the point ([`Lights::sample_chosen`]). None
     /// when lights are chosen by power.
     #[inline(always)]

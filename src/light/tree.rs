@@ -557,13 +557,12 @@ impl LightTree {
     /// [`LightTree::sample_lanes`]'s work, in the registers of `t`.
     #[inline(always)]
     fn descend<I: Token>(&self, t: I, p: &W3, n: &W3, u: Wf, on: Wm) -> LaneChoice {
-        let mut choice = LaneChoice { found: Wm::FALSE, emitter: Wu::splat(0), pmf: Wf::splat(1.0) };
         if self.nodes.is_empty() {
-            return choice;
+            return LaneChoice { found: Wm::FALSE, emitter: Wu::splat(0), pmf: Wf::splat(1.0) };
         }
         let (zero, one) = (t.splat(0.0), t.splat(1.0));
         let [nx, ny, nz] = [t.load(&n.x), t.load(&n.y), t.load(&n.z)];
-        let at_receivers = Receivers {
+        let receivers = Receivers {
             p: [t.load(&p.x), t.load(&p.y), t.load(&p.z)],
             n: [nx, ny, nz],
             has_n: !(nx.eq(zero) & ny.eq(zero) & nz.eq(zero)),
@@ -578,10 +577,10 @@ impl LightTree {
             // Each child by a call of its own, not a loop over the children: such a loop
             // is vectorized across the four children, with the lanes one by one.
             let w = [
-                children[0].importance(t, &at_receivers),
-                children[1].importance(t, &at_receivers),
-                children[2].importance(t, &at_receivers),
-                children[3].importance(t, &at_receivers),
+                children[0].importance(t, &receivers),
+                children[1].importance(t, &receivers),
+                children[2].importance(t, &receivers),
+                children[3].importance(t, &receivers),
             ];
             const { assert!(WIDTH == 4) };
             level += 1;
@@ -617,10 +616,7 @@ impl LightTree {
             live = leaf.andnot(live);
             at = live.select_u(next, t.splat_u(0));
         }
-        choice.found = found.wide();
-        choice.emitter = emitter.wide();
-        choice.pmf = pmf.wide();
-        choice
+        LaneChoice { found: found.wide(), emitter: emitter.wide(), pmf: pmf.wide() }
     }
 
     /// The bounds of the four children of each lane's node `at`, a node of `level`:
