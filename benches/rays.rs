@@ -42,7 +42,7 @@ fn main() {
         }
         Some("time") if args.len() >= 3 => {
             let rounds = args.get(3).map_or(5, |r| r.parse().unwrap_or_else(|_| fail("rounds: a number")));
-            time_rays(Path::new(&args[1]), Path::new(&args[2]), rounds)
+            time_rays(Path::new(&args[1]), Path::new(&args[2]), rounds, &args[4..])
         }
         Some("split") if args.len() >= 4 => {
             let rounds = args[3].parse().unwrap_or_else(|_| fail("rounds: a number"));
@@ -50,7 +50,7 @@ fn main() {
         }
         // `cargo bench` without arguments runs every bench: this one needs them.
         _ => eprintln!(
-            "rays: usage: record SCENE.ray OUT [options] | time SCENE.ray OUT [rounds] | split SCENE.ray OUT ROUNDS [options]"
+            "rays: usage: record SCENE.ray OUT [options] | time SCENE.ray OUT [rounds [KIND...]] | split SCENE.ray OUT ROUNDS [options]"
         ),
     }
 }
@@ -279,7 +279,8 @@ fn sixteens(bvh: &Bvh, rays: &[Ray], shadow: bool) -> usize {
     n
 }
 
-fn time_rays(scene: &Path, out: &Path, rounds: usize) {
+/// Times the rays of the kinds named in `kinds` (every kind when it is empty).
+fn time_rays(scene: &Path, out: &Path, rounds: usize, kinds: &[String]) {
     let loaded = world::load(scene).unwrap_or_else(|e| fail(e));
     let w = World::new(&loaded, 1, 1, PathSettings { max_depth: 1, russian_roulette: 0.0 });
     let path = with_ext(out, ".rays");
@@ -296,6 +297,9 @@ fn time_rays(scene: &Path, out: &Path, rounds: usize) {
         w.bvh.isa().name()
     );
     for kind in RayKind::ALL {
+        if !kinds.is_empty() && !kinds.iter().any(|k| k == kind.name()) {
+            continue;
+        }
         let traced: Vec<&Recorded> = all.iter().filter(|r| r.kind == kind).collect();
         if traced.is_empty() {
             continue;

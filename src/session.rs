@@ -669,8 +669,7 @@ impl Progress {
         self.done = saved.passes_done as usize;
         self.earlier_seconds = saved.seconds;
         if let (Some(deps), Some(sd)) = (self.deps.as_mut(), saved.deps) {
-            deps.flux = sd.flux.into_iter().collect();
-            deps.paths = sd.paths;
+            deps.restore(sd.flux.into_iter().collect(), sd.paths);
         }
         if self.guide.is_some() {
             self.guide = saved.guide;
@@ -705,7 +704,7 @@ impl Progress {
             seconds,
             acc: &self.acc,
             light: self.light,
-            deps: self.deps.as_ref().map(|d| (d.paths, &d.flux)),
+            deps: self.deps.as_ref().map(|d| (d.paths(), d.flux())),
             guide: self.guide.as_ref(),
         }
         .save(&ck.path)?;
@@ -936,7 +935,7 @@ impl Passes<'_> {
             // The light of this pass may already be in the depositories: a checkpoint
             // saved after a light pass whose camera pass was interrupted.
             let light_todo = match &progress.deps {
-                Some(d) if d.paths < pass.light.end => pass.light.clone(),
+                Some(d) if d.paths() < pass.light.end => pass.light.clone(),
                 _ => 0..0,
             };
             let light_count = (light_todo.end - light_todo.start) * self.world.lights.len() as u64;

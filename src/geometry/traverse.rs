@@ -228,6 +228,23 @@ pub(super) fn nearest_first<const N: usize>(
     stack.pop().map(|(c, _)| c)
 }
 
+/// The child to visit next of a node whose entered children are `mask`, for a ray
+/// that any hit ends: the first in slot order, the others onto the stack. Whether a ray
+/// is blocked does not depend on the order, and sorting by distance costs more than it
+/// saves there (shadow rays of cornell-mesh and objects, 3-5% faster).
+#[inline(always)]
+fn any_first<const N: usize>(n: &WideNode, mask: u32, stack: &mut Stack<u32, N>) -> Option<u32> {
+    if mask == 0 {
+        return None;
+    }
+    let mut rest = mask & (mask - 1);
+    while rest != 0 {
+        stack.push(n.child[rest.trailing_zeros() as usize]);
+        rest &= rest - 1;
+    }
+    Some(n.child[mask.trailing_zeros() as usize])
+}
+
 /// The nearest hit so far: distance, primitive number, and the barycentric numerators
 /// and determinant (divided once, at the end).
 #[derive(Clone, Copy, Debug)]
@@ -429,13 +446,13 @@ fn occluded_with<K: Kernel, const N: usize>(k: K, bvh: &Bvh, ray: &Ray) -> bool 
 pub(super) fn occluded_from<K: Kernel, const N: usize>(k: K, bvh: &Bvh, r: &TravRay, start: u32) -> bool {
     let nr = NodeRay::<K::W>::new(k.w(), r);
     let t_max = K::W::splat(k.w(), r.ray.t_max * SLACK);
-    let mut stack = Stack::<(u32, f32), N>::new();
+    let mut stack = Stack::<u32, N>::new();
     let mut cur = start;
     loop {
         if cur & LEAF == 0 {
             let n = &bvh.wide[cur as usize];
-            let (near, mask) = node_test(k.w(), n, &nr, t_max);
-            if let Some(next) = nearest_first(bvh, n, &near.to_array(), mask, &mut stack) {
+            let (_, mask) = node_test(k.w(), n, &nr, t_max);
+            if let Some(next) = any_first(n, mask, &mut stack) {
                 cur = next;
                 continue;
             }
@@ -443,7 +460,7 @@ pub(super) fn occluded_from<K: Kernel, const N: usize>(k: K, bvh: &Bvh, r: &Trav
             return true;
         }
         match stack.pop() {
-            Some((c, _)) => cur = c,
+            Some(c) => cur = c,
             None => return false,
         }
     }

@@ -30,7 +30,7 @@
 
 // Lane loops index several arrays by the lane: the form the vectorizer wants.
 #![allow(clippy::needless_range_loop)]
-use super::depository::Depositories;
+use super::depository::{Depositories, Texel};
 use super::guide::{CameraScatter, GUIDED_SHARE, LEARNED_SHARE, learned_mix, side_normal};
 use super::path::{CausticChain, Trail};
 use super::walk::{self, Hit, LastScatter, LightShare, PathState};
@@ -710,12 +710,16 @@ fn plain_surfaces(
         lanes.l.set(i, lanes.l.get(i) + e);
     }
     if let Some(deps) = mode.caustics {
-        for i in 0..LANES {
-            if plain.get(i) && !last.get(i) {
-                let (sp, wo, beta) = (lanes.surface(i), -lanes.d.get(i), lanes.beta.get(i));
-                let r = deps.reflected_by(&world.geometry, beta, colour.get(i), &sp, wo);
-                lanes.l.set(i, lanes.l.get(i) + r);
-            }
+        // Every lane's texel first, then their flux: the lanes' cache misses overlap.
+        let on = last.andnot(plain);
+        let mut texels = [Texel::Empty; LANES];
+        for i in on.lanes() {
+            texels[i] = deps.texel_of(&world.geometry, &lanes.surface(i), -lanes.d.get(i));
+        }
+        for i in on.lanes() {
+            let e = deps.irradiance_of(texels[i]);
+            let r = Depositories::reflected_of(lanes.beta.get(i), colour.get(i), e);
+            lanes.l.set(i, lanes.l.get(i) + r);
         }
     }
     if last.any() {
@@ -1456,20 +1460,20 @@ mod tests {
     /// Depositories over `world` holding made-up flux on every shape's texels.
     fn made_up_depositories(world: &World) -> Depositories {
         let layout = crate::integrator::depository::Layout::new(&world.geometry, 16, 16);
-        let mut deps = Depositories::new(layout);
+        let mut flux = crate::integrator::depository::FluxMap::default();
         for prim in 0..world.geometry.prims.len() as u32 {
             for texel in 0..256 {
                 let f = (prim * 256 + texel) as f32 * 1e-3;
                 for outside in [true, false] {
-                    deps.add(
+                    crate::integrator::depository::add_flux(
+                        &mut flux,
                         crate::integrator::depository::key(prim, outside, texel),
                         Rgb::new(f, 0.5 * f, 2.0),
                     );
                 }
             }
         }
-        deps.paths = 100;
-        deps
+        Depositories::of_flux(layout, flux, 100)
     }
 
     type Stream = fn(&World, &[CameraSample], &mut [Rgb], &mut Counters, &Mode);

@@ -276,21 +276,68 @@ pub struct Depositories {
     pub layout: Layout,
     /// Flux per texel key: the sums of the flux that light paths carried, each path
     /// carrying its light's full power (f64 sums, merged in a fixed order).
-    pub flux: FluxMap,
+    flux: FluxMap,
     /// Light paths traced from each light so far: the flux is divided by it, so that
     /// the depositories are a valid estimate after any number of light passes.
-    pub paths: u64,
+    paths: u64,
+    /// The flux of every texel of both sides of every shape in one array, for the
+    /// camera pass's lookups, where the texels are few enough.
+    dense: Option<Dense>,
 }
+
+/// Where a texel's flux is ([`Depositories::texel_of`]), with the texel's area.
+#[derive(Clone, Copy, Debug)]
+pub enum Texel {
+    /// In the dense array, at this index.
+    Dense(usize, f32),
+    /// In the hash map, under this key.
+    Key(u64, f32),
+    /// Nowhere: no flux.
+    Empty,
+}
+
+/// Every texel's flux over the paths traced, `(sum * scale) as f32`, in an array:
+/// shape `i`'s outside texels from `first[i]` on, then its inside ones. A lookup is one
+/// load where a hash map's costs two cache misses (its control bytes and its bucket).
+#[derive(Clone, Debug)]
+struct Dense {
+    first: Vec<usize>,
+    flux: Vec<[f32; 3]>,
+}
+
+/// Texels of both sides of every shape, at most, for [`Dense`] (48 MiB): more, and the
+/// lookups go to the hash map.
+const DENSE_TEXELS: u64 = 1 << 22;
 
 impl Depositories {
     /// Empty depositories over `layout`.
     pub fn new(layout: Layout) -> Depositories {
-        Depositories { layout, flux: HashMap::default(), paths: 0 }
+        Depositories { layout, flux: HashMap::default(), paths: 0, dense: None }
     }
 
-    /// Adds `flux` to a texel.
-    pub fn add(&mut self, key: u64, flux: Rgb) {
-        add_flux(&mut self.flux, key, flux);
+    /// Depositories over `layout` of the flux sums `flux` of `paths` paths per light
+    /// (a light pass's, or a checkpoint's).
+    pub fn of_flux(layout: Layout, flux: FluxMap, paths: u64) -> Depositories {
+        let mut d = Depositories::new(layout);
+        d.add_pass(flux, paths);
+        d
+    }
+
+    /// The depositories hold the flux sums `flux` of `paths` paths per light (a
+    /// checkpoint's) instead of their own.
+    pub fn restore(&mut self, flux: FluxMap, paths: u64) {
+        (self.flux, self.paths) = (flux, paths);
+        self.dense = self.make_dense();
+    }
+
+    /// The flux sums per texel key.
+    pub fn flux(&self) -> &FluxMap {
+        &self.flux
+    }
+
+    /// Light paths traced per light.
+    pub fn paths(&self) -> u64 {
+        self.paths
     }
 
     /// Adds the flux of a light pass, after which `paths` paths per light have been
@@ -301,6 +348,34 @@ impl Depositories {
             (0..3).for_each(|c| e[c] += v[c]);
         }
         self.paths = paths;
+        self.dense = self.make_dense();
+    }
+
+    /// [`Dense`] of the flux as it is now, where the texels are few enough.
+    fn make_dense(&self) -> Option<Dense> {
+        let shapes = self.layout.shapes.len();
+        let mut first = Vec::with_capacity(shapes);
+        let mut total = 0u64;
+        for i in 0..shapes {
+            first.push(total as usize);
+            total += 2 * self.layout.texel_count(i);
+            if total > DENSE_TEXELS {
+                return None;
+            }
+        }
+        let mut flux = vec![[0.0f32; 3]; total as usize];
+        let s = self.scale();
+        for (&k, f) in &self.flux {
+            let (prim, outside, texel) = ((k >> 33) as usize, k >> 32 & 1 != 0, k as u32 as u64);
+            let Some(&at) = first.get(prim) else { continue };
+            let count = self.layout.texel_count(prim);
+            if texel < count {
+                let side = if outside { 0 } else { count };
+                flux[at + (side + texel) as usize] =
+                    [(f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32];
+            }
+        }
+        Some(Dense { first, flux })
     }
 
     /// The factor from flux sums to flux: one over the paths traced per light.
@@ -325,19 +400,58 @@ impl Depositories {
         sp: &SurfacePoint,
         wo: Vec3,
     ) -> Rgb {
-        beta * reflectance * std::f32::consts::FRAC_1_PI * self.irradiance(geo, sp, wo)
+        Depositories::reflected_of(beta, reflectance, self.irradiance(geo, sp, wo))
+    }
+
+    /// [`Depositories::reflected_by`] of the irradiance `e` found apart.
+    #[inline]
+    pub fn reflected_of(beta: Rgb, reflectance: Rgb, e: Rgb) -> Rgb {
+        beta * reflectance * std::f32::consts::FRAC_1_PI * e
     }
 
     /// Irradiance at `sp` on the side that direction `w` points to: the texel's flux
     /// divided by its area.
     pub fn irradiance(&self, geo: &Geometry, sp: &SurfacePoint, w: Vec3) -> Rgb {
+        self.irradiance_of(self.texel_of(geo, sp, w))
+    }
+
+    /// The texel of `sp` on the side that `w` points to, for [`Depositories::irradiance_of`]:
+    /// found apart from its flux, so that a batch of lookups finds every texel first and
+    /// then loads their flux, whose cache misses overlap.
+    #[inline]
+    pub fn texel_of(&self, geo: &Geometry, sp: &SurfacePoint, w: Vec3) -> Texel {
         let (texel, area) = self.layout.texel(geo, sp);
-        match self.flux.get(&key(sp.prim, w.dot(sp.ng) >= 0.0, texel)) {
-            Some(f) => {
-                let s = self.scale();
-                Rgb::new((f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32) / area
+        let outside = w.dot(sp.ng) >= 0.0;
+        let Some(d) = &self.dense else { return Texel::Key(key(sp.prim, outside, texel), area) };
+        let i = sp.prim as usize;
+        let count = self.layout.texel_count(i);
+        let side = if outside { 0 } else { count };
+        // A texel past the shape's (the layout's answer for a shape it has no texels
+        // of) holds no flux, as it has no key in the map.
+        match d.first.get(i) {
+            Some(&at) if u64::from(texel) < count => {
+                Texel::Dense(at + (side + u64::from(texel)) as usize, area)
             }
-            None => Rgb::ZERO,
+            _ => Texel::Empty,
+        }
+    }
+
+    /// The irradiance of texel `t`.
+    #[inline]
+    pub fn irradiance_of(&self, t: Texel) -> Rgb {
+        match (t, &self.dense) {
+            (Texel::Dense(at, area), Some(d)) => match d.flux[at] {
+                [0.0, 0.0, 0.0] => Rgb::ZERO,
+                f => Rgb::new(f[0], f[1], f[2]) / area,
+            },
+            (Texel::Key(k, area), _) => match self.flux.get(&k) {
+                Some(f) => {
+                    let s = self.scale();
+                    Rgb::new((f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32) / area
+                }
+                None => Rgb::ZERO,
+            },
+            _ => Rgb::ZERO,
         }
     }
 
@@ -402,5 +516,46 @@ mod tests {
                 assert!((c as f64 / expect - 1.0).abs() < 0.3, "shape {i} texel {t}: {c} vs {expect}");
             }
         }
+    }
+
+    /// The dense array's irradiance is the hash map's, bit for bit, on both sides of
+    /// every shape, lit texels and unlit ones.
+    #[test]
+    fn dense_lookups_are_the_hash_maps() {
+        let geo = geometry(vec![
+            Prim::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 0.7 },
+            Prim::Triangle([Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.3, 1.0, 0.5)]),
+            Prim::Box(Aabb { min: Vec3::ZERO, max: Vec3::new(1.0, 2.0, 0.5) }),
+        ]);
+        let layout = Layout::new(&geo, 8, 6);
+        let mut rng = crate::sampler::Rng::new(7, 8, 9);
+        let mut flux = FluxMap::default();
+        for i in 0..3u32 {
+            for t in 0..layout.texel_count(i as usize) as u32 {
+                // Two texels in three lit, on one side or both.
+                for outside in [true, false] {
+                    if rng.uniform() < 0.67 {
+                        let f = Rgb::new(rng.uniform(), 3.0 * rng.uniform(), 0.1 * rng.uniform());
+                        add_flux(&mut flux, key(i, outside, t), f);
+                    }
+                }
+            }
+        }
+        let dense = Depositories::of_flux(layout.clone(), flux.clone(), 37);
+        assert!(dense.dense.is_some());
+        let mut hashed = Depositories::of_flux(layout, flux, 37);
+        hashed.dense = None;
+        let mut lit = 0;
+        for i in 0..3 {
+            for _ in 0..2000 {
+                let sp = geo.sample_area(i, rng.uniform2());
+                for w in [sp.ng, -sp.ng] {
+                    let (a, b) = (dense.irradiance(&geo, &sp, w), hashed.irradiance(&geo, &sp, w));
+                    assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits));
+                    lit += usize::from(a != Rgb::ZERO);
+                }
+            }
+        }
+        assert!(lit > 4000, "{lit} lookups of 12000 lit");
     }
 }
