@@ -288,6 +288,48 @@ pub fn sample_lanes(trees: &[Option<&DirTree>; W], on: Wm, ux: Wf, uy: Wf) -> (W
     (w, density)
 }
 
+/// [`DirTree::pdf_at`] of each lane of `on` at its point `(x, y)` of the square in its
+/// distribution `trees[i]` (zero where it has none), the same bits. The lanes go down
+/// their trees a level at a time, each level loading for every lane before the next
+/// uses the loads, so that the lanes' cache misses overlap where one lane's descent
+/// would wait on each of its own.
+#[inline(always)]
+pub fn pdf_lanes(trees: &[Option<&DirTree>; W], on: Wm, x: Wf, y: Wf) -> Wf {
+    let mut density = Wf::splat(0.0);
+    let (mut node, mut p, mut open) = ([0usize; W], [Vec2::ZERO; W], 0u32);
+    for i in on.lanes() {
+        let Some(t) = trees[i] else { continue };
+        let q = Vec2::new(x.0[i], y.0[i]);
+        let (gx, gy) =
+            (((q.x * GRID as f32) as usize).min(GRID - 1), ((q.y * GRID as f32) as usize).min(GRID - 1));
+        let s = t.starts[gy * GRID + gx];
+        density.0[i] = s.density;
+        if s.node != LEAF_START {
+            (node[i], p[i]) = (s.node as usize, q * GRID as f32 - Vec2::new(gx as f32, gy as f32));
+            open |= 1 << i;
+        }
+    }
+    // The steps of `density_below`, lane by lane within a level.
+    while open != 0 {
+        let mut lanes = open;
+        while lanes != 0 {
+            let i = lanes.trailing_zeros() as usize;
+            lanes &= lanes - 1;
+            let Some(t) = trees[i] else { continue };
+            let step = &t.steps[node[i]];
+            let (c, inner) = descend(p[i]);
+            let prob = step.prob[c];
+            density.0[i] *= 4.0 * prob;
+            match step.child[c] {
+                _ if prob == 0.0 => (density.0[i], open) = (0.0, open & !(1 << i)),
+                0 => open &= !(1 << i),
+                k => (node[i], p[i]) = (k as usize, inner),
+            }
+        }
+    }
+    density
+}
+
 /// A leaf cell as the tree gives it.
 struct Leaf {
     corner: Vec2,
@@ -500,6 +542,50 @@ mod tests {
         let sum: f64 = (0..n).map(|_| tree.pdf(uniform_sphere(rng.uniform2())) as f64).sum();
         let integral = sum * 4.0 * std::f64::consts::PI / n as f64;
         assert!((integral - 1.0).abs() < 0.01, "integral {integral}");
+    }
+
+    /// The lanes' lockstep descent is `pdf_at` of each lane's own tree, bit for bit;
+    /// lanes without a tree or outside the mask give zero.
+    #[test]
+    fn lanes_look_up_what_single_lookups_do() {
+        // A trained tree, and a chain twelve levels deep (below the table's four),
+        // through a different quadrant at each level, with an empty cell on the way.
+        let chain: Vec<Quad> = (0..12u32)
+            .map(|k| {
+                let c = (k % 4) as usize;
+                let mut q = Quad { energy: [1.0, 2.0, 0.0, 3.0], child: [0; 4] };
+                q.energy[c] = 20.0;
+                if k < 11 {
+                    q.child[c] = k + 1;
+                }
+                q
+            })
+            .collect();
+        let (a, b) = (trained(), DirTree::new(chain));
+        let mut rng = Rng::new(9, 1, 4);
+        for round in 0..200 {
+            let trees: [Option<&DirTree>; W] = std::array::from_fn(|i| match (i + round) % 4 {
+                0 => None,
+                1 => Some(&b),
+                _ => Some(&a),
+            });
+            // Points where the trained tree is deep (its own samples), and anywhere.
+            let points: [Vec2; W] = std::array::from_fn(|i| match i % 3 {
+                0 => to_square(a.sample(rng.uniform2()).0),
+                1 => to_square(b.sample(rng.uniform2()).0),
+                _ => rng.uniform2(),
+            });
+            let (x, y) = (Wf(points.map(|p| p.x)), Wf(points.map(|p| p.y)));
+            let on = Wm(std::array::from_fn(|i| if (i + round) % 5 == 0 { 0 } else { u32::MAX }));
+            let got = pdf_lanes(&trees, on, x, y);
+            for (i, tree) in trees.iter().enumerate() {
+                let want = match tree {
+                    Some(t) if on.get(i) => t.pdf_at(Vec2::new(x.0[i], y.0[i])),
+                    _ => 0.0,
+                };
+                assert_eq!(got.0[i].to_bits(), want.to_bits(), "lane {i} of round {round}");
+            }
+        }
     }
 
     /// Samples follow the density: a chi-square test over 64 x 64 bins of the square.

@@ -43,7 +43,7 @@ use crate::geometry::record::{self, RayKind};
 use crate::geometry::shapes::{box_face, box_face_normal};
 use crate::geometry::small::Rays;
 use crate::geometry::{Prim, Ray, SurfacePoint};
-use crate::guiding::quadtree::{DirTree, sample_lanes, to_square_lanes};
+use crate::guiding::quadtree::{DirTree, pdf_lanes, sample_lanes, to_square_lanes};
 use crate::guiding::{Guide, Spot};
 use crate::light::{LaneEmitter, LightSample};
 use crate::material::{Bsdf, TransportMode};
@@ -597,10 +597,11 @@ fn mix_learned(on: Wm, d: &Diffuse, rest: Wf, w: W3) -> Wf {
     }
     // The directions' points of the square side by side, then the lanes' trees.
     let (x, y) = to_square_lanes(w);
+    let learned = pdf_lanes(&d.learned, on, x, y);
     let mut mixed = rest;
     for i in on.lanes() {
-        if let Some(dist) = d.learned[i] {
-            mixed.0[i] = learned_mix(dist.pdf_at(Vec2::new(x.0[i], y.0[i])), rest.0[i]);
+        if d.learned[i].is_some() {
+            mixed.0[i] = learned_mix(learned.0[i], rest.0[i]);
         }
     }
     mixed
