@@ -297,12 +297,26 @@ pub enum Texel {
 }
 
 /// Every texel's flux over the paths traced, `(sum * scale) as f32`, in an array:
-/// shape `i`'s outside texels from `first[i]` on, then its inside ones. A lookup is one
-/// load where a hash map's costs two cache misses (its control bytes and its bucket).
+/// shape `i`'s outside texels from `first[i]` on, then its inside ones, up to
+/// `first[i + 1]`. A lookup is one load where a hash map's costs two cache misses (its
+/// control bytes and its bucket).
 #[derive(Clone, Debug)]
 struct Dense {
     first: Vec<usize>,
     flux: Vec<[f32; 3]>,
+}
+
+impl Dense {
+    /// The index of texel `texel` of shape `prim` on its outside or inside; None past
+    /// the shape's texels (the layout's answer for a shape it has none of), which hold
+    /// no flux, as they have no key in the map.
+    #[inline(always)]
+    fn slot(&self, prim: usize, outside: bool, texel: u32) -> Option<usize> {
+        let (&at, &end) = (self.first.get(prim)?, self.first.get(prim + 1)?);
+        let count = (end - at) / 2;
+        let texel = texel as usize;
+        (texel < count).then(|| at + if outside { texel } else { count + texel })
+    }
 }
 
 /// Texels of both sides of every shape, at most, for [`Dense`] (48 MiB): more, and the
@@ -354,28 +368,31 @@ impl Depositories {
     /// [`Dense`] of the flux as it is now, where the texels are few enough.
     fn make_dense(&self) -> Option<Dense> {
         let shapes = self.layout.shapes.len();
-        let mut first = Vec::with_capacity(shapes);
+        let mut first = Vec::with_capacity(shapes + 1);
         let mut total = 0u64;
+        first.push(0);
         for i in 0..shapes {
-            first.push(total as usize);
             total += 2 * self.layout.texel_count(i);
             if total > DENSE_TEXELS {
                 return None;
             }
+            first.push(total as usize);
         }
-        let mut flux = vec![[0.0f32; 3]; total as usize];
-        let s = self.scale();
+        let mut dense = Dense { first, flux: vec![[0.0f32; 3]; total as usize] };
         for (&k, f) in &self.flux {
-            let (prim, outside, texel) = ((k >> 33) as usize, k >> 32 & 1 != 0, k as u32 as u64);
-            let Some(&at) = first.get(prim) else { continue };
-            let count = self.layout.texel_count(prim);
-            if texel < count {
-                let side = if outside { 0 } else { count };
-                flux[at + (side + texel) as usize] =
-                    [(f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32];
+            let (prim, outside, texel) = ((k >> 33) as usize, k >> 32 & 1 != 0, k as u32);
+            if let Some(at) = dense.slot(prim, outside, texel) {
+                dense.flux[at] = self.scaled(f);
             }
         }
-        Some(Dense { first, flux })
+        Some(dense)
+    }
+
+    /// A texel's flux sums over the paths traced, as the lookups return it.
+    #[inline(always)]
+    fn scaled(&self, f: &[f64; 3]) -> [f32; 3] {
+        let s = self.scale();
+        [(f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32]
     }
 
     /// The factor from flux sums to flux: one over the paths traced per light.
@@ -422,17 +439,11 @@ impl Depositories {
     pub fn texel_of(&self, geo: &Geometry, sp: &SurfacePoint, w: Vec3) -> Texel {
         let (texel, area) = self.layout.texel(geo, sp);
         let outside = w.dot(sp.ng) >= 0.0;
-        let Some(d) = &self.dense else { return Texel::Key(key(sp.prim, outside, texel), area) };
-        let i = sp.prim as usize;
-        let count = self.layout.texel_count(i);
-        let side = if outside { 0 } else { count };
-        // A texel past the shape's (the layout's answer for a shape it has no texels
-        // of) holds no flux, as it has no key in the map.
-        match d.first.get(i) {
-            Some(&at) if u64::from(texel) < count => {
-                Texel::Dense(at + (side + u64::from(texel)) as usize, area)
+        match &self.dense {
+            Some(d) => {
+                d.slot(sp.prim as usize, outside, texel).map_or(Texel::Empty, |at| Texel::Dense(at, area))
             }
-            _ => Texel::Empty,
+            None => Texel::Key(key(sp.prim, outside, texel), area),
         }
     }
 
@@ -446,8 +457,8 @@ impl Depositories {
             },
             (Texel::Key(k, area), _) => match self.flux.get(&k) {
                 Some(f) => {
-                    let s = self.scale();
-                    Rgb::new((f[0] * s) as f32, (f[1] * s) as f32, (f[2] * s) as f32) / area
+                    let [r, g, b] = self.scaled(f);
+                    Rgb::new(r, g, b) / area
                 }
                 None => Rgb::ZERO,
             },
@@ -476,20 +487,22 @@ mod tests {
     use super::*;
     use crate::geometry::Aabb;
 
-    fn geometry(prims: Vec<Prim>) -> Geometry {
-        Geometry::from_prims(prims)
+    /// A sphere, a triangle and a box, and their layout of 8 x 6 texels each.
+    fn three_shapes() -> (Geometry, Layout) {
+        let geo = Geometry::from_prims(vec![
+            Prim::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 0.7 },
+            Prim::Triangle([Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.3, 1.0, 0.5)]),
+            Prim::Box(Aabb { min: Vec3::ZERO, max: Vec3::new(1.0, 2.0, 0.5) }),
+        ]);
+        let layout = Layout::new(&geo, 8, 6);
+        (geo, layout)
     }
 
     /// Uniform points on each shape fall evenly into its texels, and texel areas add up
     /// to the shape's area: the parameterizations are equal-area and use the whole grid.
     #[test]
     fn texels_are_equal_area_and_cover_the_shape() {
-        let geo = geometry(vec![
-            Prim::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 0.7 },
-            Prim::Triangle([Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.3, 1.0, 0.5)]),
-            Prim::Box(Aabb { min: Vec3::ZERO, max: Vec3::new(1.0, 2.0, 0.5) }),
-        ]);
-        let layout = Layout::new(&geo, 8, 6);
+        let (geo, layout) = three_shapes();
         let mut rng = crate::sampler::Rng::new(3, 4, 5);
         for i in 0..3 {
             let n = layout.texel_count(i) as usize;
@@ -522,12 +535,7 @@ mod tests {
     /// every shape, lit texels and unlit ones.
     #[test]
     fn dense_lookups_are_the_hash_maps() {
-        let geo = geometry(vec![
-            Prim::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 0.7 },
-            Prim::Triangle([Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.3, 1.0, 0.5)]),
-            Prim::Box(Aabb { min: Vec3::ZERO, max: Vec3::new(1.0, 2.0, 0.5) }),
-        ]);
-        let layout = Layout::new(&geo, 8, 6);
+        let (geo, layout) = three_shapes();
         let mut rng = crate::sampler::Rng::new(7, 8, 9);
         let mut flux = FluxMap::default();
         for i in 0..3u32 {
