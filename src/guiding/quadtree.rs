@@ -93,6 +93,14 @@ struct Start {
     density: f32,
 }
 
+/// Where a density's descent is: done with the density, or at a node (its index, the
+/// point in its square, the density of the levels above it).
+#[derive(Clone, Copy)]
+enum Descent {
+    Done(f32),
+    Below((usize, Vec2, f32)),
+}
+
 /// A node of a distribution as its density's descent reads it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(32))]
@@ -218,33 +226,46 @@ impl DirTree {
     /// [`DirTree::pdf`] of the direction of point `p` of the unit square.
     #[inline]
     pub fn pdf_at(&self, p: Vec2) -> f32 {
-        // The first levels from the table, then down the tree from where it ends.
+        let mut at = match self.start(p) {
+            Descent::Done(density) => return density,
+            Descent::Below(at) => at,
+        };
+        loop {
+            match self.step(at) {
+                Descent::Done(density) => return density,
+                Descent::Below(next) => at = next,
+            }
+        }
+    }
+
+    /// Where [`DirTree::pdf_at`]'s descent to point `p` starts: the first levels from
+    /// the table, then the node where it ends, `p` in that node's square.
+    #[inline(always)]
+    fn start(&self, p: Vec2) -> Descent {
         // Truncation is the floor here (`p` is in [0, 1)), without a library call.
         let (gx, gy) =
             (((p.x * GRID as f32) as usize).min(GRID - 1), ((p.y * GRID as f32) as usize).min(GRID - 1));
         let s = self.starts[gy * GRID + gx];
         if s.node == LEAF_START {
-            return s.density;
+            return Descent::Done(s.density);
         }
-        self.density_below(s.node as usize, p * GRID as f32 - Vec2::new(gx as f32, gy as f32), s.density)
+        Descent::Below((s.node as usize, p * GRID as f32 - Vec2::new(gx as f32, gy as f32), s.density))
     }
 
-    /// The density at point `p` of node `node`'s square, `density` that of the levels
-    /// above it.
-    fn density_below(&self, node: usize, p: Vec2, density: f32) -> f32 {
-        let (mut node, mut p, mut density) = (node, p, density);
-        loop {
-            let step = &self.steps[node];
-            let (c, inner) = descend(p);
-            let prob = step.prob[c];
-            density *= 4.0 * prob;
-            // A cell without energy may still be split (the cut follows the last
-            // pass's energy): nothing below it is ever drawn.
-            match step.child[c] {
-                _ if prob == 0.0 => return 0.0,
-                0 => return density,
-                k => (node, p) = (k as usize, inner),
-            }
+    /// One level of the descent at `(node, p, density)`: point `p` of the node's square,
+    /// `density` that of the levels above it.
+    #[inline(always)]
+    fn step(&self, (node, p, density): (usize, Vec2, f32)) -> Descent {
+        let step = &self.steps[node];
+        let (c, inner) = descend(p);
+        let prob = step.prob[c];
+        let density = density * (4.0 * prob);
+        // A cell without energy may still be split (the cut follows the last pass's
+        // energy): nothing below it is ever drawn.
+        match step.child[c] {
+            _ if prob == 0.0 => Descent::Done(0.0),
+            0 => Descent::Done(density),
+            k => Descent::Below((k as usize, inner, density)),
         }
     }
 
@@ -296,34 +317,24 @@ pub fn sample_lanes(trees: &[Option<&DirTree>; W], on: Wm, ux: Wf, uy: Wf) -> (W
 #[inline(always)]
 pub fn pdf_lanes(trees: &[Option<&DirTree>; W], on: Wm, x: Wf, y: Wf) -> Wf {
     let mut density = Wf::splat(0.0);
-    let (mut node, mut p, mut open) = ([0usize; W], [Vec2::ZERO; W], 0u32);
+    let (mut here, mut open) = ([(0, Vec2::ZERO, 0.0); W], 0u32);
     for i in on.lanes() {
         let Some(t) = trees[i] else { continue };
-        let q = Vec2::new(x.0[i], y.0[i]);
-        let (gx, gy) =
-            (((q.x * GRID as f32) as usize).min(GRID - 1), ((q.y * GRID as f32) as usize).min(GRID - 1));
-        let s = t.starts[gy * GRID + gx];
-        density.0[i] = s.density;
-        if s.node != LEAF_START {
-            (node[i], p[i]) = (s.node as usize, q * GRID as f32 - Vec2::new(gx as f32, gy as f32));
-            open |= 1 << i;
+        match t.start(Vec2::new(x.0[i], y.0[i])) {
+            Descent::Done(d) => density.0[i] = d,
+            Descent::Below(at) => (here[i], open) = (at, open | 1 << i),
         }
     }
-    // The steps of `density_below`, lane by lane within a level.
+    // Every lane still below one level further, until none is.
     while open != 0 {
         let mut lanes = open;
         while lanes != 0 {
             let i = lanes.trailing_zeros() as usize;
             lanes &= lanes - 1;
             let Some(t) = trees[i] else { continue };
-            let step = &t.steps[node[i]];
-            let (c, inner) = descend(p[i]);
-            let prob = step.prob[c];
-            density.0[i] *= 4.0 * prob;
-            match step.child[c] {
-                _ if prob == 0.0 => (density.0[i], open) = (0.0, open & !(1 << i)),
-                0 => open &= !(1 << i),
-                k => (node[i], p[i]) = (k as usize, inner),
+            match t.step(here[i]) {
+                Descent::Done(d) => (density.0[i], open) = (d, open & !(1 << i)),
+                Descent::Below(at) => here[i] = at,
             }
         }
     }
